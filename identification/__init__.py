@@ -1,0 +1,1 @@
+"""Multi-experiment grey-box identification of the EHSA model against bench runs."""

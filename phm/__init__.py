@@ -1,0 +1,1 @@
+"""Prognostics and health management: features, detection, SVM classification, particle-filter prognosis."""

@@ -1,0 +1,1 @@
+"""Certification-style PDF reports rendered with Typst from result folders."""
