@@ -1,1 +1,34 @@
-"""Bench runs of an EHSA: the `BenchRun` schema, readers, writers, validation and the virtual test bench."""
+"""Bench runs of an EHSA: the `BenchRun` schema, readers, writers, validation and the virtual test bench.
+
+Public API (imported lazily, so `import bench_data.errors` stays cheap for the CLI's start-up):
+
+- `BenchRun`, `RunMetadata`, `REQUIRED_CHANNELS` (`bench_data.run`)
+- `read_run(path, channel_map=None, resample=None)`, `write_run(run, path)` (`bench_data.io`)
+- `validate_run(run, where=None, strict=True)` (`bench_data.validation`)
+- `to_si(values, unit)` (`bench_data.units`), `load_channel_map(path)` (`bench_data.channel_map`)
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "BenchRun": "bench_data.run",
+    "RunMetadata": "bench_data.run",
+    "REQUIRED_CHANNELS": "bench_data.run",
+    "read_run": "bench_data.io",
+    "write_run": "bench_data.io",
+    "validate_run": "bench_data.validation",
+    "to_si": "bench_data.units",
+    "load_channel_map": "bench_data.channel_map",
+    "ChannelMap": "bench_data.channel_map",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'bench_data' has no attribute {name!r}")
