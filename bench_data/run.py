@@ -169,10 +169,11 @@ class BenchRun:
         return self.replace({name: self[name] for name in names})
 
     def __eq__(self, other: object) -> bool:
+        """Same channels (in any order) with identical values (NaN equal to NaN), and equal metadata."""
         if not isinstance(other, BenchRun):
             return NotImplemented
         return (
-            list(self.channels) == list(other.channels)
+            set(self.channels) == set(other.channels)
             and all(np.array_equal(a, other.channels[n], equal_nan=True) for n, a in self.channels.items())
             and self.metadata == other.metadata
         )
@@ -192,3 +193,87 @@ def measured_sample_rate(time: np.ndarray) -> float:
         return float("nan")
     step = float(np.median(np.diff(time)))
     return 1.0 / step if step > 0 else float("nan")
+
+
+#: SI unit of each numeric metadata field (a value given as text with a unit, "345 bar", is converted to it).
+METADATA_SI_UNITS = {
+    "nominal_supply_pressure": "Pa", "supply_fraction": "1", "load_fraction": "1", "leakage_setting": "m^3/s",
+    "oil_temperature": "K", "sample_rate": "Hz",
+}
+
+
+def parse_metadata(values: Mapping[str, Any], where: str, unknown: str = "error") -> dict[str, Any]:
+    """Typed `RunMetadata` fields from a mapping read from a file (TOML table, JSON, HDF5/TDMS attributes).
+
+    Numbers are SI; a string with a unit ("345 bar", "40 degC", "90 %") is converted. `unknown` says what
+    happens to keys that are not fields: "error" (typos in hand-written files), "extra" (rig attributes kept
+    in `extra`) or "ignore".
+    """
+    from datetime import date, datetime
+
+    names = {f.name for f in dataclasses.fields(RunMetadata)}
+    out: dict[str, Any] = {}
+    extra: dict[str, Any] = {}
+    for key, value in values.items():
+        here = f"{where}: metadata key {key}"
+        if key not in names:
+            if unknown == "error":
+                raise BadInputError(f"{where}: metadata key {key}", "not a metadata field")
+            if unknown == "extra":
+                extra[str(key)] = _plain(value)
+            continue
+        if key in METADATA_STR_FIELDS:
+            if isinstance(value, (date, datetime)):
+                value = value.isoformat()
+            if not isinstance(value, str):
+                raise BadInputError(here, f"expected text, got {value!r}")
+            if key == "date" and value:
+                try:
+                    datetime.fromisoformat(value)
+                except ValueError:
+                    raise BadInputError(here, f"{value!r} is not an ISO 8601 date") from None
+            out[key] = value
+        elif key in METADATA_FLOAT_FIELDS:
+            out[key] = _metadata_number(value, METADATA_SI_UNITS[key], here)
+        elif key == "resampled":
+            if not isinstance(value, (bool, np.bool_)):
+                raise BadInputError(here, f"expected true or false, got {value!r}")
+            out[key] = bool(value)
+        elif key == "extra":
+            if not isinstance(value, Mapping):
+                raise BadInputError(here, f"expected a table, got {value!r}")
+            extra.update({str(k): _plain(v) for k, v in value.items()})
+    if extra:
+        out["extra"] = extra
+    return out
+
+
+def _metadata_number(value: Any, si_unit: str, where: str) -> float:
+    from bench_data.units import parse_quantity
+
+    if value is None:
+        return float("nan")
+    if isinstance(value, (bool, np.bool_)):
+        raise BadInputError(where, f"expected a number, got {value!r}")
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return float(value)
+    if isinstance(value, str):
+        return parse_quantity(value, si_unit, where)
+    raise BadInputError(where, f"expected a number, got {value!r}")
+
+
+def _plain(value: Any) -> Any:
+    """A file attribute as a JSON-serialisable value (NumPy scalars and arrays become Python ones)."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)

@@ -1,0 +1,1 @@
+"""One module per file format: `read(path, where) -> RawFile` and `write(run, path, units)`."""

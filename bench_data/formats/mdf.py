@@ -1,0 +1,85 @@
+"""ASAM MDF4 (asammdf, the optional `mdf` extra: `pip install "ehsa-workbench[mdf]"`): each channel group is a
+time base (its master channel is the time); units from the channels. This package writes one channel group and
+the exact metadata as JSON in the header comment (inside MDF's `<HDcomment><TX>` XML)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from bench_data.errors import BadInputError
+from bench_data.io import RawFile, RawGroup, RawSignal, export_units, export_values, load_metadata_json
+from bench_data.io import metadata_json as metadata_json
+from bench_data.run import METADATA_KEY, BenchRun
+
+_MISSING = "reading MDF4 needs asammdf, the optional 'mdf' extra: pip install 'ehsa-workbench[mdf]'"
+
+
+def _asammdf(where: str):
+    try:
+        import asammdf
+    except ImportError:
+        raise BadInputError(where, _MISSING) from None
+    return asammdf
+
+
+def read(path: Path, where: str) -> RawFile:
+    asammdf = _asammdf(where)
+    try:
+        mdf = asammdf.MDF(str(path))
+    except Exception:  # asammdf raises many kinds (struct.error, MdfException, ...) for a damaged file
+        raise BadInputError(where, "not a readable MDF file (truncated or corrupt)") from None
+    try:
+        groups = [_group(mdf, gi) for gi in range(len(mdf.groups))]
+        comment = mdf.header.comment
+    except Exception:
+        raise BadInputError(where, "not a readable MDF file (truncated or corrupt)") from None
+    finally:
+        mdf.close()
+    stored = _stored_json(comment)
+    return RawFile(groups, stored_metadata=load_metadata_json(stored, where) if stored else None)
+
+
+def _group(mdf, gi: int) -> RawGroup:
+    group = mdf.groups[gi]
+    name = group.channel_group.comment or group.channel_group.acq_name or f"group{gi}"
+    master_index = mdf.masters_db.get(gi)
+    signals = [RawSignal("time", mdf.get_master(gi), "s")]
+    for j, channel in enumerate(group.channels):
+        if j == master_index:
+            continue
+        signal = mdf.get(group=gi, index=j, raw=False)
+        signals.append(RawSignal(channel.name, signal.samples, signal.unit or None))
+    return RawGroup(name, signals)
+
+
+def _stored_json(comment: str) -> str | None:
+    """The metadata JSON inside the header comment (plain text or `<HDcomment><TX>...</TX>`)."""
+    import xml.etree.ElementTree as ET
+
+    text = comment or ""
+    if text.lstrip().startswith("<"):
+        try:
+            node = ET.fromstring(text).find("TX")
+        except ET.ParseError:
+            return None
+        text = node.text or "" if node is not None else ""
+    prefix = f"{METADATA_KEY}:"
+    return text[len(prefix) :] if text.startswith(prefix) else None
+
+
+def write(run: BenchRun, path: Path, units: str) -> None:
+    asammdf = _asammdf(str(path))
+    time = run.time
+    signals = [
+        asammdf.Signal(samples=export_values(run, n, units), timestamps=time, name=n, unit=export_units(n, units))
+        for n in run.names
+        if n != "time"
+    ]
+    mdf = asammdf.MDF(version="4.10")
+    try:
+        mdf.header.comment = f"{METADATA_KEY}:{metadata_json(run)}"
+        if signals:
+            mdf.append(signals, comment="run")
+        mdf.save(str(path), overwrite=True)
+    finally:
+        mdf.close()
