@@ -7,8 +7,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from bench_data.errors import BadInputError
-from bench_data.io import RawFile, RawGroup, RawSignal, export_units, export_values, load_metadata_json
-from bench_data.io import metadata_json as metadata_json
+from bench_data.io import (
+    RawFile,
+    RawGroup,
+    RawSignal,
+    export_units,
+    export_values,
+    load_metadata_json,
+    metadata_json,
+)
 from bench_data.run import METADATA_KEY, BenchRun
 
 _MISSING = "reading MDF4 needs asammdf, the optional 'mdf' extra: pip install 'ehsa-workbench[mdf]'"

@@ -10,8 +10,15 @@ from pathlib import Path
 import numpy as np
 
 from bench_data.errors import BadInputError
-from bench_data.io import RawFile, RawGroup, RawSignal, export_units, export_values, load_metadata_json
-from bench_data.io import metadata_json as metadata_json
+from bench_data.io import (
+    RawFile,
+    RawGroup,
+    RawSignal,
+    export_units,
+    export_values,
+    load_metadata_json,
+    metadata_json,
+)
 from bench_data.run import METADATA_KEY, BenchRun
 
 GROUP = "run"

@@ -1,0 +1,95 @@
+"""What `workbench bench inspect` shows about a bench file: its channels (engineering units, min/max), rate,
+duration, metadata and validation verdict, as a frozen, JSON-serialisable `FileReport`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench_data.channels import CHANNELS
+from bench_data.errors import BadInputError
+from bench_data.io import FORMATS, file_format, read_run
+
+
+@dataclass(frozen=True)
+class ChannelSummary:
+    name: str
+    unit: str  # engineering unit of min and max
+    minimum: float
+    maximum: float
+    description: str
+
+
+@dataclass(frozen=True)
+class FileReport:
+    """The inspection of one file. `problems` are one-line errors; the file is usable when it has none."""
+
+    file: str
+    format: str
+    samples: int = 0
+    sample_rate: float = float("nan")  # Hz
+    duration: float = float("nan")  # s
+    channels: tuple[ChannelSummary, ...] = ()
+    metadata: dict[str, Any] = field(default_factory=dict)
+    problems: tuple[str, ...] = ()
+
+    @property
+    def valid(self) -> bool:
+        return not self.problems
+
+    def to_dict(self) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        out = asdict(self)
+        out["valid"] = self.valid
+        return out
+
+
+def inspect_file(path: str | Path, channel_map: Any = None, resample: float | None = None) -> FileReport:
+    """Read and validate one file; a file that cannot be read gives a report with that one problem."""
+    from bench_data.validation import validate_run
+
+    where = str(path)
+    try:
+        fmt = file_format(path)
+        run = read_run(path, channel_map=channel_map, resample=resample, validate=False)
+    except BadInputError as err:
+        fmt = FORMATS.get(Path(path).suffix.lower(), "unknown")
+        return FileReport(where, fmt, problems=(str(err),))
+    from bench_data.units import from_si
+
+    summaries = []
+    for name in run.names:
+        channel = CHANNELS[name]
+        values = from_si(run[name], channel.eng_unit)
+        finite = values[np.isfinite(values)]
+        lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (math.nan, math.nan)
+        summaries.append(ChannelSummary(name, channel.eng_unit, lo, hi, channel.description))
+    problems = tuple(str(p) for p in validate_run(run, where, strict=False))
+    return FileReport(
+        where, fmt, len(run), run.sample_rate, run.duration, tuple(summaries), run.metadata.to_dict(), problems
+    )
+
+
+def is_sidecar(path: Path) -> bool:
+    """A `run.toml` next to a bench file `run.<suffix>` (read with it, not on its own)."""
+    return path.suffix.lower() == ".toml" and any(path.with_suffix(s).is_file() for s in FORMATS)
+
+
+def expand(paths: Iterable[str | Path]) -> tuple[list[Path], list[Path]]:
+    """Files to inspect and sidecars skipped. A folder stands for the bench files in it (sorted)."""
+    files, skipped = [], []
+    for item in paths:
+        p = Path(item)
+        if p.is_dir():
+            files += sorted(c for c in p.iterdir() if c.is_file() and c.suffix.lower() in FORMATS)
+        elif is_sidecar(p):
+            skipped.append(p)
+        else:
+            files.append(p)
+    return files, skipped

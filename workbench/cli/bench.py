@@ -1,0 +1,146 @@
+"""`workbench bench ...`: look at bench files and convert them.
+
+`bench_app` is a module-level typer sub-app so other modules can add commands to it (`@bench_app.command()`).
+Every command is a thin layer over `bench_data` (heavy imports inside the functions keep `workbench --help` fast).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from bench_data.errors import BadInputError
+from workbench.cli.common import JSON_OPTION, emit, info, stderr, stdout
+
+bench_app = typer.Typer(
+    name="bench", help="Bench files: inspect, validate and convert them.", no_args_is_help=True,
+    add_completion=False, pretty_exceptions_enable=False,
+)
+
+ChannelMapOption = Annotated[
+    Path | None,
+    typer.Option("--channel-map", help="TOML mapping the rig's channel names and units onto the vocabulary."),
+]
+ResampleOption = Annotated[
+    float | None,
+    typer.Option("--resample", help="Interpolate all channels onto one time base at this rate (Hz).", metavar="HZ"),
+]
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(bench_app, name="bench")
+
+
+def _load_map(channel_map: Path | None):
+    if channel_map is None:
+        return None
+    from bench_data.channel_map import load_channel_map
+
+    return load_channel_map(channel_map)
+
+
+@bench_app.command("inspect")
+def inspect_command(
+    files: Annotated[list[Path], typer.Argument(help="Bench files, or folders of them (sidecars are skipped).")],
+    channel_map: ChannelMapOption = None,
+    resample: ResampleOption = None,
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Show each run's channels, units, rate, duration, min/max, metadata and validation verdict.
+
+    Exit code 2 (with one error line per bad file) when any file is unreadable or invalid.
+    """
+    from bench_data.inspection import expand, inspect_file
+
+    cmap = _load_map(channel_map)
+    paths, skipped = expand(files)
+    for sidecar in skipped:
+        info(f"skipping {sidecar} (sidecar of a bench file)")
+    if not paths:
+        raise BadInputError(" ".join(map(str, files)), "no bench files to inspect")
+    reports = [inspect_file(p, channel_map=cmap, resample=resample) for p in paths]
+    emit([r.to_dict() for r in reports], as_json, lambda _: [_render(r) for r in reports])
+    bad = [r for r in reports if not r.valid]
+    for report in bad:
+        stderr.print(f"[red]error:[/red] {report.problems[0]}", highlight=False)
+    if bad:
+        raise typer.Exit(2)
+
+
+def _render(report: Any) -> None:
+    from rich.table import Table
+
+    if not report.channels:
+        stdout.print(f"[bold]{report.file}[/bold]  [red]unreadable[/red]: {report.problems[0]}", highlight=False)
+        stdout.print()
+        return
+    rate = f"{report.sample_rate:.6g} Hz" if math.isfinite(report.sample_rate) else "? Hz"
+    title = f"{report.file}  ({report.format}, {report.samples} samples, {rate}, {report.duration:.6g} s)"
+    table = Table(title=title, title_justify="left", show_edge=False)
+    for column, justify in (("channel", "left"), ("unit", "left"), ("min", "right"), ("max", "right")):
+        table.add_column(column, justify=justify)  # type: ignore[arg-type]
+    for ch in report.channels:
+        table.add_row(ch.name, ch.unit, f"{ch.minimum:.6g}", f"{ch.maximum:.6g}")
+    stdout.print(table)
+    stdout.print(_metadata_line(report.metadata), highlight=False)
+    if report.valid:
+        stdout.print("verdict: [green]valid[/green]")
+    else:
+        more = f" (+{len(report.problems) - 1} more)" if len(report.problems) > 1 else ""
+        stdout.print(f"verdict: [red]invalid[/red]: {report.problems[0]}{more}", highlight=False)
+    stdout.print()
+
+
+def _metadata_line(meta: dict[str, Any]) -> str:
+    """The metadata in engineering units, empty fields left out."""
+    from bench_data.units import from_si
+
+    def number(key: str, unit: str, fmt: str = ".4g") -> str | None:
+        value = meta.get(key)
+        return None if value is None else f"{float(from_si(value, unit)):{fmt}} {unit}"
+
+    parts = {
+        "part": meta["part_number"], "serial": meta["serial_number"], "test": meta["test_id"],
+        "date": meta["date"],
+        "supply": f"{100 * meta['supply_fraction']:.4g} % of {number('nominal_supply_pressure', 'bar')}",
+        "load": f"{100 * meta['load_fraction']:.4g} % of stall",
+        "leakage setting": number("leakage_setting", "L/min"),
+        "oil": number("oil_temperature", "degC"),
+        "stimulus": meta["stimulus"],
+        "source": f"{meta['source_file']} (sha256 {meta['source_sha256'][:12]})" if meta["source_file"] else "",
+        "resampled": "yes" if meta["resampled"] else "",
+    }
+    parts.update({f"extra.{k}": str(v) for k, v in meta["extra"].items()})
+    return "metadata: " + "; ".join(f"{k} {v}" for k, v in parts.items() if v)
+
+
+@bench_app.command("convert")
+def convert_command(
+    source: Annotated[Path, typer.Argument(help="The bench file to read (any supported format).")],
+    target: Annotated[Path, typer.Argument(help="The file to write: .parquet, .csv, .mat (or .h5, .tdms, .mf4).")],
+    channel_map: ChannelMapOption = None,
+    resample: ResampleOption = None,
+    units: Annotated[str, typer.Option(help="si (exact) or eng (bar, mm, mA, degC) in the written file.")] = "si",
+    mat_version: Annotated[str, typer.Option(help="MAT file version: 5 or 7.3.")] = "5",
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Read, validate and write a run in another format (atomically: nothing is written on any error)."""
+    from bench_data.io import file_format, read_run, write_run
+
+    file_format(target)  # an unknown target type fails before any reading
+    if units not in ("si", "eng"):
+        raise BadInputError("--units", f"must be si or eng, got {units!r}")
+    if mat_version not in ("5", "7.3"):
+        raise BadInputError("--mat-version", f"must be 5 or 7.3, got {mat_version!r}")
+    run = read_run(source, channel_map=_load_map(channel_map), resample=resample)
+    write_run(run, target, units=units, mat_version=mat_version)
+    result = {"input": str(source), "output": str(target), "channels": run.names, "samples": len(run),
+              "sample_rate": run.sample_rate, "resampled": run.metadata.resampled}
+    emit(result, as_json, _render_convert)
+
+
+def _render_convert(result: dict[str, Any]) -> None:
+    info(f"wrote {result['output']} ({len(result['channels'])} channels, {result['samples']} samples)")
