@@ -26,7 +26,7 @@ ChannelMapOption = Annotated[
 ]
 ResampleOption = Annotated[
     float | None,
-    typer.Option("--resample", help="Interpolate all channels onto one time base at this rate (Hz).", metavar="HZ"),
+    typer.Option("--resample", help="Interpolate all channels onto one time base at this rate.", metavar="HZ"),
 ]
 
 
