@@ -1,0 +1,66 @@
+"""Compiling CasADi Functions to native code when a C compiler is present, with a pure-CasADi fallback.
+
+The function is written by `casadi.CodeGenerator` into a private temporary folder (never the working directory:
+the shell JIT leaves `tmp_casadi_compiler_shell*` files there, DESIGN.md), compiled with the system C compiler
+and loaded back with `casadi.external`. The folder lives as long as the process. Without a compiler, or when
+compilation fails, the original (virtual-machine) Function is returned, so results never depend on gcc.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+_SCRATCH: Path | None = None
+#: Set WORKBENCH_NO_JIT=1 to force the pure-CasADi path (tests of the fallback, debugging).
+_DISABLE_ENV = "WORKBENCH_NO_JIT"
+
+
+def c_compiler() -> str | None:
+    """Path of the C compiler used for code generation, or None (also None when WORKBENCH_NO_JIT is set)."""
+    if os.environ.get(_DISABLE_ENV):
+        return None
+    for name in (os.environ.get("CC", ""), "gcc", "cc", "clang"):
+        if name and (path := shutil.which(name)):
+            return path
+    return None
+
+
+def _scratch() -> Path:
+    global _SCRATCH
+    if _SCRATCH is None:
+        _SCRATCH = Path(tempfile.mkdtemp(prefix="workbench-codegen-"))
+        atexit.register(shutil.rmtree, _SCRATCH, True)
+    return _SCRATCH
+
+
+def compile_function(fn: ca.Function, *, opt_level: str = "-O2") -> tuple[ca.Function, bool]:
+    """(compiled Function, True) if a C compiler built it, else (`fn`, False). Same inputs and outputs."""
+    cc = c_compiler()
+    if cc is None:
+        return fn, False
+    folder = Path(tempfile.mkdtemp(prefix=f"{fn.name()}-", dir=_scratch()))
+    source = folder / f"{fn.name()}.c"
+    library = folder / f"{fn.name()}.so"
+    gen = ca.CodeGenerator(source.name, {"with_header": False})
+    gen.add(fn)
+    cwd = os.getcwd()
+    try:
+        os.chdir(folder)  # CodeGenerator.generate writes relative to the working directory
+        gen.generate()
+    finally:
+        os.chdir(cwd)
+    cmd = [cc, opt_level, "-fPIC", "-shared", "-o", str(library), str(source), "-lm"]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    except (OSError, subprocess.SubprocessError):
+        return fn, False
+    if done.returncode != 0 or not library.exists():
+        return fn, False
+    return ca.external(fn.name(), str(library)), True

@@ -1,0 +1,110 @@
+"""Input signals of a simulation: every model input as a piecewise-linear function of time, in SI units.
+
+Inputs are piecewise linear between knots (not zero-order hold): CVODES/IDAS stop with "error test failed
+repeatedly" when a zero-order-hold input steps on the stiff EHSA (DESIGN.md, CasADi issue #3189), so steps are
+smoothed here (`smooth_step`) and every integrator sees the same continuous signal. An input the caller does not
+set takes its default (`DEFAULT_INPUTS`), e.g. 345 bar supply and 40 degC oil.
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench_data.errors import BadInputError
+
+#: Default value (SI) of a model input nobody sets. Bench conditions of the seed (section 3.2): 345 bar supply
+#: (5000 psi nominal), tank return of a few bar, oil at about 40 degC, no load, by-pass restrictor closed.
+DEFAULT_INPUTS: dict[str, float] = {
+    "position_command": 0.0,  # m
+    "supply_pressure": 345e5,  # Pa, 5000 psi nominal (seed, section 2)
+    "return_pressure": 3e5,  # Pa, typical tank/return line back pressure (plausible estimate)
+    "load_force": 0.0,  # N, load actuator at tank pressure (seed, section 3.2)
+    "oil_temperature": 313.15,  # K, 40 degC (plausible bench oil temperature)
+    "restrictor_area": 0.0,  # m^2, by-pass restrictor closed (healthy bench)
+}
+
+#: Defaults by name pattern for inputs the table above does not list: mode-valve solenoids are energised (1) so
+#: the actuator is active; anything else defaults to 0.
+_DEFAULT_BY_SUBSTRING: tuple[tuple[str, float], ...] = (("solenoid", 1.0),)
+
+
+def default_input(name: str) -> float:
+    """SI default of a model input."""
+    if name in DEFAULT_INPUTS:
+        return DEFAULT_INPUTS[name]
+    for pattern, value in _DEFAULT_BY_SUBSTRING:
+        if pattern in name:
+            return value
+    return 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class InputSignals:
+    """Named inputs (SI) sampled at increasing knot times; linear interpolation between knots.
+
+    `values` maps input names to arrays of the same length as `time`; names not given take `default_input`.
+    Before the first knot and after the last one the signals are held constant.
+    """
+
+    time: np.ndarray
+    values: Mapping[str, np.ndarray]
+
+    def __post_init__(self) -> None:
+        t = np.array(self.time, dtype=float).reshape(-1)
+        if t.size < 2 or not np.all(np.diff(t) > 0):
+            raise BadInputError("inputs", "knot times must be at least two strictly increasing values")
+        vals = {}
+        for name, v in self.values.items():
+            arr = np.broadcast_to(np.asarray(v, dtype=float), t.shape).copy()
+            if not np.all(np.isfinite(arr)):
+                raise BadInputError(f"input {name}", "values must be finite")
+            arr.setflags(write=False)
+            vals[str(name)] = arr
+        t.setflags(write=False)
+        object.__setattr__(self, "time", t)
+        object.__setattr__(self, "values", types.MappingProxyType(vals))
+
+    @classmethod
+    def constant(cls, duration: float, **values: float) -> InputSignals:
+        """Inputs held constant for `duration` seconds."""
+        return cls(np.array([0.0, float(duration)]), {k: float(v) for k, v in values.items()})
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0])
+
+    def matrix(self, input_names: Sequence[str]) -> np.ndarray:
+        """(n_inputs, n_knots) array in the model's input order; unknown names are an error."""
+        unknown = sorted(set(self.values) - set(input_names))
+        if unknown:
+            has = ", ".join(input_names)
+            raise BadInputError(f"input {unknown[0]}", f"the model has no such input (has: {has})")
+        return np.vstack([
+            self.values[n] if n in self.values else np.full(self.time.shape, default_input(n)) for n in input_names
+        ])
+
+    def sample(self, t: np.ndarray, input_names: Sequence[str]) -> np.ndarray:
+        """(n_inputs, len(t)) values at times `t` (linear interpolation, held outside the knots)."""
+        m = self.matrix(input_names)
+        return np.vstack([np.interp(t, self.time, row) for row in m])
+
+    def initial(self, input_names: Sequence[str]) -> np.ndarray:
+        return self.matrix(input_names)[:, 0]
+
+
+def smooth_step(t: np.ndarray, t0: float, height: float, rise: float) -> np.ndarray:
+    """A step of `height` at `t0` with a raised-cosine edge of `rise` seconds (C1-continuous, no overshoot)."""
+    if rise <= 0:
+        return np.where(t >= t0, height, 0.0)
+    s = np.clip((np.asarray(t, dtype=float) - t0) / rise, 0.0, 1.0)
+    return height * 0.5 * (1.0 - np.cos(np.pi * s))
+
+
+def knot_grid(duration: float, spacing: float) -> np.ndarray:
+    """Uniform knots from 0 to `duration` inclusive, at most `spacing` apart."""
+    n = max(int(np.ceil(duration / spacing - 1e-9)), 1)
+    return np.linspace(0.0, duration, n + 1)

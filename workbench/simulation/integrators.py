@@ -1,0 +1,381 @@
+"""Integrators of the EHSA DAE on a user time grid with piecewise-linear inputs.
+
+Three CasADi paths and one scipy path share one input convention: every input is linear in time between the
+knots of `InputSignals` (`inputs.py`).
+
+- `run_sundials(..., method="idas")`: IDAS on the DAE (x, z) directly.
+- `run_sundials(..., method="cvodes")`: CVODES on the model's ODE form (z eliminated by a rootfinder).
+  Both integrate over the union of the knot and output times; on each interval the inputs are passed as
+  piecewise-constant controls (value, slope, start time) so the right-hand side sees u(t) = u_k + s_k (t - t_k),
+  continuous across knots: no zero-order-hold steps (DESIGN.md: cvodes/idas fail on those).
+- `run_fixed_step`: an L-stable SDIRK2 (or trapezoid / implicit Euler) step of the DAE with a fixed number of
+  Newton iterations, written in SX, compiled to C when a compiler is present (`compile.py`), chained over the
+  grid with `mapaccum`.
+- `run_scipy`: `scipy.integrate.solve_ivp` on the ODE form, right-hand side and Jacobian evaluated through
+  CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
+
+Every runner returns a `Trajectory` (x and z on the grid); `simulate.py` turns it into outputs.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from bench_data.errors import BadInputError, ComputationError
+from workbench.simulation.compile import compile_function
+from workbench.simulation.inputs import InputSignals
+
+SUNDIALS_METHODS = ("cvodes", "idas")
+FIXED_SCHEMES = ("sdirk2", "trapezoid", "euler")
+SCIPY_METHODS = ("Radau", "BDF", "LSODA")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """States (nx, N) and algebraic variables (nz, N) at the grid times (N,), with solver statistics."""
+
+    time: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    stats: Mapping[str, Any] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Shared pieces
+
+
+def integration_times(signals: InputSignals, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(times, index of each grid time in it): the union of knots and output times after grid[0]."""
+    t0 = grid[0]
+    knots = signals.time[(signals.time > t0) & (signals.time < grid[-1])]
+    times = np.union1d(knots, grid[1:])
+    # Merge times closer than 1 ns (rounding of two grids that should coincide) onto the output grid.
+    keep = np.concatenate([[True], np.diff(times) > 1e-9])
+    times = times[keep]
+    index = np.searchsorted(times, grid[1:] - 1e-9)
+    return times, index
+
+
+def interval_controls(signals: InputSignals, input_names, t_start: float, times: np.ndarray) -> np.ndarray:
+    """(2 nu + 1, len(times)) controls per interval ending at times[k]: value at its start, slope, start time."""
+    starts = np.concatenate([[t_start], times[:-1]])
+    u_start = signals.sample(starts, input_names)
+    u_end = signals.sample(times, input_names)
+    slope = (u_end - u_start) / (times - starts)
+    return np.vstack([u_start, slope, starts])
+
+
+def _linear_input(kind, nu: int):
+    """Symbols (t, controls) and the expression u(t) = u_k + s_k (t - t_k)."""
+    t = kind.sym("t")
+    uc = kind.sym("uc", 2 * nu + 1)
+    return t, uc, uc[:nu] + uc[nu:2 * nu] * (t - uc[2 * nu])
+
+
+def algebraic_solver(model) -> ca.Function | None:
+    """Function (z_guess, x, u, p) -> z solving alg = 0 by Newton, or None when the model has no z."""
+    nz = model.z.numel()
+    if nz == 0:
+        return None
+    g = ca.Function("g_alg", [model.z, model.x, model.u, model.p], [model.alg])
+    return ca.rootfinder("z_of_x", "newton", g, {"abstol": 1e-14, "max_iter": 50, "error_on_fail": False})
+
+
+def ode_rhs(model) -> ca.Function:
+    """Function (x, u, p) -> dx/dt of the ODE form (z eliminated), SX when the model has no z."""
+    if model.z.numel() == 0:
+        return ca.Function("rhs", [model.x, model.u, model.p], [model.ode])
+    d = model.ode_form()
+    f = ca.Function("ode_form", [d["x"], d["p"]], [d["ode"]])
+    x = ca.MX.sym("x", model.x.numel())
+    u = ca.MX.sym("u", model.u.numel())
+    p = ca.MX.sym("p", model.p.numel())
+    return ca.Function("rhs", [x, u, p], [f(x, ca.vertcat(p, u))])
+
+
+def solve_z_on_grid(model, x: np.ndarray, u: np.ndarray, pvals: np.ndarray, z0: np.ndarray) -> np.ndarray:
+    """z at every column of x (states) and u (inputs), each solved from alg = 0 starting at z0."""
+    solver = algebraic_solver(model)
+    if solver is None:
+        return np.zeros((0, x.shape[1]))
+    n = x.shape[1]
+    guess = np.repeat(np.asarray(z0, dtype=float).reshape(-1, 1), n, axis=1)
+    return np.array(solver.map(n)(guess, x, u, pvals))
+
+
+def _error_line(err: Exception) -> str:
+    """The informative line of a CasADi/SUNDIALS error (its last non-empty line, without source locations)."""
+    lines = [re.sub(r"\s*\[?\.\.\./casadi/\S+\]?", "", line).strip() for line in str(err).splitlines()]
+    lines = [line for line in lines if line]
+    return lines[-1] if lines else type(err).__name__
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# SUNDIALS: CVODES and IDAS
+
+
+def sundials_integrator(model, method: str, t0: float, times: np.ndarray, opts: dict) -> ca.Function:
+    """CasADi integrator over `times` with inputs as (value, slope, start) controls per interval."""
+    if method not in SUNDIALS_METHODS:
+        raise BadInputError("--method", f"unknown integrator {method!r}")
+    nu = model.u.numel()
+    if method == "idas" and model.z.numel() > 0:
+        t, uc, u_of_t = _linear_input(ca.SX, nu)
+        dae = {"t": t, "x": model.x, "z": model.z, "p": model.p, "u": uc,
+               "ode": ca.substitute(model.ode, model.u, u_of_t), "alg": ca.substitute(model.alg, model.u, u_of_t)}
+    else:
+        rhs = ode_rhs(model)
+        kind = ca.SX if model.z.numel() == 0 else ca.MX
+        t, uc, u_of_t = _linear_input(kind, nu)
+        x = kind.sym("x", model.x.numel())
+        p = kind.sym("p", model.p.numel())
+        dae = {"t": t, "x": x, "p": p, "u": uc, "ode": rhs(x, u_of_t, p)}
+    return ca.integrator("ehsa_" + method, method, dae, float(t0), list(map(float, times)), opts)
+
+
+def run_sundials(
+    model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
+    *, method: str = "cvodes", rtol: float = 1e-6, atol: float = 1e-9, max_num_steps: int = 100_000,
+    max_step: float | None = None,
+) -> Trajectory:
+    """Integrate with CVODES (ODE form) or IDAS (DAE) and return x, z on `grid`."""
+    times, index = integration_times(signals, grid)
+    opts: dict[str, Any] = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps}
+    if max_step:
+        opts["max_step_size"] = max_step
+    if method == "idas":
+        opts["calc_ic"] = True
+    wall = time.perf_counter()
+    integ = sundials_integrator(model, method, grid[0], times, opts)
+    build = time.perf_counter() - wall
+    controls = interval_controls(signals, model.input_names, grid[0], times)
+    try:
+        out = integ(x0=x0, z0=z0, p=pvals, u=controls)
+    except RuntimeError as err:
+        raise ComputationError(f"{method} failed: {_error_line(err)}") from None
+    xf = np.array(out["xf"]).reshape(len(x0), -1)
+    x = np.hstack([np.reshape(x0, (-1, 1)), xf[:, index]])
+    if method == "idas" and model.z.numel() > 0:
+        zf = np.array(out["zf"]).reshape(model.z.numel(), -1)
+        z = np.hstack([np.reshape(z0, (-1, 1)), zf[:, index]])
+    else:
+        z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0)
+    stats = {k: v for k, v in integ.stats().items() if isinstance(v, (int, float, str, bool))}
+    stats.update(build_time_s=build, rtol=rtol, atol=atol, n_intervals=len(times))
+    return Trajectory(grid, x, z, stats)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Fixed-step implicit Runge-Kutta (diagonally implicit), compiled and chained with mapaccum
+
+_GAMMA = 1.0 - 1.0 / np.sqrt(2.0)
+#: Butcher tableaus (A, c) of stiffly accurate DIRK schemes: the last stage is the step's result.
+_TABLEAUS = {
+    # Alexander's SDIRK2: L-stable, order 2 (Hairer & Wanner, Solving ODEs II, IV.6).
+    "sdirk2": (((_GAMMA, 0.0), (1.0 - _GAMMA, _GAMMA)), (_GAMMA, 1.0)),
+    # Trapezoid as an ESDIRK (first stage explicit): A-stable but not L-stable, order 2.
+    "trapezoid": (((0.0, 0.0), (0.5, 0.5)), (0.0, 1.0)),
+    # Implicit Euler: L-stable, order 1.
+    "euler": (((1.0,),), (1.0,)),
+}
+
+
+def _equilibrated_solve(J: ca.SX, r: ca.SX) -> ca.SX:
+    """J^-1 r with rows and columns of J scaled to unit max-norm first.
+
+    The EHSA Jacobian mixes metres, pascals and m^3/s (condition number ~1e21 here); CasADi's symbolic SX solve
+    does not pivot, and without equilibration the Newton step is garbage. After it the condition is ~1e2.
+    """
+    n = J.size1()
+    row = ca.vertcat(*(ca.mmax(ca.fabs(J[i, :])) for i in range(n)))
+    Jr = J / ca.repmat(row, 1, n)
+    col = ca.vertcat(*(ca.mmax(ca.fabs(Jr[:, j])) for j in range(n)))
+    Js = Jr / ca.repmat(col.T, n, 1)
+    return ca.solve(Js, r / row) / col
+
+
+def dirk_step(model, h: float, scheme: str = "sdirk2", newton_iterations: int = 3) -> ca.Function:
+    """SX Function (xz0, u0, u1, p) -> (xz1, newton_update): one step of `h` seconds.
+
+    Inputs are linear over the step (u0 at its start, u1 at its end). Each implicit stage solves its stage
+    equations and alg = 0 together by `newton_iterations` full Newton iterations from the previous stage; the
+    second output is the relative size of the last Newton correction (a convergence diagnostic).
+    """
+    if scheme not in _TABLEAUS:
+        raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
+    A, c = _TABLEAUS[scheme]
+    nx, nz, nu = model.x.numel(), model.z.numel(), model.u.numel()
+    xz0 = ca.SX.sym("xz0", nx + nz)
+    u0, u1 = ca.SX.sym("u0", nu), ca.SX.sym("u1", nu)
+    p = model.p
+    x0 = xz0[:nx]
+    w = xz0
+    slopes: list[ca.SX] = []
+    last_update = ca.SX(0)
+    for i, ci in enumerate(c):
+        ui = u0 + ci * (u1 - u0)
+        known = x0 + h * sum((A[i][j] * slopes[j] for j in range(i)), ca.SX.zeros(nx))
+        if A[i][i] == 0.0:  # explicit stage: the step's start
+            slopes.append(model.f_ode(x0, xz0[nx:], ui, p))
+            continue
+        wi = ca.SX.sym(f"w{i}", nx + nz)
+        f_i = model.f_ode(wi[:nx], wi[nx:], ui, p)
+        resid = ca.vertcat(wi[:nx] - known - h * A[i][i] * f_i, model.f_alg(wi[:nx], wi[nx:], ui, p))
+        newton = wi - _equilibrated_solve(ca.jacobian(resid, wi), resid)
+        for _ in range(newton_iterations):
+            w_next = ca.substitute(newton, wi, w)
+            last_update = ca.mmax(ca.fabs(w_next - w) / (ca.fabs(w_next) + 1e-6))
+            w = w_next
+        slopes.append(model.f_ode(w[:nx], w[nx:], ui, p))
+    return ca.Function("ehsa_dirk_step", [xz0, u0, u1, p], [w, last_update])
+
+
+def fixed_step_simulator(
+    model, h: float, substeps: int, n_samples: int, scheme: str = "sdirk2", newton_iterations: int = 3,
+    compile_c: bool = True,
+) -> tuple[ca.Function, dict[str, Any]]:
+    """Function (xz0, U, p) -> (XZ, update) over `n_samples` output intervals of `substeps` steps of `h` each.
+
+    U is (nu * (substeps + 1), n_samples): the inputs at the substep boundaries of each output interval.
+    XZ is (nx + nz, n_samples), the state at the end of each interval.
+    """
+    key = (id(model), h, scheme, newton_iterations, compile_c)
+    if key not in _STEP_CACHE:
+        wall = time.perf_counter()
+        step = dirk_step(model, h, scheme, newton_iterations)
+        compiled = False
+        if compile_c:
+            step, compiled = compile_function(step)
+        _STEP_CACHE[key] = (model, step, {"compiled": compiled, "build_time_s": time.perf_counter() - wall})
+    _, step, info = _STEP_CACHE[key]
+    nu = model.u.numel()
+    xz_in = ca.MX.sym("xz", model.x.numel() + model.z.numel())
+    U = ca.MX.sym("U", nu * (substeps + 1))
+    p = ca.MX.sym("p", model.p.numel())
+    xz, upd = xz_in, ca.MX(0)
+    for k in range(substeps):
+        xz, d = step(xz, U[k * nu:(k + 1) * nu], U[(k + 1) * nu:(k + 2) * nu], p)
+        upd = ca.fmax(upd, d)
+    sample = ca.Function("ehsa_sample", [xz_in, U, p], [xz, upd])
+    return sample.mapaccum("ehsa_fixed", n_samples), info
+
+
+_STEP_CACHE: dict[tuple, tuple] = {}
+
+
+def run_fixed_step(
+    model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
+    *, step: float = 2.5e-4, scheme: str = "sdirk2", newton_iterations: int = 3, compile_c: bool = True,
+) -> Trajectory:
+    """Fixed-step implicit integration on a uniform `grid`; the step is shrunk to divide the grid spacing."""
+    dt = np.diff(grid)
+    if not np.allclose(dt, dt[0], rtol=1e-9, atol=1e-12):
+        raise BadInputError("grid", "the fixed-step method needs a uniform output grid")
+    substeps = max(int(np.ceil(dt[0] / step - 1e-9)), 1)
+    h = float(dt[0] / substeps)
+    sim, info = fixed_step_simulator(model, h, substeps, len(grid) - 1, scheme, newton_iterations, compile_c)
+    nu = model.u.numel()
+    t_sub = grid[0] + h * np.arange((len(grid) - 1) * substeps + 1)
+    u_sub = signals.sample(t_sub, model.input_names)  # (nu, K*m + 1)
+    cols = [u_sub[:, k::substeps][:, : len(grid) - 1] for k in range(substeps + 1)]
+    U = np.vstack(cols)  # rows: substep boundary k of each interval, stacked nu at a time
+    assert U.shape == (nu * (substeps + 1), len(grid) - 1)
+    xz0 = np.concatenate([x0, z0])
+    wall = time.perf_counter()
+    XZ, upd = sim(xz0, U, pvals)
+    run = time.perf_counter() - wall
+    XZ = np.hstack([xz0.reshape(-1, 1), np.array(XZ)])
+    upd = np.array(upd).ravel()
+    if not np.all(np.isfinite(XZ)):
+        bad = int(np.argmax(~np.all(np.isfinite(XZ), axis=0)))
+        raise ComputationError(f"fixed-step {scheme} diverged at t = {grid[bad]:.6g} s (try a smaller step)")
+    nx = model.x.numel()
+    stats = {**info, "scheme": scheme, "step_s": h, "newton_iterations": newton_iterations,
+             "max_newton_update": float(upd.max()) if upd.size else 0.0, "integration_time_s": run}
+    return Trajectory(grid, XZ[:nx], XZ[nx:], stats)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# scipy.integrate.solve_ivp on the same model, through CasADi Functions
+
+
+class ScipyRHS:
+    """Right-hand side and Jacobian of the ODE form for `solve_ivp`, evaluated through `Function.buffer()`.
+
+    A plain `f(DM)` call costs ~80 us (DESIGN.md); the buffer interface writes into preallocated numpy arrays.
+    """
+
+    def __init__(self, model, pvals: np.ndarray, signals: InputSignals):
+        rhs = ode_rhs(model)
+        x, u, p = (ca.MX.sym(n, s.numel()) for n, s in (("x", model.x), ("u", model.u), ("p", model.p)))
+        f = rhs(x, u, p)
+        self._f = ca.Function("f", [x, u, p], [f])
+        self._j = ca.Function("j", [x, u, p], [ca.densify(ca.jacobian(f, x))])
+        self._signals = signals
+        self._names = model.input_names
+        self._knots = signals.time
+        self._U = signals.matrix(model.input_names)
+        self._p = np.ascontiguousarray(pvals, dtype=float)
+        nx = model.x.numel()
+        self._fb, self._ftrigger = self._f.buffer()
+        self._jb, self._jtrigger = self._j.buffer()
+        self._xbuf = np.zeros(nx)
+        self._ubuf = np.zeros(model.u.numel())
+        self._fout = np.zeros(nx)
+        self._jout = np.zeros((nx, nx), order="F")
+        for buf in (self._fb, self._jb):
+            buf.set_arg(0, memoryview(self._xbuf))
+            buf.set_arg(1, memoryview(self._ubuf))
+            buf.set_arg(2, memoryview(self._p))
+        self._fb.set_res(0, memoryview(self._fout))
+        self._jb.set_res(0, memoryview(self._jout.reshape(-1, order="F")))
+        self.nfev = 0
+        self.njev = 0
+
+    def _set(self, t: float, x: np.ndarray) -> None:
+        self._xbuf[:] = x
+        k = int(np.clip(np.searchsorted(self._knots, t, side="right") - 1, 0, len(self._knots) - 2))
+        a = (t - self._knots[k]) / (self._knots[k + 1] - self._knots[k])
+        a = min(max(a, 0.0), 1.0)
+        self._ubuf[:] = self._U[:, k] + a * (self._U[:, k + 1] - self._U[:, k])
+
+    def fun(self, t: float, x: np.ndarray) -> np.ndarray:
+        self._set(t, x)
+        self._ftrigger()
+        self.nfev += 1
+        return self._fout.copy()
+
+    def jac(self, t: float, x: np.ndarray) -> np.ndarray:
+        self._set(t, x)
+        self._jtrigger()
+        self.njev += 1
+        return self._jout.copy()
+
+
+def run_scipy(
+    model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
+    *, method: str = "Radau", rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
+) -> Trajectory:
+    """`scipy.integrate.solve_ivp` with the model's right-hand side and Jacobian through CasADi."""
+    from scipy.integrate import solve_ivp
+
+    if method not in SCIPY_METHODS:
+        raise BadInputError("--method", f"unknown scipy method {method!r}")
+    rhs = ScipyRHS(model, pvals, signals)
+    wall = time.perf_counter()
+    sol = solve_ivp(rhs.fun, (grid[0], grid[-1]), x0, method=method, t_eval=grid, rtol=rtol, atol=atol,
+                    jac=rhs.jac, max_step=np.inf)
+    run = time.perf_counter() - wall
+    if not sol.success:
+        raise ComputationError(f"solve_ivp {method} failed: {sol.message}")
+    z = solve_z_on_grid(model, sol.y, signals.sample(grid, model.input_names), pvals, z0)
+    stats = {"nfev": rhs.nfev, "njev": rhs.njev, "nlu": int(sol.nlu), "integration_time_s": run,
+             "rtol": rtol}
+    return Trajectory(grid, sol.y, z, stats)

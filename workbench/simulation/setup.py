@@ -1,0 +1,87 @@
+"""From command-line words to a model, a parameter set and a scenario (shared by `workbench simulate` and scripts).
+
+Values carry their units ("345 bar", "2 L/min", "0.3 mm", "10s"); a bare number is SI. Unknown names and bad
+values raise `BadInputError` naming the flag and the key.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from collections.abc import Iterable
+from pathlib import Path
+
+from bench_data.errors import BadInputError
+
+_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def parse_value(text: str, si_unit: str, where: str) -> float:
+    """'345 bar' / '0.3mm' / '10s' / '2e-3' -> float in `si_unit` (a bare number is already SI)."""
+    from workbench.model.parameters import parse_quantity
+
+    m = _NUMBER_UNIT.match(str(text))
+    if not m:
+        raise BadInputError(where, f"expected '<number> <unit>', got {text!r}")
+    number, unit = m.groups()
+    return parse_quantity(f"{number} {unit}" if unit else number, si_unit, where)
+
+
+@functools.cache
+def default_model():
+    """The full two-actuator EHSA model with the default configuration (built once per process)."""
+    from workbench.model.ehsa import ModelConfig, build_model
+
+    return build_model(ModelConfig())
+
+
+def _split(item: str, flag: str) -> tuple[str, str]:
+    name, sep, value = item.partition("=")
+    if not sep or not name.strip() or not value.strip():
+        raise BadInputError(flag, f"expected NAME=VALUE, got {item!r}")
+    return name.strip(), value.strip()
+
+
+def fault_parameter(name: str, base) -> str:
+    """The parameter behind a fault name: 'magnet', 'fault_magnet', 'leakage'/'h_leak' (seal gap of EHSA A)."""
+    from workbench.model.parameters import FAULT_NAMES
+
+    aliases = {"leakage": "h_leak", "internal_leakage": "h_leak", "h_leak": "h_leak"}
+    for candidate in (aliases.get(name), name, f"fault_{name}"):
+        if candidate and (candidate in FAULT_NAMES or candidate == "h_leak") and candidate in base:
+            return candidate
+    known = ", ".join(sorted({n.removeprefix("fault_") for n in FAULT_NAMES} | {"leakage"}))
+    raise BadInputError(f"--fault {name}", f"unknown fault (known: {known})")
+
+
+def parameters_from_cli(
+    params: Iterable[str] = (), faults: Iterable[str] = (), params_file: str | Path | None = None, base=None,
+):
+    """A ParameterSet: `base` (nominal) <- `params_file` (TOML) <- `--param NAME=VALUE` <- `--fault NAME=SEV`."""
+    from workbench.model.parameters import ParameterSet
+
+    pset = base if base is not None else ParameterSet.nominal()
+    if params_file is not None:
+        pset = ParameterSet.from_toml(params_file, base=pset)
+    updates: dict[str, float] = {}
+    for item in params:
+        name, text = _split(item, "--param")
+        if name not in pset:
+            raise BadInputError(f"--param {name}", "unknown parameter")
+        updates[name] = parse_value(text, pset.spec(name).unit, f"--param {name}")
+    for item in faults:
+        name, text = _split(item, "--fault")
+        target = fault_parameter(name, pset)
+        updates[target] = parse_value(text, pset.spec(target).unit, f"--fault {name}")
+    try:
+        return pset.replace(updates)
+    except BadInputError as err:
+        raise BadInputError(f"--param {err.where}", err.what) from None
+
+
+def half_stroke(params, default: float = 0.025) -> float:
+    """Half stroke (m) of the actuator, to size the built-in scenarios; `default` if the table has none."""
+    for name in ("stroke_half", "half_stroke"):
+        if name in params:
+            return float(params[name])
+    return default

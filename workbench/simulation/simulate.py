@@ -1,0 +1,186 @@
+"""`simulate`: one EHSA run from a parameter set and a scenario (or input signals) to outputs on a time grid.
+
+The outputs are the model's outputs (the `BenchRun` channels plus internal signals such as leak flow, friction
+force and chamber flows), in SI units, sampled on the user grid (default: `rate` Hz from 0 to the scenario's end).
+"""
+
+from __future__ import annotations
+
+import time
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bench_data.errors import BadInputError
+from workbench.simulation.inputs import InputSignals
+from workbench.simulation.integrators import (
+    FIXED_SCHEMES,
+    SCIPY_METHODS,
+    SUNDIALS_METHODS,
+    Trajectory,
+    run_fixed_step,
+    run_scipy,
+    run_sundials,
+)
+from workbench.simulation.scenarios import Scenario
+
+#: Integration methods `simulate` accepts: CasADi SUNDIALS, the fixed-step implicit scheme, and scipy's stiff
+#: solvers (scipy-radau, scipy-bdf, scipy-lsoda) for cross-checks.
+METHODS = (*SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_METHODS))
+
+
+def _freeze(a: Any) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Outputs (SI) and states of one simulation on `time`, the method used and its statistics."""
+
+    time: np.ndarray
+    outputs: Mapping[str, np.ndarray]
+    states: Mapping[str, np.ndarray]
+    method: str
+    stats: Mapping[str, Any] = field(default_factory=dict)
+    output_units: Mapping[str, str] = field(default_factory=dict)
+    algebraic: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time", _freeze(self.time))
+        for name in ("outputs", "states", "algebraic"):
+            frozen = {k: _freeze(v) for k, v in getattr(self, name).items()}
+            object.__setattr__(self, name, types.MappingProxyType(frozen))
+        object.__setattr__(self, "stats", types.MappingProxyType(dict(self.stats)))
+        object.__setattr__(self, "output_units", types.MappingProxyType(dict(self.output_units)))
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        if name in self.outputs:
+            return self.outputs[name]
+        if name in self.states:
+            return self.states[name]
+        raise KeyError(f"no output or state {name!r}")
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0])
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second of the integration."""
+        wall = self.stats.get("wall_time_s", float("nan"))
+        return self.duration / wall if wall and wall > 0 else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dict (arrays as lists)."""
+        return {
+            "method": self.method, "stats": dict(self.stats), "time": self.time.tolist(),
+            "outputs": {k: v.tolist() for k, v in self.outputs.items()},
+            "states": {k: v.tolist() for k, v in self.states.items()},
+            "output_units": dict(self.output_units),
+        }
+
+    def to_bench_run(self, metadata: Any = None):
+        """The bench channels of this run as a `bench_data.BenchRun` (internal signals are left out)."""
+        from bench_data.channels import CHANNELS
+        from bench_data.run import BenchRun, RunMetadata
+
+        channels = {"time": self.time}
+        channels.update({n: v for n, v in self.outputs.items() if n in CHANNELS and n != "time"})
+        if metadata is None:
+            metadata = RunMetadata(stimulus="simulation", sample_rate=_rate(self.time))
+        elif isinstance(metadata, Mapping):
+            metadata = RunMetadata(**metadata)
+        return BenchRun(channels, metadata)
+
+
+def _rate(t: np.ndarray) -> float:
+    return float(1.0 / np.median(np.diff(t))) if len(t) > 1 else float("nan")
+
+
+def _param_values(model, params) -> np.ndarray:
+    values = np.asarray(getattr(params, "values", params), dtype=float).reshape(-1)
+    if values.size != model.p.numel():
+        raise BadInputError("parameters", f"{values.size} values given, the model has {model.p.numel()}")
+    return values
+
+
+def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
+    """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
+    if not rate > 0:
+        raise BadInputError("--rate", "must be positive")
+    n = max(int(round(duration * rate)), 1)
+    return t0 + np.arange(n + 1) / rate
+
+
+def simulate(
+    model,
+    params,
+    scenario_or_inputs: Scenario | InputSignals,
+    *,
+    method: str = "cvodes",
+    rtol: float = 1e-6,
+    atol: float | None = None,
+    grid: np.ndarray | None = None,
+    rate: float = 1000.0,
+    step: float = 2.5e-4,
+    scheme: str = "sdirk2",
+    newton_iterations: int = 3,
+    compile_c: bool = True,
+    initial: tuple[np.ndarray, np.ndarray] | None = None,
+) -> SimulationResult:
+    """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
+
+    method: "cvodes" (ODE form), "idas" (DAE), "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
+    "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default rtol * 1e-3) apply to the variable-step
+    methods. `grid` (s) overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
+    `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
+    """
+    if method not in METHODS:
+        raise BadInputError("--method", f"unknown method {method!r} (use {', '.join(METHODS)})")
+    if scheme not in FIXED_SCHEMES:
+        raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
+    signals = scenario_or_inputs.inputs() if isinstance(scenario_or_inputs, Scenario) else scenario_or_inputs
+    pvals = _param_values(model, params)
+    grid = make_grid(signals.duration, rate, float(signals.time[0])) if grid is None else np.asarray(grid, float)
+    if grid.ndim != 1 or grid.size < 2 or np.any(np.diff(grid) <= 0):
+        raise BadInputError("grid", "must be at least two strictly increasing times")
+    u0 = signals.sample(grid[:1], model.input_names)[:, 0]
+    x0, z0 = initial if initial is not None else model.initial_state(params, u0)
+    x0, z0 = np.asarray(x0, float).ravel(), np.asarray(z0, float).ravel()
+    atol = rtol * 1e-3 if atol is None else atol
+    wall = time.perf_counter()
+    traj = _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton_iterations,
+                      compile_c)
+    wall = time.perf_counter() - wall
+    return result_from_trajectory(model, pvals, signals, traj, method, {"wall_time_s": wall})
+
+
+def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton, compile_c
+               ) -> Trajectory:
+    if method in SUNDIALS_METHODS:
+        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=rtol, atol=atol)
+    if method == "fixed":
+        return run_fixed_step(model, pvals, signals, grid, x0, z0, step=step, scheme=scheme,
+                              newton_iterations=newton, compile_c=compile_c)
+    scipy_method = {m.lower(): m for m in SCIPY_METHODS}[method.removeprefix("scipy-")]
+    return run_scipy(model, pvals, signals, grid, x0, z0, method=scipy_method, rtol=rtol, atol=atol)
+
+
+def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory, method: str,
+                           extra_stats: Mapping[str, Any]) -> SimulationResult:
+    """Evaluate the model outputs along a trajectory and wrap everything in a `SimulationResult`."""
+    n = traj.time.size
+    u = signals.sample(traj.time, model.input_names)
+    y = np.array(model.f_out.map(n)(traj.x, traj.z, u, pvals)).reshape(len(model.output_names), n)
+    outputs = dict(zip(model.output_names, y, strict=True))
+    states = dict(zip(model.state_names, traj.x, strict=True))
+    algebraic = dict(zip(model.alg_names, traj.z, strict=True))
+    units = dict(zip(model.output_names, model.output_units, strict=True))
+    return SimulationResult(traj.time, outputs, states, method, {**traj.stats, **extra_stats}, units, algebraic)
