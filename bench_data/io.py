@@ -160,7 +160,7 @@ def assemble(raw: RawFile, where: str, cmap: ChannelMap | None, resample: float 
         if not channels:
             continue
         for name, ch in channels.items():
-            if name in seen:
+            if name in seen and name != "time":  # every time base has its own time
                 raise BadInputError(f"{where}: channel {name}", f"appears twice ({seen[name]} and {ch.origin})")
             seen[name] = ch.origin
         bases.append((group.name, channels))
@@ -269,7 +269,7 @@ def _one_time_base(
     bases: list[tuple[str, dict[str, _Channel]]], where: str, resample: float | None
 ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     times = [chs["time"].values for _, chs in bases]
-    rates = {name or "file": measured_sample_rate(chs["time"].values) for name, chs in bases}
+    rates = {name or "file": float(f"{measured_sample_rate(chs['time'].values):.9g}") for name, chs in bases}
     same = all(len(t) == len(times[0]) and np.array_equal(t, times[0]) for t in times[1:])
     if resample is None:
         if not same:

@@ -126,8 +126,15 @@ def write(run: BenchRun, path: Path, units: str, version: str = "5") -> None:
         import scipy.io
 
         scipy.io.savemat(str(path), variables, do_compression=True, oned_as="column")
+        _fix_v5_header(path)
     else:
         _write_v73(path, variables)
+
+
+def _fix_v5_header(path: Path) -> None:
+    """Replace scipy's header text (it holds the creation time) so the same run gives the same bytes."""
+    with open(path, "r+b") as fh:
+        fh.write(b"MATLAB 5.0 MAT-file, Platform: posix, Created by: bench_data".ljust(116, b" "))
 
 
 def _write_v73(path: Path, variables: dict[str, Any]) -> None:

@@ -4,6 +4,7 @@ the exact metadata as JSON in the header comment (inside MDF's `<HDcomment><TX>`
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 from bench_data.errors import BadInputError
@@ -85,8 +86,22 @@ def write(run: BenchRun, path: Path, units: str) -> None:
     mdf = asammdf.MDF(version="4.10")
     try:
         mdf.header.comment = f"{METADATA_KEY}:{metadata_json(run)}"
+        mdf.header.start_time = _start_time(run.metadata.date)  # not "now": the same run gives the same bytes
         if signals:
             mdf.append(signals, comment="run")
-        mdf.save(str(path), overwrite=True)
+        options = {}
+        if "add_history_block" in inspect.signature(mdf.save).parameters:  # asammdf >= 8 (it stamps the time)
+            options["add_history_block"] = False
+        mdf.save(str(path), overwrite=True, **options)
     finally:
         mdf.close()
+
+
+def _start_time(date: str):
+    from datetime import UTC, datetime
+
+    try:
+        start = datetime.fromisoformat(date)
+    except ValueError:
+        return datetime(1980, 1, 1, tzinfo=UTC)
+    return start if start.tzinfo else start.replace(tzinfo=UTC)

@@ -1,0 +1,1 @@
+"""Sample bench files and the script that makes them (`make_samples.py`)."""
