@@ -1,0 +1,293 @@
+"""Requirements: read from TOML, evaluated against result summaries as PASS, FAIL or OPEN.
+
+A requirement names its value by one or more paths into result summaries (`reports.paths`), an aggregate over
+the values found, a comparison and a limit. A requirement whose value is not present in the folders given is
+OPEN: not shown, so not passed. The file format is in `reports/SCHEMAS.md`; the default set is
+`reports/requirements_default.toml`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from bench_data.checksums import sha256_file
+from bench_data.errors import BadInputError
+from reports.folders import Folder
+from reports.model import MISSING, RequirementResult, Verdict
+from reports.paths import MISSING_VALUE, Hit, SummaryPath, parse_path
+from reports.paths import resolve as resolve_path
+from reports.units import as_number, fmt
+
+DEFAULT_REQUIREMENTS = Path(__file__).with_name("requirements_default.toml")
+
+Compare = Literal[">=", ">", "<=", "<", "==", "within"]
+
+
+class RequirementSpec(BaseModel):
+    """One `[[requirement]]` table of the TOML file."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    id: str = Field(min_length=1)
+    text: str = Field(min_length=1)
+    source: str | list[str]
+    compare: Compare
+    aggregate: Literal["min", "max", "all"] = "all"
+    limit: float | bool | str | list[float] | None = None
+    band: list[str] | None = None
+    uncertainty: list[str] | None = None
+    unit: str = ""
+
+    @field_validator("source")
+    @classmethod
+    def _non_empty(cls, value: str | list[str]) -> str | list[str]:
+        if not value:
+            raise ValueError("must name at least one path")
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> RequirementSpec:
+        if self.compare == "within":
+            if self.band is None and not (isinstance(self.limit, list) and len(self.limit) == 2):
+                raise ValueError("'within' needs limit = [low, high] or band = [low_field, high_field]")
+            if self.band is not None and len(self.band) != 2:
+                raise ValueError("band must name two fields [low_field, high_field]")
+            if self.aggregate != "all":
+                raise ValueError("'within' takes aggregate = \"all\"")
+        elif self.compare == "==":
+            if self.limit is None or isinstance(self.limit, list):
+                raise ValueError("'==' needs a single limit")
+            if self.aggregate != "all":
+                raise ValueError("'==' takes aggregate = \"all\"")
+        elif isinstance(self.limit, bool) or not isinstance(self.limit, int | float):
+            raise ValueError(f"'{self.compare}' needs a numeric limit")
+        if self.uncertainty is not None and len(self.uncertainty) not in (1, 2):
+            raise ValueError("uncertainty names one field (±) or two fields (low, high)")
+        return self
+
+    @property
+    def sources(self) -> list[str]:
+        return [self.source] if isinstance(self.source, str) else list(self.source)
+
+
+class DocumentInfo(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    id: str = "—"
+    title: str = "Requirements"
+    revision: str = "—"
+
+
+class RequirementsFile(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    document: DocumentInfo = DocumentInfo()
+    requirement: list[RequirementSpec] = Field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RequirementSet:
+    path: Path
+    sha256: str
+    info: DocumentInfo
+    specs: tuple[RequirementSpec, ...]
+    paths: dict[str, tuple[SummaryPath, ...]]  # requirement id -> parsed sources
+
+
+def _first_error(err: ValidationError, data: dict[str, Any]) -> str:
+    """One line from pydantic's first error, naming the requirement by its id where possible."""
+    first = err.errors()[0]
+    loc = list(first["loc"])
+    where = ".".join(str(p) for p in loc)
+    if len(loc) >= 2 and loc[0] == "requirement" and isinstance(loc[1], int):
+        try:
+            ident = data["requirement"][loc[1]].get("id")
+        except (KeyError, IndexError, AttributeError):
+            ident = None
+        rest = ".".join(str(p) for p in loc[2:])
+        name = f"requirement '{ident}'" if ident else f"requirement #{loc[1] + 1}"
+        where = f"{name}{(' key ' + repr(rest)) if rest else ''}"
+    message = first["msg"].removeprefix("Value error, ")
+    return f"{where}: {message}" if where else message
+
+
+def load_requirements(path: str | Path = DEFAULT_REQUIREMENTS) -> RequirementSet:
+    """Read and check a requirements TOML file (`BadInputError` naming the file and requirement if bad)."""
+    path = Path(path)
+    if not path.is_file():
+        raise BadInputError(path, "no such requirements file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise BadInputError(path, "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as err:
+        raise BadInputError(path, f"malformed TOML: {err}") from None
+    try:
+        parsed = RequirementsFile.model_validate(data)
+    except ValidationError as err:
+        raise BadInputError(path, _first_error(err, data)) from None
+    if not parsed.requirement:
+        raise BadInputError(path, "no [[requirement]] defined")
+    seen: set[str] = set()
+    paths: dict[str, tuple[SummaryPath, ...]] = {}
+    for spec in parsed.requirement:
+        if spec.id in seen:
+            raise BadInputError(path, f"requirement id '{spec.id}' defined twice")
+        seen.add(spec.id)
+        paths[spec.id] = tuple(parse_path(s, f"{path}: requirement '{spec.id}'") for s in spec.sources)
+    return RequirementSet(path, sha256_file(path), parsed.document, tuple(parsed.requirement), paths)
+
+
+# ---------------------------------------------------------------------------------------------- evaluation
+
+
+@dataclass(frozen=True)
+class _Item:
+    """One value of a requirement, checked: ok is None when the value (or its band) is not present."""
+
+    label: str
+    value: Any
+    ok: bool | None
+    margin: float | None
+    low: float | None = None
+    high: float | None = None
+    hit: Hit | None = None
+
+
+def _bounds(spec: RequirementSpec, hit: Hit) -> tuple[float | None, float | None]:
+    if spec.band is None:
+        low, high = spec.limit  # type: ignore[misc]
+        return float(low), float(high)
+    parent = hit.parent or {}
+    return as_number(parent.get(spec.band[0])), as_number(parent.get(spec.band[1]))
+
+
+def _check(spec: RequirementSpec, hit: Hit) -> _Item:
+    if spec.compare == "==":
+        present = hit.value is not MISSING_VALUE and hit.value is not None
+        return _Item(hit.label, hit.value, (hit.value == spec.limit) if present else None, None, hit=hit)
+    value = as_number(hit.value)
+    if value is None:
+        return _Item(hit.label, None, None, None, hit=hit)
+    if spec.compare == "within":
+        low, high = _bounds(spec, hit)
+        if low is None or high is None or not high > low:
+            return _Item(hit.label, value, None, None, low, high, hit)
+        half = (high - low) / 2
+        margin = 100 * min(value - low, high - value) / half  # per cent of the half band
+        return _Item(hit.label, value, low <= value <= high, margin, low, high, hit)
+    limit = float(spec.limit)  # type: ignore[arg-type]
+    margin = value - limit if spec.compare in (">=", ">") else limit - value
+    ok = {">=": margin >= 0, ">": margin > 0, "<=": margin >= 0, "<": margin > 0}[spec.compare]
+    if math.isinf(value):
+        margin = math.inf if ok else -math.inf
+    return _Item(hit.label, value, ok, margin, hit=hit)
+
+
+def _aggregate(spec: RequirementSpec, items: list[_Item]) -> tuple[Verdict, _Item | None]:
+    """The verdict and the item shown: the aggregate value, or the worst item for `all`."""
+    present = [i for i in items if i.ok is not None]
+    missing = len(present) < len(items)
+    if not present:
+        return "OPEN", None
+    if spec.aggregate == "all":
+        failing = [i for i in present if not i.ok]
+        worst = failing[0] if failing and spec.compare == "==" else min(
+            present, key=lambda i: (i.ok, i.margin if i.margin is not None else math.inf)
+        )
+        if failing:
+            return "FAIL", worst
+        return ("OPEN" if missing else "PASS"), worst
+    pick = min if spec.aggregate == "min" else max
+    chosen = pick(present, key=lambda i: i.value)
+    if not missing:
+        return ("PASS" if chosen.ok else "FAIL"), chosen
+    # Values not present could only push the aggregate further in its direction (lower for min, higher for
+    # max): that settles a failure of `>=` on a minimum, but leaves a pass open (and the reverse for `<=`).
+    further_hurts = (spec.aggregate == "min") == (spec.compare in (">=", ">"))
+    if chosen.ok:
+        return ("OPEN" if further_hurts else "PASS"), chosen
+    return ("FAIL" if further_hurts else "OPEN"), chosen
+
+
+def _with_unit(text: str, unit: str) -> str:
+    return f"{text} {unit}" if unit and text != MISSING else text
+
+
+def _uncertainty(spec: RequirementSpec, item: _Item | None, unit: str) -> str:
+    if spec.uncertainty is None or item is None or item.hit is None or item.hit.parent is None:
+        return MISSING
+    fields = [item.hit.parent.get(name) for name in spec.uncertainty]
+    if any(as_number(f) is None for f in fields):
+        return MISSING
+    if len(fields) == 1:
+        return _with_unit(f"± {fmt(fields[0])}", unit)
+    return _with_unit(f"95 % CI [{fmt(fields[0])}, {fmt(fields[1])}]", unit)
+
+
+def _limit_text(spec: RequirementSpec, item: _Item | None, unit: str) -> str:
+    if spec.compare == "within":
+        if spec.band is None:
+            low, high = spec.limit  # type: ignore[misc]
+        elif item is not None and item.low is not None:
+            low, high = item.low, item.high
+        else:
+            return "within " + " .. ".join(spec.band)
+        return _with_unit(f"[{fmt(low)}, {fmt(high)}]", unit)
+    if spec.compare == "==":
+        return f"= {fmt(spec.limit)}"
+    return _with_unit(f"{spec.compare.replace('>=', '≥').replace('<=', '≤')} {fmt(spec.limit)}", unit)
+
+
+def evaluate_one(
+    spec: RequirementSpec, paths: Sequence[SummaryPath], folders: Sequence[Folder]
+) -> RequirementResult:
+    kinds = sorted({p.kind for p in paths})
+    available = [f for f in folders if f.kind in kinds]
+    source = "; ".join(str(p) for p in paths)
+    if not available:
+        note = f"no {' or '.join(repr(k) for k in kinds)} result folder given"
+        return RequirementResult(spec.id, spec.text, _limit_text(spec, None, spec.unit), MISSING, MISSING,
+                                 MISSING, "OPEN", source, note)
+    hits = [
+        hit
+        for p in paths
+        for hit in resolve_path(p, [(f.name, f.summary) for f in folders if f.kind == p.kind])
+    ]
+    items = [_check(spec, hit) for hit in hits]
+    verdict, shown = _aggregate(spec, items)
+    parent_unit = (shown.hit.parent or {}).get("unit", "") if shown and shown.hit else ""
+    unit = spec.unit or (parent_unit if isinstance(parent_unit, str) else "")
+    not_present = sum(1 for i in items if i.ok is None)
+    if shown is None:
+        value, margin = MISSING, MISSING
+    else:
+        value = _with_unit(fmt(shown.value), unit) + (f" ({shown.label})" if shown.label else "")
+        margin_unit = "% of half band" if spec.compare == "within" else unit
+        margin = MISSING if shown.margin is None else _with_unit(
+            ("+" if shown.margin >= 0 else "") + fmt(shown.margin, 3), margin_unit
+        )
+    notes = []
+    if not hits:
+        notes.append("no value found")
+    elif not_present:
+        notes.append(f"{not_present} of {len(items)} values not present")
+    if spec.aggregate != "all" or len(items) > 1:
+        notes.append(f"{spec.aggregate} of {len(items)} values" if spec.aggregate != "all"
+                     else f"worst of {len(items)} values")
+    return RequirementResult(
+        spec.id, spec.text, _limit_text(spec, shown, unit), value, margin, _uncertainty(spec, shown, unit),
+        verdict, source, "; ".join(notes),
+    )
+
+
+def evaluate(requirements: RequirementSet, folders: Sequence[Folder]) -> tuple[RequirementResult, ...]:
+    """Evaluate every requirement against the result folders, in the file's order."""
+    return tuple(evaluate_one(spec, requirements.paths[spec.id], folders) for spec in requirements.specs)

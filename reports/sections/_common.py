@@ -1,0 +1,96 @@
+"""Helpers the section builders share (not a section kind: the leading underscore keeps it out of the registry)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from reports.folders import Folder
+from reports.model import MISSING, Block, Figure, Heading, Table
+from reports.units import fmt
+
+
+def flatten(obj: Any, prefix: str = "") -> list[tuple[str, str]]:
+    """Nested configuration as sorted (dotted key, value) rows; lists of scalars stay on one row."""
+    if isinstance(obj, Mapping):
+        if not obj and prefix:
+            return [(prefix, "{}")]
+        rows: list[tuple[str, str]] = []
+        for key in sorted(obj, key=str):
+            rows.extend(flatten(obj[key], f"{prefix}.{key}" if prefix else str(key)))
+        return rows
+    if isinstance(obj, list) and any(isinstance(v, Mapping | list) for v in obj):
+        rows = []
+        for i, value in enumerate(obj):
+            rows.extend(flatten(value, f"{prefix}[{i}]"))
+        return rows
+    if isinstance(obj, list):
+        return [(prefix, ", ".join(fmt(v) for v in obj) or "[]")]
+    return [(prefix, fmt(obj) if not isinstance(obj, str) else (obj or MISSING))]
+
+
+def kv_table(caption: str, pairs: Iterable[tuple[str, Any]], *, head: tuple[str, str] = ("Item", "Value"),
+             mono_values: bool = False, size: str = "normal") -> Table:
+    rows = tuple((str(k), v if isinstance(v, str) else fmt(v)) for k, v in pairs)
+    return Table(caption, head, rows, widths=(1, 2), mono=(1,) if mono_values else (), size=size)
+
+
+def folder_heading(folder: Folder, folders: Sequence[Folder], level: int = 2) -> list[Block]:
+    """A sub-heading naming the folder, only when a section covers more than one."""
+    return [Heading(f"Result folder {folder.name}", level)] if len(folders) > 1 else []
+
+
+def caption_from_stem(stem: str) -> str:
+    return stem.replace("_", " ").replace("-", " ").strip().capitalize()
+
+
+def folder_figures(folder: Folder, *, skip: Iterable[str] = (), width: str = "85%") -> list[Figure]:
+    """The folder's figures: those its summary lists under `figures` (with captions), else every SVG/PNG."""
+    listed = folder.summary.get("figures")
+    skip = set(skip)
+    out = []
+    if isinstance(listed, list) and listed:
+        entries = [(e.get("file"), e.get("caption")) for e in listed if isinstance(e, dict)]
+    else:
+        entries = [(stem, None) for stem in folder.figure_stems()]
+    for stem, caption in entries:
+        if not isinstance(stem, str) or stem in skip:
+            continue
+        path = folder.figure(stem)
+        if path is not None:
+            text = caption if isinstance(caption, str) and caption else caption_from_stem(stem)
+            out.append(Figure(f"{text} ({folder.name})", path, width))
+    return out
+
+
+def listing_text(obj: Any) -> str:
+    return json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False)
+
+
+def number_rows(summary: Mapping[str, Any], skip: Iterable[str] = ("kind",)) -> list[tuple[str, str]]:
+    """Headline numbers of a summary (scalars, one level of nested objects), for a generic table."""
+    skip = set(skip)
+    rows = []
+    for key in sorted(summary):
+        value = summary[key]
+        if key in skip:
+            continue
+        if isinstance(value, Mapping):
+            rows.extend(
+                (f"{key}.{k}", fmt(v)) for k, v in sorted(value.items())
+                if isinstance(v, int | float | str | bool) or v is None
+            )
+        elif isinstance(value, int | float | str | bool) or value is None:
+            rows.append((key, fmt(value)))
+    return rows
+
+
+def run_id(run: dict[str, Any]) -> str:
+    """The run's test id, else its id in a fit summary, else its file name."""
+    md = run.get("metadata") or {}
+    ident = md.get("test_id") or run.get("id") or run.get("run")
+    if ident:
+        return str(ident)
+    return Path(str(run["file"])).name if run.get("file") else MISSING

@@ -1,0 +1,158 @@
+"""Calibration (`fit` folders): parameters with intervals, tolerance band and identifiability, correlation map,
+validation table, leakage check, fit overlays and the solver log."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from reports.context import Context
+from reports.folders import Folder
+from reports.model import MISSING, Block, Listing, Paragraph, Section, Table
+from reports.sections._common import folder_figures, folder_heading, kv_table
+from reports.units import as_number, fmt, fmt_si
+
+KIND = "calibration"
+ORDER = 60
+FOLDER_KINDS = ("fit",)
+
+SOLVER_LOG_LINES = 60  # the tail of the solver log shown in the document (the whole log is in the folder)
+
+
+def in_band(param: dict[str, Any]) -> str:
+    """PASS/FAIL of the estimate against its tolerance band, "—" when either is not known."""
+    value, low, high = (as_number(param.get(k)) for k in ("estimate", "tolerance_low", "tolerance_high"))
+    if value is None or low is None or high is None:
+        return MISSING
+    return "PASS" if low <= value <= high else "FAIL"
+
+
+def _interval(low: Any, high: Any) -> str:
+    if as_number(low) is None or as_number(high) is None:
+        return MISSING
+    return f"[{fmt(low)}, {fmt(high)}]"
+
+
+def parameter_table(folder: Folder) -> Table | None:
+    params = [p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)]
+    if not params:
+        return None
+    rows = tuple(
+        (str(p.get("name", MISSING)), str(p.get("unit") or MISSING), fmt(p.get("nominal")), fmt(p.get("estimate")),
+         _interval(p.get("ci95_low"), p.get("ci95_high")),
+         _interval(p.get("tolerance_low"), p.get("tolerance_high")),
+         fmt(p.get("identifiable")) if isinstance(p.get("identifiable"), bool) else MISSING, in_band(p))
+        for p in params
+    )
+    return Table(f"Calibrated parameters of {folder.name} (SI units)",
+                 ("Parameter", "Unit", "Nominal", "Estimate", "95 % interval", "Tolerance band", "Identifiable",
+                  "In band"), rows, widths=(1.5, 0.9, 0.9, 0.9, 1.5, 1.5, 0.7, 0.6), mono=(0,),
+                 verdict_column=7, size="tiny")
+
+
+def correlation_table(folder: Folder) -> Table | None:
+    """The correlation matrix (Parquet: one column per parameter, rows in the same order) as a heat map."""
+    name = folder.summary.get("correlation") or "correlation.parquet"
+    path = folder.file(str(name))
+    if path is None:
+        return None
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    names = [c for c in table.column_names if c not in ("parameter", "name")]
+    matrix = [table.column(c).to_pylist() for c in names]  # column-major
+    size = len(names)
+    labels = [f"P{i}" for i in range(1, size + 1)]
+    rows, shades = [], []
+    for i in range(size):
+        values = [as_number(matrix[j][i]) if i < len(matrix[j]) else None for j in range(size)]
+        rows.append((f"{labels[i]} {names[i]}", *(MISSING if v is None else f"{v:.2f}".replace("-", "−")
+                                                  for v in values)))
+        shades.append((None, *values))
+    return Table(f"Parameter correlation matrix of {folder.name}", ("Parameter", *labels), tuple(rows),
+                 widths=(2.2, *([1] * size)), shades=tuple(shades), mono=(0,), size="tiny")
+
+
+def validation_table(folder: Folder) -> Table | None:
+    entries = [v for v in folder.summary.get("validation") or [] if isinstance(v, dict)]
+    if not entries:
+        return None
+    channels: list[str] = []
+    for entry in entries:
+        for ch in entry.get("fit") or {}:
+            if ch not in channels:
+                channels.append(ch)
+    rows = tuple(
+        (str(entry.get("run", MISSING)), *(fmt((entry.get("fit") or {}).get(ch), 4) for ch in channels))
+        for entry in entries
+    )
+    return Table(f"Validation on held-out runs of {folder.name}: NRMSE fit per channel (%)",
+                 ("Run", *channels), rows, mono=(0,), size="small")
+
+
+def runs_table(folder: Folder) -> Table | None:
+    runs = [r for r in folder.summary.get("runs") or [] if isinstance(r, dict)]
+    if not runs:
+        return None
+    rows = tuple((str(r.get("id", MISSING)), str(r.get("role", MISSING)), str(r.get("reason") or ""))
+                 for r in runs)
+    return Table(f"Runs used by {folder.name}", ("Run", "Role", "Remark"), rows, widths=(1.4, 0.8, 3), mono=(0,),
+                 size="small")
+
+
+def leakage_table(folder: Folder) -> Table | None:
+    entries = [e for e in folder.summary.get("leakage") or [] if isinstance(e, dict)]
+    if not entries:
+        return None
+    rows = tuple(
+        (str(e.get("run", MISSING)), fmt_si(e.get("estimated_flow_270bar"), "m^3/s"),
+         fmt_si(e.get("flowmeter"), "m^3/s"), fmt(e.get("leak_coefficient")))
+        for e in entries
+    )
+    return Table(f"Leakage at 270 bar pressure drop, {folder.name}: estimate vs flowmeter",
+                 ("Run", "Estimated", "Flowmeter", "Leak coefficient (SI)"), rows, mono=(0,), size="small")
+
+
+def solver_blocks(folder: Folder) -> list[Block]:
+    blocks: list[Block] = []
+    solver = folder.summary.get("solver")
+    if isinstance(solver, dict) and solver:
+        pairs = [(k, (", ".join(map(str, v)) or "none") if isinstance(v, list) else v)
+                 for k, v in sorted(solver.items())]
+        blocks.append(kv_table(f"Solver outcome of {folder.name}", pairs, size="small"))
+    ident = folder.summary.get("identifiability")
+    if isinstance(ident, dict) and ident:
+        blocks.append(kv_table(f"Identifiability of {folder.name}", sorted(ident.items()), size="small"))
+    log = folder.file(str(folder.summary.get("solver_log") or "solver.log"))
+    if log is not None:
+        lines = log.read_text(encoding="utf-8", errors="replace").splitlines()
+        shown = lines[-SOLVER_LOG_LINES:]
+        blocks.append(Listing("\n".join(shown), f"Solver log of {folder.name} ({log.name}, last {len(shown)} of "
+                                                f"{len(lines)} lines)"))
+    return blocks
+
+
+def _intro(folder: Folder) -> Paragraph:
+    params = [p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)]
+    identifiable = sum(1 for p in params if p.get("identifiable") is True)
+    status = (folder.summary.get("solver") or {}).get("status", MISSING) if isinstance(
+        folder.summary.get("solver"), dict) else MISSING
+    return Paragraph(
+        f"{len(params)} parameter(s) estimated, {identifiable} identifiable from the runs used; solver status: "
+        f"{status}. Intervals are 95 % confidence intervals; the tolerance band is the production tolerance the "
+        "estimate was bounded by.")
+
+
+def build(ctx: Context) -> Section | None:
+    folders = ctx.of_kind(*FOLDER_KINDS)
+    if not folders:
+        return None
+    blocks: list[Block] = []
+    for folder in folders:
+        blocks += folder_heading(folder, folders)
+        blocks.append(_intro(folder))
+        tables = (parameter_table(folder), runs_table(folder), correlation_table(folder), validation_table(folder),
+                  leakage_table(folder))
+        blocks += [t for t in tables if t is not None]
+        blocks += folder_figures(folder)
+        blocks += solver_blocks(folder)
+    return Section(KIND, "Calibration", tuple(blocks))

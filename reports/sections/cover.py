@@ -1,0 +1,25 @@
+"""Cover page: title, document number, revision, date, programme, item (part and serial number)."""
+
+from __future__ import annotations
+
+from reports.context import Context
+from reports.model import Section
+
+KIND = "cover"
+ORDER = 0
+
+
+def build(ctx: Context) -> Section:
+    part, serial = ctx.unit_identity()
+    meta = ctx.meta
+    return Section(KIND, "Cover", part="front", data={
+        "title": meta.title,
+        "doc_number": meta.doc_number,
+        "revision": meta.revision,
+        "date": ctx.date.isoformat(),
+        "programme": meta.programme,
+        "part_number": part,
+        "serial_number": serial,
+        "classification": meta.classification,
+        "kinds": sorted({f.kind for f in ctx.folders}),
+    })
