@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
-from workbench.simulation.compile import compile_function
+from workbench.simulation.compile import c_compiler, compile_function
 from workbench.simulation.inputs import InputSignals
 
 SUNDIALS_METHODS = ("cvodes", "idas")
@@ -246,6 +246,7 @@ def fixed_step_simulator(
     U is (nu * (substeps + 1), n_samples): the inputs at the substep boundaries of each output interval.
     XZ is (nx + nz, n_samples), the state at the end of each interval.
     """
+    compile_c = compile_c and c_compiler() is not None
     key = (id(model), h, scheme, newton_iterations, compile_c)
     if key not in _STEP_CACHE:
         wall = time.perf_counter()

@@ -1,0 +1,62 @@
+"""`workbench simulate`: the result folder it writes; bad input refused with one line, exit 2, nothing written."""
+
+import json
+
+import pyarrow.parquet as pq
+import pytest
+
+from workbench.cli import main
+
+
+def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_path, capsys):
+    out = tmp_path / "sim"
+    rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rate", "500", "--method", "idas",
+               "--param", "stroke_half=40 mm",
+               "--fault", "magnet=0.1", "--out", str(out), "--json"])
+    assert rc == 0
+    printed = json.loads(capsys.readouterr().out)
+    for name in ("manifest.json", "summary.json", "signals.parquet", "states.parquet", "response.svg",
+                 "response.png"):
+        assert (out / name).is_file(), name
+    table = pq.read_table(out / "signals.parquet")
+    assert table.num_rows == 26  # 0.05 s at 500 Hz, both ends
+    for channel in ("time", "position_command", "rod_position", "spool_position", "p1", "p2", "leak_flow"):
+        assert channel in table.column_names
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kind"] == "simulate" and summary["method"] == "idas"
+    assert summary["duration_s"] == pytest.approx(0.05)
+    assert summary["max_p1_bar"] == pytest.approx(printed["max_p1_bar"])
+    assert summary["units"]["p1"] == "Pa"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["parameter_values"]["fault_magnet"] == pytest.approx(0.1)
+
+
+def test_bad_scenario_file_is_one_line_exit_2_and_no_folder(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[segment]]\ntype = "sine"\namplitude_mm = 1\nfrequncy_hz = 2\nduration_s = 1\n')
+    out = tmp_path / "never"
+    rc = main(["simulate", "--scenario", str(bad), "--out", str(out)])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.strip() == f"error: {bad}: key segment[0].frequncy_hz: unknown key"
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["bad.toml"]
+
+
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (["--param", "no_such=3"], "error: --param no_such: unknown parameter"),
+        (["--param", "stroke_half"], "error: --param: expected NAME=VALUE, got 'stroke_half'"),
+        (["--fault", "gremlins=0.5"], "error: --fault gremlins: unknown fault (known: "),
+        (["--duration", "ten"], "error: --duration: expected '<number> <unit>', got 'ten'"),
+        (["--method", "euler"], "error: --method: unknown method 'euler'"),
+    ],
+)
+def test_bad_flags_are_one_line_and_exit_2(tmp_path, capsys, args, line):
+    out = tmp_path / "never"
+    rc = main(["simulate", "--scenario", "step", "--out", str(out), *args])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(line) and "\n" not in err
+    assert not out.exists()
