@@ -62,7 +62,7 @@ def _attachments(folders: Sequence[Folder], requirements: RequirementSet) -> tup
         (f"manifest-{i:02d}-{f.name}.json", f.path / MANIFEST, f"manifest of result folder {f.name} ({f.kind})")
         for i, f in enumerate(folders, 1)
     ]
-    files.append((f"requirements-{requirements.path.stem}.toml", requirements.path,
+    files.append(("requirements.toml", requirements.path,
                   f"requirements {requirements.info.id} revision {requirements.info.revision}"))
     return tuple(files)
 
