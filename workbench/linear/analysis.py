@@ -1,0 +1,194 @@
+"""The linear analysis of one operating point, sweeps over operating points, and the seed's leakage feature.
+
+At each point: trim, valve coefficients (Kq, Kc, Kp), the system pressure gain with the rod blocked (leakage
+included), the hydraulic mode (omega_h, zeta_h, stiffness), closed-loop poles and zeros, gain and phase
+margins and the -3 dB bandwidth (python-control's `stability_margins`, `bandwidth`, `poles`, `zeros`), and the
+leakage feature f_HALeak = RMS(spool position) / RMS(delta p) of the seed's Table 1 evaluated on the linear
+model for a slow command (the seed computes it only below a rod-speed threshold).
+
+Why the feature rises with leakage: under a load the chambers must hold delta_p = F / A whatever the leak, so
+the valve has to pass the leak flow at that pressure and the loop opens the spool by about Q_leak / Kq; the
+spool RMS grows with the leak while the delta-p RMS stays put (seed sec. 4.1). The pressure gain with the rod
+blocked, Kq / (Kc + C_leak), falls as the leak conductance C_leak grows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import control as ct
+import numpy as np
+
+from bench_data.errors import ComputationError
+from workbench.linear import roles, transfer
+from workbench.linear.spec import LPM, OperatingPoint, SweepSpec
+from workbench.linear.trim import TrimPoint, trim
+from workbench.linear.valve import hydraulic_mode, valve_coefficients
+
+# The feature's slow command: a 0.5 mm, 0.2 Hz sine (peak rod speed ~0.6 mm/s), below any plausible low-speed
+# threshold of the seed's feature (the seed gives no number; plausible estimate).
+FEATURE_AMPLITUDE = 0.5e-3  # m
+FEATURE_FREQUENCY = 0.2  # Hz
+
+
+@dataclass(frozen=True)
+class PointSummary:
+    """Headline numbers of one operating point (SI unless the name says otherwise); serialises to JSON."""
+
+    operating_point: dict
+    Kq: float  # m^2/s
+    Kc: float  # m^3/(s Pa)
+    Kp: float  # Pa/m, valve pressure sensitivity Kq/Kc
+    Kp_system: float  # Pa/m, DC gain spool -> delta p with the rod blocked (leakage included)
+    omega_h: float  # rad/s
+    zeta_h: float
+    hydraulic_stiffness: float  # N/m
+    moving_mass: float  # kg
+    gain_margin_db: float | None
+    phase_margin_deg: float | None
+    phase_crossover_hz: float | None  # where the loop phase is -180 deg (gain margin read there)
+    gain_crossover_hz: float | None  # where |L| = 1 (phase margin read there)
+    bandwidth_hz: float | None  # -3 dB of command -> rod position
+    leak_feature: float  # m/Pa, f_HALeak = RMS(x_spool)/RMS(delta p) at low speed
+    spool_position: float  # m at trim
+    delta_p: float  # Pa at trim
+    load_force: float  # N
+    stall_force: float  # N
+    seal_gap: float | None  # m
+    closed_loop_poles: list  # [[re, im], ...] rad/s
+    closed_loop_zeros: list
+    trim_residual: float
+    frozen_states: list
+    notes: list = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class PointAnalysis:
+    summary: PointSummary
+    trim: TrimPoint
+    systems: dict  # name -> control.StateSpace
+
+
+def _finite_or_none(value: float, transform=lambda v: v) -> float | None:
+    return float(transform(value)) if value is not None and np.isfinite(value) and value > 0 else None
+
+
+def margins(loop: ct.StateSpace) -> dict[str, float | None]:
+    """Gain and phase margins and their frequencies (python-control's `stability_margins`)."""
+    gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
+    return {
+        "gain_margin_db": _finite_or_none(gm, lambda v: 20.0 * math.log10(v)),
+        "phase_margin_deg": float(pm) if np.isfinite(pm) else None,
+        "phase_crossover_hz": _finite_or_none(wpc, lambda v: v / (2 * math.pi)),
+        "gain_crossover_hz": _finite_or_none(wgc, lambda v: v / (2 * math.pi)),
+    }
+
+
+def _pairs(values: np.ndarray) -> list[list[float]]:
+    return [[float(v.real), float(v.imag)] for v in np.sort_complex(np.asarray(values, complex))]
+
+
+def leak_feature(
+    model: Any, tp: TrimPoint, amplitude: float = FEATURE_AMPLITUDE, frequency: float = FEATURE_FREQUENCY
+) -> float:
+    """f_HALeak = RMS(spool position) / RMS(delta p) over one period of a slow sine command at `tp`.
+
+    Each signal is its trim value plus the linear response: RMS = sqrt(mean^2 + (|G(jw)| a)^2 / 2), with G
+    from python-control's `frequency_response` of the closed loop command -> (spool position, delta p).
+    """
+    omega = 2 * math.pi * frequency
+    out = []
+    for role in ("spool_position", "delta_p"):
+        g = ct.frequency_response(transfer.closed_loop(model, tp, role), [omega])
+        mean = float(tp.x[roles.state(model, "spool_position")]) if role == "spool_position" else float(
+            tp.x[roles.state(model, "p1")] - tp.x[roles.state(model, "p2")]
+        )
+        out.append(math.sqrt(mean**2 + 0.5 * (abs(complex(np.ravel(g.complex)[0])) * amplitude) ** 2))
+    return out[0] / out[1]
+
+
+def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoint | None = None) -> PointAnalysis:
+    """Trim at `op` and compute every headline number (see `PointSummary`)."""
+    tp = trim(model, params, op, guess=guess)
+    vc = valve_coefficients(model, tp)
+    mode = hydraulic_mode(model, tp)
+    systems = {
+        "closed_loop": transfer.closed_loop(model, tp),
+        "loop": transfer.loop_transfer(model, tp),
+        "spool_to_delta_p_blocked": transfer.spool_to_delta_p_blocked(model, tp),
+        "spool_to_rod_velocity": transfer.spool_to_rod_velocity(model, tp),
+        "current_to_spool": transfer.current_to_spool(model, tp),
+        "load_compliance": transfer.load_compliance(model, tp),
+    }
+    T = systems["closed_loop"]
+    bandwidth = ct.bandwidth(T)
+    summary = PointSummary(
+        operating_point=op.describe(), Kq=vc.Kq, Kc=vc.Kc, Kp=vc.Kp,
+        Kp_system=float(np.real(ct.dcgain(systems["spool_to_delta_p_blocked"]))),  # see system_pressure_gain
+        omega_h=mode.omega_h, zeta_h=mode.zeta_h, hydraulic_stiffness=float(mode.stiffness),
+        moving_mass=mode.mass, **margins(systems["loop"]),
+        bandwidth_hz=_finite_or_none(bandwidth, lambda v: v / (2 * math.pi)),
+        leak_feature=leak_feature(model, tp), spool_position=vc.spool_position, delta_p=vc.load_pressure,
+        load_force=tp.load_force, stall_force=tp.stall_force, seal_gap=tp.seal_gap,
+        closed_loop_poles=_pairs(T.poles()), closed_loop_zeros=_pairs(T.zeros()),
+        trim_residual=tp.residual, frozen_states=list(tp.frozen), notes=list(tp.notes),
+    )
+    return PointAnalysis(summary, tp, systems)
+
+
+def sweep(model: Any, params: Any, base: OperatingPoint, spec: SweepSpec) -> list[PointAnalysis]:
+    """`analyze_point` at every value of `spec`, each trim started from the previous one."""
+    results: list[PointAnalysis] = []
+    for op in spec.points(base):
+        guess = results[-1].trim if results else None
+        try:
+            results.append(analyze_point(model, params, op, guess=guess))
+        except ComputationError:
+            if guess is None:
+                raise
+            results.append(analyze_point(model, params, op))  # a cold start may still find it
+    return results
+
+
+def pressure_gain_sensitivity(values: np.ndarray, kp_system: np.ndarray) -> np.ndarray:
+    """d Kp_system / d(swept value) along a sweep (second-order finite differences, `numpy.gradient`)."""
+    return np.gradient(np.asarray(kp_system, float), np.asarray(values, float))
+
+
+def system_pressure_gain(model: Any, params: Any, op: OperatingPoint) -> float:
+    """Kp_system (Pa/m): DC gain spool -> delta p with the rod blocked, trimmed at `op`."""
+    return float(np.real(ct.dcgain(transfer.spool_to_delta_p_blocked(model, trim(model, params, op)))))
+
+
+def pressure_gain_leak_sensitivity(
+    model: Any, params: Any, op: OperatingPoint, step: float = 0.05 * LPM
+) -> float:
+    """d Kp_system / d Q_leak(270 bar) at `op` ((Pa/m) per m^3/s): central difference of two trims, one-sided
+    at zero leakage."""
+    q = op.leak_flow or 0.0
+    lo, hi = (q - step, q + step) if q >= step else (q, q + step)
+    kp = [system_pressure_gain(model, params, op.replace(leak_flow=v, seal_gap=None)) for v in (lo, hi)]
+    return (kp[1] - kp[0]) / (hi - lo)
+
+
+def nonlinear_step(
+    model: Any, tp: TrimPoint, step: float, times: np.ndarray, output: str = "rod_position"
+) -> np.ndarray:
+    """Deviation of `output` from trim after a position-command step of `step` (m), by integrating the
+    nonlinear DAE with CasADi's IDAS from the trim point (the reference for the linear step response)."""
+    k_cmd = roles.input_(model, "position_command")
+    k_out = list(model.output_names).index(output)
+    u = tp.u.copy()
+    u[k_cmd] += step
+    pu = ca.vertcat(model.p, model.u)
+    dae = {"x": model.x, "z": model.z, "p": pu, "ode": model.ode, "alg": model.alg}
+    opts = {"abstol": 1e-12, "reltol": 1e-9, "max_num_steps": 200000}
+    sim = ca.integrator("step", "idas", dae, 0.0, np.asarray(times, float), opts)
+    res = sim(x0=tp.x, z0=tp.z, p=np.r_[tp.p, u])
+    out = ca.Function("h", [model.x, model.z, model.u, model.p], [model.y[k_out]])
+    xs, zs = np.array(res["xf"].full()), np.array(res["zf"].full())
+    y = np.array([float(out(xs[:, i], zs[:, i], u, tp.p)) for i in range(xs.shape[1])])
+    return y - float(out(tp.x, tp.z, tp.u, tp.p))

@@ -1,0 +1,87 @@
+"""Valve coefficients and the hydraulic mode at a trim point.
+
+Merritt's linearised valve ("Hydraulic Control Systems", 1967, sec. 5.2): with the load flow
+QL = (Q1 - Q2)/2 (Q1 into chamber 1, Q2 into chamber 2) and the load pressure pL = p1 - p2,
+
+    dQL = Kq dxs - Kc dpL,   Kq = dQL/dxs (flow gain),   Kc = -dQL/dpL (flow-pressure coefficient),
+    Kp = Kq / Kc (pressure sensitivity).
+
+They are taken from the model's own metering-flow outputs by differentiating them with respect to the spool
+position and the chamber pressures (the algebraic variables eliminated, other states held), with the pressure
+perturbation split as dp1 = +dpL/2, dp2 = -dpL/2. For an under-lapped critically symmetric valve at null they
+are Kq0 = 2 Cd w sqrt(Ps/rho), Kc0 = Cd w U / sqrt(rho Ps), Kp0 = 2 Ps / U (Merritt eqs. 5-53..5-55).
+
+The hydraulic mode is the rod mass on the oil springs of both chambers. From the Jacobian:
+omega_h^2 = -sum_i A[v, p_i] A[p_i, v] (= beta (A1^2/V1 + A2^2/V2) / m for the textbook cylinder), and the
+stiffness K_h = m omega_h^2 with m = -1 / B[v, load]. The damping zeta_h is that of the pole of the
+spool -> rod-velocity transfer function nearest omega_h (python-control's `damp`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from bench_data.errors import ComputationError
+from workbench.linear import roles, transfer
+from workbench.linear.linearize import DAE, jacobian_matrices, reduce
+
+
+@dataclass(frozen=True)
+class ValveCoefficients:
+    Kq: float  # m^2/s, flow gain dQL/dxs
+    Kc: float  # m^3/(s Pa), flow-pressure coefficient -dQL/dpL
+    Kp: float  # Pa/m, pressure sensitivity Kq/Kc
+    spool_position: float  # m, at trim
+    load_pressure: float  # Pa, p1 - p2 at trim
+
+
+@dataclass(frozen=True)
+class HydraulicMode:
+    omega_h: float  # rad/s, undamped natural frequency of the rod on the oil springs
+    zeta_h: float  # damping ratio of the nearest pole of spool -> rod velocity
+    stiffness: float  # N/m, hydraulic stiffness m omega_h^2
+    mass: float  # kg, moving mass seen by the load force
+
+
+def _linear_full(model: Any, tp: Any) -> tuple[DAE, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    reduced, point = reduce(DAE.of(model), tp.point, hold={n: None for n in tp.frozen})
+    return (reduced, *jacobian_matrices(reduced, point))
+
+
+def valve_coefficients(model: Any, tp: Any) -> ValveCoefficients:
+    """Kq, Kc, Kp of the main stage at the trim point `tp`."""
+    dae, _, _, C, _ = _linear_full(model, tp)
+    iq1, iq2 = roles.output(model, "metering_flow_1"), roles.output(model, "metering_flow_2")
+    ixs, ip1, ip2 = (dae.state_names.index(model.state_names[roles.state(model, r)])
+                     for r in ("spool_position", "p1", "p2"))
+    # Q2 into chamber 2 falls as p2 rises; a model that counts it outwards gets its sign flipped here.
+    sign2 = 1.0 if C[iq2, ip2] <= 0.0 else -1.0
+    q_load = 0.5 * (C[iq1] - sign2 * C[iq2])  # dQL/dx for every state x
+    Kq = float(q_load[ixs])
+    Kc = float(-0.5 * (q_load[ip1] - q_load[ip2]))
+    if not Kc > 0.0:
+        raise ComputationError(f"flow-pressure coefficient Kc = {Kc:.3e} is not positive at the trim point")
+    xs = tp.x[roles.state(model, "spool_position")]
+    dp = tp.x[roles.state(model, "p1")] - tp.x[roles.state(model, "p2")]
+    return ValveCoefficients(Kq, Kc, Kq / Kc, float(xs), float(dp))
+
+
+def hydraulic_mode(model: Any, tp: Any) -> HydraulicMode:
+    """omega_h, zeta_h, K_h and the moving mass at `tp`."""
+    dae, A, B, _, _ = _linear_full(model, tp)
+    iv = dae.state_names.index(model.state_names[roles.state(model, "rod_velocity")])
+    ips = [dae.state_names.index(model.state_names[roles.state(model, r)]) for r in ("p1", "p2")]
+    omega2 = -sum(A[iv, k] * A[k, iv] for k in ips)
+    if not omega2 > 0.0:
+        raise ComputationError("no hydraulic spring at the trim point (omega_h^2 <= 0)")
+    omega_h = float(np.sqrt(omega2))
+    dv_dload = B[iv, roles.input_(model, "load_force")]
+    mass = float(-1.0 / dv_dload) if dv_dload < 0 else float("nan")
+    with np.errstate(invalid="ignore", divide="ignore"):  # a pole at the origin has no damping ratio
+        wn, zeta, _ = ct.damp(transfer.spool_to_rod_velocity(model, tp), doprint=False)
+    k = int(np.argmin(np.abs(np.log(np.maximum(wn, 1e-300) / omega_h))))
+    return HydraulicMode(omega_h, float(zeta[k]), mass * omega2, mass)
