@@ -117,14 +117,16 @@ def run_id(supply: float, load: float, leakage: float) -> str:
 
 def plan_campaign(
     pressures: Sequence[float], loads: Sequence[float], leakages: Sequence[float], duration: float,
-    leakage_load: float = DEFAULT_LEAKAGE_LOAD,
+    leakage_load: float = DEFAULT_LEAKAGE_LOAD, leakage_pressures: Sequence[float] | None = None,
 ) -> list[RunSettings]:
-    """The runs: pressures x loads without leakage, then pressures x non-zero leakages at `leakage_load`.
+    """The runs: pressures x loads without leakage, then leakage pressures x non-zero leakages at `leakage_load`.
 
-    Fractions of nominal supply and stall load; leakages in m^3/s. A zero leakage adds no run of its own (the
-    no-leakage runs are the first block); duplicate settings are an error.
+    Fractions of nominal supply and stall load; leakages in m^3/s; `leakage_pressures` defaults to `pressures`.
+    A zero leakage adds no run of its own (the no-leakage runs are the first block); duplicates are an error.
     """
+    leakage_pressures = pressures if leakage_pressures is None else leakage_pressures
     _check_fractions("--pressures", pressures, 0.5, 1.1)
+    _check_fractions("--leakage-pressures", leakage_pressures, 0.5, 1.1)
     _check_fractions("--loads", loads, 0.0, 1.0)
     _check_fractions("--leakage-load", [leakage_load], 0.0, 1.0)
     if any(not np.isfinite(q) or q < 0 for q in leakages):
@@ -135,7 +137,7 @@ def plan_campaign(
     if any(q > 0 for q in leakages) and leakage_load <= 0:
         raise BadInputError("--leakage-load", "injected-leakage runs need a load (a pressure drop to leak across)")
     runs += [RunSettings(run_id(p, leakage_load, q), p, leakage_load, q, duration)
-             for p in pressures for q in leakages if q > 0]
+             for p in leakage_pressures for q in leakages if q > 0]
     ids = [r.test_id for r in runs]
     dupes = sorted({i for i in ids if ids.count(i) > 1})
     if dupes:
@@ -213,15 +215,16 @@ def generate_campaign(
     config: CampaignConfig | None = None,
     progress: Progress | None = None,
     overwrite: bool = False,
+    leakage_pressures: Sequence[float] | None = None,
 ) -> Campaign:
     """Generate and write a whole campaign of `unit` into the folder `out` (see the module docstring).
 
     `pressures` and `loads` are fractions (0.85, 0.3), `leakages` m^3/s, `duration` s per run. `workers` processes
     run in parallel (1: in this process). `progress(done, total, record)` is called as each run completes.
-    `out` must not exist or be empty unless `overwrite`.
+    `out` must not exist or be empty unless `overwrite`. Leakage runs use `leakage_pressures` (default all).
     """
     config = config or CampaignConfig()
-    runs = plan_campaign(pressures, loads, leakages, duration, config.leakage_load)
+    runs = plan_campaign(pressures, loads, leakages, duration, config.leakage_load, leakage_pressures)
     sch = schedule(config.bench, config.procedure)
     if duration < sch.sequence_start:
         raise BadInputError("--duration", f"{duration:g} s is shorter than the procedure's lead-in "
@@ -332,7 +335,8 @@ def manifest(unit: UnitUnderTest, seed: int, runs: Sequence[RunSettings], config
         "part_number": PART_NUMBER,
         "seed": seed,
         "settings": {
-            "pressures": sorted({r.supply_fraction for r in runs}),
+            "pressures": sorted({r.supply_fraction for r in runs if r.leakage == 0}),
+            "leakage_pressures": sorted({r.supply_fraction for r in runs if r.leakage > 0}),
             "loads": sorted({r.load_fraction for r in runs if r.leakage == 0}),
             "leakages_lpm": sorted({r.leakage / LPM for r in runs}),
             "leakage_load": config.leakage_load,

@@ -35,7 +35,7 @@ class UnitUnderTest:
 
 
 def _parameter_set_class():
-    from workbench.model import ParameterSet
+    from workbench.model.parameters import ParameterSet
 
     return ParameterSet
 
