@@ -1,0 +1,42 @@
+"""EHSA controller and sensors (seed section 2): PI position law with dead-band and anti-wind-up, current
+saturation, dual electrical lanes (each lane drives one torque-motor coil with the same law); the rod LVDT with
+its two secondary voltages, the spool and mode-valve LVDTs and the differential-pressure sensor.
+
+Rod LVDT (ratiometric): V1 = Vsum/2 (1 + x/x_fs)(1 - short), V2 = Vsum/2 (1 - x/x_fs); the electronics read
+x = x_fs (V1 - V2)/(V1 + V2). A short in secondary 1 lowers V1, breaks the V1 + V2 = const monitor and biases the
+position the loop closes on (seed Table 1, f_LVDT = f(V1, V2)).
+"""
+
+from __future__ import annotations
+
+from workbench.model.smooth import dead_zone, ssat
+
+
+def rod_lvdt(x_rel, P):
+    """(V1, V2, demodulated position)."""
+    half = 0.5 * P["lvdt_sum_voltage"]
+    r = x_rel / P["lvdt_full_scale"]
+    v1 = half * (1.0 + r) * (1.0 - P["fault_lvdt_short"])
+    v2 = half * (1.0 - r)
+    return v1, v2, P["lvdt_full_scale"] * (v1 - v2) / (v1 + v2)
+
+
+def pi_controller(command, measured, integral, active, P):
+    """Returns (current demand per lane [A], d(integral)/dt, error after the dead-band).
+
+    u = Kp e_db + I, saturated smoothly at the rated current; dI/dt = Ki e_db + K_aw (u_sat - u) (back-
+    calculation anti-wind-up). While the unit is not commanded (active = 0) the demand is 0 and the integrator
+    bleeds to 0 with the reset time, so a role exchange starts from a clean state."""
+    db = P["controller_deadband"]
+    e = dead_zone(command - measured, db, 0.1 * db + 1e-7)
+    u = P["controller_kp"] * e + integral
+    u_sat = ssat(u, P["current_limit"])
+    d_int = active * (P["controller_ki"] * e + P["controller_antiwindup_gain"] * (u_sat - u)) \
+        - (1.0 - active) * integral / P["controller_reset_time"]
+    return active * u_sat, d_int, e
+
+
+def coil_voltage(current_demand, P):
+    """Lane driver: the voltage that gives the demanded current in a healthy coil at steady state, saturated
+    at the amplifier limit (the coil dynamics of Eq. 1 follow from it)."""
+    return ssat(P["coil_resistance"] * current_demand, P["amplifier_voltage_limit"])

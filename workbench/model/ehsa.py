@@ -1,0 +1,436 @@
+"""The EHSA model: one symbolic CasADi DAE assembled from the component functions of this package.
+
+    x' = ode(x, z, u, p),   0 = alg(x, z, u, p),   y = out(x, z, u, p)
+
+- `x`: differential states, SCALED: x_SI = state_scales * x (pressures in 1e7 Pa, spool in 0.1 mm, ...), so one
+  absolute tolerance fits every state; `initial_state` returns scaled values and every output is SI.
+- `z`: algebraic states, the implicit leakage flow of Eq. 5 of each unit (scaled by 1e-5 m^3/s).
+- `u`: inputs (SI), always the same 12 in the same order whatever the configuration (unused ones have no effect):
+  `INPUT_NAMES`.
+- `p`: ALL parameters of `ParameterSet.nominal()` in table order (never baked in).
+- `y`: outputs (SI): the `bench_data.channels` names (minus `time`) for EHSA A, internal signals of A, the same
+  signals of EHSA B with the prefix `b_` (when `standby=True`), and load/surface signals.
+
+Structure: one EHSA = torque-motor coils (Eq. 1) -> jet pipe (Eq. 2) -> receivers -> spool (Eq. 3) -> four-land
+metering -> mode valve -> chambers (Eq. 4) with leakage (Eqs. 5-7), restrictor (bench, unit A only) and by-pass
+damping -> rod and cylinder (Eq. 4) -> link (spring-damper) to the load body. The load body is the bench
+equivalent mass with the external force input (`load="bench"`) or the surface (inertia, hinge damping, hinge
+moment from the aerodynamic inputs; `load="aero"`), with the positions at the actuator horn. With `standby=True`
+both units (A and B) drive the same load body; which one is commanded is set by the two solenoid inputs, so the
+roles are exchangeable at run time.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+
+from bench_data.errors import BadInputError, ComputationError
+from workbench.model import actuator, aero, controller, fluid, leakage, modevalve, servovalve
+from workbench.model.parameters import ParameterSet
+
+# ------------------------------------------------------------------------------------------------------------
+# Vocabulary
+# ------------------------------------------------------------------------------------------------------------
+
+#: (name, SI unit, default value). The default is the nominal bench operating point.
+INPUTS: tuple[tuple[str, str, float], ...] = (
+    ("position_command", "m", 0.0),
+    ("supply_pressure", "Pa", 345e5 + 101325.0),  # absolute: 345 bar gauge (5000 psi)
+    ("return_pressure", "Pa", 5e5),  # absolute
+    ("load_force", "N", 0.0),  # bench: external force on the rod, positive resists extension
+    ("oil_temperature", "K", 313.15),
+    ("restrictor_area", "m^2", 0.0),  # bench leakage restrictor across chambers 1-2 of EHSA A; 0 in flight
+    ("mode_solenoid_a", "dimensionless", 1.0),  # 1 = energised (active), 0 = by-pass
+    ("mode_solenoid_b", "dimensionless", 0.0),
+    ("dynamic_pressure", "Pa", 0.0),  # load="aero"
+    ("true_airspeed", "m/s", 100.0),  # load="aero": converts the gust velocity to an angle
+    ("angle_of_attack", "rad", 0.0),  # load="aero"
+    ("gust_velocity", "m/s", 0.0),  # load="aero": vertical gust, e.g. aero.dryden_vertical_gust
+)
+INPUT_NAMES: tuple[str, ...] = tuple(name for name, _, _ in INPUTS)
+
+#: Differential states of one EHSA: (name, scale, SI unit). EHSA B's carry the prefix "b_".
+UNIT_STATES: tuple[tuple[str, float, str], ...] = (
+    ("i1", 1e-2, "A"), ("i2", 1e-2, "A"),
+    ("theta_jp", 1e-3, "rad"), ("omega_jp", 1.0, "rad/s"),
+    ("x_spool", 1e-4, "m"), ("v_spool", 0.1, "m/s"),
+    ("p1", 1e7, "Pa"), ("p2", 1e7, "Pa"),
+    ("x_rod", 1e-2, "m"), ("v_rod", 0.1, "m/s"),
+    ("y_cyl", 1e-3, "m"), ("v_cyl", 1e-2, "m/s"),
+    ("x_mode", 1e-3, "m"),
+    ("i_integral", 1e-3, "A"),
+    ("seal_wear", 1e-6, "m"),
+)
+LOAD_STATES: tuple[tuple[str, float, str], ...] = (("x_load", 1e-2, "m"), ("v_load", 0.1, "m/s"))
+Q_SCALE = 1e-5  # m^3/s, scale of the algebraic leakage flows
+
+#: SI units of the outputs of one unit (the same for the b_ copies).
+UNIT_OUTPUT_UNITS: dict[str, str] = {
+    "rod_position": "m", "rod_position_true": "m", "rod_velocity": "m/s", "spool_position": "m",
+    "spool_velocity": "m/s", "p1": "Pa", "p2": "Pa", "delta_p": "Pa", "coil_current_1": "A",
+    "coil_current_2": "A", "current_demand": "A", "position_error": "m", "mode_valve_position": "m",
+    "rod_lvdt_v1": "V", "rod_lvdt_v2": "V", "bypass_flow": "m^3/s", "leak_flow": "m^3/s",
+    "couette_flow": "m^3/s", "damping_flow": "m^3/s", "bypass_port_flow": "m^3/s", "q1": "m^3/s",
+    "q2": "m^3/s", "friction_force": "N", "piston_force": "N", "link_force": "N", "chamber_volume_1": "m^3",
+    "chamber_volume_2": "m^3", "h_leak": "m", "seal_wear": "m", "wear_rate": "m/s",
+    "seal_contact_pressure": "Pa", "jet_pipe_angle": "rad", "nozzle_displacement": "m",
+    "control_pressure_difference": "Pa", "torque_motor_torque": "N*m", "flow_force": "N",
+    "cylinder_position": "m", "bulk_modulus_1": "Pa", "bulk_modulus_2": "Pa",
+}
+GLOBAL_OUTPUT_UNITS: dict[str, str] = {
+    "position_command": "m", "supply_pressure": "Pa", "return_pressure": "Pa", "load_force": "N",
+    "oil_temperature": "K", "load_position": "m", "load_velocity": "m/s", "surface_angle": "rad",
+    "hinge_moment": "N*m", "oil_density": "kg/m^3", "oil_viscosity": "m^2/s",
+}
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Structure of the model (one build per structure; parameter values are inputs).
+
+    standby: the two-EHSA active/stand-by arrangement on one load body (EHSA A and B); False = EHSA A alone.
+    load: "bench" (equivalent mass + external force input) or "aero" (surface inertia + hinge moment).
+    """
+
+    standby: bool = True
+    load: Literal["bench", "aero"] = "bench"
+
+    def __post_init__(self) -> None:
+        if self.load not in ("bench", "aero"):
+            raise BadInputError("load", f"must be 'bench' or 'aero', got {self.load!r}")
+
+
+class _UnitParams:
+    """Parameter accessor for one unit: health parameters (faults, h_leak) carry the unit's prefix."""
+
+    def __init__(self, P: Mapping, prefix: str, health: frozenset[str]):
+        self._P, self._prefix, self._health = P, prefix, health
+
+    def __getitem__(self, name: str):
+        return self._P[self._prefix + name] if name in self._health else self._P[name]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# One EHSA
+# ------------------------------------------------------------------------------------------------------------
+
+def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, restrictor: bool):
+    """Derivatives (SI, by state name), leakage residual, outputs and link force of one EHSA."""
+    T, ps, pr = U["oil_temperature"], U["supply_pressure"], U["return_pressure"]
+    rho, nu = fluid.density(T, P), fluid.kinematic_viscosity(T, P)
+    p1, p2 = s["p1"], s["p2"]
+    x_rel, v_rel = s["x_rod"] - s["y_cyl"], s["v_rod"] - s["v_cyl"]
+    active = modevalve.active_fraction(s["x_mode"], P)
+
+    # controller, lanes and first stage (Eqs. 1-2)
+    lvdt_v1, lvdt_v2, x_meas = controller.rod_lvdt(x_rel, P)
+    i_dem, d_int, err = controller.pi_controller(U["position_command"], x_meas, s["i_integral"], solenoid, P)
+    di1, di2 = servovalve.coil_derivatives(controller.coil_voltage(i_dem, P), s["i1"], s["i2"], P)
+    torque = servovalve.torque_motor_torque(s["i1"], s["i2"], s["theta_jp"], P)
+    y_n = servovalve.nozzle_displacement(s["theta_jp"], P)
+    f_fb = servovalve.feedback_spring_force(s["x_spool"], y_n, P)
+    d_omega = servovalve.jet_pipe_acceleration(torque, s["theta_jp"], s["omega_jp"], f_fb, P)
+
+    # second stage (Eq. 3) through the mode valve
+    dp_ctrl = servovalve.control_pressure_difference(y_n, s["v_spool"], ps, pr, rho, P)
+    q1_sv, q2_sv, f_flow = servovalve.metering_flows(s["x_spool"], ps, pr, p1, p2, rho, nu, P)
+    q1, q2, f_flow = active * q1_sv, active * q2_sv, active * f_flow
+    a_spool = servovalve.spool_force(dp_ctrl, f_fb, s["x_spool"], s["v_spool"], f_flow, P) / P["spool_mass"]
+
+    # leakage (Eqs. 5-7), wear, by-pass, restrictor
+    h = P["h_leak"] + s["seal_wear"]
+    q_leak = z_leak * Q_SCALE
+    alg = leakage.leak_residual(q_leak, p1 - p2, h, T, P, Q_SCALE)
+    q_c = leakage.couette_flow(h, v_rel, P)
+    q_damp, q_port = modevalve.bypass_flows(active, p1, p2, pr, rho, P)
+    q_restr = modevalve.efflux(P["restrictor_cd"], U["restrictor_area"], p1 - p2, rho) if restrictor else 0.0
+
+    # chambers and mechanics (Eq. 4)
+    v1, v2 = actuator.chamber_volumes(x_rel, P)
+    a1, a2 = P["piston_area_extend"], P["piston_area_retract"]
+    cross = q_leak + q_c + q_damp + q_restr  # 1 -> 2
+    dp1, dp2 = actuator.pressure_derivatives(p1, p2, T, v1, v2, q1 - a1 * v_rel - cross,
+                                             q2 + a2 * v_rel + cross - q_port, P)
+    f_link = P["link_stiffness"] * (x_load - s["x_rod"]) + P["link_damping"] * (v_load - s["v_rod"])
+    a_rod, a_cyl, f_fr, f_piston = actuator.mechanics(p1, p2, s["x_rod"], s["v_rod"], s["y_cyl"], s["v_cyl"],
+                                                      f_link, P)
+    wear_rate = leakage.archard_rate(p1 - p2, v_rel, P)
+
+    deriv = {
+        "i1": di1, "i2": di2, "theta_jp": s["omega_jp"], "omega_jp": d_omega, "x_spool": s["v_spool"],
+        "v_spool": a_spool, "p1": dp1, "p2": dp2, "x_rod": s["v_rod"], "v_rod": a_rod, "y_cyl": s["v_cyl"],
+        "v_cyl": a_cyl, "x_mode": modevalve.mode_valve_rate(s["x_mode"], solenoid, P), "i_integral": d_int,
+        "seal_wear": wear_rate,
+    }
+    out = {
+        "rod_position": x_meas, "rod_position_true": x_rel, "rod_velocity": v_rel,
+        "spool_position": s["x_spool"], "spool_velocity": s["v_spool"], "p1": p1, "p2": p2, "delta_p": p1 - p2,
+        "coil_current_1": s["i1"], "coil_current_2": s["i2"], "current_demand": i_dem, "position_error": err,
+        "mode_valve_position": s["x_mode"], "rod_lvdt_v1": lvdt_v1, "rod_lvdt_v2": lvdt_v2,
+        "bypass_flow": q_restr, "leak_flow": q_leak, "couette_flow": q_c, "damping_flow": q_damp,
+        "bypass_port_flow": q_port, "q1": q1, "q2": q2, "friction_force": f_fr, "piston_force": f_piston,
+        "link_force": f_link, "chamber_volume_1": v1, "chamber_volume_2": v2, "h_leak": h,
+        "seal_wear": s["seal_wear"], "wear_rate": wear_rate,
+        "seal_contact_pressure": leakage.seal_contact_pressure(p1 - p2, P), "jet_pipe_angle": s["theta_jp"],
+        "nozzle_displacement": y_n, "control_pressure_difference": dp_ctrl, "torque_motor_torque": torque,
+        "flow_force": f_flow, "cylinder_position": s["y_cyl"],
+        "bulk_modulus_1": fluid.bulk_modulus(p1, T, P), "bulk_modulus_2": fluid.bulk_modulus(p2, T, P),
+    }
+    if not restrictor:
+        del out["bypass_flow"]
+    return deriv, alg, out, f_link
+
+
+def _load_body(config: ModelConfig, s: Mapping, U: Mapping, P, f_links):
+    """Acceleration of the load body and its outputs. Positions are at the actuator horn."""
+    if config.load == "bench":
+        mass, damping, f_ext = P["bench_mass"], P["bench_damping"], -U["load_force"]
+        moment, angle = 0.0, 0.0
+    else:
+        r = P["horn_radius"]
+        angle = s["x_load"] / r
+        moment = aero.hinge_moment(U["dynamic_pressure"], U["true_airspeed"], U["angle_of_attack"],
+                                   U["gust_velocity"], angle, P)
+        mass, damping, f_ext = P["surface_inertia"] / r**2, P["surface_damping"] / r**2, moment / r
+    accel = (f_ext - damping * s["v_load"] - sum(f_links)) / mass
+    out = {"load_force": -f_ext, "load_position": s["x_load"], "load_velocity": s["v_load"],
+           "surface_angle": angle, "hinge_moment": moment}
+    return accel, out
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The model object
+# ------------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class EHSAModel:
+    """The built model. See the module docstring for the meaning and layout of x, z, u, p, y."""
+
+    config: ModelConfig
+    x: ca.SX
+    z: ca.SX
+    u: ca.SX
+    p: ca.SX
+    ode: ca.SX
+    alg: ca.SX
+    y: ca.SX
+    state_names: tuple[str, ...]
+    alg_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    param_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    state_scales: np.ndarray
+    output_units: dict[str, str]
+    f_ode: ca.Function
+    f_alg: ca.Function
+    f_out: ca.Function
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # --- indices and vectors ------------------------------------------------------------------------------
+    def state_index(self, name: str) -> int:
+        return _index(self.state_names, name, "state")
+
+    def output_index(self, name: str) -> int:
+        return _index(self.output_names, name, "output")
+
+    def input_index(self, name: str) -> int:
+        return _index(self.input_names, name, "input")
+
+    def inputs(self, values: Mapping[str, float] | None = None, /, **kwargs: float) -> np.ndarray:
+        """The input vector (SI) with defaults from `INPUTS` and the given names replaced."""
+        u = np.array([default for _, _, default in INPUTS], dtype=float)
+        for name, value in {**(values or {}), **kwargs}.items():
+            u[self.input_index(name)] = float(value)
+        return u
+
+    def to_si(self, x: np.ndarray) -> np.ndarray:
+        """Scaled states (n_x,) or (n_x, n_t) -> SI."""
+        x = np.asarray(x, dtype=float)
+        return x * (self.state_scales if x.ndim == 1 else self.state_scales[:, None])
+
+    def outputs(self, x, z, u, params) -> dict[str, float]:
+        """Outputs at one point as {name: SI value} (convenience for tests and tools)."""
+        y = np.asarray(self.f_out(x, z, u, _pvec(params))).ravel()
+        return dict(zip(self.output_names, y.tolist(), strict=True))
+
+    # --- integrator forms ---------------------------------------------------------------------------------
+    def dae_dict(self) -> dict[str, ca.SX]:
+        """{"x", "z", "p", "ode", "alg"} for casadi.integrator ("idas", "collocation"): the integrator's
+        parameter vector is p_integrator = vertcat(p, u) (parameters first, then the inputs held constant over
+        each integrator call)."""
+        return {"x": self.x, "z": self.z, "p": ca.vertcat(self.p, self.u), "ode": self.ode, "alg": self.alg}
+
+    def ode_form(self) -> dict[str, ca.MX]:
+        """An equivalent ODE {"x", "p", "ode"} (MX) with z eliminated by a CasADi Newton rootfinder started at
+        the laminar solution of Eq. 5 (differentiable through the implicit-function theorem); for CVODES, the
+        fixed-step integrators and scipy solve_ivp. p_integrator = vertcat(p, u) as in `dae_dict`."""
+        if "ode_form" not in self._cache:
+            x = ca.MX.sym("x", self.x.numel())
+            pu = ca.MX.sym("pu", self.p.numel() + self.u.numel())
+            z_star = self.solve_alg_mx(x, pu)
+            n_p = self.p.numel()
+            ode = self.f_ode(x, z_star, pu[n_p:], pu[:n_p])
+            self._cache["ode_form"] = {"x": x, "p": pu, "ode": ode}
+        return dict(self._cache["ode_form"])
+
+    def solve_alg_mx(self, x: ca.MX, pu: ca.MX) -> ca.MX:
+        """z(x, p, u) by the rootfinder (MX expression), p_integrator layout."""
+        if "rootfinder" not in self._cache:
+            zs = self.z
+            pu_s = ca.vertcat(self.x, self.p, self.u)
+            g = ca.Function("leak_residual", [zs, pu_s], [self.alg])
+            rf = ca.rootfinder("leak_rf", "newton", g, {"abstol": 1e-12, "max_iter": 50})
+            guess = ca.Function("leak_guess", [pu_s], [self._cache["z_guess"]])
+            self._cache["rootfinder"] = (rf, guess)
+        rf, guess = self._cache["rootfinder"]
+        n_p = self.p.numel()
+        args = ca.vertcat(x, pu[:n_p], pu[n_p:])
+        return rf(guess(args), args)
+
+    # --- consistent initial state -------------------------------------------------------------------------
+    def initial_state(self, params: ParameterSet | np.ndarray,
+                      u0: Mapping[str, float] | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """A consistent steady state (x0 scaled, z0 scaled) for constant inputs u0 (default `inputs()`): every
+        derivative zero, the commanded unit's rod where its LVDT reads the command (the integrator holds the
+        current the load needs), the uncommanded unit's integrator at 0, no wear accumulated yet
+        (seal_wear = 0), spool near null. Raises ComputationError if Newton does not converge."""
+        pv = _pvec(params)
+        u = self.inputs(u0) if u0 is None or isinstance(u0, Mapping) else np.asarray(u0, dtype=float)
+        if u.shape != (len(self.input_names),):
+            raise BadInputError("u0", f"expected {len(self.input_names)} inputs, got shape {u.shape}")
+        solve = self._steady_solver()
+        w0 = np.concatenate(self._steady_guess(pv, u))
+        try:
+            w = np.asarray(solve(w0, np.concatenate([u, pv]))).ravel()
+        except RuntimeError as exc:
+            raise ComputationError(f"initial_state: Newton failed ({exc})") from None
+        res = np.asarray(self._cache["steady_res"](w, np.concatenate([u, pv]))).ravel()
+        if not np.all(np.isfinite(w)) or np.max(np.abs(res)) > 1e-6:
+            raise ComputationError(f"initial_state: no steady state found (residual {np.max(np.abs(res)):.3g})")
+        nx = self.x.numel()
+        return w[:nx], w[nx:]
+
+    def _steady_solver(self) -> ca.Function:
+        if "steady" not in self._cache:
+            nx = self.x.numel()
+            w = ca.vertcat(self.x, self.z)
+            up = ca.vertcat(self.u, self.p)
+            rows = [self.ode[i] for i in range(nx)]
+            for unit, sol in self._cache["commanded"]:
+                k = self.state_index(unit + "i_integral")
+                # the integrator state is fixed by the loop condition, not by d(integral)/dt = 0, which with a
+                # dead-band holds on a whole interval; wear is fixed at zero accumulated wear
+                err = (self.u[self.input_index("position_command")] - self._cache["x_meas"][unit]) / 1e-3
+                rows[k] = sol * err + (1.0 - sol) * self.x[k]
+                rows[self.state_index(unit + "seal_wear")] = self.x[self.state_index(unit + "seal_wear")]
+            res = ca.vertcat(*rows, self.alg)
+            g = ca.Function("steady_res", [w, up], [res])
+            self._cache["steady_res"] = g
+            self._cache["steady"] = ca.rootfinder("steady", "newton", g, {"abstol": 1e-10, "max_iter": 200})
+        return self._cache["steady"]
+
+    def _steady_guess(self, pv: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        P = dict(zip(self.param_names, pv, strict=True))
+        U = dict(zip(self.input_names, u, strict=True))
+        x = np.zeros(self.x.numel())
+        ps, pr = U["supply_pressure"], U["return_pressure"]
+        a1, a2 = P["piston_area_extend"], P["piston_area_retract"]
+        force = U["load_force"] if self.config.load == "bench" else 0.0
+        x_rod = U["position_command"] - force / P["attachment_stiffness"]
+        x_load = x_rod - force / P["link_stiffness"]
+        for unit, _ in self._cache["commanded"]:
+            sol = U["mode_solenoid_a" if unit == "" else "mode_solenoid_b"]
+            if sol > 0.5:
+                # p1 A1 - p2 A2 = F with p1 + p2 = ps + pr (a symmetric bridge near null)
+                p1 = (force + (ps + pr) * a2) / (a1 + a2)
+                p2 = ps + pr - p1
+                values = {"p1": p1, "p2": p2, "x_rod": x_rod, "y_cyl": -force / P["attachment_stiffness"]}
+            else:
+                values = {"p1": pr, "p2": pr, "x_rod": x_load}
+            values["x_mode"] = sol * P["mode_valve_stroke"]
+            for name, v in values.items():
+                k = self.state_index(unit + name)
+                x[k] = v / self.state_scales[k]
+        x[self.state_index("x_load")] = x_load / self.state_scales[self.state_index("x_load")]
+        return x, np.zeros(self.z.numel())
+
+
+def _index(names: tuple[str, ...], name: str, kind: str) -> int:
+    try:
+        return names.index(name)
+    except ValueError:
+        raise BadInputError(name, f"unknown {kind} (known: {', '.join(names)})") from None
+
+
+def _pvec(params: ParameterSet | np.ndarray) -> np.ndarray:
+    return params.values if isinstance(params, ParameterSet) else np.asarray(params, dtype=float)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Assembly
+# ------------------------------------------------------------------------------------------------------------
+
+@functools.cache
+def build_model(config: ModelConfig = ModelConfig()) -> EHSAModel:  # noqa: B008 (frozen, hashable default)
+    """Assemble the DAE for one structure (cached: one build per ModelConfig)."""
+    nominal = ParameterSet.nominal()
+    p = ca.SX.sym("p", len(nominal))
+    P_all = {name: p[i] for i, name in enumerate(nominal.names)}
+    u = ca.SX.sym("u", len(INPUT_NAMES))
+    U = {name: u[i] for i, name in enumerate(INPUT_NAMES)}
+    health = frozenset(n for n in nominal.names if n.startswith("fault_") or n == "h_leak")
+
+    units = [("", U["mode_solenoid_a"])] + ([("b_", U["mode_solenoid_b"])] if config.standby else [])
+    state_spec = [(prefix + n, sc, un) for prefix, _ in units for n, sc, un in UNIT_STATES] + list(LOAD_STATES)
+    names = tuple(n for n, _, _ in state_spec)
+    scales = np.array([sc for _, sc, _ in state_spec])
+    x = ca.SX.sym("x", len(names))
+    S = {n: x[i] * scales[i] for i, n in enumerate(names)}  # SI values of the states
+    z = ca.SX.sym("z", len(units))
+
+    deriv: dict[str, ca.SX] = {}
+    algs, outputs, links, x_meas, z_guess = [], {}, [], {}, []
+    for k, (prefix, solenoid) in enumerate(units):
+        P = _UnitParams(P_all, prefix, health)
+        s = {n: S[prefix + n] for n, _, _ in UNIT_STATES}
+        d, alg, out, f_link = _ehsa_unit(s, z[k], U, P, solenoid, S["x_load"], S["v_load"], prefix == "")
+        deriv.update({prefix + n: v for n, v in d.items()})
+        algs.append(alg)
+        outputs.update({prefix + n: v for n, v in out.items()})
+        links.append(f_link)
+        x_meas[prefix] = out["rod_position"]
+        h = P["h_leak"] + s["seal_wear"]
+        z_guess.append(leakage.laminar_guess(s["p1"] - s["p2"], h, U["oil_temperature"], P) / Q_SCALE)
+    a_load, load_out = _load_body(config, S, U, P_all, links)
+    deriv.update({"x_load": S["v_load"], "v_load": a_load})
+
+    T = U["oil_temperature"]
+    glob = {"position_command": U["position_command"], "supply_pressure": U["supply_pressure"],
+            "return_pressure": U["return_pressure"], **load_out, "oil_temperature": T,
+            "oil_density": fluid.density(T, P_all), "oil_viscosity": fluid.kinematic_viscosity(T, P_all)}
+    out_names = tuple(glob) + tuple(outputs)
+    out_units = {**{n: GLOBAL_OUTPUT_UNITS[n] for n in glob},
+                 **{n: UNIT_OUTPUT_UNITS[n.removeprefix("b_")] for n in outputs}}
+    y = ca.vertcat(*glob.values(), *outputs.values())
+    ode = ca.vertcat(*[deriv[n] / scales[i] for i, n in enumerate(names)])
+    alg = ca.vertcat(*algs)
+    args = [x, z, u, p]
+    arg_names = ["x", "z", "u", "p"]
+    model = EHSAModel(
+        config=config, x=x, z=z, u=u, p=p, ode=ode, alg=alg, y=y, state_names=names,
+        alg_names=tuple(prefix + "leak_flow" for prefix, _ in units), input_names=INPUT_NAMES,
+        param_names=nominal.names, output_names=out_names, state_units=tuple(un for _, _, un in state_spec),
+        state_scales=scales, output_units=out_units,
+        f_ode=ca.Function("f_ode", args, [ode], arg_names, ["ode"]),
+        f_alg=ca.Function("f_alg", args, [alg], arg_names, ["alg"]),
+        f_out=ca.Function("f_out", args, [y], arg_names, ["y"]),
+    )
+    model._cache.update(commanded=units, x_meas=x_meas, z_guess=ca.vertcat(*z_guess))
+    return model

@@ -1,0 +1,143 @@
+"""Internal leakage across the piston seal (seed Eqs. 5-7) and Archard wear of the seal (seed section 3.1).
+
+Eq. 5 is implicit in the leakage flow Q:  p1 - p2 = Rl Q + (Rt1 + Rt2) Q|Q|,
+    Rl = 12 mu L / (kc w h^3) + Rp,    Rt_i = rho / (2 [Cd_i(Re) w h]^2),    Cd = 0.22 sqrt(ln(1 + Re))  (Eq. 6)
+with the slot Reynolds number Re = rho v D_h / mu, v = Q/(w h), D_h = 2h, so Re = 2 rho |Q| / (mu w). Because
+Cd^2 ~ Re ~ |Q| for small Q, Rt*Q|Q| tends to the finite linear term mu Q / (2 * 0.22^2 w h^2): the law is well
+defined at Q -> 0 and odd in Q (both directions). Above Re = 5000 (the validity limit the seed quotes) Cd is held
+at its Re = 5000 value by a sharp smooth minimum. The model keeps Q as an algebraic variable (IDAS) and
+`EHSAModel.ode_form` eliminates it with a CasADi rootfinder; the residual is scaled by Rl so that its derivative
+is ~1 in the laminar regime whatever the gap.
+
+Couette flow (Eq. 7): the piston drags the oil in the gap, Q_C = (kc/2) w h (x' - y'). The seed prints L_leak
+where the dimensionally equivalent but physical width of the entrained sheet is w_leak; we use w_leak.
+
+Archard wear: the seal loses thickness at the rate dh/dt = (k/H) p_c |x' - y'| (k dimensionless wear
+coefficient, H hardness, p_c = p_c0 + kappa |p1 - p2| the contact pressure of a pressure-energised seal),
+uniformly over the seal (the seed's hypothesis), so the gap h_leak grows by the same amount. It is a slow state
+of the model (`seal_wear`) and, for fleet prognosis over flight hours, the explicit update
+`archard_gap_increment(sliding_distance, mean_contact_pressure)`.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from workbench.model import fluid
+from workbench.model.smooth import sabs, sabs0
+
+Q_EPS = 1.0e-11  # m^3/s (6e-7 L/min): smoothing of |Q| inside Re, far below any flow of interest
+CD_CAP_SHARPNESS = 16  # p-norm smooth minimum; 3.5e-5 relative effect at Re = 160 next to a cap at Re = 5000
+
+
+def laminar_resistance(h, mu, P):
+    """Rl = 12 mu L / (kc w h^3) + Rp [Pa s/m^3]."""
+    return 12.0 * mu * P["leak_length"] / (P["leak_conformity"] * P["leak_width"] * h**3) \
+        + P["seal_permeability_resistance"]
+
+
+def leak_cd_squared(q, mu, rho, P):
+    """Cd^2 of Eq. 6 from the flow, with the Re cap: 0.22^2 * softmin(ln(1 + Re), ln(1 + Re_max))."""
+    re = 2.0 * rho * sabs(q, Q_EPS) / (mu * P["leak_width"])
+    L = ca.log(1.0 + re)
+    L_max = ca.log(1.0 + P["leak_cd_reynolds_max"])
+    n = CD_CAP_SHARPNESS
+    L_eff = (L ** (-n) + L_max ** (-n)) ** (-1.0 / n)
+    return P["leak_cd_coefficient"] ** 2 * L_eff
+
+
+def turbulent_term(q, h, mu, rho, P):
+    """(Rt1 + Rt2) Q|Q| with Cd1 = Cd2 = Cd(Re) (same inlet and outlet geometry) [Pa]."""
+    cd2 = leak_cd_squared(q, mu, rho, P)
+    wh = P["leak_width"] * h
+    return 2.0 * rho * q * sabs(q, Q_EPS) / (2.0 * cd2 * wh * wh)
+
+
+def leak_residual(q, dp, h, T, P, q_scale: float = 1.0):
+    """Scaled residual of Eq. 5: (Q + (Rt1+Rt2) Q|Q| / Rl - dp / Rl) / q_scale."""
+    mu, rho = fluid.dynamic_viscosity(T, P), fluid.density(T, P)
+    rl = laminar_resistance(h, mu, P)
+    return (q + turbulent_term(q, h, mu, rho, P) / rl - dp / rl) / q_scale
+
+
+def laminar_guess(dp, h, T, P):
+    """dp / Rl: the laminar-only solution, an upper bound of |Q| (Newton converges monotonically from it)."""
+    return dp / laminar_resistance(h, fluid.dynamic_viscosity(T, P), P)
+
+
+def couette_flow(h, v_rel, P):
+    """Eq. 7 (with w_leak, see module doc): (kc/2) w h v, positive from chamber 1 to 2 for extension."""
+    return 0.5 * P["leak_conformity"] * P["leak_width"] * h * v_rel
+
+
+def seal_contact_pressure(dp, P):
+    return P["seal_contact_pressure_preload"] + P["seal_pressure_energisation"] * sabs0(dp, 1.0e4)
+
+
+def archard_rate(dp, v_rel, P):
+    """dh/dt = (k/H) p_c |v| [m/s]; |v| smoothed as v tanh(v/0.1 mm/s), exactly 0 at rest."""
+    return P["archard_wear_coefficient"] / P["seal_hardness"] * seal_contact_pressure(dp, P) \
+        * sabs0(v_rel, 1.0e-4)
+
+
+def archard_gap_increment(sliding_distance: float, contact_pressure: float, params) -> float:
+    """Slow-time Archard update: the gap growth [m] after `sliding_distance` [m] of seal travel at the mean
+    contact pressure [Pa] (e.g. seal_contact_pressure at the mean |p1 - p2| of a flight)."""
+    return params["archard_wear_coefficient"] / params["seal_hardness"] * contact_pressure * sliding_distance
+
+
+# --- numerical helpers (engineering use: convert between leakage flow and gap) --------------------------------
+
+_SOLVER_CACHE: dict = {}
+
+
+def _leak_solver():
+    """A CasADi rootfinder Q(dp, h, T, p) of Eq. 5, built once (parameters as a vector in ParameterSet order)."""
+    if "f" not in _SOLVER_CACHE:
+        from workbench.model.parameters import ParameterSet
+
+        names = ParameterSet.nominal().names
+        p = ca.SX.sym("p", len(names))
+        P = {n: p[i] for i, n in enumerate(names)}
+        q, dp, h, T = (ca.SX.sym(s) for s in ("q", "dp", "h", "T"))
+        scale = 1.0e-5
+        res = leak_residual(q * scale, dp, h, T, P, scale)
+        g = ca.Function("g", [q, ca.vertcat(dp, h, T, p)], [res])
+        rf = ca.rootfinder("leak", "newton", g, {"abstol": 1e-13, "max_iter": 100})
+        guess = laminar_guess(dp, h, T, P) / scale
+        args = ca.vertcat(dp, h, T, p)
+        _SOLVER_CACHE["f"] = ca.Function("leak_flow", [dp, h, T, p],
+                                         [rf(ca.Function("g0", [args], [guess])(args), args) * scale])
+    return _SOLVER_CACHE["f"]
+
+
+def leak_flow(h: float, dp: float, params, temperature: float = 313.15) -> float:
+    """Leakage flow [m^3/s] of Eq. 5 through the gap h [m] under the pressure drop dp [Pa] (no Couette term)."""
+    return float(_leak_solver()(dp, h, temperature, params.values))
+
+
+def gap_for_leak_flow(q: float, params, dp: float = 270e5, temperature: float = 313.15) -> float:
+    """The gap h [m] that leaks q [m^3/s] at dp [Pa] (default: the seed's 270 bar test condition, 40 degC)."""
+    from scipy.optimize import brentq
+
+    from bench_data.errors import BadInputError
+
+    lo, hi = 1e-7, 1e-3
+    f = lambda h: leak_flow(h, dp, params, temperature) - q  # noqa: E731
+    if not f(lo) < 0 < f(hi):
+        raise BadInputError("leak flow", f"{q:g} m^3/s at {dp:g} Pa is outside the gaps {lo:g}-{hi:g} m")
+    return float(brentq(f, lo, hi, xtol=1e-13, rtol=1e-12))
+
+
+def slot_flow(h: float, dp: float, params, temperature: float = 313.15) -> float:
+    """The laminar limit (Rp = 0, no turbulent terms): Q = kc w h^3 dp / (12 mu L)."""
+    mu = float(fluid.dynamic_viscosity(temperature, params))
+    return params["leak_conformity"] * params["leak_width"] * h**3 * dp / (12.0 * mu * params["leak_length"])
+
+
+LPM = 1.0e-3 / 60.0  # m^3/s per L/min
+DETECTION_LEAK_FLOW = 3.03 * LPM  # seed: average detection at 3.03 L/min ...
+DETECTION_PRESSURE_DROP = 270e5  # ... under a 270 bar pressure drop
+
+__all__ = ["leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
+           "couette_flow", "leak_residual", "DETECTION_LEAK_FLOW", "DETECTION_PRESSURE_DROP", "LPM"]
