@@ -161,7 +161,7 @@ def test_reducer_pressurises_slowly_to_its_set_point_with_droop():
     red = PressureReducer()
     t = np.arange(0, 4.0, 1e-3)
     ps = red.supply(t, 300e5, np.zeros_like(t))
-    assert ps[0] == pytest.approx(red.tank_pressure)
+    assert ps[0] == pytest.approx(red.initial_fraction * red.nominal_supply)
     assert ps[t >= red.pressurisation_time + 0.2][0] == pytest.approx(300e5, rel=1e-6)
     drawn = red.supply(t, 300e5, np.full(t.shape, 10 * LPM))
     assert drawn[-1] == pytest.approx(300e5 - red.droop * 10 * LPM, rel=1e-6)

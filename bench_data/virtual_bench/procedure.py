@@ -14,7 +14,7 @@ One test (a run) goes through, in order:
 
 For an injected-leakage run the restrictor is set the way the technician does it: with a trial opening, read the
 steady flow on the flowmeter during phase 2, correct the opening (orifice flow is proportional to its area at a
-given pressure drop), and repeat until the flowmeter reads the target (`set_restrictor`).
+given pressure drop), and repeat until the flowmeter reads the target (`_run_with_restrictor`).
 
 All values SI. A run's stimulus, settings and phase times go into its `RunMetadata`.
 """
@@ -58,7 +58,7 @@ class ProcedureConfig:
     settle_time: float = 1.0  # s at the start of the steady phase left out (pressure transients)
     return_time: float = 1.5  # s, ramp back to mechanical zero
     hold_time: float = 0.5  # s at zero before the sequence
-    restrictor_iterations: int = 4  # technician's adjustments at most
+    restrictor_iterations: int = 3  # full-run attempts at most after the pilot
     restrictor_tolerance: float = 0.2  # stop adjusting within this fraction of the flowmeter's stated accuracy
 
     def replace(self, **changes: Any) -> ProcedureConfig:
@@ -192,40 +192,32 @@ def restrictor_guess(target: float, unit: UnitSimulator, settings: RunSettings, 
     return target / (0.61 * np.sqrt(2.0 * delta_p / 850.0))
 
 
-def set_restrictor(
-    unit: UnitSimulator, settings: RunSettings, bench: Bench, procedure: ProcedureConfig,
-    conditions: BenchConditions, flowmeter_gain: float, rate: float, rng: np.random.Generator,
-) -> tuple[float, list[dict[str, float]]]:
-    """The technician's setting of the restrictor: opening (m^2) and the log of the adjustments.
-
-    Each adjustment simulates phases 1-2 only, reads the flowmeter's steady value and scales the opening by
-    target / reading.
-    """
-    sch = schedule(bench, procedure)
-    t = np.arange(int(round(sch.steady_end * rate)) + 1) / rate
+def simulate_test(
+    unit: UnitSimulator, t: np.ndarray, settings: RunSettings, bench: Bench, procedure: ProcedureConfig,
+    conditions: BenchConditions, flowmeter_gain: float, rng: np.random.Generator,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The unit on the bench over the grid `t`: model outputs and the flowmeter's reading (m^3/s)."""
     command = position_command(t, unit, bench, procedure)
-    area = restrictor_guess(settings.leakage, unit, settings, bench)
-    log = []
-    for _ in range(procedure.restrictor_iterations):
-        cond = dataclasses.replace(conditions, restrictor_area=area)
-        out = unit.simulate(t, bench_inputs(t, command, unit, settings, bench, cond))
-        shown = bench.flowmeter.measure(t, out["bypass_flow"], flowmeter_gain, rng)
-        read = steady_flow(t, shown, sch.leakage_window, bench.flowmeter.time_constant)
-        log.append({"restrictor_area": area, "flowmeter_reading": read,
-                    "delta_p": window_mean(t, out["delta_p"], sch.leakage_window)})
-        tolerance = procedure.restrictor_tolerance * bench.flowmeter.accuracy(settings.leakage)
-        if abs(read - settings.leakage) <= tolerance:
-            break
-        if read <= 0.0:
-            raise BadInputError("leakage", f"no flow through the restrictor at {settings.test_id}: the chambers "
-                                           "show no pressure drop in the slow ramp (a leakage run needs a load)")
-        area *= settings.leakage / read
-    return area, log
+    out = unit.simulate(t, bench_inputs(t, command, unit, settings, bench, conditions))
+    return out, bench.flowmeter.measure(t, out["bypass_flow"], flowmeter_gain, rng)
+
+
+def adjust_restrictor(area: float, reading: float, settings: RunSettings, bench: Bench,
+                      procedure: ProcedureConfig) -> tuple[bool, float]:
+    """The technician's step: (reading within tolerance?, corrected opening). At a given pressure drop an
+    orifice's flow is proportional to its area, so the opening is scaled by target / reading."""
+    tolerance = procedure.restrictor_tolerance * bench.flowmeter.accuracy(settings.leakage)
+    if abs(reading - settings.leakage) <= tolerance:
+        return True, area
+    if reading <= 0.0:
+        raise BadInputError("leakage", f"no flow through the restrictor in {settings.test_id}: the chambers show "
+                                       "no pressure drop in the slow ramp (a leakage run needs a load)")
+    return False, area * settings.leakage / reading
 
 
 def leakage_at_reference(flow: float, delta_p: float) -> float:
     """A turbulent orifice's flow scaled to the seed's 270 bar pressure drop, m^3/s."""
-    return flow * np.sqrt(REFERENCE_DELTA_P / delta_p) if delta_p > 0 else float("nan")
+    return float(flow * np.sqrt(REFERENCE_DELTA_P / delta_p)) if delta_p > 0 else float("nan")
 
 
 def describe_stimulus(unit: UnitSimulator, procedure: ProcedureConfig, sch: Schedule) -> str:
@@ -278,22 +270,51 @@ def run_test(
                                           f"({sch.sequence_start:g} s: pressurisation, slow ramp, back to zero)")
     r_conditions, r_pilot, r_flow, r_acq = rng.spawn(4)
     conditions = draw_conditions(settings, bench, r_conditions)
-    log: list[dict[str, float]] = []
-    if settings.leakage > 0:
-        area, log = set_restrictor(unit, settings, bench, procedure, conditions, state.flowmeter_gain,
-                                   acquisition.simulation_rate, r_pilot)
-        conditions = dataclasses.replace(conditions, restrictor_area=area)
     n = int(round(settings.duration * acquisition.sample_rate))
     t = np.arange(n * acquisition.oversampling) / acquisition.simulation_rate
-    command = position_command(t, unit, bench, procedure)
-    out = unit.simulate(t, bench_inputs(t, command, unit, settings, bench, conditions))
+    out, shown, log = _run_with_restrictor(unit, t, settings, bench, procedure, conditions, state, r_pilot, r_flow)
+    if log:
+        conditions = dataclasses.replace(conditions, restrictor_area=log[-1]["restrictor_area"])
     fine = {name: (t if name == "time" else out[name]) for name in acquisition.channels if name in out
             or name == "time"}
     if "bypass_flow" in fine:
-        fine["bypass_flow"] = bench.flowmeter.measure(t, out["bypass_flow"], state.flowmeter_gain, r_flow)
+        fine["bypass_flow"] = shown
     channels = acquire(fine, acquisition, state.sensors, r_acq)
     meta = run_metadata(unit, settings, bench, acquisition, procedure, sch, conditions, channels, out, t, metadata)
     return RunResult(BenchRun(channels, meta), conditions, tuple(log))
+
+
+def _run_with_restrictor(
+    unit: UnitSimulator, t: np.ndarray, settings: RunSettings, bench: Bench, procedure: ProcedureConfig,
+    conditions: BenchConditions, state: BenchState, r_pilot: np.random.Generator, r_flow: np.random.Generator,
+) -> tuple[dict[str, np.ndarray], np.ndarray, list[dict[str, float]]]:
+    """Simulate the run; for a leakage run, set the restrictor first the way the technician does.
+
+    A pilot over phases 1-2 with a trial opening gives the first correction; then the whole run is simulated
+    and, while its steady flowmeter reading is off the target by more than the tolerance, the opening is
+    corrected and the run repeated (`restrictor_iterations` at most). Returns outputs, the flowmeter reading and
+    the log of openings tried (empty without leakage).
+    """
+    attempts = r_flow.spawn(max(procedure.restrictor_iterations, 1))
+    if settings.leakage <= 0:
+        out, shown = simulate_test(unit, t, settings, bench, procedure, conditions, state.flowmeter_gain,
+                                   attempts[0])
+        return out, shown, []
+    sch = schedule(bench, procedure)
+    area = restrictor_guess(settings.leakage, unit, settings, bench)
+    pilot = t[t <= sch.steady_end + 1e-9]
+    log = []
+    for k, rng in enumerate([r_pilot, *attempts]):
+        grid = pilot if k == 0 else t
+        cond = dataclasses.replace(conditions, restrictor_area=float(area))
+        out, shown = simulate_test(unit, grid, settings, bench, procedure, cond, state.flowmeter_gain, rng)
+        reading = steady_flow(grid, shown, sch.leakage_window, bench.flowmeter.time_constant)
+        log.append({"restrictor_area": float(area), "flowmeter_reading": reading, "pilot": k == 0,
+                    "delta_p": window_mean(grid, out["delta_p"], sch.leakage_window)})
+        done, area = adjust_restrictor(area, reading, settings, bench, procedure)
+        if done and k > 0:
+            break
+    return out, shown, log
 
 
 def run_metadata(

@@ -70,6 +70,9 @@ class PressureReducer:
     nominal_supply: float = 345e5  # Pa, 5000 psi (seed, section 2)
     tank_pressure: float = 3e5  # Pa abs, return/tank back pressure (same as workbench.simulation's default)
     pressurisation_time: float = 2.0  # s, slow opening of the reducer (seed: "slowly pressurized")
+    # The run starts with the reducer cracked open to this fraction of nominal: the model starts from a steady
+    # state, which needs some supply pressure (as workbench.simulation's bench-sequence, which starts at 10 %).
+    initial_fraction: float = 0.1
     setting_error: float = 0.5 * BAR  # Pa, 1 sigma: set by hand against a gauge (plausible)
     droop: float = 0.2 * BAR / LPM  # Pa per m^3/s of flow drawn (0.2 bar per L/min; plausible reducer)
     time_constant: float = 0.02  # s, reducer response (plausible)
@@ -84,9 +87,10 @@ class PressureReducer:
         return 0.5 * (1.0 - np.cos(np.pi * s))
 
     def supply(self, t: np.ndarray, set_point: float, flow_demand: np.ndarray) -> np.ndarray:
-        """Supply pressure (Pa abs) over the test: tank -> set point, less the droop with the flow drawn."""
+        """Supply pressure (Pa abs) over the test: initial -> set point, less the droop with the flow drawn."""
         dt = float(t[1] - t[0])
-        target = self.tank_pressure + (set_point - self.tank_pressure) * self.engage(t)
+        start = max(self.initial_fraction * self.nominal_supply, self.tank_pressure)
+        target = start + (set_point - start) * self.engage(t)
         target = target - self.droop * np.abs(np.asarray(flow_demand))
         return first_order_lag(target, dt, self.time_constant)
 

@@ -19,22 +19,22 @@ AREA_EXTEND = "piston_area_extend"
 AREA_RETRACT = "piston_area_retract"
 
 
+def _model_api():
+    """(ModelConfig, build_model) from `workbench.model` (or its `ehsa` module while the package exports none)."""
+    import workbench.model as package
+
+    if hasattr(package, "build_model") and hasattr(package, "ModelConfig"):
+        return package.ModelConfig, package.build_model
+    from workbench.model import ehsa
+
+    return ehsa.ModelConfig, ehsa.build_model
+
+
 def bench_model():
-    """The EHSA model in its bench configuration (one unit on the bench's equivalent mass, external force)."""
-    from workbench.model import ModelConfig, build_model
-
-    return build_model(ModelConfig(**bench_model_options()))
-
-
-def bench_model_options() -> dict[str, Any]:
-    """`ModelConfig` options of the bench: the fields it has among the ones that describe the seed's bench."""
-    import dataclasses
-
-    from workbench.model import ModelConfig
-
-    wanted = {"load": "bench", "standby": False, "twin": False}
-    fields = {f.name for f in dataclasses.fields(ModelConfig)} if dataclasses.is_dataclass(ModelConfig) else set()
-    return {k: v for k, v in wanted.items() if k in fields}
+    """The EHSA model in its bench configuration: EHSA A alone on the bench's equivalent mass, external force
+    (seed, section 3.2: one actuator in position control on an equivalent translating mass)."""
+    model_config, build_model = _model_api()
+    return build_model(model_config(standby=False, load="bench"))
 
 
 class EHSASimulator:
