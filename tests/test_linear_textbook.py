@@ -54,7 +54,7 @@ STATES = ("controller_integral", "coil_current_1", "spool_position", "spool_velo
 INPUTS = ("position_command", "supply_pressure", "return_pressure", "load_force", "oil_temperature",
           "restrictor_area")
 OUTPUTS = ("rod_position", "rod_velocity", "spool_position", "p1", "p2", "delta_p", "coil_current_1",
-           "metering_flow_1", "metering_flow_2", "leak_flow")
+           "metering_flow_1", "metering_flow_2", "leak_flow", "piston_force")
 EPS_OPEN = 1e-9  # m, smoothing of the port openings (<< U)
 
 
@@ -131,7 +131,7 @@ def build_textbook() -> TextbookModel:
         P["beta"] / (P["V01"] + P["A1"] * xr) * (q1 - P["A1"] * v - q_leak - q_r),
         P["beta"] / (P["V02"] - P["A2"] * xr) * (q2 + P["A2"] * v + q_leak + q_r),
     )
-    y = ca.vertcat(xr, v, xs, p1, p2, p1 - p2, X["coil_current_1"], q1, q2, q_leak)
+    y = ca.vertcat(xr, v, xs, p1, p2, p1 - p2, X["coil_current_1"], q1, q2, q_leak, P["A1"] * p1 - P["A2"] * p2)
     return TextbookModel(x, q_leak, u, p, ode, alg, y, STATES, ("leak_flow",), INPUTS, names, OUTPUTS)
 
 

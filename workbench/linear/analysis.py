@@ -76,9 +76,16 @@ def _finite_or_none(value: float, transform=lambda v: v) -> float | None:
     return float(transform(value)) if value is not None and np.isfinite(value) and value > 0 else None
 
 
-def margins(loop: ct.StateSpace) -> dict[str, float | None]:
-    """Gain and phase margins and their frequencies (python-control's `stability_margins`)."""
-    gm, pm, _, wpc, wgc, _ = ct.stability_margins(loop)
+#: frequency grid (rad/s) of the margins: 0.01 Hz to 16 kHz, dense enough that python-control's interpolation
+#: of the frequency response places the crossovers to ~1e-4 relative
+MARGIN_OMEGA = np.logspace(-1.2, 5.0, 6000)
+
+
+def margins(loop: ct.StateSpace, omega: np.ndarray = MARGIN_OMEGA) -> dict[str, float | None]:
+    """Gain and phase margins and their frequencies: python-control's `stability_margins` on the loop's
+    frequency response (its 'frd' method; the polynomial method loses all accuracy on a 30-state loop whose
+    poles span seven decades)."""
+    gm, pm, _, wpc, wgc, _ = ct.stability_margins(ct.frequency_response(loop, omega), method="frd")
     return {
         "gain_margin_db": _finite_or_none(gm, lambda v: 20.0 * math.log10(v)),
         "phase_margin_deg": float(pm) if np.isfinite(pm) else None,

@@ -45,16 +45,33 @@ class DAE:
 
     @classmethod
     def of(cls, model: Any) -> DAE:
+        """The model's DAE in SI states: a model that integrates scaled states (x_SI = state_scales * x, as
+        `EHSAModel` does) is rewritten in SI, so every matrix and trim value of this package is SI."""
         if isinstance(model, DAE):
             return model
-        return cls(
-            model.x, model.z, model.u, model.p, model.ode, model.alg, model.y,
+        cache = getattr(model, "_cache", None)
+        if isinstance(cache, dict) and "linear_si_dae" in cache:
+            return cache["linear_si_dae"]
+        x, ode, alg, y = model.x, model.ode, model.alg, model.y
+        scales = getattr(model, "state_scales", None)
+        if scales is not None and not np.all(np.asarray(scales) == 1.0):
+            scales = np.asarray(scales, float)
+            x = ca.SX.sym("x_si", model.x.numel())
+            ode, alg, y = ca.substitute([ode, alg, y], [model.x], [x / ca.DM(scales)])
+            ode = ode * ca.DM(scales)
+        dae = cls(
+            x, model.z, model.u, model.p, ode, alg, y,
             tuple(model.state_names), tuple(model.alg_names), tuple(model.input_names), tuple(model.output_names),
         )
+        if isinstance(cache, dict):
+            cache["linear_si_dae"] = dae
+        return dae
 
-    @property
-    def param_names(self) -> tuple[str, ...]:  # not needed by the linear algebra; kept for `roles`
-        return ()
+
+def state_scales(model: Any) -> np.ndarray:
+    """x_SI / x_model for every state (ones for a model that integrates SI states)."""
+    scales = getattr(model, "state_scales", None)
+    return np.ones(len(model.state_names)) if scales is None else np.asarray(scales, float)
 
 
 @dataclass(frozen=True)

@@ -17,16 +17,16 @@ from bench_data.errors import ComputationError
 
 #: role -> accepted state names
 STATE_ROLES: dict[str, tuple[str, ...]] = {
-    "rod_position": ("rod_position", "x_rod", "x"),
-    "rod_velocity": ("rod_velocity", "v_rod", "xdot", "v"),
-    "spool_position": ("spool_position", "x_spool", "xs"),
-    "spool_velocity": ("spool_velocity", "v_spool", "xs_dot", "vs"),
+    "rod_position": ("x_rod", "rod_position"),
+    "rod_velocity": ("v_rod", "rod_velocity"),
+    "spool_position": ("x_spool", "spool_position"),
+    "spool_velocity": ("v_spool", "spool_velocity"),
     "p1": ("p1",),
     "p2": ("p2",),
-    "coil_current_1": ("coil_current_1", "i1"),
-    "coil_current_2": ("coil_current_2", "i2"),
-    "controller_integral": ("controller_integral", "pi_integral", "integral_error"),
-    "seal_gap": ("h_leak", "seal_gap"),
+    "coil_current_1": ("i1", "coil_current_1"),
+    "coil_current_2": ("i2", "coil_current_2"),
+    "controller_integral": ("i_integral", "controller_integral"),
+    "seal_gap": ("seal_gap",),  # a gap state set from the operating point (EHSAModel: h_leak is a parameter)
 }
 
 #: role -> accepted input names
@@ -41,23 +41,32 @@ INPUT_ROLES: dict[str, tuple[str, ...]] = {
 
 #: role -> accepted output names
 OUTPUT_ROLES: dict[str, tuple[str, ...]] = {
-    "rod_position": ("rod_position",),
+    "rod_position": ("rod_position",),  # as measured (LVDT): what the loop closes on
+    "rod_position_true": ("rod_position_true", "rod_position"),  # where the rod is: what the trim imposes
+    "piston_force": ("piston_force",),
     "rod_velocity": ("rod_velocity",),
     "spool_position": ("spool_position",),
     "delta_p": ("delta_p",),
     "p1": ("p1",),
     "p2": ("p2",),
-    "metering_flow_1": ("metering_flow_1", "q1", "Q1", "flow_1"),
-    "metering_flow_2": ("metering_flow_2", "q2", "Q2", "flow_2"),
+    "metering_flow_1": ("q1", "metering_flow_1"),  # into chamber 1
+    "metering_flow_2": ("q2", "metering_flow_2"),  # into chamber 2
     "leak_flow": ("leak_flow", "q_leak"),
 }
 
 #: role -> accepted parameter names
 PARAM_ROLES: dict[str, tuple[str, ...]] = {
-    "piston_area_1": ("piston_area_1", "A1", "area_1", "A_c1"),
-    "piston_area_2": ("piston_area_2", "A2", "area_2", "A_c2"),
-    "seal_gap": ("h_leak", "seal_gap"),
-    "deadband": ("controller_deadband", "deadband", "dead_band"),
+    "piston_area_1": ("piston_area_extend", "A1"),
+    "piston_area_2": ("piston_area_retract", "A2"),
+    "seal_gap": ("h_leak",),
+    "deadband": ("controller_deadband", "deadband"),
+}
+
+#: role -> every parameter that plays it (all present ones are used)
+PARAM_GROUPS: dict[str, tuple[str, ...]] = {
+    "coulomb_friction": ("seal_coulomb_friction", "seal_friction_pressure_coeff", "spool_coulomb_friction"),
+    "deadband": ("controller_deadband", "deadband"),
+    "moving_mass": ("rod_mass", "bench_mass", "m"),  # masses the rod drives on the bench (rigid links)
 }
 
 
@@ -88,6 +97,11 @@ def output(model: Any, role: str, *, required: bool = True) -> int:
 def param_name(model: Any, role: str, *, required: bool = True) -> str | None:
     index = find(model.param_names, role, PARAM_ROLES, required=required)
     return None if index < 0 else model.param_names[index]
+
+
+def param_names(model: Any, role: str) -> list[str]:
+    """Every parameter of the model in the group `role` (see PARAM_GROUPS)."""
+    return [n for n in PARAM_GROUPS[role] if n in model.param_names]
 
 
 def param_vector(model: Any, params: Any) -> np.ndarray:

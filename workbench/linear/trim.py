@@ -27,12 +27,20 @@ import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
 from workbench.linear import roles
-from workbench.linear.linearize import Point
-from workbench.linear.spec import BAR, OperatingPoint
+from workbench.linear.linearize import DAE, Point, state_scales
+from workbench.linear.spec import BAR, LPM, OperatingPoint
 
-DEFAULT_RETURN_PRESSURE = 5.0 * BAR  # Pa; typical aircraft return-line pressure (plausible estimate)
+DEFAULT_RETURN_PRESSURE = 5.0 * BAR  # Pa absolute; typical aircraft return line (plausible estimate)
 LEAK_REFERENCE_DP = 270.0 * BAR  # Pa; the seed's leakage is quoted at a 270 bar drop (seed section 5.3)
-MIN_GAP = 1e-9  # m: the seal gap taken for "no leakage" (1 nm passes ~1e-10 L/min; plausible estimate)
+LEAK_REFERENCE_TEMPERATURE = 313.15  # K (40 degC), where the leak flow of a gap is quoted
+MIN_GAP = 1e-7  # m: the gap taken for "no leakage" (0.1 um passes ~1e-6 of the healthy seal's 0.1 L/min)
+MAX_GAP = 1e-3  # m
+#: parameter roles zeroed for the small-signal analysis, and why
+SMALL_SIGNAL_ZEROS = {
+    "deadband": "inside the dead-band the loop is open; the analysis is of the loop outside it",
+    "coulomb_friction": "Coulomb friction has no small-signal gain at rest (its smoothed slope at zero speed is "
+    "a numerical artefact); viscous friction is kept",
+}
 FROZEN_RATE = 1e-9  # 1/s: a state whose own rate sensitivity is below this (time constant > 30 years) is frozen
 
 
@@ -87,7 +95,8 @@ def stall_force(model: Any, p: np.ndarray, ps: float, pr: float) -> tuple[float,
 
 
 def _inputs(model: Any, op: OperatingPoint, load: float, pr: float) -> np.ndarray:
-    u = np.zeros(len(model.input_names))
+    """The input vector: the model's own defaults (mode solenoids, airspeed, ...) with `op` written in."""
+    u = np.asarray(model.inputs(), float).copy() if hasattr(model, "inputs") else np.zeros(len(model.input_names))
     values = {
         "position_command": op.rod_position, "supply_pressure": op.supply_pressure, "return_pressure": pr,
         "load_force": load, "oil_temperature": op.oil_temperature, "restrictor_area": 0.0,
@@ -127,11 +136,14 @@ def apply_operating_point(
     for name, severity in op.faults.items():
         if name not in model.param_names:
             raise BadInputError(name, "no such fault parameter in the model")
+        if hasattr(params, "replace") and hasattr(params, "spec"):
+            params.replace(**{name: severity})  # the parameter table's bounds check (BadInputError)
         _set_param(model, p, name, severity)
-    deadband = roles.param_name(model, "deadband", required=False)
-    if deadband is not None and p[list(model.param_names).index(deadband)] != 0.0:
-        _set_param(model, p, deadband, 0.0)
-        notes.append("controller dead-band set to zero for the small-signal analysis")
+    for role, why in SMALL_SIGNAL_ZEROS.items():
+        for name in roles.param_names(model, role):
+            if p[list(model.param_names).index(name)] != 0.0:
+                _set_param(model, p, name, 0.0)
+                notes.append(f"{name} set to zero: {why}")
     gap = op.seal_gap
     if op.leak_flow is not None:
         gap = gap_for_leak_flow(model, params, p, op.leak_flow)
@@ -142,48 +154,58 @@ def apply_operating_point(
 
 
 def gap_for_leak_flow(model: Any, params: Any, p: np.ndarray, flow: float) -> float:
-    """Seal gap h_leak (m) giving `flow` (m^3/s) through the leak path under a 270 bar drop.
+    """Seal gap h_leak (m) through which the model's own leak path (Eq. 5) passes `flow` (m^3/s) under a
+    270 bar drop at 40 degC, by Brent's method on log(h) (the flow rises monotonically with the gap).
 
-    Uses the model's own helper when it offers one (`leak_gap_from_flow`), else inverts the model's leak-flow
-    output by bisection on log(h) (the flow rises monotonically with the gap).
+    A flow below what the tightest gap passes (MIN_GAP) means "no leakage" and gives MIN_GAP.
     """
-    helper = getattr(model, "leak_gap_from_flow", None) or getattr(params, "leak_gap_from_flow", None)
-    if callable(helper):
-        return float(helper(flow))
-    return _invert_leak_flow(model, p, flow)
+    from scipy.optimize import brentq
+
+    leak = _leak_flow_of_gap(model, p)
+    lo, hi = np.log(MIN_GAP), np.log(MAX_GAP)
+    if flow <= leak(lo):
+        return MIN_GAP  # "no leakage": a tight gap passing a negligible flow, not a singular h = 0
+    if not flow < leak(hi):
+        raise BadInputError("leak", f"{flow / LPM:g} L/min at 270 bar is beyond the seal model's range")
+    return float(np.exp(brentq(lambda log_h: leak(log_h) - flow, lo, hi, xtol=1e-12, rtol=1e-12)))
 
 
-def _invert_leak_flow(model: Any, p: np.ndarray, flow: float) -> float:
-    from workbench.linear.linearize import DAE
+def leak_flow_at_reference(model: Any, p: np.ndarray) -> float:
+    """Leak flow (m^3/s) of the seal gap in `p` under the 270 bar, 40 degC reference condition."""
+    gap = p[list(model.param_names).index(roles.param_name(model, "seal_gap"))]
+    return _leak_flow_of_gap(model, p)(np.log(gap))
 
+
+def _leak_flow_of_gap(model: Any, p: np.ndarray):
+    """log(h) -> |leak flow| at the reference condition, from the model's leak-flow output with z solved."""
     dae = DAE.of(model)
-    gap_name = roles.param_name(model, "seal_gap")
-    k_gap = list(model.param_names).index(gap_name)
+    k_gap = list(model.param_names).index(roles.param_name(model, "seal_gap"))
     k_leak = roles.output(model, "leak_flow")
     x = np.zeros(len(model.state_names))
     x[roles.state(model, "p1")] = DEFAULT_RETURN_PRESSURE + LEAK_REFERENCE_DP
     x[roles.state(model, "p2")] = DEFAULT_RETURN_PRESSURE
-    u = np.zeros(len(model.input_names))
-    u[roles.input_(model, "supply_pressure")] = DEFAULT_RETURN_PRESSURE + LEAK_REFERENCE_DP
-    u[roles.input_(model, "oil_temperature")] = 313.15  # K, 40 degC reference
+    u = _reference_inputs(model)
     g = ca.Function("g", [dae.z, dae.x, dae.u, dae.p], [dae.alg])
+    solver = ca.rootfinder("leak_gap", "newton", g, {"error_on_fail": False, "max_iter": 200})
     out = ca.Function("h", [dae.x, dae.z, dae.u, dae.p], [dae.y[k_leak]])
 
     def leak(log_h: float) -> float:
         q = p.copy()
         q[k_gap] = np.exp(log_h)
-        z = _newton_alg(g, np.zeros(dae.z.numel()), x, u, q) if dae.z.numel() else np.zeros(0)
+        z = np.array(solver(np.zeros(dae.z.numel()), x, u, q).full()).ravel() if dae.z.numel() else np.zeros(0)
         return abs(float(out(x, z, u, q)))
 
-    lo, hi = np.log(MIN_GAP), np.log(1e-3)
-    if flow <= leak(lo):
-        return MIN_GAP  # "no leakage": a tight gap passing a negligible flow, not a singular h = 0
-    if not flow < leak(hi):
-        raise BadInputError("leak", f"{flow * 6e4:g} L/min at 270 bar is outside the seal model's range")
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if leak(mid) < flow else (lo, mid)
-    return float(np.exp(0.5 * (lo + hi)))
+    return leak
+
+
+def _reference_inputs(model: Any) -> np.ndarray:
+    u = np.asarray(model.inputs(), float).copy() if hasattr(model, "inputs") else np.zeros(len(model.input_names))
+    u[roles.input_(model, "supply_pressure")] = DEFAULT_RETURN_PRESSURE + LEAK_REFERENCE_DP
+    u[roles.input_(model, "oil_temperature")] = LEAK_REFERENCE_TEMPERATURE
+    k = roles.input_(model, "return_pressure", required=False)
+    if k >= 0:
+        u[k] = DEFAULT_RETURN_PRESSURE
+    return u
 
 
 def _newton_alg(g: ca.Function, z0: np.ndarray, *args: np.ndarray) -> np.ndarray:
@@ -193,15 +215,17 @@ def _newton_alg(g: ca.Function, z0: np.ndarray, *args: np.ndarray) -> np.ndarray
 
 
 def _initial_guess(model: Any, params: Any, p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The model's own initial state for `u`, with z made consistent."""
-    init = model.initial_state(params, u) if hasattr(model, "initial_state") else np.zeros(len(model.state_names))
+    """The model's own initial state for `u` (in SI), with z made consistent."""
+    dae = DAE.of(model)
+    init = model.initial_state(p, u) if hasattr(model, "initial_state") else np.zeros(len(model.state_names))
     if isinstance(init, tuple):
         x0 = np.asarray(init[0], float).ravel()
-        z0 = np.asarray(init[1], float).ravel() if len(init) > 1 else np.zeros(model.z.numel())
+        z0 = np.asarray(init[1], float).ravel() if len(init) > 1 else np.zeros(dae.z.numel())
     else:
-        x0, z0 = np.asarray(init, float).ravel(), np.zeros(model.z.numel())
-    if model.z.numel():
-        g = ca.Function("g", [model.z, model.x, model.u, model.p], [model.alg])
+        x0, z0 = np.asarray(init, float).ravel(), np.zeros(dae.z.numel())
+    x0 = x0 * state_scales(model)
+    if dae.z.numel():
+        g = ca.Function("g", [dae.z, dae.x, dae.u, dae.p], [dae.alg])
         z0 = _newton_alg(g, z0, x0, u, p)
     return x0, z0
 
@@ -219,9 +243,10 @@ class _Problem:
 def _problem(
     model: Any, x_fixed: np.ndarray, u: np.ndarray, p: np.ndarray, frozen: list[int], target: float | None
 ) -> _Problem:
-    """R = [x'_free; g] with the command fixed, or with `target` also [x'_free; g; y_rod - target] with the
+    """R = [x'_free; g] with the command fixed, or with `target` also [x'_free; g; x_rod - target] with the
     command unknown (an index-raising constraint: solved by Newton from a settled state, not by time-stepping)."""
-    nx, nz = len(model.state_names), model.z.numel()
+    dae = DAE.of(model)
+    nx, nz = len(dae.state_names), dae.z.numel()
     free = [i for i in range(nx) if i not in frozen]
     k_cmd = roles.input_(model, "position_command")
     w = ca.SX.sym("w", len(free) + nz + (target is not None))
@@ -230,11 +255,11 @@ def _problem(
     uu = [ca.SX(float(v)) for v in u]
     if target is not None:
         uu[k_cmd] = w[-1]
-    f = ca.Function("f", [model.x, model.z, model.u, model.p], [model.ode, model.alg, model.y])
+    f = ca.Function("f", [dae.x, dae.z, dae.u, dae.p], [dae.ode, dae.alg, dae.y])
     ode, alg, y = f(x, z, ca.vertcat(*uu), ca.DM(p))
     rows = [*(ode[i] for i in free), alg]
     if target is not None:
-        rows.append(y[roles.output(model, "rod_position")] - target)
+        rows.append(y[roles.output(model, "rod_position_true")] - target)
     res = ca.vertcat(*rows)
     fun = ca.Function("trim_residual", [w], [res, ca.jacobian(res, w)])
     differential = np.r_[np.ones(len(free), bool), np.zeros(nz + (target is not None), bool)]
@@ -243,10 +268,11 @@ def _problem(
 
 def _frozen_states(model: Any, x0: np.ndarray, z0: np.ndarray, u: np.ndarray, p: np.ndarray) -> list[int]:
     """States that take no part in an equilibrium: a negligible own rate, or read by no equation."""
-    jac = ca.jacobian(ca.vertcat(model.ode, model.alg), model.x)
+    dae = DAE.of(model)
+    jac = ca.jacobian(ca.vertcat(dae.ode, dae.alg), dae.x)
     read = np.array(jac.sparsity()).astype(bool).any(axis=0)  # structural: does any equation read state i?
-    J = np.array(ca.Function("jx", [model.x, model.z, model.u, model.p], [jac])(x0, z0, u, p).full())
-    nx = len(model.state_names)
+    J = np.array(ca.Function("jx", [dae.x, dae.z, dae.u, dae.p], [jac])(x0, z0, u, p).full())
+    nx = len(dae.state_names)
     scale = _scales(x0)
     frozen = []
     for i in range(nx):

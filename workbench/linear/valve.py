@@ -11,9 +11,8 @@ position and the chamber pressures (the algebraic variables eliminated, other st
 perturbation split as dp1 = +dpL/2, dp2 = -dpL/2. For an under-lapped critically symmetric valve at null they
 are Kq0 = 2 Cd w sqrt(Ps/rho), Kc0 = Cd w U / sqrt(rho Ps), Kp0 = 2 Ps / U (Merritt eqs. 5-53..5-55).
 
-The hydraulic mode is the rod mass on the oil springs of both chambers. From the Jacobian:
-omega_h^2 = -sum_i A[v, p_i] A[p_i, v] (= beta (A1^2/V1 + A2^2/V2) / m for the textbook cylinder), and the
-stiffness K_h = m omega_h^2 with m = -1 / B[v, load]. The damping zeta_h is that of the pole of the
+The hydraulic mode is the moving mass on the oil springs of both chambers (Merritt sec. 6.2): the stiffness
+K_h from the Jacobian (see `hydraulic_mode`), omega_h = sqrt(K_h / m), and the damping of the pole of the
 spool -> rod-velocity transfer function nearest omega_h (python-control's `damp`).
 """
 
@@ -44,7 +43,7 @@ class HydraulicMode:
     omega_h: float  # rad/s, undamped natural frequency of the rod on the oil springs
     zeta_h: float  # damping ratio of the nearest pole of spool -> rod velocity
     stiffness: float  # N/m, hydraulic stiffness m omega_h^2
-    mass: float  # kg, moving mass seen by the load force
+    mass: float  # kg, moving mass with rigid links
 
 
 def _linear_full(model: Any, tp: Any) -> tuple[DAE, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -70,18 +69,37 @@ def valve_coefficients(model: Any, tp: Any) -> ValveCoefficients:
     return ValveCoefficients(Kq, Kc, Kq / Kc, float(xs), float(dp))
 
 
+def moving_mass(model: Any, p: np.ndarray) -> float:
+    """Mass (kg) the piston drives with rigid links: rod plus load body (bench mass, or the surface inertia
+    referred to the horn for an aero load)."""
+    values = dict(zip(model.param_names, p, strict=True))
+    names = roles.param_names(model, "moving_mass")
+    config = getattr(model, "config", None)
+    if getattr(config, "load", "bench") == "aero":
+        names = [n for n in names if n != "bench_mass"]
+        extra = values["surface_inertia"] / values["horn_radius"] ** 2
+    else:
+        extra = 0.0
+    return float(sum(values[n] for n in names) + extra)
+
+
 def hydraulic_mode(model: Any, tp: Any) -> HydraulicMode:
-    """omega_h, zeta_h, K_h and the moving mass at `tp`."""
-    dae, A, B, _, _ = _linear_full(model, tp)
+    """omega_h, zeta_h, K_h and the moving mass at `tp`.
+
+    K_h = -sum_i (dF_piston/dp_i)(dp_i'/dv_rod): the force the trapped oil returns per unit rod displacement
+    (= beta (A1^2/V1 + A2^2/V2)); omega_h = sqrt(K_h / m) with the rigid-link moving mass (Merritt's
+    definition); zeta_h is the damping ratio of the pole of spool -> rod velocity nearest omega_h.
+    """
+    dae, A, _, C, _ = _linear_full(model, tp)
     iv = dae.state_names.index(model.state_names[roles.state(model, "rod_velocity")])
     ips = [dae.state_names.index(model.state_names[roles.state(model, r)]) for r in ("p1", "p2")]
-    omega2 = -sum(A[iv, k] * A[k, iv] for k in ips)
-    if not omega2 > 0.0:
-        raise ComputationError("no hydraulic spring at the trim point (omega_h^2 <= 0)")
-    omega_h = float(np.sqrt(omega2))
-    dv_dload = B[iv, roles.input_(model, "load_force")]
-    mass = float(-1.0 / dv_dload) if dv_dload < 0 else float("nan")
+    k_force = roles.output(model, "piston_force")
+    stiffness = -sum(C[k_force, k] * A[k, iv] for k in ips)
+    if not stiffness > 0.0:
+        raise ComputationError("no hydraulic spring at the trim point (K_h <= 0)")
+    mass = moving_mass(model, tp.p)
+    omega_h = float(np.sqrt(stiffness / mass))
     with np.errstate(invalid="ignore", divide="ignore"):  # a pole at the origin has no damping ratio
         wn, zeta, _ = ct.damp(transfer.spool_to_rod_velocity(model, tp), doprint=False)
     k = int(np.argmin(np.abs(np.log(np.maximum(wn, 1e-300) / omega_h))))
-    return HydraulicMode(omega_h, float(zeta[k]), mass * omega2, mass)
+    return HydraulicMode(omega_h, float(zeta[k]), float(stiffness), mass)
