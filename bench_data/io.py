@@ -26,7 +26,7 @@ import contextlib
 import math
 import os
 import re
-import tempfile
+import secrets
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -362,9 +362,8 @@ def write_run(run: BenchRun, path: str | Path, units: str = "si", mat_version: s
 def atomic_path(target: Path) -> Iterator[Path]:
     """A temporary path next to `target` (same suffix, so libraries that look at it behave); renamed onto
     `target` when the block succeeds, removed when it fails."""
-    fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent)
-    os.close(fd)
-    tmp = Path(name)
+    # Not mkstemp: the writer creates the file, with the usual permissions (mkstemp's are 0600).
+    tmp = target.with_name(f".{target.stem}.{secrets.token_hex(6)}.tmp{target.suffix}")
     try:
         yield tmp
         os.replace(tmp, target)
@@ -393,7 +392,10 @@ def metadata_json(run: BenchRun) -> str:
     """The run metadata as the JSON text every writer stores (`RunMetadata.to_dict`)."""
     import json
 
-    return json.dumps(run.metadata.to_dict(), sort_keys=True, allow_nan=False)
+    try:
+        return json.dumps(run.metadata.to_dict(), sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as err:
+        raise BadInputError("run metadata: extra", f"cannot be stored as JSON ({err})") from None
 
 
 def load_metadata_json(text: Any, where: str) -> dict[str, Any]:

@@ -62,7 +62,7 @@ class RunMetadata:
         return self.nominal_supply_pressure * self.supply_fraction
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable dict (NaN written as None, so strict JSON parsers accept it)."""
+        """JSON-serialisable dict: NaN as None, infinities as "inf"/"-inf" (strict JSON has neither)."""
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
@@ -70,6 +70,8 @@ class RunMetadata:
                 value = dict(value)
             elif isinstance(value, float) and math.isnan(value):
                 value = None
+            elif isinstance(value, float) and math.isinf(value):
+                value = "inf" if value > 0 else "-inf"
             out[f.name] = value
         return out
 

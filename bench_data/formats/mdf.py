@@ -86,11 +86,19 @@ def write(run: BenchRun, path: Path, units: str) -> None:
     mdf = asammdf.MDF(version="4.10")
     try:
         mdf.header.comment = f"{METADATA_KEY}:{metadata_json(run)}"
-        mdf.header.start_time = _start_time(run.metadata.date)  # not "now": the same run gives the same bytes
+        # Times from the run, not "now", so the same run gives the same bytes.
+        start = _start_time(run.metadata.date)
+        mdf.header.start_time = start
         if signals:
             mdf.append(signals, comment="run")
         options = {}
-        if "add_history_block" in inspect.signature(mdf.save).parameters:  # asammdf >= 8 (it stamps the time)
+        if "add_history_block" in inspect.signature(mdf.save).parameters:  # asammdf >= 8 stamps "now" on save
+            from asammdf.blocks.v4_blocks import FileHistory
+
+            history = FileHistory()
+            history.time_stamp = start
+            history.comment = "<FHcomment><TX>created</TX><tool_id>bench_data</tool_id></FHcomment>"
+            mdf.file_history = [*mdf.file_history, history]
             options["add_history_block"] = False
         mdf.save(str(path), overwrite=True, **options)
     finally:
@@ -98,10 +106,13 @@ def write(run: BenchRun, path: Path, units: str) -> None:
 
 
 def _start_time(date: str):
+    """The run's date as MDF's start time; MDF counts unsigned ns since 1970, so other dates get 1980-01-01."""
     from datetime import UTC, datetime
 
+    fallback = datetime(1980, 1, 1, tzinfo=UTC)
     try:
         start = datetime.fromisoformat(date)
     except ValueError:
-        return datetime(1980, 1, 1, tzinfo=UTC)
-    return start if start.tzinfo else start.replace(tzinfo=UTC)
+        return fallback
+    start = start if start.tzinfo else start.replace(tzinfo=UTC)
+    return start if datetime(1970, 1, 2, tzinfo=UTC) <= start <= datetime(2500, 1, 1, tzinfo=UTC) else fallback
