@@ -88,18 +88,22 @@ def _literal(text: str) -> Any:
         return text
 
 
-def item_label(item: Any, index: int) -> str:
-    """How a list item is named in a table: its `name`, `run` or `id` field, else its index."""
+def item_label(item: Any, index: int, key: str) -> str:
+    """How a list item is named in a table: its name, run, id, test id or file name, else `key[index]`."""
     if isinstance(item, dict):
-        for key in ("name", "run", "id", "channel"):
-            if isinstance(item.get(key), str | int):
-                return str(item[key])
-    return f"#{index}"
+        metadata = item.get("metadata") if isinstance(item.get("metadata"), dict) else {}
+        for value in (item.get("name"), item.get("run"), item.get("id"), metadata.get("test_id"),
+                      item.get("channel")):
+            if isinstance(value, str | int) and value != "":
+                return str(value)
+        if isinstance(item.get("file"), str) and item["file"]:
+            return item["file"].replace("\\", "/").rsplit("/", 1)[-1]
+    return f"{key}[{index}]"
 
 
-def _select(items: Sequence[Any], selector: str, label: str) -> Iterator[tuple[str, Any]]:
+def _select(items: Sequence[Any], selector: str, label: str, key: str) -> Iterator[tuple[str, Any]]:
     def joined(item: Any, i: int) -> str:
-        return f"{label}/{item_label(item, i)}" if label else item_label(item, i)
+        return f"{label}/{item_label(item, i, key)}" if label else item_label(item, i, key)
 
     if selector == "*":
         yield from ((joined(item, i), item) for i, item in enumerate(items))
@@ -138,7 +142,7 @@ def resolve(path: SummaryPath, summaries: Iterable[tuple[str, dict[str, Any]]]) 
                         picked
                         for lab, value in values
                         if isinstance(value, list)
-                        for picked in _select(value, selector, lab)
+                        for picked in _select(value, selector, lab, step.key)
                     ]
                 advanced.extend((lab, value, node) for lab, value in values)
             frontier = advanced

@@ -43,6 +43,8 @@ def fmt(value: Any, digits: int = 4) -> str:
         return MISSING
     if isinstance(value, bool):
         return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value).replace("-", "−")
     number = as_number(value)
     if number is None:
         return str(value)
@@ -76,7 +78,9 @@ def fmt_si(value: Any, si_unit: str, digits: int = 4) -> str:
     return f"{fmt(number, digits)} {unit}".strip()
 
 
-def fmt_percent(fraction: Any, digits: int = 3) -> str:
-    """A fraction (0.85) as a percentage ("85.0 %")."""
+def fmt_percent(fraction: Any) -> str:
+    """A fraction as a percentage to 0.1 %, trailing zeros dropped: 0.85 -> "85 %", 0.925 -> "92.5 %"."""
     number = as_number(fraction)
-    return MISSING if number is None else f"{fmt(100 * number, digits)} %"
+    if number is None:
+        return MISSING
+    return f"{100 * number:.1f}".rstrip("0").rstrip(".").replace("-", "−") + " %"

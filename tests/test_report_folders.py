@@ -256,8 +256,8 @@ def test_default_requirements_pass_fail_and_open(tmp_path):
     assert cal3.value.endswith("(viscous_friction)") and cal3.margin == "−40.0 % of half band"
     assert cal3.limit == "[15000, 25000] N s/m"
     # The minimum phase margin over the operating point and the sweep (44 - 3 = 41 deg) fails 45 deg.
-    assert res["LIN-001"].verdict == "FAIL" and res["LIN-001"].value == "41.00 deg (#3)"
-    assert res["LIN-002"].verdict == "PASS" and res["LIN-002"].value == "13.00 dB (#3)"
+    assert res["LIN-001"].verdict == "FAIL" and res["LIN-001"].value == "41.00 deg (sweep[3])"
+    assert res["LIN-002"].verdict == "PASS" and res["LIN-002"].value == "13.00 dB (sweep[3])"
 
 
 def test_an_infinite_margin_passes_and_a_missing_value_leaves_a_requirement_open(tmp_path):

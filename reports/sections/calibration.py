@@ -93,7 +93,7 @@ def runs_table(folder: Folder) -> Table | None:
     runs = [r for r in folder.summary.get("runs") or [] if isinstance(r, dict)]
     if not runs:
         return None
-    rows = tuple((str(r.get("id", MISSING)), str(r.get("role", MISSING)), str(r.get("reason") or ""))
+    rows = tuple((str(r.get("id", MISSING)), str(r.get("role", MISSING)), str(r.get("reason") or MISSING))
                  for r in runs)
     return Table(f"Runs used by {folder.name}", ("Run", "Role", "Remark"), rows, widths=(1.4, 0.8, 3), mono=(0,),
                  size="small")

@@ -15,9 +15,10 @@ def build(ctx: Context) -> Section:
         "Approval of this document",
         ("Function", "Name", "Role", "Date", "Signature"),
         tuple(
-            (function, s.name or MISSING, s.role or MISSING, s.date or MISSING, "")
-            for function, s in (("Prepared", meta.prepared), ("Checked", meta.checked),
-                                ("Approved", meta.approved))
+            (function, s.name or MISSING, s.role or MISSING, s.date or default or MISSING, "")
+            # The preparer issues the document on its date; checker and approver date their own signatures.
+            for function, s, default in (("Prepared", meta.prepared, ctx.date.isoformat()),
+                                         ("Checked", meta.checked, ""), ("Approved", meta.approved, ""))
         ),
         widths=(1, 1.6, 1.6, 1, 1.6),
     )

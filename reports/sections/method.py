@@ -17,7 +17,7 @@ ORDER = 30
 
 def _run_conditions(ctx: Context) -> list[dict[str, Any]]:
     """(supply fraction, load fraction, leakage) of every run: bench metadata, else the fit summary's runs."""
-    runs = [dict(run.get("metadata") or {}, _id=run_id(run)) for _, run in ctx.bench_runs()]
+    runs = [dict(run["metadata"], _id=run_id(run)) for _, run in ctx.bench_runs() if run.get("metadata")]
     if not runs:
         runs = [dict(run, _id=run_id(run)) for f in ctx.of_kind("fit")
                 for run in f.summary.get("runs") or [] if isinstance(run, dict)]
@@ -42,7 +42,7 @@ def test_matrix(runs: Iterable[dict[str, Any]]) -> Table | None:
         row = [supply]
         for load in load_cols:
             leaks = cells.get((supply, load), [])
-            distinct = sorted(set(leaks), key=leaks.index)
+            distinct = sorted(set(leaks), key=lambda text: (len(text), text))
             row.append(f"{len(leaks)} run(s): leak {', '.join(distinct)}" if leaks else MISSING)
         rows.append(tuple(row))
     return Table("Test matrix: supply pressure (rows) x load level (columns), injected leakage per cell",

@@ -34,7 +34,7 @@ def report_command(
                                                            "linearize, ...); the sections follow from them.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="The PDF to write.")],
     requirements: Annotated[Path | None, typer.Option(
-        "--requirements", help="Requirements TOML (default: the shipped reports/requirements_default.toml).")] = None,
+        "--requirements", help="Requirements TOML (default: reports/requirements_default.toml).")] = None,
     doc_number: Annotated[str, typer.Option("--doc-number", help="Document number.")] = "EHSA-TR-0001",
     revision: Annotated[str, typer.Option("--revision", help="Document revision.")] = "A",
     title: Annotated[str | None, typer.Option("--title", help="Document title.")] = None,
@@ -42,10 +42,10 @@ def report_command(
     prepared: Annotated[str, typer.Option("--prepared", help="Name of the engineer who prepared it.")] = "—",
     checked: Annotated[str, typer.Option("--checked", help="Name of the independent checker.")] = "—",
     approved: Annotated[str, typer.Option("--approved", help="Name of the approver.")] = "—",
-    part_number: Annotated[str | None, typer.Option("--part-number", help="Item part number (default: from "
-                                                                          "the bench-run metadata).")] = None,
-    serial_number: Annotated[str | None, typer.Option("--serial-number", help="Item serial number (default: "
-                                                                              "from the bench-run metadata).")] = None,
+    part_number: Annotated[str | None, typer.Option(
+        "--part-number", help="Item part number (default: from the bench-run metadata).")] = None,
+    serial_number: Annotated[str | None, typer.Option(
+        "--serial-number", help="Item serial number (default: from the bench-run metadata).")] = None,
     date: Annotated[str | None, typer.Option("--date", help="Document date YYYY-MM-DD (default: the newest "
                                                             "manifest's, so reruns give the same bytes).")] = None,
     as_json: bool = JSON_OPTION,

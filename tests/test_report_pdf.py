@@ -1,0 +1,301 @@
+"""`workbench report` end to end: real result folders in, a PDF/A-3b document out, read back with pypdf.
+
+The bench-inspect folder holds the real inspection of the shipped sample runs (plus one unreadable file), the
+simulate folder is written by the real `workbench simulate`; fit and linearize folders follow reports/SCHEMAS.md
+(see test_report_folders). The fit carries one parameter outside its tolerance band on purpose.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pypdf
+import pytest
+from test_report_folders import CREATED, HOLDOUT, RUNS, make_bench_inspect, make_fit, make_linearize, sample_files
+
+from reports import ReportMeta, Signatory, build_report
+from reports.sections import section_kinds
+
+SECTION_TITLES = [
+    "Document control", "Contents", "List of figures", "List of tables", "Abbreviations", "1 Summary sheet",
+    "2 Scope and documents", "3 Configuration and traceability", "4 Method and test matrix",
+    "5 Results versus requirements", "6 Bench data", "7 Simulation", "8 Calibration", "9 Linear analysis",
+    "10 Deviations and anomalies", "11 Conclusions", "A Data index", "B Configuration listing",
+]
+META = ReportMeta(doc_number="EHSA-TR-0042", revision="B", prepared=Signatory("A. Tester", "Test engineer"),
+                  checked=Signatory("C. Checker", "Independent checker"), programme="Wide-body PFC retrofit")
+
+
+def flat(pages: list[str]) -> str:
+    """The text of the pages with every run of white space as one space (cells wrap anywhere)."""
+    text = re.sub(r"(?<=\w-)\s+(?=\w)", "", " ".join(pages))  # a word broken after its hyphen
+    return re.sub(r"\s+", " ", text)
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "SOURCE_DATE_EPOCH": CREATED, "COLUMNS": "200"}
+    return subprocess.run([sys.executable, "-m", "workbench", *args], capture_output=True, text=True, env=env)
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("results")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SOURCE_DATE_EPOCH", CREATED)
+        broken = root / "broken.csv"
+        broken.write_text("time,rod_position\n")
+        out = {
+            "inspect": make_bench_inspect(root / "inspect", sample_files() + [broken]),
+            "fit": make_fit(root / "fit", param_out_of_band=True),
+            "lin": make_linearize(root / "lin"),
+        }
+    sim = run_cli("-q", "simulate", "--scenario", "step", "--duration", "0.1s", "--method", "idas",
+                  "--out", str(root / "sim"))
+    assert sim.returncode == 0, sim.stderr
+    out["sim"] = root / "sim"
+    return out
+
+
+@pytest.fixture(scope="module")
+def report(folders, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "report.pdf"
+    order = [folders[k] for k in ("inspect", "sim", "fit", "lin")]
+    summary = build_report(order, out, meta=META)
+    reader = pypdf.PdfReader(out)
+    pages = [p.extract_text().replace("\u200b", "").replace("\xa0", " ") for p in reader.pages]
+    return summary, reader, pages, out
+
+
+def test_every_section_is_there_in_order(report):
+    summary, _, pages, _ = report
+    text = "\n".join(pages)
+    positions = [text.find(f"\n{title}\n") for title in SECTION_TITLES]
+    assert -1 not in positions, [t for t, p in zip(SECTION_TITLES, positions, strict=True) if p < 0]
+    assert positions == sorted(positions)
+    assert summary.sections == (
+        "Cover", "Document control", "Contents", "Abbreviations", "Summary sheet", "Scope and documents",
+        "Configuration and traceability", "Method and test matrix", "Results versus requirements", "Bench data",
+        "Simulation", "Calibration", "Linear analysis", "Deviations and anomalies", "Conclusions", "Data index",
+        "Configuration listing",
+    )
+
+
+def test_the_cover_and_document_control_name_the_document_and_the_unit(report):
+    _, _, pages, _ = report
+    cover = pages[0]
+    for expected in ("Document number EHSA-TR-0042", "Revision B", "Date 2026-01-01",
+                     "Programme Wide-body PFC retrofit", "Item part number EHSA-A350-P",
+                     "Item serial number SN-0042"):
+        assert expected in cover
+    control = pages[1]
+    assert "Prepared A. Tester Test engineer 2026-01-01" in control
+    assert "Checked C. Checker Independent checker —" in control
+    assert "B 2026-01-01 First issue A. Tester" in control
+
+
+def _requirement_rows(pages: list[str]) -> dict[str, str]:
+    """Requirement id -> its verdict, read from the results table (row text runs from one id to the next)."""
+    text = "\n".join(pages)
+    start = text.index("\n5 Results versus requirements\n")
+    table = text[start:text.index("\n6 Bench data\n")]
+    ids = re.findall(r"^([A-Z]{3}-\d{3})$", table, flags=re.M)
+    verdicts = {}
+    for here, nxt in zip(ids, [*ids[1:], None], strict=True):
+        row = table[table.index(f"\n{here}\n"): table.index(f"\n{nxt}\n") if nxt else None]
+        found = re.findall(r"\b(PASS|FAIL|OPEN)\b", row.split("source:")[1])
+        verdicts[here] = found[-1]
+    return verdicts
+
+
+def test_the_requirement_table_gives_each_verdict_and_the_summary_counts_them(report):
+    summary, _, pages, _ = report
+    verdicts = _requirement_rows(pages)
+    # One bench file is unreadable (BEN-001) and viscous friction was put outside its band (CAL-003).
+    assert verdicts == {"BEN-001": "FAIL", "CAL-001": "PASS", "CAL-002": "PASS", "CAL-003": "FAIL",
+                        "LIN-001": "PASS", "LIN-002": "PASS"}
+    assert (summary.verdict, summary.passed, summary.failed, summary.open) == ("FAIL", 4, 2, 0)
+    sheet = next(p for p in pages if "\n1 Summary sheet\n" in p)
+    assert "Overall verdict\nFAIL\n4 passed · 2 failed · 0 open" in sheet
+    text = flat(pages)
+    assert "27000 N s/m (viscous_friction)" in text and "−40.0 % of half band" in text
+    assert "96.60 % (T04-load60)" in text  # the worst held-out rod-position fit
+
+
+def test_a_deliberately_failing_and_an_open_requirement_from_an_engineers_file(folders, tmp_path):
+    req = tmp_path / "req.toml"
+    req.write_text("""
+[document]
+id = "RQ-77"
+title = "Customer acceptance"
+revision = "C"
+
+[[requirement]]
+id = "CUS-001"
+text = "Held-out rod-position fit of at least 98 %"
+source = "fit:validation[*].fit.rod_position"
+aggregate = "min"
+compare = ">="
+limit = 98.0
+unit = "%"
+
+[[requirement]]
+id = "CUS-002"
+text = "Prognostic horizon of at least 40 flight hours"
+source = "fleet:prognostic_horizon_h"
+compare = ">="
+limit = 40.0
+unit = "h"
+""")
+    summary = build_report([folders["fit"]], tmp_path / "r.pdf", requirements=req, meta=META)
+    pages = [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
+    text = flat(pages)
+    assert (summary.passed, summary.failed, summary.open, summary.verdict) == (0, 1, 1, "FAIL")
+    assert "96.60 % (T04-load60)" in text and "−1.40 %" in text
+    assert "no 'fleet' result folder given" in text
+    assert "RQ-77" in text and "Customer acceptance" in text
+    # Only what a fit folder supports: no bench, simulation or linear-analysis section.
+    assert "Calibration" in summary.sections and "Bench data" not in summary.sections
+    assert "Linear analysis" not in summary.sections and "Simulation" not in summary.sections
+
+
+def test_figure_and_table_counts_match_the_lists_and_the_captions(report, folders):
+    summary, _, pages, _ = report
+    text = "\n".join(pages)
+    captions_t = re.findall(r"^Table (\d+): ", text, flags=re.M)
+    captions_f = re.findall(r"^Figure (\d+): ", text, flags=re.M)
+    assert [int(n) for n in captions_t] == list(range(1, summary.tables + 1))
+    assert [int(n) for n in captions_f] == list(range(1, summary.figures + 1))
+    listed_t = re.findall(r"^Table (\d+) \S.*\.\s\.", text, flags=re.M)
+    listed_f = re.findall(r"^Figure (\d+) \S.*\.\s\.", text, flags=re.M)
+    assert len(listed_t) == summary.tables and len(listed_f) == summary.figures
+    # Figures: the simulation response, one overlay per held-out run, the Bode diagram.
+    assert summary.figures == 1 + len(HOLDOUT) + 1
+    # Per bench file a metadata table, and a channel table for each readable one.
+    files = len(sample_files()) + 1
+    assert len(re.findall(r"^Table \d+: Metadata and validation of run ", text, flags=re.M)) == files
+    assert len(re.findall(r"^Table \d+: Channels of run ", text, flags=re.M)) == files - 1
+    for ident, *_ in RUNS:
+        assert f"Metadata and validation of run {ident}" in text
+
+
+def test_every_page_says_page_x_of_y_with_the_document_number(report):
+    summary, reader, pages, _ = report
+    assert summary.pages == len(reader.pages) > 20
+    for i, page in enumerate(pages, 1):
+        assert "EHSA-TR-0042 Rev. B" in page
+        assert f"Page {i} of {summary.pages}" in page
+
+
+def test_the_manifests_and_the_requirements_are_attached(report, folders):
+    summary, reader, _, _ = report
+    attached = reader.attachments
+    expected = {f"manifest-0{i}-{name}.json": folders[name] / "manifest.json"
+                for i, name in enumerate(("inspect", "sim", "fit", "lin"), 1)}
+    assert set(attached) == {*expected, "requirements.toml"} == set(summary.attachments)
+    for name, path in expected.items():
+        assert attached[name] == [path.read_bytes()]
+        assert json.loads(attached[name][0])["kind"] == json.loads(path.read_text())["kind"]
+    assert b"[[requirement]]" in attached["requirements.toml"][0]
+
+
+def test_the_pdf_identifies_itself_as_pdf_a_3b_with_only_embedded_fonts(report):
+    _, reader, _, _ = report
+    xmp = reader.xmp_metadata
+    ns = "http://www.aiim.org/pdfa/ns/id/"
+    part = [n.firstChild.data for n in xmp.get_element("", ns, "part")]
+    conformance = [n.firstChild.data for n in xmp.get_element("", ns, "conformance")]
+    assert (part, conformance) == (["3"], ["B"])
+    assert reader.metadata.title == META.title
+    fonts = set()
+    for page in reader.pages:
+        for font in (page["/Resources"].get("/Font") or {}).values():
+            font = font.get_object()
+            descendant = font["/DescendantFonts"][0].get_object() if "/DescendantFonts" in font else font
+            descriptor = descendant["/FontDescriptor"].get_object()
+            assert any(k in descriptor for k in ("/FontFile", "/FontFile2", "/FontFile3"))
+            fonts.add(str(font["/BaseFont"]).split("+")[-1].removesuffix("-Identity-H"))
+    assert fonts <= {"LibertinusSerif-Regular", "LibertinusSerif-Bold", "DejaVuSansMono", "LibertinusSerif-Italic",
+                     "NewCM10-Regular", "NewCMMath-Regular", "DejaVuSansMono-Bold"}, fonts
+
+
+def test_traceability_lists_software_and_every_input_digest(report, folders):
+    _, _, pages, _ = report
+    text = flat(pages)
+    manifest = json.loads((folders["fit"] / "manifest.json").read_text())
+    assert manifest["software"]["git_commit"] in text
+    for path, digest in manifest["inputs"].items():
+        assert digest in text and Path(path).name in text
+    for name, version in manifest["software"]["dependencies"].items():
+        assert f" {name} {version} " in text
+    assert "Test matrix" in text and "3 run(s): leak 0 L/min, 3.03 L/min" in text
+
+
+def test_deviations_name_the_anomalies(report):
+    _, _, pages, _ = report
+    text = flat(pages)
+    section = text[text.rindex(" 10 Deviations and anomalies "):text.rindex(" 11 Conclusions ")]
+    assert "air_fraction" in section  # not identifiable
+    assert "coloured residuals on T03-load30" in section  # solver warning
+    assert "broken.csv" in section  # unreadable bench file
+    assert "CAL-003" in section and "BEN-001" in section
+
+
+def test_the_same_inputs_give_the_same_bytes(report, folders, tmp_path):
+    summary, _, _, out = report
+    again = build_report([folders[k] for k in ("inspect", "sim", "fit", "lin")], tmp_path / "again.pdf", meta=META)
+    assert (tmp_path / "again.pdf").read_bytes() == out.read_bytes()
+    assert again.sha256 == summary.sha256
+
+
+def test_the_cli_writes_the_report_and_prints_its_summary(folders, tmp_path):
+    out = tmp_path / "sub" / "cli.pdf"
+    done = run_cli("report", str(folders["fit"]), str(folders["lin"]), "--out", str(out), "--doc-number",
+                   "EHSA-TR-9", "--revision", "C", "--prepared", "P. Rep", "--json")
+    assert done.returncode == 0, done.stderr
+    printed = json.loads(done.stdout)
+    assert printed["out"] == str(out) and printed["verdict"] == "FAIL" and printed["doc_number"] == "EHSA-TR-9"
+    assert out.is_file() and printed["pages"] == len(pypdf.PdfReader(out).pages)
+
+
+def _damage_manifest(folder: Path) -> None:
+    (folder / "manifest.json").write_text("{not json")
+
+
+@pytest.mark.parametrize("case", ["missing folder", "malformed manifest", "bad requirements", "bad date"])
+def test_bad_input_is_one_line_exit_2_and_no_pdf(folders, tmp_path, case):
+    import shutil
+
+    fit = tmp_path / "fit"
+    shutil.copytree(folders["fit"], fit)
+    out = tmp_path / "r.pdf"
+    args = [str(fit), "--out", str(out)]
+    if case == "missing folder":
+        args[0] = str(tmp_path / "nothing")
+        expected = f"error: {tmp_path / 'nothing'}: no such result folder"
+    elif case == "malformed manifest":
+        _damage_manifest(fit)
+        expected = f"error: {fit / 'manifest.json'}: malformed JSON at line 1 column 2: Expecting property name " \
+                   "enclosed in double quotes"
+    elif case == "bad requirements":
+        req = tmp_path / "req.toml"
+        req.write_text('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = ">="\n')
+        args += ["--requirements", str(req)]
+        expected = f"error: {req}: requirement 'X': '>=' needs a numeric limit"
+    else:
+        args += ["--date", "01/02/2026"]
+        expected = "error: --date: not an ISO date (YYYY-MM-DD): '01/02/2026'"
+    done = run_cli("report", *args)
+    assert (done.returncode, done.stderr.strip(), done.stdout) == (2, expected, "")
+    assert not out.exists() and list(tmp_path.glob(".r.pdf*")) == []
+
+
+def test_a_new_section_kind_is_one_module_and_one_template_part():
+    templates = Path(__file__).resolve().parents[1] / "reports" / "templates" / "parts"
+    kinds = [k.kind for k in section_kinds()]
+    assert sorted(kinds) == sorted(p.stem for p in templates.glob("*.typ"))
+    assert len(kinds) == len(set(kinds))
