@@ -4,7 +4,10 @@ the exact metadata as JSON in the header comment (inside MDF's `<HDcomment><TX>`
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import inspect
+import sys
 from pathlib import Path
 
 from bench_data.errors import BadInputError
@@ -32,10 +35,17 @@ def _asammdf(where: str):
 
 def read(path: Path, where: str) -> RawFile:
     asammdf = _asammdf(where)
-    try:
-        mdf = asammdf.MDF(str(path))
-    except Exception:  # asammdf raises many kinds (struct.error, MdfException, ...) for a damaged file
-        raise BadInputError(where, "not a readable MDF file (truncated or corrupt)") from None
+    with open(path, "rb") as fh:
+        if fh.read(3) != b"MDF":  # asammdf leaves a half-built object that complains when collected
+            raise BadInputError(where, "not a readable MDF file (no MDF identification block)")
+    mdf = None
+    with _quiet_unraisable():
+        # asammdf raises many kinds (struct.error, MdfException, ...) for a damaged file
+        with contextlib.suppress(Exception):
+            mdf = asammdf.MDF(str(path))
+        gc.collect()
+    if mdf is None:
+        raise BadInputError(where, "not a readable MDF file (truncated or corrupt)")
     try:
         groups = [_group(mdf, gi) for gi in range(len(mdf.groups))]
         comment = mdf.header.comment
@@ -45,6 +55,17 @@ def read(path: Path, where: str) -> RawFile:
         mdf.close()
     stored = _stored_json(comment)
     return RawFile(groups, stored_metadata=load_metadata_json(stored, where) if stored else None)
+
+
+@contextlib.contextmanager
+def _quiet_unraisable():
+    """asammdf's half-built object of a damaged file raises in `__del__`; keep that off the console."""
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda _: None
+    try:
+        yield
+    finally:
+        sys.unraisablehook = hook
 
 
 def _group(mdf, gi: int) -> RawGroup:

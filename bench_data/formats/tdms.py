@@ -5,6 +5,8 @@ properties naming `RunMetadata` fields are metadata, others go to `metadata.extr
 
 from __future__ import annotations
 
+import contextlib
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +32,13 @@ def read(path: Path, where: str) -> RawFile:
 
     from nptdms import TdmsFile
 
-    try:
-        tdms = TdmsFile.read(path)
-    except (ValueError, OSError, EOFError, KeyError, IndexError, TypeError, struct.error, UnicodeDecodeError):
-        raise BadInputError(where, "not a readable TDMS file (truncated or corrupt)") from None
+    with _tdms_warnings() as warned:
+        try:
+            tdms = TdmsFile.read(path)
+        except (ValueError, OSError, EOFError, KeyError, IndexError, TypeError, struct.error, UnicodeDecodeError):
+            raise BadInputError(where, "not a readable TDMS file (truncated or corrupt)") from None
+    if warned:  # npTDMS reads what it can of a short last segment and only logs it
+        raise BadInputError(where, "not a readable TDMS file (truncated: the last segment is incomplete)")
     groups = []
     for group in tdms.groups():
         signals = []
@@ -50,6 +55,26 @@ def read(path: Path, where: str) -> RawFile:
     attrs = {k: v for k, v in props.items() if k not in _SKIP_ROOT}
     stored = props.get(METADATA_KEY)
     return RawFile(groups, attrs=attrs, stored_metadata=load_metadata_json(stored, where) if stored else None)
+
+
+@contextlib.contextmanager
+def _tdms_warnings():
+    """Collect the warnings npTDMS logs while reading, instead of letting its console handler print them."""
+    from nptdms.log import log_manager
+
+    records: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = records.append  # type: ignore[method-assign]
+    loggers = list(log_manager.loggers.values())
+    for logger in loggers:
+        logger.removeHandler(log_manager.console_handler)
+        logger.addHandler(handler)
+    try:
+        yield records
+    finally:
+        for logger in loggers:
+            logger.removeHandler(handler)
+            logger.addHandler(log_manager.console_handler)
 
 
 def _waveform_time(channel) -> np.ndarray | None:
