@@ -25,7 +25,7 @@ import numpy as np
 from bench_data.errors import ComputationError
 from workbench.linear import roles, transfer
 from workbench.linear.spec import LPM, OperatingPoint, SweepSpec
-from workbench.linear.trim import TrimPoint, trim
+from workbench.linear.trim import TrimPoint, leak_flow_at_reference, trim
 from workbench.linear.valve import hydraulic_mode, valve_coefficients
 
 # The feature's slow command: a 0.5 mm, 0.2 Hz sine (peak rod speed ~0.6 mm/s), below any plausible low-speed
@@ -38,13 +38,14 @@ FEATURE_FREQUENCY = 0.2  # Hz
 class PointSummary:
     """Headline numbers of one operating point (SI unless the name says otherwise); serialises to JSON."""
 
-    operating_point: dict
+    operating_point: dict  # SI, see resolved_operating_point
     Kq: float  # m^2/s
     Kc: float  # m^3/(s Pa)
     Kp: float  # Pa/m, valve pressure sensitivity Kq/Kc
     Kp_system: float  # Pa/m, DC gain spool -> delta p with the rod blocked (leakage included)
-    omega_h: float  # rad/s
-    zeta_h: float
+    omega_h: float  # rad/s, sqrt(K_h / m) with rigid links (Merritt)
+    zeta_h: float  # of the lowest oscillatory mode of spool -> rod velocity
+    omega_mode: float  # rad/s, that mode's natural frequency (links and mounts compliant)
     hydraulic_stiffness: float  # N/m
     moving_mass: float  # kg
     gain_margin_db: float | None
@@ -117,6 +118,25 @@ def leak_feature(
     return out[0] / out[1]
 
 
+def resolved_operating_point(model: Any, tp: TrimPoint) -> dict[str, float | None]:
+    """The operating point as solved (SI): what was asked plus what it resolved to (load in N, seal gap, the
+    gap's leak flow at 270 bar, the command that holds the rod there)."""
+    op = tp.op
+    return {
+        "supply_pressure": op.supply_pressure,
+        "return_pressure": tp.input(model.input_names[roles.input_(model, "return_pressure")]),
+        "load_fraction": tp.load_force / tp.stall_force,
+        "load_force": tp.load_force,
+        "stall_force": tp.stall_force,
+        "rod_position": op.rod_position,
+        "position_command": tp.input(model.input_names[roles.input_(model, "position_command")]),
+        "leakage": leak_flow_at_reference(model, tp.p),
+        "seal_gap": tp.param(roles.param_name(model, "seal_gap")),
+        "oil_temperature": op.oil_temperature,
+        **{k: float(v) for k, v in op.faults.items()},
+    }
+
+
 def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoint | None = None) -> PointAnalysis:
     """Trim at `op` and compute every headline number (see `PointSummary`)."""
     tp = trim(model, params, op, guess=guess)
@@ -133,9 +153,10 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
     T = systems["closed_loop"]
     bandwidth = ct.bandwidth(T)
     summary = PointSummary(
-        operating_point=op.describe(), Kq=vc.Kq, Kc=vc.Kc, Kp=vc.Kp,
+        operating_point=resolved_operating_point(model, tp), Kq=vc.Kq, Kc=vc.Kc, Kp=vc.Kp,
         Kp_system=float(np.real(ct.dcgain(systems["spool_to_delta_p_blocked"]))),  # see system_pressure_gain
-        omega_h=mode.omega_h, zeta_h=mode.zeta_h, hydraulic_stiffness=float(mode.stiffness),
+        omega_h=mode.omega_h, zeta_h=mode.zeta_h, omega_mode=mode.omega_mode,
+        hydraulic_stiffness=float(mode.stiffness),
         moving_mass=mode.mass, **margins(systems["loop"]),
         bandwidth_hz=_finite_or_none(bandwidth, lambda v: v / (2 * math.pi)),
         leak_feature=leak_feature(model, tp), spool_position=vc.spool_position, delta_p=vc.load_pressure,
@@ -199,3 +220,24 @@ def nonlinear_step(
     xs, zs = np.array(res["xf"].full()), np.array(res["zf"].full())
     y = np.array([float(out(xs[:, i], zs[:, i], u, tp.p)) for i in range(xs.shape[1])])
     return y - float(out(tp.x, tp.z, tp.u, tp.p))
+
+
+def summary_record(point: PointAnalysis) -> dict[str, Any]:
+    """The JSON record of one point in a `linearize` result folder: every `PointSummary` field, plus the
+    `margins` block and `poles` list in the layout the report engine reads (rad/s)."""
+    from workbench.results import to_jsonable
+
+    s = point.summary
+    record = to_jsonable(s)
+
+    def rad_s(hz: float | None) -> float | None:
+        return None if hz is None else 2 * math.pi * hz
+
+    record["margins"] = {
+        "gain_db": s.gain_margin_db, "phase_deg": s.phase_margin_deg,
+        "gain_crossover_rad_s": rad_s(s.gain_crossover_hz), "phase_crossover_rad_s": rad_s(s.phase_crossover_hz),
+        "bandwidth_rad_s": rad_s(s.bandwidth_hz),
+    }
+    record["poles"] = [{"re": re_, "im": im} for re_, im in s.closed_loop_poles]
+    record["feature"] = s.leak_feature
+    return record

@@ -13,7 +13,7 @@ are Kq0 = 2 Cd w sqrt(Ps/rho), Kc0 = Cd w U / sqrt(rho Ps), Kp0 = 2 Ps / U (Merr
 
 The hydraulic mode is the moving mass on the oil springs of both chambers (Merritt sec. 6.2): the stiffness
 K_h from the Jacobian (see `hydraulic_mode`), omega_h = sqrt(K_h / m), and the damping of the pole of the
-spool -> rod-velocity transfer function nearest omega_h (python-control's `damp`).
+spool -> rod-velocity transfer function's lowest oscillatory mode (python-control's `damp`).
 """
 
 from __future__ import annotations
@@ -41,9 +41,10 @@ class ValveCoefficients:
 @dataclass(frozen=True)
 class HydraulicMode:
     omega_h: float  # rad/s, undamped natural frequency of the rod on the oil springs
-    zeta_h: float  # damping ratio of the nearest pole of spool -> rod velocity
+    zeta_h: float  # damping ratio of the lowest oscillatory pole pair of spool -> rod velocity
     stiffness: float  # N/m, hydraulic stiffness m omega_h^2
     mass: float  # kg, moving mass with rigid links
+    omega_mode: float  # rad/s, natural frequency of that pole (below omega_h when links and mounts are compliant)
 
 
 def _linear_full(model: Any, tp: Any) -> tuple[DAE, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -88,7 +89,9 @@ def hydraulic_mode(model: Any, tp: Any) -> HydraulicMode:
 
     K_h = -sum_i (dF_piston/dp_i)(dp_i'/dv_rod): the force the trapped oil returns per unit rod displacement
     (= beta (A1^2/V1 + A2^2/V2)); omega_h = sqrt(K_h / m) with the rigid-link moving mass (Merritt's
-    definition); zeta_h is the damping ratio of the pole of spool -> rod velocity nearest omega_h.
+    definition); zeta_h is the damping ratio of the lowest oscillatory pole pair of spool -> rod velocity,
+    the load moving on the oil in series with the link and attachment springs (omega_mode, its frequency,
+    equals omega_h when those are rigid; without an oscillatory pair, the pole nearest omega_h).
     """
     dae, A, _, C, _ = _linear_full(model, tp)
     iv = dae.state_names.index(model.state_names[roles.state(model, "rod_velocity")])
@@ -100,6 +103,10 @@ def hydraulic_mode(model: Any, tp: Any) -> HydraulicMode:
     mass = moving_mass(model, tp.p)
     omega_h = float(np.sqrt(stiffness / mass))
     with np.errstate(invalid="ignore", divide="ignore"):  # a pole at the origin has no damping ratio
-        wn, zeta, _ = ct.damp(transfer.spool_to_rod_velocity(model, tp), doprint=False)
-    k = int(np.argmin(np.abs(np.log(np.maximum(wn, 1e-300) / omega_h))))
-    return HydraulicMode(omega_h, float(zeta[k]), float(stiffness), mass)
+        wn, zeta, poles = ct.damp(transfer.spool_to_rod_velocity(model, tp), doprint=False)
+    oscillatory = np.flatnonzero(np.asarray(poles).imag > 0)
+    if oscillatory.size:  # the lowest oscillatory mode: the load on the oil, link and attachment springs
+        k = oscillatory[np.argmin(wn[oscillatory])]
+    else:  # overdamped: the pole nearest omega_h
+        k = int(np.argmin(np.abs(np.log(np.maximum(wn, 1e-300) / omega_h))))
+    return HydraulicMode(omega_h, float(zeta[k]), float(stiffness), mass, float(wn[k]))

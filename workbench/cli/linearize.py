@@ -1,0 +1,153 @@
+"""`workbench linearize`: trim the EHSA model at an operating point, linearise it and analyse the servo loop.
+
+A thin layer over `workbench.linear`: `--at` and `--sweep` are parsed (and the parameter file read) before any
+model is built, so bad input costs nothing and writes nothing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from workbench.cli.common import JSON_OPTION, emit, info, stdout
+
+DEFAULT_AT = "ps=345 bar, load=30 %, x=0 mm, T=40 degC"
+
+
+def register(app: typer.Typer) -> None:
+    app.command("linearize")(linearize_command)
+
+
+def linearize_command(
+    out: Annotated[Path, typer.Option("--out", help="Result folder to write.")],
+    at: Annotated[str, typer.Option("--at", help="Operating point: ps, pr (absolute pressures), load (% of "
+                                    "stall or N), x (rod position), leak (L/min at 270 bar, or a seal gap in "
+                                    "um), T (oil temperature) and fault parameters, e.g. "
+                                    "'ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC'.")] = DEFAULT_AT,
+    sweep: Annotated[str | None, typer.Option("--sweep", help="KEY=START:STOP UNIT:COUNT, e.g. "
+                                              "'leak=0:6 L/min:13'.")] = None,
+    params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Trim, linearise and analyse: Kq, Kc, Kp, omega_h, zeta_h, margins, bandwidth, the leakage feature."""
+    from workbench.linear import analysis
+    from workbench.linear.spec import parse_at, parse_sweep
+    from workbench.model.parameters import FAULT_NAMES
+    from workbench.results import ResultFolder
+    from workbench.simulation import setup
+
+    op = parse_at(at, tuple(FAULT_NAMES))
+    spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
+    params = setup.parameters_from_cli(params_file=params_file)
+    model = setup.default_model()
+    info(f"trimming and linearising at {at} ...")
+    point = analysis.analyze_point(model, params, op)
+    points = []
+    if spec is not None:
+        info(f"sweeping {spec.key} over {len(spec.values)} points ...")
+        points = analysis.sweep(model, params, op, spec)
+    summary = build_summary(point, spec, points)
+    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
+              "model_config": _model_config(model)}
+    with ResultFolder(out, command="linearize", config=config, inputs=[params_file] if params_file else []) as rf:
+        write_folder(rf, model, point, spec, points, summary)
+    headline = {k: summary[k] for k in HEADLINE if k in summary}
+    headline.update(out=str(out), sweep_points=len(points))
+    emit(headline if not as_json else {**summary, "out": str(out)}, as_json, _render)
+
+
+def _model_config(model: Any) -> dict[str, Any]:
+    import dataclasses
+
+    config = getattr(model, "config", None)
+    return dataclasses.asdict(config) if dataclasses.is_dataclass(config) else {}
+
+
+HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "gain_margin_db", "phase_margin_deg",
+            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature")
+
+
+def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
+    """summary.json: the point's record, its unit legend, and for a sweep the per-point records."""
+    from workbench.linear import analysis
+
+    summary = analysis.summary_record(point)
+    summary["units"] = UNITS
+    if spec is not None:
+        si_unit = SWEEP_SI_UNITS.get(spec.quantity, "")
+        summary["sweep_variable"] = spec.key
+        summary["sweep_unit"] = si_unit
+        summary["sweep_display_unit"] = spec.unit
+        records = []
+        for value, shown, pt in zip(spec.values, spec.display, points, strict=True):
+            records.append({"value": value, "display_value": shown, **analysis.summary_record(pt)})
+        kp = [r["Kp_system"] for r in records]
+        slopes = analysis.pressure_gain_sensitivity(spec.values, kp)
+        for record, slope in zip(records, slopes, strict=True):
+            record["dKp_system_dvalue"] = float(slope)
+        summary["sweep"] = records
+    return summary
+
+
+UNITS = {
+    "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1",
+    "omega_mode": "rad/s",
+    "hydraulic_stiffness": "N/m", "moving_mass": "kg", "gain_margin_db": "dB", "phase_margin_deg": "deg",
+    "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
+    "spool_position": "m", "delta_p": "Pa", "load_force": "N", "stall_force": "N", "seal_gap": "m",
+    "closed_loop_poles": "rad/s", "closed_loop_zeros": "rad/s",
+}
+SWEEP_SI_UNITS = {"pressure": "Pa", "fraction": "1", "force": "N", "length": "m", "flow": "m^3/s",
+                  "temperature": "K", "number": ""}
+
+
+def write_folder(rf: Any, model: Any, point: Any, spec: Any, points: list, summary: dict[str, Any]) -> None:
+    """summary.json, the state-space matrices, the sweep table and the figures."""
+    from workbench.linear import plots
+    from workbench.linear.linearize import linearize
+
+    rf.write_summary(summary)
+    full = linearize(model, point.trim, name="ehsa")
+    rf.write_json("state_space.json", _matrices(full, "the whole model (closed loop), all inputs and outputs"))
+    rf.write_json("transfer_functions.json", {
+        name: _matrices(sys, name.replace("_", " ")) for name, sys in point.systems.items()})
+    rf.save_figure(plots.bode_figure(point), "bode")
+    rf.save_figure(plots.pole_map_figure(point), "poles")
+    rf.save_figure(plots.step_figure(point), "step")
+    if spec is not None:
+        rf.write_table("sweep", _sweep_columns(summary["sweep"]))
+        rf.save_figure(plots.sweep_figure(spec.display, points, f"{spec.key} ({spec.unit})"), "sweep")
+
+
+def _matrices(sys: Any, description: str) -> dict[str, Any]:
+    import numpy as np
+
+    return {
+        "description": description, "states": list(sys.state_labels), "inputs": list(sys.input_labels),
+        "outputs": list(sys.output_labels), "units": "SI", "A": np.asarray(sys.A), "B": np.asarray(sys.B),
+        "C": np.asarray(sys.C), "D": np.asarray(sys.D),
+    }
+
+
+SWEEP_COLUMNS = ("value", "display_value", "Kq", "Kc", "Kp", "Kp_system", "dKp_system_dvalue", "omega_h",
+                 "omega_mode", "zeta_h", "hydraulic_stiffness", "gain_margin_db", "phase_margin_deg",
+                 "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "spool_position",
+                 "delta_p", "seal_gap")
+
+
+def _sweep_columns(records: list[dict[str, Any]]) -> dict[str, list[float]]:
+    return {c: [float("nan") if r.get(c) is None else float(r[c]) for r in records] for c in SWEEP_COLUMNS}
+
+
+def _render(summary: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"linearize -> {summary['out']}", show_header=False)
+    for key, value in summary.items():
+        if key == "out":
+            continue
+        shown = f"{value:.6g}" if isinstance(value, float) else str(value)
+        table.add_row(key, f"{shown} {UNITS.get(key, '')}".rstrip())
+    stdout.print(table)
