@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.text import Text
 
 from bench_data.errors import BadInputError
 from workbench.cli.common import JSON_OPTION, emit, info, stderr, stdout
@@ -65,32 +66,34 @@ def inspect_command(
     emit([r.to_dict() for r in reports], as_json, lambda _: [_render(r) for r in reports])
     bad = [r for r in reports if not r.valid]
     for report in bad:
-        stderr.print(f"[red]error:[/red] {report.problems[0]}", highlight=False)
+        stderr.print(Text.assemble(("error: ", "red"), report.problems[0]), highlight=False)
     if bad:
         raise typer.Exit(2)
 
 
 def _render(report: Any) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     if not report.channels:
-        stdout.print(f"[bold]{report.file}[/bold]  [red]unreadable[/red]: {report.problems[0]}", highlight=False)
+        stdout.print(Text.assemble((report.file, "bold"), "  ", ("unreadable", "red"), f": {report.problems[0]}"))
         stdout.print()
         return
     rate = f"{report.sample_rate:.6g} Hz" if math.isfinite(report.sample_rate) else "? Hz"
-    title = f"{report.file}  ({report.format}, {report.samples} samples, {rate}, {report.duration:.6g} s)"
+    title = f"{escape(report.file)}  ({report.format}, {report.samples} samples, {rate}, {report.duration:.6g} s)"
     table = Table(title=title, title_justify="left", show_edge=False)
     for column, justify in (("channel", "left"), ("unit", "left"), ("min", "right"), ("max", "right")):
         table.add_column(column, justify=justify)  # type: ignore[arg-type]
     for ch in report.channels:
         table.add_row(ch.name, ch.unit, f"{ch.minimum:.6g}", f"{ch.maximum:.6g}")
     stdout.print(table)
-    stdout.print(_metadata_line(report.metadata), highlight=False)
+    stdout.print(Text(_metadata_line(report.metadata)), highlight=False)
     if report.valid:
         stdout.print("verdict: [green]valid[/green]")
     else:
         more = f" (+{len(report.problems) - 1} more)" if len(report.problems) > 1 else ""
-        stdout.print(f"verdict: [red]invalid[/red]: {report.problems[0]}{more}", highlight=False)
+        verdict = Text.assemble("verdict: ", ("invalid", "red"), f": {report.problems[0]}{more}")
+        stdout.print(verdict, highlight=False)
     stdout.print()
 
 
