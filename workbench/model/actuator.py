@@ -12,7 +12,7 @@ from __future__ import annotations
 import casadi as ca
 
 from workbench.model import fluid
-from workbench.model.smooth import ramp
+from workbench.model.smooth import ramp, softplus
 
 
 def chamber_volumes(x_rel, P):
@@ -39,9 +39,10 @@ def seal_friction(v_rel, p1, p2, P):
 
 
 def end_stop_force(x_rel, P):
-    """Smooth end stops at +-stroke_half, force on the rod (restoring), corners rounded over 50 um."""
+    """Smooth end stops at +-stroke_half, force on the rod (restoring), contact softened over 50 um
+    (softplus: no force away from the stops)."""
     s, k = P["stroke_half"], P["end_stop_stiffness"]
-    return -k * (ramp(x_rel - s, 5e-5) - ramp(-x_rel - s, 5e-5))
+    return -k * (softplus(x_rel - s, 5e-5) - softplus(-x_rel - s, 5e-5))
 
 
 def mechanics(p1, p2, x, v, y, vy, F_link, P):

@@ -76,7 +76,7 @@ UNIT_OUTPUT_UNITS: dict[str, str] = {
     "spool_velocity": "m/s", "p1": "Pa", "p2": "Pa", "delta_p": "Pa", "coil_current_1": "A",
     "coil_current_2": "A", "current_demand": "A", "position_error": "m", "mode_valve_position": "m",
     "rod_lvdt_v1": "V", "rod_lvdt_v2": "V", "bypass_flow": "m^3/s", "leak_flow": "m^3/s",
-    "couette_flow": "m^3/s", "damping_flow": "m^3/s", "bypass_port_flow": "m^3/s", "q1": "m^3/s",
+    "couette_flow": "m^3/s", "damping_flow_1": "m^3/s", "damping_flow_2": "m^3/s", "q1": "m^3/s",
     "q2": "m^3/s", "friction_force": "N", "piston_force": "N", "link_force": "N", "chamber_volume_1": "m^3",
     "chamber_volume_2": "m^3", "h_leak": "m", "seal_wear": "m", "wear_rate": "m/s",
     "seal_contact_pressure": "Pa", "jet_pipe_angle": "rad", "nozzle_displacement": "m",
@@ -148,15 +148,15 @@ def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, rest
     q_leak = z_leak * Q_SCALE
     alg = leakage.leak_residual(q_leak, p1 - p2, h, T, P, Q_SCALE)
     q_c = leakage.couette_flow(h, v_rel, P)
-    q_damp, q_port = modevalve.bypass_flows(active, p1, p2, pr, rho, P)
+    q_d1, q_d2 = modevalve.bypass_flows(active, p1, p2, pr, rho, P)
     q_restr = modevalve.efflux(P["restrictor_cd"], U["restrictor_area"], p1 - p2, rho) if restrictor else 0.0
 
     # chambers and mechanics (Eq. 4)
     v1, v2 = actuator.chamber_volumes(x_rel, P)
     a1, a2 = P["piston_area_extend"], P["piston_area_retract"]
-    cross = q_leak + q_c + q_damp + q_restr  # 1 -> 2
-    dp1, dp2 = actuator.pressure_derivatives(p1, p2, T, v1, v2, q1 - a1 * v_rel - cross,
-                                             q2 + a2 * v_rel + cross - q_port, P)
+    cross = q_leak + q_c + q_restr  # 1 -> 2
+    dp1, dp2 = actuator.pressure_derivatives(p1, p2, T, v1, v2, q1 - a1 * v_rel - cross - q_d1,
+                                             q2 + a2 * v_rel + cross - q_d2, P)
     f_link = P["link_stiffness"] * (x_load - s["x_rod"]) + P["link_damping"] * (v_load - s["v_rod"])
     a_rod, a_cyl, f_fr, f_piston = actuator.mechanics(p1, p2, s["x_rod"], s["v_rod"], s["y_cyl"], s["v_cyl"],
                                                       f_link, P)
@@ -173,8 +173,8 @@ def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, rest
         "spool_position": s["x_spool"], "spool_velocity": s["v_spool"], "p1": p1, "p2": p2, "delta_p": p1 - p2,
         "coil_current_1": s["i1"], "coil_current_2": s["i2"], "current_demand": i_dem, "position_error": err,
         "mode_valve_position": s["x_mode"], "rod_lvdt_v1": lvdt_v1, "rod_lvdt_v2": lvdt_v2,
-        "bypass_flow": q_restr, "leak_flow": q_leak, "couette_flow": q_c, "damping_flow": q_damp,
-        "bypass_port_flow": q_port, "q1": q1, "q2": q2, "friction_force": f_fr, "piston_force": f_piston,
+        "bypass_flow": q_restr, "leak_flow": q_leak, "couette_flow": q_c, "damping_flow_1": q_d1,
+        "damping_flow_2": q_d2, "q1": q1, "q2": q2, "friction_force": f_fr, "piston_force": f_piston,
         "link_force": f_link, "chamber_volume_1": v1, "chamber_volume_2": v2, "h_leak": h,
         "seal_wear": s["seal_wear"], "wear_rate": wear_rate,
         "seal_contact_pressure": leakage.seal_contact_pressure(p1 - p2, P), "jet_pipe_angle": s["theta_jp"],

@@ -27,7 +27,7 @@ from workbench.model import fluid
 from workbench.model.smooth import sabs, sabs0
 
 Q_EPS = 1.0e-11  # m^3/s (6e-7 L/min): smoothing of |Q| inside Re, far below any flow of interest
-CD_CAP_SHARPNESS = 16  # p-norm smooth minimum; 3.5e-5 relative effect at Re = 160 next to a cap at Re = 5000
+CD_CAP_SHARPNESS = 32  # p-norm smooth minimum: < 1e-5 relative effect on Cd^2 below Re = 600 (cap at 5000)
 
 
 def laminar_resistance(h, mu, P):
@@ -42,7 +42,7 @@ def leak_cd_squared(q, mu, rho, P):
     L = ca.log(1.0 + re)
     L_max = ca.log(1.0 + P["leak_cd_reynolds_max"])
     n = CD_CAP_SHARPNESS
-    L_eff = (L ** (-n) + L_max ** (-n)) ** (-1.0 / n)
+    L_eff = L / (1.0 + (L / L_max) ** n) ** (1.0 / n)  # = (L^-n + L_max^-n)^(-1/n), no overflow at L -> 0
     return P["leak_cd_coefficient"] ** 2 * L_eff
 
 

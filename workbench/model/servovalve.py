@@ -17,7 +17,7 @@ import math
 
 import casadi as ca
 
-from workbench.model.smooth import ramp, sabs, sabs0, smax, ssat, ssign
+from workbench.model.smooth import ramp, sabs, sabs0, smax, softplus, ssat, ssign
 
 MU0 = 4.0e-7 * math.pi  # H/m, vacuum permeability
 
@@ -146,4 +146,4 @@ def spool_force(dp_control, F_fb_nozzle, x_spool, v_spool, flow_force, P):
 def spool_stop_force(x_spool, P):
     """Smooth sleeve end stops at +-spool_stroke (1e6 N/m, corners rounded over 2 um)."""
     s = P["spool_stroke"]
-    return -1.0e6 * (ramp(x_spool - s, 2e-6) - ramp(-x_spool - s, 2e-6))
+    return -1.0e6 * (softplus(x_spool - s, 2e-6) - softplus(-x_spool - s, 2e-6))

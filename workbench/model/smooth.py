@@ -27,6 +27,14 @@ def ramp(x, eps):
     return 0.5 * (x + ca.sqrt(x * x + eps * eps))
 
 
+def softplus(x, eps):
+    """max(x, 0) smoothed as eps*log(1 + exp(x/eps)): error eps*ln2 at 0 but exponentially small away from it
+    (for contact laws, where the hyperbolic ramp's eps^2/(4|x|) tail would leave a force far from contact).
+    Written with fmax/fabs so exp never overflows; the function and its derivative are continuous."""
+    r = x / eps
+    return eps * (ca.fmax(r, 0.0) + ca.log1p(ca.exp(-ca.fabs(r))))
+
+
 def smax(a, b, eps):
     """max(a, b) smoothed: b + ramp(a - b)."""
     return b + ramp(a - b, eps)

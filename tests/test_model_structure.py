@@ -1,0 +1,95 @@
+"""The model's contract: names, units, layout, consistent initial states, and that plain CasADi integrators
+(IDAS on the DAE, CVODES on the rootfinder ODE form) run on it from `initial_state`."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from bench_data.channels import CHANNELS
+from bench_data.errors import BadInputError
+from workbench.model import INPUT_NAMES, ModelConfig, ParameterSet, build_model
+
+NOMINAL = ParameterSet.nominal()
+CONFIGS = [ModelConfig(standby=False, load="bench"), ModelConfig(standby=True, load="bench"),
+           ModelConfig(standby=True, load="aero")]
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_outputs_are_the_bench_channels_in_si(config):
+    model = build_model(config)
+    for channel in CHANNELS.values():
+        if channel.name != "time":
+            assert channel.name in model.output_names
+            assert model.output_units[channel.name] == channel.si_unit, channel.name
+    assert len(set(model.output_names)) == len(model.output_names)
+    assert model.y.numel() == len(model.output_names)
+
+
+def test_layout_and_sizes():
+    single, pair = build_model(CONFIGS[0]), build_model(CONFIGS[1])
+    assert single.param_names == pair.param_names == NOMINAL.names
+    assert single.input_names == pair.input_names == INPUT_NAMES
+    assert single.x.numel() == len(single.state_names) == 17 and single.z.numel() == 1
+    assert pair.x.numel() == len(pair.state_names) == 32 and pair.z.numel() == 2
+    assert all(n.startswith("b_") for n in pair.state_names[15:30])
+    assert build_model(CONFIGS[1]) is pair  # built once per structure
+    dae = pair.dae_dict()
+    assert dae["p"].numel() == len(NOMINAL) + len(INPUT_NAMES)
+
+
+def test_bad_names_give_one_line_errors():
+    model = build_model(CONFIGS[0])
+    with pytest.raises(BadInputError) as err:
+        model.inputs(supply_presure=1e7)
+    assert str(err.value).startswith("supply_presure: unknown input (known: position_command, supply_pressure,")
+    with pytest.raises(BadInputError) as err:
+        ModelConfig(load="wind")
+    assert str(err.value) == "load: must be 'bench' or 'aero', got 'wind'"
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+@pytest.mark.parametrize("command,load", [(0.0, 0.0), (12e-3, 60e3), (-30e-3, -45e3)])
+def test_initial_state_is_a_consistent_steady_state(config, command, load):
+    model = build_model(config)
+    u = model.inputs(position_command=command, load_force=load, dynamic_pressure=3e4, true_airspeed=160,
+                     angle_of_attack=0.05)
+    x0, z0 = model.initial_state(NOMINAL, u)
+    assert np.max(np.abs(np.asarray(model.f_ode(x0, z0, u, NOMINAL.values)))) < 1e-6
+    assert np.max(np.abs(np.asarray(model.f_alg(x0, z0, u, NOMINAL.values)))) < 1e-9
+    out = model.outputs(x0, z0, u, NOMINAL)
+    assert out["rod_position"] == pytest.approx(command, abs=1e-9)
+    assert abs(out["spool_position"]) < 0.05e-3  # near null
+    if config.load == "bench":
+        # the pistons carry the external load (links and attachments at rest); a by-pass unit adds
+        # pr (A1 - A2) from its return-pressure chambers
+        total = out["piston_force"] + out.get("b_piston_force", 0.0)
+        assert total == pytest.approx(load, abs=1e-6 * 155e3)
+
+
+def _integrate(plugin, dae, x0, z0, pu, grid):
+    opts = {"abstol": 1e-10, "reltol": 1e-10, "max_num_steps": 200000}
+    F = ca.integrator("F", plugin, dae, 0.0, grid, opts)
+    args = {"x0": x0, "p": pu} if "z" not in dae else {"x0": x0, "z0": z0, "p": pu}
+    return np.asarray(F(**args)["xf"])
+
+
+def test_idas_holds_the_initial_state_and_cvodes_on_the_ode_form_agrees():
+    model = build_model(CONFIGS[0])
+    u0 = model.inputs(load_force=45e3)
+    x0, z0 = model.initial_state(NOMINAL, u0)
+    grid = np.linspace(0.0, 0.05, 6)
+    held = _integrate("idas", model.dae_dict(), x0, z0, np.concatenate([NOMINAL.values, u0]), grid)
+    assert np.max(np.abs(held - x0[:, None])) < 1e-6
+    u1 = model.inputs(load_force=45e3, position_command=1e-3)
+    pu = np.concatenate([NOMINAL.values, u1])
+    grid = np.linspace(0.0, 0.1, 11)
+    x_idas = _integrate("idas", model.dae_dict(), x0, z0, pu, grid)
+    x_cvodes = _integrate("cvodes", model.ode_form(), x0, z0, pu, grid)
+    k = model.state_index("x_rod")
+    assert x_idas[k, -1] * model.state_scales[k] > 0.3e-3  # the rod moves towards the command
+    for name in ("x_rod", "p1", "p2", "x_spool"):
+        k = model.state_index(name)
+        scale = np.max(np.abs(x_idas[k]))
+        np.testing.assert_allclose(x_cvodes[k], x_idas[k], atol=1e-4 * scale, err_msg=name)
