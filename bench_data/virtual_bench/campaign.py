@@ -12,13 +12,15 @@ process pool and writes, into `out`:
   reducer's actual set points, the restrictor openings, the oil temperature profile), for tests only.
 
 The folder is built under a temporary name next to `out` and renamed into place when complete; a failure leaves
-nothing behind. Every random draw comes from `numpy.random.SeedSequence(seed)`: the bench's from child (0,), run
-`i`'s from child (1, i), so a run does not depend on the worker that computes it or on the other runs.
+nothing behind. Every random draw comes from `numpy.random.SeedSequence(seed)`: the bench's from child (0,), a
+run's from a child keyed by its settings (its test id), so a run does not depend on the worker that computes
+it, on the other runs or on its place in the plan: the same seed and settings give the same file bytes.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import shutil
@@ -147,6 +149,19 @@ def plan_campaign(
     return runs
 
 
+def plan_for(
+    config: CampaignConfig, pressures: Sequence[float], loads: Sequence[float], leakages: Sequence[float],
+    duration: float, leakage_pressures: Sequence[float] | None = None,
+) -> list[RunSettings]:
+    """`plan_campaign` with the configuration's leakage load, checking the runs fit the procedure's lead-in."""
+    runs = plan_campaign(pressures, loads, leakages, duration, config.leakage_load, leakage_pressures)
+    lead_in = schedule(config.bench, config.procedure).sequence_start
+    if duration < lead_in:
+        raise BadInputError("--duration", f"{duration:g} s is shorter than the procedure's lead-in "
+                                          f"({lead_in:g} s: pressurisation, slow ramp, back to zero)")
+    return runs
+
+
 def _check_fractions(flag: str, values: Sequence[float], low: float, high: float) -> None:
     if len(values) == 0 and flag != "--loads":
         raise BadInputError(flag, "give at least one value")
@@ -155,8 +170,10 @@ def _check_fractions(flag: str, values: Sequence[float], low: float, high: float
             raise BadInputError(flag, f"{v * 100:g} % is outside {low * 100:g}-{high * 100:g} %")
 
 
-def run_seed(seed: int, index: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence(seed, spawn_key=(1, index))
+def run_seed(seed: int, run_id: str) -> np.random.SeedSequence:
+    """The seed sequence of one run, keyed by its test id (stable across plans and processes)."""
+    key = int.from_bytes(hashlib.sha256(run_id.encode()).digest()[:8], "little")
+    return np.random.SeedSequence(seed, spawn_key=(1, key))
 
 
 def bench_seed(seed: int) -> np.random.SeedSequence:
@@ -181,7 +198,7 @@ def _run_one(job: dict[str, Any]) -> dict[str, Any]:
 
     settings: RunSettings = job["settings"]
     config: CampaignConfig = job["config"]
-    rng = np.random.default_rng(run_seed(job["seed"], job["index"]))
+    rng = np.random.default_rng(run_seed(job["seed"], settings.test_id))
     result = run_test(_WORKER["unit"], settings, config.bench, config.acquisition, config.procedure,
                       job["state"], rng, job["metadata"])
     path = Path(job["folder"]) / job["file"]
@@ -196,6 +213,7 @@ def _run_one(job: dict[str, Any]) -> dict[str, Any]:
         duration=settings.duration, samples=len(result.run),
     )
     hidden = {"test_id": settings.test_id, **dataclasses.asdict(result.conditions),
+              "restrictor_flow_steady": result.restrictor_flow,
               "restrictor_adjustments": list(result.restrictor_log)}
     return {"record": record, "hidden": hidden}
 
@@ -224,11 +242,7 @@ def generate_campaign(
     `out` must not exist or be empty unless `overwrite`. Leakage runs use `leakage_pressures` (default all).
     """
     config = config or CampaignConfig()
-    runs = plan_campaign(pressures, loads, leakages, duration, config.leakage_load, leakage_pressures)
-    sch = schedule(config.bench, config.procedure)
-    if duration < sch.sequence_start:
-        raise BadInputError("--duration", f"{duration:g} s is shorter than the procedure's lead-in "
-                                          f"({sch.sequence_start:g} s: pressurisation, slow ramp, back to zero)")
+    runs = plan_for(config, pressures, loads, leakages, duration, leakage_pressures)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise BadInputError("--workers", f"must be a whole number >= 1, got {workers!r}")
     out = Path(out)
@@ -244,7 +258,7 @@ def generate_campaign(
             "index": i, "settings": s, "config": config, "state": state, "seed": seed, "folder": str(tmp),
             "file": f"run_{i:0{width}d}_{s.test_id}.parquet",
             "metadata": {"serial_number": unit.serial_number, "part_number": PART_NUMBER,
-                         "extra": {"campaign_seed": seed, "run_index": i}},
+                         "extra": {"campaign_seed": seed}},
         } for i, s in enumerate(runs)]
         results = _execute(jobs, unit.params, config.method, int(workers), progress)
         records = tuple(r["record"] for r in results)

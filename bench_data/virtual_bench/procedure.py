@@ -253,6 +253,7 @@ class RunResult:
     run: BenchRun
     conditions: BenchConditions
     restrictor_log: tuple[dict[str, float], ...]
+    restrictor_flow: float  # m^3/s, true mean flow through the restrictor over the leakage window
 
 
 def run_test(
@@ -281,7 +282,8 @@ def run_test(
         fine["bypass_flow"] = shown
     channels = acquire(fine, acquisition, state.sensors, r_acq)
     meta = run_metadata(unit, settings, bench, acquisition, procedure, sch, conditions, channels, out, t, metadata)
-    return RunResult(BenchRun(channels, meta), conditions, tuple(log))
+    true_flow = window_mean(t, out["bypass_flow"], sch.leakage_window) if "bypass_flow" in out else float("nan")
+    return RunResult(BenchRun(channels, meta), conditions, tuple(log), true_flow)
 
 
 def _run_with_restrictor(

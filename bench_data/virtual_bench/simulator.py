@@ -1,7 +1,7 @@
 """The unit under test as the bench sees it: the EHSA model (`workbench.model`) with the unit's parameters,
 simulated by `workbench.simulation.simulate` on the bench's fine grid.
 
-This is the only place in `bench_data` that imports `workbench`; it does so lazily, inside the functions.
+Only the virtual bench, inside `bench_data`, uses `workbench` (DESIGN.md); imports are lazy, inside functions.
 """
 
 from __future__ import annotations
@@ -19,22 +19,12 @@ AREA_EXTEND = "piston_area_extend"
 AREA_RETRACT = "piston_area_retract"
 
 
-def _model_api():
-    """(ModelConfig, build_model) from `workbench.model` (or its `ehsa` module while the package exports none)."""
-    import workbench.model as package
-
-    if hasattr(package, "build_model") and hasattr(package, "ModelConfig"):
-        return package.ModelConfig, package.build_model
-    from workbench.model import ehsa
-
-    return ehsa.ModelConfig, ehsa.build_model
-
-
 def bench_model():
     """The EHSA model in its bench configuration: EHSA A alone on the bench's equivalent mass, external force
     (seed, section 3.2: one actuator in position control on an equivalent translating mass)."""
-    model_config, build_model = _model_api()
-    return build_model(model_config(standby=False, load="bench"))
+    from workbench.model import ModelConfig, build_model
+
+    return build_model(ModelConfig(standby=False, load="bench"))
 
 
 class EHSASimulator:

@@ -86,7 +86,7 @@ def generate_command(
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
     from bench_data.virtual_bench.acquisition import AcquisitionConfig
-    from bench_data.virtual_bench.campaign import CampaignConfig, generate_campaign, plan_campaign
+    from bench_data.virtual_bench.campaign import CampaignConfig, generate_campaign, plan_for
     from bench_data.virtual_bench.units import resolve_unit
     from workbench.cli.common import progress
 
@@ -98,8 +98,7 @@ def generate_command(
         leakage_pressures=None if leakage_pressures is None else parse_percentages(leakage_pressures,
                                                                                    "--leakage-pressures"),
     )
-    total = len(plan_campaign(settings["pressures"], settings["loads"], settings["leakages"],
-                              settings["duration"], config.leakage_load, settings["leakage_pressures"]))
+    total = len(plan_for(config, **settings))  # every flag checked before the progress bar shows
     with progress() as bar:
         task = bar.add_task(f"{the_unit.serial_number}: runs", total=total)
         campaign = generate_campaign(
