@@ -41,7 +41,8 @@ class Table:
 
     `verdict_column` marks a column whose PASS/FAIL/OPEN cells are coloured; `shades` (same shape as `rows`,
     values in [-1, 1] or None) colours numeric cells as a heat map (correlation matrices); `mono` sets the
-    listed columns in a monospace font (hashes, paths); `widths` are relative column widths.
+    listed columns in a monospace font (hashes, paths); `widths` are relative column widths; `size` the type
+    size (tiny for wide tables).
     """
 
     caption: str
@@ -53,6 +54,7 @@ class Table:
     shades: tuple[tuple[float | None, ...], ...] | None = None
     mono: tuple[int, ...] = ()
     size: Literal["normal", "small", "tiny"] = "normal"
+    row_height: float | None = None  # pt, body rows (room to sign); None: as the content needs
     type: str = "table"
 
     def __post_init__(self) -> None:

@@ -2,7 +2,7 @@
 
 The bench-inspect folder holds the real inspection of the shipped sample runs (plus one unreadable file), the
 simulate folder is written by the real `workbench simulate`; fit and linearize folders follow reports/SCHEMAS.md
-(see test_report_folders). The fit carries one parameter outside its tolerance band on purpose.
+(`reports.examples`). The fit carries one parameter outside its tolerance band on purpose.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pypdf
 import pytest
-from test_report_folders import CREATED, HOLDOUT, RUNS, make_bench_inspect, make_fit, make_linearize, sample_files
 
 from reports import ReportMeta, Signatory, build_report
+from reports.examples import CREATED, HOLDOUT, RUNS, make_bench_inspect, make_fit, make_linearize, sample_files
 from reports.sections import section_kinds
 
 SECTION_TITLES = [

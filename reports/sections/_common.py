@@ -37,6 +37,15 @@ def kv_table(caption: str, pairs: Iterable[tuple[str, Any]], *, head: tuple[str,
     return Table(caption, head, rows, widths=(1, 2), mono=(1,) if mono_values else (), size=size)
 
 
+def paired_table(caption: str, pairs: list[tuple[str, str]]) -> Table:
+    """Many short (key, value) pairs in two column pairs, to halve the table's height."""
+    half = (len(pairs) + 1) // 2
+    left, right = pairs[:half], pairs[half:] + [("", "")] * (2 * half - len(pairs))
+    rows = tuple((*a, *b) for a, b in zip(left, right, strict=True))
+    return Table(caption, ("Item", "Value", "Item", "Value"), rows, widths=(1.3, 1, 1.3, 1), mono=(0, 2),
+                 size="tiny")
+
+
 def folder_heading(folder: Folder, folders: Sequence[Folder], level: int = 2) -> list[Block]:
     """A sub-heading naming the folder, only when a section covers more than one."""
     return [Heading(f"Result folder {folder.name}", level)] if len(folders) > 1 else []
@@ -46,7 +55,7 @@ def caption_from_stem(stem: str) -> str:
     return stem.replace("_", " ").replace("-", " ").strip().capitalize()
 
 
-def folder_figures(folder: Folder, *, skip: Iterable[str] = (), width: str = "85%") -> list[Figure]:
+def folder_figures(folder: Folder, *, skip: Iterable[str] = (), width: str = "72%") -> list[Figure]:
     """The folder's figures: those its summary lists under `figures` (with captions), else every SVG/PNG."""
     listed = folder.summary.get("figures")
     skip = set(skip)

@@ -20,7 +20,7 @@ def build(ctx: Context) -> Section:
             for function, s, default in (("Prepared", meta.prepared, ctx.date.isoformat()),
                                          ("Checked", meta.checked, ""), ("Approved", meta.approved, ""))
         ),
-        widths=(1, 1.6, 1.6, 1, 1.6),
+        widths=(1, 1.6, 1.6, 1, 1.6), row_height=26,
     )
     revisions = meta.revisions or (
         Revision(meta.revision, ctx.date.isoformat(), "First issue", meta.prepared.name),

@@ -53,6 +53,17 @@ def _excluded(ctx: Context) -> Iterator[Row]:
             yield "Invalid bench run", folder.name, str(run.get("file", MISSING)), problems
 
 
+def _software(ctx: Context) -> Iterator[Row]:
+    """Results from a modified or unidentified source tree cannot be reproduced from a commit."""
+    for f in ctx.folders:
+        commit = str(f.manifest["software"].get("git_commit") or "unknown")
+        if commit == "unknown":
+            yield "Unidentified software", f.name, "git commit", "the source tree's commit is not recorded"
+        elif commit.endswith("-dirty"):
+            yield ("Modified software", f.name, "git commit",
+                   f"produced from uncommitted changes on {commit.removesuffix('-dirty')[:12]}")
+
+
 def _units(ctx: Context) -> Iterator[Row]:
     units = ctx.units_under_test()
     if len(units) > 1:
@@ -60,7 +71,8 @@ def _units(ctx: Context) -> Iterator[Row]:
 
 
 def deviations(ctx: Context) -> list[Row]:
-    return [*_requirements(ctx), *_parameters(ctx), *_warnings(ctx), *_excluded(ctx), *_units(ctx)]
+    return [*_requirements(ctx), *_parameters(ctx), *_warnings(ctx), *_excluded(ctx), *_software(ctx),
+            *_units(ctx)]
 
 
 def build(ctx: Context) -> Section:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from reports.context import Context
 from reports.model import Block, Paragraph, Section
-from reports.sections._common import folder_figures, folder_heading, kv_table, number_rows
+from reports.sections._common import folder_figures, folder_heading, kv_table, number_rows, paired_table
 
 KIND = "simulation"
 ORDER = 55
@@ -17,11 +17,15 @@ def build(ctx: Context) -> Section | None:
         return None
     blocks: list[Block] = [Paragraph(
         "Simulations of the EHSA model with the scenario, parameters and faults recorded in each folder's "
-        "configuration; headline numbers in SI units as the folder's summary states them.")]
+        "configuration; headline numbers as the folder's summary states them (the unit is in each name).")]
     for folder in folders:
         blocks += folder_heading(folder, folders)
-        rows = number_rows(folder.summary, skip=("kind", "units"))
-        blocks.append(kv_table(f"Simulation summary of {folder.name}", rows, head=("Quantity", "Value"),
-                               size="small"))
+        scalars = {k: v for k, v in folder.summary.items() if not isinstance(v, dict | list)}
+        blocks.append(kv_table(f"Simulation summary of {folder.name}", number_rows(scalars),
+                               head=("Quantity", "Value"), size="small"))
+        for key, value in sorted(folder.summary.items()):
+            if isinstance(value, dict) and value and key != "units":
+                blocks.append(paired_table(f"{key.replace('_', ' ').capitalize()} of {folder.name}",
+                                           number_rows(value)))
         blocks += folder_figures(folder)
     return Section(KIND, "Simulation", tuple(blocks))

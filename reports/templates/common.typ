@@ -63,6 +63,7 @@
     caption: [#b.caption],
     text(size: size-of(b), table(
       columns: widths,
+      rows: if b.row_height == none { auto } else { (auto, b.row_height * 1pt) },
       inset: (x: 3.5pt, y: 3pt),
       stroke: 0.4pt + luma(150),
       align: (x, y) => aligns.at(x) + horizon,
