@@ -57,7 +57,11 @@ def document_date(folders: Sequence[Folder]) -> _dt.date:
 
 
 def _attachments(folders: Sequence[Folder], requirements: RequirementSet) -> tuple[tuple[str, Path, str], ...]:
-    """Every folder's manifest (numbered, so folders of the same name stay distinct) and the requirements."""
+    """Every folder's manifest (numbered, so folders of the same name stay distinct) and the requirements.
+
+    PDF/A-3 relationship (reports.render): manifests are "data" the traceability tables are drawn from, the
+    requirements file is the "source" of the verdicts.
+    """
     files = [
         (f"manifest-{i:02d}-{f.name}.json", f.path / MANIFEST, f"manifest of result folder {f.name} ({f.kind})")
         for i, f in enumerate(folders, 1)

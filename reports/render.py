@@ -35,6 +35,7 @@ def _stage(document: Document, root: Path) -> None:
     data = document.to_json(names)
     for entry in data["attachments"]:
         entry["mime"] = _MIME.get(Path(entry["name"]).suffix, "application/octet-stream")
+        entry["relationship"] = "data" if entry["name"].startswith("manifest-") else "source"
     (root / "data.json").write_text(json.dumps(data, ensure_ascii=False, sort_keys=True), encoding="utf-8")
 
 

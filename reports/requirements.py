@@ -198,11 +198,9 @@ def _aggregate(spec: RequirementSpec, items: list[_Item]) -> tuple[Verdict, _Ite
     if not present:
         return "OPEN", None
     if spec.aggregate == "all":
-        failing = [i for i in present if not i.ok]
-        worst = failing[0] if failing and spec.compare == "==" else min(
-            present, key=lambda i: (i.ok, i.margin if i.margin is not None else math.inf)
-        )
-        if failing:
+        # The item shown: a failing one first, then the one with the least margin.
+        worst = min(present, key=lambda i: (i.ok, i.margin if i.margin is not None else math.inf))
+        if not worst.ok:
             return "FAIL", worst
         return ("OPEN" if missing else "PASS"), worst
     pick = min if spec.aggregate == "min" else max

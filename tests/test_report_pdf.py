@@ -299,3 +299,16 @@ def test_a_new_section_kind_is_one_module_and_one_template_part():
     kinds = [k.kind for k in section_kinds()]
     assert sorted(kinds) == sorted(p.stem for p in templates.glob("*.typ"))
     assert len(kinds) == len(set(kinds))
+
+
+def test_reports_reads_folders_without_importing_any_solver(folders, tmp_path):
+    code = (
+        "import sys\n"
+        "from reports import build_report\n"
+        f"build_report([{str(folders['fit'])!r}, {str(folders['lin'])!r}], {str(tmp_path / 'r.pdf')!r})\n"
+        "heavy = ('casadi', 'cvxpy', 'osqp', 'identification', 'workbench.model', 'workbench.simulation', 'phm')\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy or m.startswith(heavy)))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

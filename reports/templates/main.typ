@@ -41,7 +41,7 @@
 
 // Associated files (PDF/A-3): the result manifests and the requirements file.
 #for a in doc.attachments {
-  pdf.attach(a.name, relationship: "source", mime-type: a.mime, description: a.description)
+  pdf.attach(a.name, relationship: a.relationship, mime-type: a.mime, description: a.description)
 }
 
 #let previous = none
