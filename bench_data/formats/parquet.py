@@ -28,6 +28,8 @@ def read(path: Path, where: str) -> RawFile:
         raise BadInputError(where, "not a readable Parquet file (truncated or corrupt)") from None
     signals = []
     for fld, column in zip(table.schema, table.columns, strict=True):
+        if fld.name.startswith("__index_level_"):  # a pandas index written along with the columns
+            continue
         unit = (fld.metadata or {}).get(b"unit")
         if pa.types.is_integer(fld.type) or pa.types.is_floating(fld.type):
             values = column.to_numpy()
