@@ -18,7 +18,16 @@ import pypdf
 import pytest
 
 from reports import ReportMeta, Signatory, build_report
-from reports.examples import CREATED, HOLDOUT, RUNS, make_bench_inspect, make_fit, make_linearize, sample_files
+from reports.examples import (
+    CREATED,
+    HOLDOUT,
+    RUNS,
+    make_bench_inspect,
+    make_fit,
+    make_linearize,
+    make_other,
+    sample_files,
+)
 from reports.sections import section_kinds
 
 SECTION_TITLES = [
@@ -266,7 +275,8 @@ def _damage_manifest(folder: Path) -> None:
     (folder / "manifest.json").write_text("{not json")
 
 
-@pytest.mark.parametrize("case", ["missing folder", "malformed manifest", "bad requirements", "bad date"])
+@pytest.mark.parametrize("case", ["missing folder", "malformed manifest", "bad requirements", "no requirements",
+                                  "bad date"])
 def test_bad_input_is_one_line_exit_2_and_no_pdf(folders, tmp_path, case):
     import shutil
 
@@ -286,6 +296,9 @@ def test_bad_input_is_one_line_exit_2_and_no_pdf(folders, tmp_path, case):
         req.write_text('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = ">="\n')
         args += ["--requirements", str(req)]
         expected = f"error: {req}: requirement 'X': '>=' needs a numeric limit"
+    elif case == "no requirements":
+        args += ["--requirements", str(tmp_path / "absent.toml")]
+        expected = f"error: {tmp_path / 'absent.toml'}: no such requirements file"
     else:
         args += ["--date", "01/02/2026"]
         expected = "error: --date: not an ISO date (YYYY-MM-DD): '01/02/2026'"
@@ -312,3 +325,14 @@ def test_reports_reads_folders_without_importing_any_solver(folders, tmp_path):
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_a_folder_of_a_kind_without_a_section_goes_to_other_results(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", CREATED)
+    doe = make_other(tmp_path / "doe")
+    summary = build_report([doe], tmp_path / "r.pdf")
+    text = flat([p.extract_text() for p in pypdf.PdfReader(tmp_path / "r.pdf").pages])
+    assert "Other results" in summary.sections and "Calibration" not in summary.sections
+    assert "max_pressure_gain_sensitivity 0.4200" in text and "design latin hypercube" in text
+    # Nothing the default requirements need is in a DOE folder: every one is open, and so is the verdict.
+    assert (summary.passed, summary.failed, summary.open, summary.verdict) == (0, 0, 6, "OPEN")
