@@ -34,16 +34,18 @@ def linearize_command(
     """Trim, linearise and analyse: Kq, Kc, Kp, omega_h, zeta_h, margins, bandwidth, the leakage feature."""
     from workbench.linear import analysis
     from workbench.linear.spec import parse_at, parse_sweep
-    from workbench.model.parameters import FAULT_NAMES
+    from workbench.model.ehsa import ModelConfig, build_model
+    from workbench.model.parameters import FAULT_NAMES, ParameterSet
     from workbench.results import ResultFolder
-    from workbench.simulation import setup
 
     op = parse_at(at, tuple(FAULT_NAMES))
     spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
-    params = setup.parameters_from_cli(params_file=params_file)
-    model = setup.default_model()
-    info(f"trimming and linearising at {at} ...")
-    point = analysis.analyze_point(model, params, op)
+    params = ParameterSet.nominal()
+    if params_file is not None:
+        params = ParameterSet.from_toml(params_file, base=params)
+    model = build_model(ModelConfig())  # the default structure, as `workbench simulate` uses
+    point = analysis.analyze_point(model, params, op)  # silent: a refused operating point is one line only
+    info(f"trimmed and linearised at {at}")
     points = []
     if spec is not None:
         info(f"sweeping {spec.key} over {len(spec.values)} points ...")
@@ -75,9 +77,11 @@ def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
 
     summary = analysis.summary_record(point)
     summary["units"] = UNITS
+    summary["method"] = METHOD
+    summary["warnings"] = list(point.summary.notes)
     if spec is not None:
         si_unit = SWEEP_SI_UNITS.get(spec.quantity, "")
-        summary["sweep_variable"] = spec.key
+        summary["sweep_variable"] = SWEEP_VARIABLES.get((spec.attr, spec.quantity), spec.key)
         summary["sweep_unit"] = si_unit
         summary["sweep_display_unit"] = spec.unit
         records = []
@@ -91,6 +95,18 @@ def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
     return summary
 
 
+METHOD = {
+    "trim": "steady state of the nonlinear DAE by pseudo-transient continuation, then Newton on the command "
+    "that puts the rod at the requested position (workbench.linear.trim)",
+    "linearisation": "CasADi Jacobians at the trim, algebraic leakage flows eliminated (A = fx - fz gz^-1 gx), "
+    "seal wear held (quasi-static)",
+    "valve_coefficients": "Kq, Kc from the model's metering flows, QL = (Q1 - Q2)/2, pL = p1 - p2 (Merritt 1967)",
+    "hydraulic_mode": "omega_h = sqrt(K_h / m) with rigid links; zeta_h of the lowest oscillatory pole pair of "
+    "spool -> rod velocity (omega_mode)",
+    "margins": "python-control stability_margins on the frequency response of the loop broken at the position "
+    "error; bandwidth: python-control bandwidth (-3 dB) of command -> rod position",
+    "feature": "f_HALeak = RMS(spool)/RMS(delta p) for a 0.5 mm, 0.2 Hz command on the linear model plus trim",
+}
 UNITS = {
     "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1",
     "omega_mode": "rad/s",
@@ -98,6 +114,12 @@ UNITS = {
     "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
     "spool_position": "m", "delta_p": "Pa", "load_force": "N", "stall_force": "N", "seal_gap": "m",
     "closed_loop_poles": "rad/s", "closed_loop_zeros": "rad/s",
+}
+SWEEP_VARIABLES = {
+    ("supply_pressure", "pressure"): "supply_pressure", ("return_pressure", "pressure"): "return_pressure",
+    ("load", "fraction"): "load_fraction", ("load", "force"): "load_force", ("rod_position", "length"):
+    "rod_position", ("leak", "flow"): "leakage", ("leak", "length"): "seal_gap",
+    ("oil_temperature", "temperature"): "oil_temperature",
 }
 SWEEP_SI_UNITS = {"pressure": "Pa", "fraction": "1", "force": "N", "length": "m", "flow": "m^3/s",
                   "temperature": "K", "number": ""}

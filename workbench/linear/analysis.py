@@ -24,6 +24,7 @@ import numpy as np
 
 from bench_data.errors import ComputationError
 from workbench.linear import roles, transfer
+from workbench.linear.linearize import state_scales
 from workbench.linear.spec import LPM, OperatingPoint, SweepSpec
 from workbench.linear.trim import TrimPoint, leak_flow_at_reference, trim
 from workbench.linear.valve import hydraulic_mode, valve_coefficients
@@ -48,8 +49,8 @@ class PointSummary:
     omega_mode: float  # rad/s, that mode's natural frequency (links and mounts compliant)
     hydraulic_stiffness: float  # N/m
     moving_mass: float  # kg
-    gain_margin_db: float | None
-    phase_margin_deg: float | None
+    gain_margin_db: float  # math.inf without a phase crossover
+    phase_margin_deg: float  # math.inf without a gain crossover
     phase_crossover_hz: float | None  # where the loop phase is -180 deg (gain margin read there)
     gain_crossover_hz: float | None  # where |L| = 1 (phase margin read there)
     bandwidth_hz: float | None  # -3 dB of command -> rod position
@@ -77,22 +78,34 @@ def _finite_or_none(value: float, transform=lambda v: v) -> float | None:
     return float(transform(value)) if value is not None and np.isfinite(value) and value > 0 else None
 
 
-#: frequency grid (rad/s) of the margins: 0.01 Hz to 16 kHz, dense enough that python-control's interpolation
-#: of the frequency response places the crossovers to ~1e-4 relative
-MARGIN_OMEGA = np.logspace(-1.2, 5.0, 6000)
+#: frequency grid (rad/s) of the margins: 0.01 Hz to 16 kHz; python-control interpolates the response with splines,
+#: which places the crossovers to ~1e-7 relative on this grid (checked against a direct evaluation in the tests)
+MARGIN_OMEGA = np.logspace(-1.2, 5.0, 1500)
 
 
 def margins(loop: ct.StateSpace, omega: np.ndarray = MARGIN_OMEGA) -> dict[str, float | None]:
     """Gain and phase margins and their frequencies: python-control's `stability_margins` on the loop's
     frequency response (its 'frd' method; the polynomial method loses all accuracy on a 30-state loop whose
-    poles span seven decades)."""
+    poles span seven decades). A margin without a crossover is infinite (`math.inf`), its frequency None."""
     gm, pm, _, wpc, wgc, _ = ct.stability_margins(ct.frequency_response(loop, omega), method="frd")
     return {
-        "gain_margin_db": _finite_or_none(gm, lambda v: 20.0 * math.log10(v)),
-        "phase_margin_deg": float(pm) if np.isfinite(pm) else None,
+        "gain_margin_db": 20.0 * math.log10(gm) if np.isfinite(gm) and gm > 0 else math.inf,
+        "phase_margin_deg": float(pm) if np.isfinite(pm) else math.inf,
         "phase_crossover_hz": _finite_or_none(wpc, lambda v: v / (2 * math.pi)),
         "gain_crossover_hz": _finite_or_none(wgc, lambda v: v / (2 * math.pi)),
     }
+
+
+def balanced(sys: ct.StateSpace) -> ct.StateSpace:
+    """A diagonally similar copy with rows and columns of A balanced (LAPACK gebal via scipy): the SI matrices
+    span twenty decades, and transmission zeros computed from them drift (a spurious right-half-plane zero
+    appears in the unbalanced 25-state loop); poles and zeros are invariant under the scaling."""
+    from scipy.linalg import matrix_balance
+
+    A = np.asarray(sys.A)
+    _, (scale, _) = matrix_balance(A, permute=False, separate=True)
+    return ct.ss(A * (1.0 / scale)[:, None] * scale[None, :], np.asarray(sys.B) / scale[:, None],
+                 np.asarray(sys.C) * scale[None, :], sys.D, inputs=sys.input_labels, outputs=sys.output_labels)
 
 
 def _pairs(values: np.ndarray) -> list[list[float]]:
@@ -161,7 +174,7 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
         bandwidth_hz=_finite_or_none(bandwidth, lambda v: v / (2 * math.pi)),
         leak_feature=leak_feature(model, tp), spool_position=vc.spool_position, delta_p=vc.load_pressure,
         load_force=tp.load_force, stall_force=tp.stall_force, seal_gap=tp.seal_gap,
-        closed_loop_poles=_pairs(T.poles()), closed_loop_zeros=_pairs(T.zeros()),
+        closed_loop_poles=_pairs(T.poles()), closed_loop_zeros=_pairs(balanced(T).zeros()),
         trim_residual=tp.residual, frozen_states=list(tp.frozen), notes=list(tp.notes),
     )
     return PointAnalysis(summary, tp, systems)
@@ -215,26 +228,32 @@ def nonlinear_step(
     dae = {"x": model.x, "z": model.z, "p": pu, "ode": model.ode, "alg": model.alg}
     opts = {"abstol": 1e-12, "reltol": 1e-9, "max_num_steps": 200000}
     sim = ca.integrator("step", "idas", dae, 0.0, np.asarray(times, float), opts)
-    res = sim(x0=tp.x, z0=tp.z, p=np.r_[tp.p, u])
+    x0 = tp.x / state_scales(model)  # the model's own (scaled) states
+    res = sim(x0=x0, z0=tp.z, p=np.r_[tp.p, u])
     out = ca.Function("h", [model.x, model.z, model.u, model.p], [model.y[k_out]])
     xs, zs = np.array(res["xf"].full()), np.array(res["zf"].full())
     y = np.array([float(out(xs[:, i], zs[:, i], u, tp.p)) for i in range(xs.shape[1])])
-    return y - float(out(tp.x, tp.z, tp.u, tp.p))
+    return y - float(out(x0, tp.z, tp.u, tp.p))
 
 
 def summary_record(point: PointAnalysis) -> dict[str, Any]:
     """The JSON record of one point in a `linearize` result folder: every `PointSummary` field, plus the
-    `margins` block and `poles` list in the layout the report engine reads (rad/s)."""
+    `margins` block and `poles` list in the layout the report engine reads (reports/SCHEMAS.md: rad/s,
+    infinite margins as "inf")."""
     from workbench.results import to_jsonable
 
     s = point.summary
-    record = to_jsonable(s)
 
     def rad_s(hz: float | None) -> float | None:
         return None if hz is None else 2 * math.pi * hz
 
+    def inf_text(value: float | None) -> float | str | None:
+        return "inf" if value is not None and math.isinf(value) else value
+
+    record = to_jsonable(s)
+    record["gain_margin_db"], record["phase_margin_deg"] = inf_text(s.gain_margin_db), inf_text(s.phase_margin_deg)
     record["margins"] = {
-        "gain_db": s.gain_margin_db, "phase_deg": s.phase_margin_deg,
+        "gain_db": inf_text(s.gain_margin_db), "phase_deg": inf_text(s.phase_margin_deg),
         "gain_crossover_rad_s": rad_s(s.gain_crossover_hz), "phase_crossover_rad_s": rad_s(s.phase_crossover_hz),
         "bandwidth_rad_s": rad_s(s.bandwidth_hz),
     }

@@ -39,6 +39,7 @@ def bode_figure(point: PointAnalysis, names: Sequence[str] = ("closed_loop", "lo
     phase_ax.set_xlabel("frequency (Hz)")
     for ax in (mag_ax, phase_ax):
         ax.grid(True, which="both", alpha=0.3)
+        _plain_ticks(ax.xaxis)
     mag_ax.legend(fontsize=8)
     s = point.summary
     mag_ax.set_title(f"Bode: GM {_fmt(s.gain_margin_db)} dB, PM {_fmt(s.phase_margin_deg)} deg, "
@@ -51,12 +52,15 @@ def pole_map_figure(point: PointAnalysis):
     """Closed-loop poles and zeros (python-control's `pole_zero_map`), on a symmetric-log real axis."""
     fig, axes = _figure(1, 1, (7.0, 5.0))
     ax = axes[0, 0]
-    pz = ct.pole_zero_map(point.systems["closed_loop"])
+    from workbench.linear.analysis import balanced
+
+    pz = ct.pole_zero_map(balanced(point.systems["closed_loop"]))
     poles, zeros = np.asarray(pz.poles), np.asarray(pz.zeros)
     ax.scatter(poles.real, poles.imag, marker="x", label="poles")
     ax.scatter(zeros.real, zeros.imag, marker="o", facecolors="none", edgecolors="C1", label="zeros")
     ax.set_xscale("symlog", linthresh=1.0)
     ax.set_yscale("symlog", linthresh=1.0)
+    _plain_ticks(ax.xaxis, ax.yaxis)
     ax.set_xlabel("real (1/s)")
     ax.set_ylabel("imaginary (rad/s)")
     ax.axvline(0.0, color="k", lw=0.5)
@@ -91,6 +95,7 @@ def sweep_figure(values: Sequence[float], points: Sequence[PointAnalysis], label
     ax.plot(x, [v.Kp * 1e-8 for v in s], "s--", label="valve Kq/Kc")
     ax.set_ylabel("pressure gain (bar/mm)")
     ax.set_yscale("log")
+    _plain_ticks(ax.yaxis)
     ax.legend(fontsize=8)
     axes[0, 1].plot(x, [v.leak_feature * 1e8 for v in s], "o-")
     axes[0, 1].set_ylabel("f_HALeak = RMS x_s / RMS dp (mm/bar)")
@@ -105,6 +110,16 @@ def sweep_figure(values: Sequence[float], points: Sequence[PointAnalysis], label
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def _plain_ticks(*axes) -> None:
+    """Plain tick labels ('1e+03') instead of mathtext on log axes: several times faster to render."""
+    from matplotlib.ticker import FuncFormatter
+
+    formatter = FuncFormatter(lambda v, _: f"{v:g}")
+    for axis in axes:
+        axis.set_major_formatter(formatter)
+        axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
 
 
 def _fmt(value: float | None) -> str:

@@ -134,7 +134,7 @@ def _key_spec(key: str, fault_names: tuple[str, ...]) -> tuple[str, tuple[str, .
     if norm in _KEYS:
         return _KEYS[norm]
     if key.strip() in fault_names:
-        return f"fault:{key.strip()}", ("number",)
+        return f"fault:{key.strip()}", ("number", "fraction", "length")
     known = ", ".join([*(k if k != "t" else "T" for k in _KEYS), *fault_names])
     raise BadInputError(key.strip() or "(empty key)", f"unknown operating-point key (known: {known})")
 
@@ -157,13 +157,14 @@ def with_value(op: OperatingPoint, attr: str, value: float, quantity: str) -> Op
     return op.replace(**{attr: value})
 
 
-def _check_range(key: str, attr: str, value: float) -> None:
+def _check_range(key: str, attr: str, value: float, quantity: str) -> None:
+    """What can be refused without the model (stall in N and fault bounds are checked by the trim)."""
     if attr in ("supply_pressure", "return_pressure", "oil_temperature") and value <= 0.0:
         raise BadInputError(key, f"must be positive (got {value:g} in SI)")
     if attr == "leak" and value < 0.0:
         raise BadInputError(key, "leakage cannot be negative")
-    if attr.startswith("fault:") and not 0.0 <= value <= 1.0:
-        raise BadInputError(key, f"fault severity must lie in [0, 1] (got {value:g})")
+    if attr == "load" and quantity == "fraction" and not -1.0 < value < 1.0:
+        raise BadInputError(key, f"{100 * value:g} % is at or beyond stall: no equilibrium exists")
 
 
 def parse_at(text: str, fault_names: tuple[str, ...] = (), base: OperatingPoint | None = None) -> OperatingPoint:
@@ -179,7 +180,7 @@ def parse_at(text: str, fault_names: tuple[str, ...] = (), base: OperatingPoint 
             raise BadInputError(key, "given twice")
         seen.add(attr)
         si, quantity, _ = _parse_value(key, value, allowed)
-        _check_range(key, attr, si)
+        _check_range(key, attr, si, quantity)
         op = with_value(op, attr, si, quantity)
     return op
 
@@ -209,7 +210,7 @@ def parse_sweep(text: str, fault_names: tuple[str, ...] = ()) -> SweepSpec:
     if count < 2 or count > 1000:
         raise BadInputError(key, f"sweep count must be between 2 and 1000 (got {count})")
     for v in (start, stop):
-        _check_range(key, attr, v)
+        _check_range(key, attr, v, quantity)
     values = np.linspace(start, stop, count)
     _, factor, offset = _UNITS_LOWER[unit.lower()]
     display = (values - offset) / factor

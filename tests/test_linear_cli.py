@@ -1,0 +1,84 @@
+"""`workbench linearize`: the result folder it writes (read back by the report engine) and its bad-input lines."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from workbench.cli import main
+
+AT = "ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC"
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lin") / "nominal"
+    assert main(["linearize", "--at", AT, "--sweep", "leak=0:6 L/min:3", "--out", str(out), "--json"]) == 0
+    return out
+
+
+def test_summary_holds_the_headline_numbers_in_si(folder):
+    s = json.loads((folder / "summary.json").read_text())
+    assert s["kind"] == "linearize"
+    for key in ("Kq", "Kc", "Kp", "omega_h", "zeta_h", "gain_margin_db", "phase_margin_deg", "gain_crossover_hz",
+                "phase_crossover_hz", "bandwidth_hz"):
+        assert isinstance(s[key], float), key
+    assert s["Kp"] == pytest.approx(s["Kq"] / s["Kc"], rel=1e-12)
+    op = s["operating_point"]
+    assert op["supply_pressure"] == 345e5 and op["load_fraction"] == pytest.approx(0.3)
+    assert op["oil_temperature"] == pytest.approx(313.15) and op["leakage"] < 1e-9  # m^3/s: "no leakage"
+    assert s["margins"]["phase_deg"] == s["phase_margin_deg"]
+    assert s["margins"]["gain_crossover_rad_s"] == pytest.approx(2 * np.pi * s["gain_crossover_hz"])
+
+
+def test_sweep_is_listed_per_point_with_its_value(folder):
+    s = json.loads((folder / "summary.json").read_text())
+    assert s["sweep_variable"] == "leakage" and s["sweep_unit"] == "m^3/s"
+    values = [p["value"] for p in s["sweep"]]
+    assert values == pytest.approx([0.0, 3 / 6e4, 6 / 6e4])
+    kp = [p["Kp_system"] for p in s["sweep"]]
+    assert kp[0] > kp[1] > kp[2]
+    assert all(p["dKp_system_dvalue"] < 0 for p in s["sweep"])
+    table = pq.read_table(folder / "sweep.parquet").to_pydict()
+    assert table["Kp_system"] == pytest.approx(kp)
+
+
+def test_state_space_and_figures_are_written(folder):
+    ss = json.loads((folder / "state_space.json").read_text())
+    n = len(ss["states"])
+    assert np.array(ss["A"]).shape == (n, n)
+    assert np.array(ss["B"]).shape == (n, len(ss["inputs"]))
+    assert "position_command" in ss["inputs"] and "rod_position" in ss["outputs"]
+    for stem in ("bode", "poles", "step", "sweep"):
+        assert (folder / f"{stem}.svg").stat().st_size > 0 and (folder / f"{stem}.png").stat().st_size > 0
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["command"] == "linearize" and manifest["config"]["at"] == AT
+
+
+def test_the_report_engine_reads_the_folder(folder):
+    from reports.folders import load_folder
+    from reports.sections import linear
+
+    loaded = load_folder(folder)
+    margins = linear.margins_table(loaded)
+    assert all(row[1] != "—" and row[1] for row in margins.rows)
+    assert len(linear.sweep_table(loaded).rows) == 3
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (["--at", "ps=345 bar, load=thirty %"], "error: load: cannot read 'thirty %' as a number with a unit"),
+    (["--at", "ps=345 mm"], "error: ps: unit 'mm' is not accepted here"),
+    (["--at", "speed=3 mm"], "error: speed: unknown operating-point key"),
+    (["--sweep", "leak=0:6 L/min"], "error: leak: expected START:STOP UNIT:COUNT, got '0:6 L/min'"),
+    (["--sweep", "leak=0:6 L/min:many"], "error: leak: sweep count 'many' is not an integer"),
+    (["--at", "load=120 %"], "error: load: 120 % is at or beyond stall: no equilibrium exists"),
+])
+def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, args, line):
+    out = tmp_path / "never"
+    assert main(["linearize", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(line) and "\n" not in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
