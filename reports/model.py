@@ -37,7 +37,7 @@ class Heading:
 
 @dataclass(frozen=True)
 class Table:
-    """A captioned, numbered table. Cells are already formatted strings.
+    """A captioned, numbered table. Cells are already formatted strings; lines after a cell's first are notes.
 
     `verdict_column` marks a column whose PASS/FAIL/OPEN cells are coloured; `shades` (same shape as `rows`,
     values in [-1, 1] or None) colours numeric cells as a heat map (correlation matrices); `mono` sets the

@@ -40,8 +40,14 @@
 
 #let size-of(b) = if b.size == "tiny" { 6.5pt } else if b.size == "small" { 7.8pt } else { 9pt }
 
+// A cell's first line is its value; further lines are notes, set smaller and grey.
 #let cell-text(b, x, c) = {
-  if b.mono.contains(x) { text(font: mono-font, size: 0.9em, breakable(c)) } else { c }
+  let lines = c.split("\n")
+  let first = if b.mono.contains(x) { text(font: mono-font, size: 0.9em, breakable(lines.at(0))) } else { lines.at(0) }
+  if lines.len() == 1 { first } else {
+    first
+    for note in lines.slice(1) { linebreak(); text(size: 0.85em, fill: luma(85), breakable(note)) }
+  }
 }
 
 #let render-table(b) = {
