@@ -93,3 +93,23 @@ def test_idas_holds_the_initial_state_and_cvodes_on_the_ode_form_agrees():
         k = model.state_index(name)
         scale = np.max(np.abs(x_idas[k]))
         np.testing.assert_allclose(x_cvodes[k], x_idas[k], atol=1e-4 * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_initial_state_converges_for_drawn_and_faulty_units(seed):
+    # production draws with one severe fault each (Newton from the guess or the continuation from nominal)
+    model = build_model(CONFIGS[1])
+    unit = NOMINAL.draw(np.random.default_rng(seed))
+    u = model.inputs(load_force=90e3, position_command=20e-3, supply_pressure=0.85 * 345e5, oil_temperature=290)
+    for change in ({"h_leak": 40e-6}, {"fault_lvdt_short": 0.6}, {"fault_jet_pipe_distortion": 30e-6},
+                   {"fault_magnet": 0.6, "fault_winding_short": 0.5}):
+        params = unit.replace(change)
+        x0, z0 = model.initial_state(params, u)
+        assert np.max(np.abs(np.asarray(model.f_ode(x0, z0, u, params.values)))) < 1e-6
+        assert model.outputs(x0, z0, u, params)["rod_position"] == pytest.approx(20e-3, abs=1e-9)
+
+
+def test_default_estimated_parameters_exist_and_are_toleranced():
+    model = build_model(CONFIGS[0])
+    for name in model.default_estimated:
+        assert NOMINAL.spec(name).sigma > 0

@@ -9,7 +9,7 @@ position the loop closes on (seed Table 1, f_LVDT = f(V1, V2)).
 
 from __future__ import annotations
 
-from workbench.model.smooth import dead_zone, ssat
+from workbench.model.smooth import dead_zone, soft_clip, ssat
 
 
 def rod_lvdt(x_rel, P):
@@ -36,7 +36,7 @@ def pi_controller(command, measured, integral, active, P):
     e = command - measured
     e_db = dead_zone(e, db, 0.1 * db + 1e-7)
     u = P["controller_kp"] * e + integral
-    u_sat = ssat(u, P["current_limit"])
+    u_sat = soft_clip(u, P["current_limit"], 0.02 * P["current_limit"])
     window = 1.0 / (1.0 + (e / P["controller_integration_window"]) ** 2)
     d_int = active * (P["controller_ki"] * window * e_db + P["controller_antiwindup_gain"] * (u_sat - u)) \
         - (1.0 - active) * integral / P["controller_reset_time"]

@@ -32,7 +32,7 @@ import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
 from workbench.model import actuator, aero, controller, fluid, leakage, modevalve, servovalve
-from workbench.model.parameters import ParameterSet
+from workbench.model.parameters import DEFAULT_ESTIMATED, ParameterSet
 
 # ------------------------------------------------------------------------------------------------------------
 # Vocabulary
@@ -231,6 +231,7 @@ class EHSAModel:
     f_ode: ca.Function
     f_alg: ca.Function
     f_out: ca.Function
+    default_estimated: tuple[str, ...] = DEFAULT_ESTIMATED
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # --- indices and vectors ------------------------------------------------------------------------------
@@ -300,22 +301,51 @@ class EHSAModel:
         """A consistent steady state (x0 scaled, z0 scaled) for constant inputs u0 (default `inputs()`): every
         derivative zero, the commanded unit's rod where its LVDT reads the command (the integrator holds the
         current the load needs), the uncommanded unit's integrator at 0, no wear accumulated yet
-        (seal_wear = 0), spool near null. Raises ComputationError if Newton does not converge."""
+        (seal_wear = 0), spool near null.
+
+        Newton from an engineering guess first; if that fails (large faults, worn seals, extreme loads), a
+        continuation from the nominal unit at the default inputs, moving parameters and inputs together to the
+        target in adaptive steps. Raises ComputationError if neither converges."""
         pv = _pvec(params)
         u = self.inputs(u0) if u0 is None or isinstance(u0, Mapping) else np.asarray(u0, dtype=float)
         if u.shape != (len(self.input_names),):
             raise BadInputError("u0", f"expected {len(self.input_names)} inputs, got shape {u.shape}")
-        solve = self._steady_solver()
-        w0 = np.concatenate(self._steady_guess(pv, u))
-        try:
-            w = np.asarray(solve(w0, np.concatenate([u, pv]))).ravel()
-        except RuntimeError as exc:
-            raise ComputationError(f"initial_state: Newton failed ({exc})") from None
-        res = np.asarray(self._cache["steady_res"](w, np.concatenate([u, pv]))).ravel()
-        if not np.all(np.isfinite(w)) or np.max(np.abs(res)) > 1e-6:
-            raise ComputationError(f"initial_state: no steady state found (residual {np.max(np.abs(res)):.3g})")
+        target = np.concatenate([u, pv])
+        w = self._newton(np.concatenate(self._steady_guess(pv, u)), target)
+        if w is None:
+            w = self._continuation(target)
         nx = self.x.numel()
         return w[:nx], w[nx:]
+
+    def _newton(self, w0: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+        """Steady-state Newton; None if it does not reach max|residual| < 1e-8 (scaled units)."""
+        w = np.asarray(self._steady_solver()(w0, up)).ravel()
+        if not np.all(np.isfinite(w)):
+            return None
+        res = np.asarray(self._cache["steady_res"](w, up)).ravel()
+        return w if np.max(np.abs(res)) < 1e-8 else None
+
+    def _continuation(self, target: np.ndarray) -> np.ndarray:
+        start = np.concatenate([self.inputs(), ParameterSet.nominal().values])
+        nu = len(self.input_names)
+        # the solenoids decide which unit the loop closes on: take them from the target at once
+        start[: nu][[self.input_index("mode_solenoid_a"), self.input_index("mode_solenoid_b")]] = \
+            target[[self.input_index("mode_solenoid_a"), self.input_index("mode_solenoid_b")]]
+        w = self._newton(np.concatenate(self._steady_guess(start[nu:], start[:nu])), start)
+        lam, step = 0.0, 0.25
+        while w is not None and lam < 1.0:
+            trial = min(1.0, lam + step)
+            w_new = self._newton(w, start + trial * (target - start))
+            if w_new is not None:
+                lam, w, step = trial, w_new, min(0.5, 2.0 * step)
+            elif step > 1e-3:
+                step *= 0.5
+            else:
+                w = None
+        if w is None:
+            raise ComputationError("initial_state: no steady state found for these parameters and inputs "
+                                   f"(continuation stopped at {lam:.3f} of the way from the nominal unit)")
+        return w
 
     def _steady_solver(self) -> ca.Function:
         if "steady" not in self._cache:
@@ -333,7 +363,9 @@ class EHSAModel:
             res = ca.vertcat(*rows, self.alg)
             g = ca.Function("steady_res", [w, up], [res])
             self._cache["steady_res"] = g
-            self._cache["steady"] = ca.rootfinder("steady", "newton", g, {"abstol": 1e-10, "max_iter": 200})
+            self._cache["steady"] = ca.rootfinder("steady", "newton", g, {"abstol": 1e-10, "max_iter": 100,
+                                                                         "show_eval_warnings": False,
+                                                                         "error_on_fail": False})
         return self._cache["steady"]
 
     def _steady_guess(self, pv: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

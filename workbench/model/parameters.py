@@ -364,8 +364,11 @@ def _design() -> list[Parameter]:
            "hinge-bearing viscous damping"),
         _p("horn_radius", 0.15, "m", "mm", 0, 0.05, 0.5, "surface", PLAUSIBLE,
            "actuator lever arm about the hinge line (surface angle = load position / horn radius)"),
-        _p("surface_area", 6.0, "m^2", "m^2", 0, 0.5, 30, "surface", PLAUSIBLE, "surface planform area S"),
-        _p("surface_chord", 1.2, "m", "m", 0, 0.2, 4, "surface", PLAUSIBLE, "surface mean chord c"),
+        _p("surface_area", 4.0, "m^2", "m^2", 0, 0.5, 30, "surface",
+           PLAUSIBLE + "one aileron panel; with the chord and Ch_delta, ~60 % of the stall force at full "
+           "deflection and q = 30 kPa", "surface planform area S"),
+        _p("surface_chord", 0.8, "m", "m", 0, 0.2, 4, "surface", PLAUSIBLE,
+           "surface mean chord aft of the hinge c"),
         _p("hinge_moment_coeff_0", 0.0, "dimensionless", "dimensionless", 0, -0.2, 0.2, "surface",
            "symmetric section", "hinge-moment coefficient at zero angle and deflection"),
         _p("hinge_moment_coeff_alpha", -0.25, "1/rad", "1/rad", 0, -1, 0.5, "surface",
@@ -525,3 +528,12 @@ _NOMINAL = ParameterSet(tuple(_design() + _health("", "EHSA A") + _health("b_", 
 
 #: Names of the fault parameters of EHSA A (0 = healthy), in table order.
 FAULT_NAMES: tuple[str, ...] = tuple(n for n in _NOMINAL.group("fault") if not n.startswith("b_"))
+
+#: Parameters worth calibrating against bench runs by default: production-toleranced, unit-to-unit different
+#: and excited by the bench sequence (steps, sines, ramps, loads): servo-valve gain and null (spring, magnet,
+#: anchor, recovery, lap, clearance, Cd), oil stiffness (bulk modulus, air), friction and the seal gap.
+DEFAULT_ESTIMATED: tuple[str, ...] = (
+    "feedback_spring_stiffness", "magnet_flux", "jet_pipe_anchor_stiffness", "jet_pressure_recovery",
+    "spool_underlap", "spool_radial_clearance", "valve_discharge_coefficient", "bulk_modulus_ref", "air_fraction",
+    "seal_coulomb_friction", "seal_friction_pressure_coeff", "actuator_viscous_friction", "h_leak",
+)

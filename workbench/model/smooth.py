@@ -65,3 +65,10 @@ def smooth_step(x, x0, width):
 def signed_sqrt(x, eps):
     """sign(x)*sqrt(|x|) with a linear core of width eps: x / (x^2 + eps^2)^(1/4)."""
     return x / (x * x + eps * eps) ** 0.25
+
+
+def soft_clip(x, limit, eps):
+    """Clip to +-limit with softplus corners of width eps: the excess over the limit is exponentially small
+    (not algebraically, as for `ssat`) below it, so an anti-wind-up term driven by the excess vanishes at any
+    unsaturated operating point."""
+    return x - (softplus(x - limit, eps) - softplus(-x - limit, eps))
