@@ -63,7 +63,7 @@ def _run_blocks(run: dict[str, Any]) -> list[Block]:
         if isinstance(ch, dict)
     )
     blocks: list[Block] = [
-        Heading(f"Run {ident}", 3),
+        Heading(f"Run {ident}", 2),
         Table(f"Metadata and validation of run {ident}", ("Key", "Value"), tuple(meta_rows), widths=(1, 2.4),
               verdict_column=1, mono=(0,), size="small"),
     ]
