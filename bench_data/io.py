@@ -217,6 +217,8 @@ def _to_si(signal: RawSignal, header_unit: str | None, entry: MapEntry, where: s
     here = f"{where}: channel {origin}"
     values = numeric_values(signal.values, here)
     file_unit = header_unit if header_unit is not None else signal.unit
+    if header_unit is not None and signal.unit is not None and not _same_unit(header_unit, signal.unit, here):
+        raise BadInputError(here, f"the name says {header_unit!r} but the unit attribute says {signal.unit!r}")
     calibrated = entry.scale != 1.0 or entry.offset != 0.0
     if calibrated:
         values = values * entry.scale + entry.offset
@@ -241,14 +243,19 @@ def _to_si(signal: RawSignal, header_unit: str | None, entry: MapEntry, where: s
 
 
 def _check_same_unit(map_unit: str, file_unit: str, here: str) -> None:
+    if not _same_unit(map_unit, file_unit, here):
+        raise BadInputError(here, f"the channel map says {map_unit!r} but the file says {file_unit!r}")
+
+
+def _same_unit(a: str, b: str, here: str) -> bool:
+    """Whether two unit spellings mean the same conversion ("bar" and "bar", "degC" and "°C")."""
     from bench_data.units import conversion
 
     try:
-        a, b = conversion(map_unit), conversion(file_unit)
+        ca, cb = conversion(a), conversion(b)
     except BadInputError as err:
         raise BadInputError(here, f"unknown unit {err.where.removeprefix('unit ')}") from None
-    if (a.si_unit, a.factor, a.offset) != (b.si_unit, b.factor, b.offset):
-        raise BadInputError(here, f"the channel map says {map_unit!r} but the file says {file_unit!r}")
+    return (ca.si_unit, ca.factor, ca.offset) == (cb.si_unit, cb.factor, cb.offset)
 
 
 def numeric_values(values: Any, where: str) -> np.ndarray:

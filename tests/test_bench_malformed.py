@@ -233,6 +233,16 @@ def unit_of_the_wrong_quantity(d):
 
 
 @case
+def name_and_attribute_disagree_on_the_unit(d):
+    p = d / "run.h5"
+    with h5py.File(p, "w") as fh:
+        for name, values in channels().items():
+            label = "p1 [bar]" if name == "p1" else name
+            fh.create_dataset(label, data=values).attrs["unit"] = SI_UNITS[name]
+    return [str(p)], f"{p}: channel p1: the name says 'bar' but the unit attribute says 'Pa'"
+
+
+@case
 def duplicate_channel(d):
     p = text(d, "run.csv", GOOD_CSV.replace("rod_position [mm]", "position_command [mm]"))
     return [str(p)], f"{p}: channel position_command: appears twice (position_command and position_command)"
