@@ -23,7 +23,7 @@ def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_pat
     for channel in ("time", "position_command", "rod_position", "spool_position", "p1", "p2", "leak_flow"):
         assert channel in table.column_names
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["kind"] == "simulate" and summary["method"] == "idas"
+    assert summary["kind"] == "simulate" and summary["method"]["integrator"] == summary["integrator"] == "idas"
     assert summary["duration_s"] == pytest.approx(0.05)
     assert summary["max_p1_bar"] == pytest.approx(printed["max_p1_bar"])
     assert summary["units"]["p1"] == "Pa"

@@ -33,10 +33,10 @@ def _rel_error(a, b, name):
 @pytest.fixture(scope="module")
 def sine_runs(setup):
     model, params = setup
-    # A sine and a step on top of each other: both directions of flow, a fast edge, 0.3 s.
-    scen = builtin_scenario("sine", 0.3, half_stroke=half_stroke(params))
-    grid = np.linspace(0.0, 0.3, 301)
-    radau = simulate(model, params, scen, method="scipy-radau", rtol=1e-9, atol=1e-12, grid=grid)
+    # 0.2 s of a 1 Hz sine from rest: the loop's start-up transient, both flow directions through the valve.
+    scen = builtin_scenario("sine", 0.2, half_stroke=half_stroke(params))
+    grid = np.linspace(0.0, 0.2, 201)
+    radau = simulate(model, params, scen, method="scipy-radau", rtol=1e-8, atol=1e-11, grid=grid)
     return scen, grid, radau
 
 
@@ -50,17 +50,22 @@ def test_sundials_agrees_with_scipy_radau_to_1e_4_on_positions_and_pressures(set
         assert _rel_error(res, radau, name) < 1e-4, name
 
 
-def test_fixed_step_sdirk2_agrees_with_cvodes_within_its_stated_accuracy(setup, sine_runs):
-    """SDIRK2 is second order: halving the step must cut the error ~4x, and 0.25 ms must be within 1e-3."""
+@pytest.mark.parametrize("scheme", ["sdirk2", "trapezoid"])
+def test_fixed_step_converges_at_second_order_and_is_within_1e_4_at_0_25_ms(setup, sine_runs, monkeypatch,
+                                                                          scheme):
+    """Both schemes are second order: halving the step from 0.25 ms must cut the error ~4x (measured 4-5x on
+    this model), and 0.25 ms (the default step) must be within 1e-4 of each signal's range on rod position and
+    the chamber pressures (measured ~1e-5). Run without compilation to keep the suite fast (same numbers)."""
+    monkeypatch.setenv("WORKBENCH_NO_JIT", "1")
     model, params = setup
     scen, grid, radau = sine_runs
     errs = []
-    for h in (5e-4, 2.5e-4):
-        res = simulate(model, params, scen, method="fixed", step=h, grid=grid)
-        assert res.stats["max_newton_update"] < 1e-3  # the fixed Newton iterations converged
+    for h in (2.5e-4, 1.25e-4):
+        res = simulate(model, params, scen, method="fixed", step=h, grid=grid, scheme=scheme)
+        assert res.stats["max_newton_update"] < 1e-2  # the two simplified-Newton iterations converge
         errs.append(max(_rel_error(res, radau, n) for n in ("rod_position", "p1", "p2")))
-    assert errs[1] < 1e-3
-    assert 2.5 < errs[0] / errs[1] < 6.0  # order 2 (4x), with slack for the smoothed non-linearities
+    assert errs[0] < 1e-4
+    assert 3.0 < errs[0] / errs[1] < 6.0
 
 
 def test_fixed_step_without_a_compiler_gives_the_same_numbers(setup, monkeypatch):
@@ -82,26 +87,24 @@ def test_outputs_are_on_the_user_grid_and_follow_the_inputs(setup):
     res = simulate(model, params, sig, method="idas", grid=grid)
     np.testing.assert_array_equal(res.time, grid)
     np.testing.assert_allclose(res["load_force"], grid / 0.02 * 2000.0, rtol=1e-12)
-    assert res["supply_pressure"][0] == pytest.approx(345e5)
+    assert res["supply_pressure"][0] == pytest.approx(345e5 + 101325.0)  # the default: 345 bar gauge
 
 
-def test_integrator_failure_is_a_computation_error_with_the_solver_message(setup):
-    model, params = setup
-    scen = builtin_scenario("step", 0.05, half_stroke=half_stroke(params))
-    with pytest.raises(ComputationError) as err:
-        _too_few_steps(model, params, scen)
-    assert str(err.value).startswith("cvodes failed: ")
-    assert "CV_TOO_MUCH_WORK" in str(err.value)  # SUNDIALS: max_num_steps reached
-
-
-def _too_few_steps(model, params, scen):
+@pytest.mark.parametrize(("method", "message"), [
+    ("cvodes", 'cvodes failed: CVode returned "CV_TOO_MUCH_WORK". Consult CVODES documentation.'),
+    ("idas", 'idas failed: IDASolve returned "IDA_TOO_MUCH_WORK". Consult IDAS documentation.'),
+])
+def test_integrator_failure_is_a_computation_error_with_the_solver_message(setup, method, message):
     from workbench.simulation.integrators import run_sundials
 
-    grid = np.linspace(0.0, 0.05, 3)
-    u0 = scen.inputs().sample(grid[:1], model.input_names)[:, 0]
-    x0, z0 = model.initial_state(params, u0)
-    run_sundials(model, params.values, scen.inputs(), grid, np.asarray(x0), np.asarray(z0), method="cvodes",
-                 max_num_steps=5)
+    model, params = setup
+    sig = builtin_scenario("step", 0.2, half_stroke=half_stroke(params)).inputs()
+    grid = np.linspace(0.0, 0.2, 201)
+    x0, z0 = model.initial_state(params, sig.sample(grid[:1], model.input_names)[:, 0])
+    with pytest.raises(ComputationError) as err:
+        run_sundials(model, params.values, sig, grid, x0, z0, method=method, max_num_steps=3)
+    assert str(err.value) == message + " (max_num_steps reached within one output interval: raise it or " \
+                                       "loosen the tolerance)"
 
 
 def test_unknown_method_is_bad_input(setup):

@@ -12,8 +12,12 @@ from workbench.simulation.scenarios import builtin_scenario, load_scenario_file,
 
 def test_unset_inputs_take_the_bench_defaults_and_unknown_inputs_are_refused():
     sig = InputSignals.constant(1.0, position_command=0.002)
-    m = sig.matrix(("position_command", "supply_pressure", "oil_temperature", "mv_solenoid_a"))
-    assert m[:, 0].tolist() == [0.002, 345e5, 313.15, 1.0]
+    names = ("position_command", "supply_pressure", "oil_temperature", "mode_solenoid_a", "mode_solenoid_b")
+    cmd, supply, oil, sol_a, sol_b = sig.matrix(names)[:, 0]
+    assert cmd == 0.002
+    assert supply == pytest.approx(345e5 + 101325.0)  # 5000 psi gauge, stored absolute
+    assert oil == pytest.approx(313.15)  # 40 degC
+    assert (sol_a, sol_b) == (1.0, 0.0)  # EHSA A active, EHSA B in stand-by
     with pytest.raises(BadInputError) as err:
         sig.matrix(("supply_pressure",))
     assert str(err.value) == "input position_command: the model has no such input (has: supply_pressure)"
@@ -44,7 +48,8 @@ def test_bench_sequence_pressurises_slowly_returns_to_zero_then_repeats_the_stim
     assert sc.duration == pytest.approx(60.0)
     sig = sc.inputs()
     t, cmd, ps = sig.time, sig.values["position_command"], sig.values["supply_pressure"]
-    assert ps[0] == pytest.approx(0.1 * 345e5) and ps[np.searchsorted(t, 5.0)] == pytest.approx(345e5)
+    full = DEFAULT_INPUTS["supply_pressure"]
+    assert ps[0] == pytest.approx(0.1 * full) and ps[np.searchsorted(t, 5.0)] == pytest.approx(full)
     assert np.all(np.diff(ps) >= 0)
     assert cmd[np.searchsorted(t, 5.0)] == pytest.approx(0.3 * 0.04)  # slow ramp to 30 % half stroke
     assert cmd[np.searchsorted(t, 8.5)] == pytest.approx(0.0)  # back to the mechanical zero

@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -40,16 +41,22 @@ def _scratch() -> Path:
     return _SCRATCH
 
 
-def compile_function(fn: ca.Function, *, opt_level: str = "-O2") -> tuple[ca.Function, bool]:
-    """(compiled Function, True) if a C compiler built it, else (`fn`, False). Same inputs and outputs."""
+def compile_functions(fns: Sequence[ca.Function], *, opt_level: str = "-O1") -> tuple[list[ca.Function], bool]:
+    """(compiled Functions, True) if a C compiler built them (one shared library), else (`fns`, False).
+
+    -O1: on the EHSA step (~10^4 instructions) -O2 compiles ~3x longer and ran no faster here.
+    """
+    fns = list(fns)
     cc = c_compiler()
     if cc is None:
-        return fn, False
-    folder = Path(tempfile.mkdtemp(prefix=f"{fn.name()}-", dir=_scratch()))
-    source = folder / f"{fn.name()}.c"
-    library = folder / f"{fn.name()}.so"
+        return fns, False
+    stem = fns[0].name()
+    folder = Path(tempfile.mkdtemp(prefix=f"{stem}-", dir=_scratch()))
+    source = folder / f"{stem}.c"
+    library = folder / f"{stem}.so"
     gen = ca.CodeGenerator(source.name, {"with_header": False})
-    gen.add(fn)
+    for fn in fns:
+        gen.add(fn)
     cwd = os.getcwd()
     try:
         os.chdir(folder)  # CodeGenerator.generate writes relative to the working directory
@@ -60,7 +67,7 @@ def compile_function(fn: ca.Function, *, opt_level: str = "-O2") -> tuple[ca.Fun
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     except (OSError, subprocess.SubprocessError):
-        return fn, False
+        return fns, False
     if done.returncode != 0 or not library.exists():
-        return fn, False
-    return ca.external(fn.name(), str(library)), True
+        return fns, False
+    return [ca.external(fn.name(), str(library)) for fn in fns], True

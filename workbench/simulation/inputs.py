@@ -3,7 +3,7 @@
 Inputs are piecewise linear between knots (not zero-order hold): CVODES/IDAS stop with "error test failed
 repeatedly" when a zero-order-hold input steps on the stiff EHSA (DESIGN.md, CasADi issue #3189), so steps are
 smoothed here (`smooth_step`) and every integrator sees the same continuous signal. An input the caller does not
-set takes its default (`DEFAULT_INPUTS`), e.g. 345 bar supply and 40 degC oil.
+set takes its default (`DEFAULT_INPUTS`, the model's nominal bench point), e.g. 345 bar supply and 40 degC oil.
 """
 
 from __future__ import annotations
@@ -16,30 +16,22 @@ import numpy as np
 
 from bench_data.errors import BadInputError
 
-#: Default value (SI) of a model input nobody sets. Bench conditions of the seed (section 3.2): 345 bar supply
-#: (5000 psi nominal), tank return of a few bar, oil at about 40 degC, no load, by-pass restrictor closed.
-DEFAULT_INPUTS: dict[str, float] = {
-    "position_command": 0.0,  # m
-    "supply_pressure": 345e5,  # Pa, 5000 psi nominal (seed, section 2)
-    "return_pressure": 3e5,  # Pa, typical tank/return line back pressure (plausible estimate)
-    "load_force": 0.0,  # N, load actuator at tank pressure (seed, section 3.2)
-    "oil_temperature": 313.15,  # K, 40 degC (plausible bench oil temperature)
-    "restrictor_area": 0.0,  # m^2, by-pass restrictor closed (healthy bench)
-}
 
-#: Defaults by name pattern for inputs the table above does not list: mode-valve solenoids are energised (1) so
-#: the actuator is active; anything else defaults to 0.
-_DEFAULT_BY_SUBSTRING: tuple[tuple[str, float], ...] = (("solenoid", 1.0),)
+def _model_defaults() -> dict[str, float]:
+    from workbench.model.ehsa import INPUTS
+
+    return {name: float(default) for name, _, default in INPUTS}
+
+
+#: Default value (SI) of a model input nobody sets: the model's nominal bench operating point
+#: (`workbench.model.ehsa.INPUTS`): 345 bar gauge supply (absolute value stored), 5 bar absolute return, oil at
+#: 40 degC, no load, by-pass restrictor closed, EHSA A active and EHSA B in stand-by.
+DEFAULT_INPUTS: dict[str, float] = _model_defaults()
 
 
 def default_input(name: str) -> float:
-    """SI default of a model input."""
-    if name in DEFAULT_INPUTS:
-        return DEFAULT_INPUTS[name]
-    for pattern, value in _DEFAULT_BY_SUBSTRING:
-        if pattern in name:
-            return value
-    return 0.0
+    """SI default of a model input (0 for a name the model table does not list)."""
+    return DEFAULT_INPUTS.get(name, 0.0)
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
-from workbench.simulation.compile import c_compiler, compile_function
+from workbench.simulation.compile import c_compiler, compile_functions
 from workbench.simulation.inputs import InputSignals
 
 SUNDIALS_METHODS = ("cvodes", "idas")
@@ -121,6 +121,15 @@ def _error_line(err: Exception) -> str:
 # SUNDIALS: CVODES and IDAS
 
 
+#: What a SUNDIALS return flag means for the user (appended to the error line).
+_SUNDIALS_HINTS = {
+    "TOO_MUCH_WORK": " (max_num_steps reached within one output interval: raise it or loosen the tolerance)",
+    "TOO_MUCH_ACC": " (tolerance below machine precision: loosen rtol/atol)",
+    "ERR_FAILURE": " (error test failed repeatedly: an input step too sharp for the model, or a singularity)",
+    "CONV_FAILURE": " (Newton failed repeatedly: an inconsistent initial state or a singularity)",
+}
+
+
 def sundials_integrator(model, method: str, t0: float, times: np.ndarray, opts: dict) -> ca.Function:
     """CasADi integrator over `times` with inputs as (value, slope, start) controls per interval."""
     if method not in SUNDIALS_METHODS:
@@ -156,10 +165,15 @@ def run_sundials(
     integ = sundials_integrator(model, method, grid[0], times, opts)
     build = time.perf_counter() - wall
     controls = interval_controls(signals, model.input_names, grid[0], times)
+    args = {"x0": x0, "p": pvals, "u": controls}
+    if integ.size1_in("z0") > 0:
+        args["z0"] = z0
     try:
-        out = integ(x0=x0, z0=z0, p=pvals, u=controls)
+        out = integ(**args)
     except RuntimeError as err:
-        raise ComputationError(f"{method} failed: {_error_line(err)}") from None
+        line = _error_line(err)
+        hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
+        raise ComputationError(f"{method} failed: {line}{hint}") from None
     xf = np.array(out["xf"]).reshape(len(x0), -1)
     x = np.hstack([np.reshape(x0, (-1, 1)), xf[:, index]])
     if method == "idas" and model.z.numel() > 0:
@@ -187,26 +201,32 @@ _TABLEAUS = {
 }
 
 
-def _equilibrated_solve(J: ca.SX, r: ca.SX) -> ca.SX:
-    """J^-1 r with rows and columns of J scaled to unit max-norm first.
+def _iteration_factors(M: ca.SX) -> tuple:
+    """(row, col, V, R, beta, prinv, pc): a sparse QR factorisation of the iteration matrix M, equilibrated.
 
-    The EHSA Jacobian mixes metres, pascals and m^3/s (condition number ~1e21 here); CasADi's symbolic SX solve
-    does not pivot, and without equilibration the Newton step is garbage. After it the condition is ~1e2.
+    Rows and columns are scaled to unit max-norm first (the Jacobian mixes very different units and the symbolic
+    factorisation does not pivot); `casadi.qr_sparse` with an AMD ordering keeps the fill small (the EHSA
+    Jacobian has ~5 entries per row).
     """
-    n = J.size1()
-    row = ca.vertcat(*(ca.mmax(ca.fabs(J[i, :])) for i in range(n)))
-    Jr = J / ca.repmat(row, 1, n)
-    col = ca.vertcat(*(ca.mmax(ca.fabs(Jr[:, j])) for j in range(n)))
-    Js = Jr / ca.repmat(col.T, n, 1)
-    return ca.solve(Js, r / row) / col
+    n = M.size1()
+    row = ca.vertcat(*(ca.mmax(ca.fabs(M[i, :])) for i in range(n)))
+    Mr = M / ca.repmat(row, 1, n)
+    col = ca.vertcat(*(ca.mmax(ca.fabs(Mr[:, j])) for j in range(n)))
+    V, R, beta, prinv, pc = ca.qr_sparse(Mr / ca.repmat(col.T, n, 1), True)
+    return row, col, V, R, beta, prinv, pc  # the permutations depend on the sparsity pattern only
 
 
-def dirk_step(model, h: float, scheme: str = "sdirk2", newton_iterations: int = 3) -> ca.Function:
-    """SX Function (xz0, u0, u1, p) -> (xz1, newton_update): one step of `h` seconds.
+def dirk_functions(model, h: float, scheme: str = "sdirk2", newton_iterations: int = 2
+                   ) -> tuple[ca.Function, ca.Function]:
+    """(factor, step) SX Functions of a fixed step of `h` seconds of a singly diagonally implicit scheme.
 
-    Inputs are linear over the step (u0 at its start, u1 at its end). Each implicit stage solves its stage
-    equations and alg = 0 together by `newton_iterations` full Newton iterations from the previous stage; the
-    second output is the relative size of the last Newton correction (a convergence diagnostic).
+    factor: (xz, u, p) -> (row, col, V, R, beta), the factorised iteration matrix
+    M = [[I - h g J_xx, -h g J_xz], [J_zx, J_zz]] at (xz, u); simplified Newton reuses it for every iteration
+    and every stage of the step.
+    step: (xz0, u0, u1, p, row, col, V, R, beta) -> (xz1, newton_update). Inputs are linear over the step (u0 at
+    its start, u1 at its end). Each implicit stage solves its stage equations and alg = 0 together by
+    `newton_iterations` iterations from the previous stage's value; newton_update is the largest last correction
+    relative to the (O(1)-scaled) state, a convergence diagnostic.
     """
     if scheme not in _TABLEAUS:
         raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
@@ -215,30 +235,40 @@ def dirk_step(model, h: float, scheme: str = "sdirk2", newton_iterations: int = 
     xz0 = ca.SX.sym("xz0", nx + nz)
     u0, u1 = ca.SX.sym("u0", nu), ca.SX.sym("u1", nu)
     p = model.p
-    x0 = xz0[:nx]
+    x0, z0 = xz0[:nx], xz0[nx:]
+    gamma = max(A[i][i] for i in range(len(c)))  # the one implicit diagonal coefficient (SDIRK / ESDIRK)
+    jac = ca.jacobian(ca.vertcat(model.f_ode(x0, z0, u0, p), model.f_alg(x0, z0, u0, p)), xz0)
+    top = ca.horzcat(ca.SX.eye(nx), ca.SX(nx, nz)) - h * gamma * jac[:nx, :]
+    *factors, prinv, pc = _iteration_factors(ca.vertcat(top, jac[nx:, :]))
+    factor = ca.Function("ehsa_factor", [xz0, u0, p], factors)
+    fs = [ca.SX.sym(f"f{k}", f.sparsity()) for k, f in enumerate(factors)]
+
+    def solve(r):
+        row, col, V, R, beta = fs
+        return ca.qr_solve(r / row, V, R, beta, prinv, pc) / col
+
     w = xz0
     slopes: list[ca.SX] = []
     last_update = ca.SX(0)
     for i, ci in enumerate(c):
         ui = u0 + ci * (u1 - u0)
-        known = x0 + h * sum((A[i][j] * slopes[j] for j in range(i)), ca.SX.zeros(nx))
-        if A[i][i] == 0.0:  # explicit stage: the step's start
-            slopes.append(model.f_ode(x0, xz0[nx:], ui, p))
+        if A[i][i] == 0.0:  # explicit first stage: the step's start
+            slopes.append(model.f_ode(x0, z0, ui, p))
             continue
-        wi = ca.SX.sym(f"w{i}", nx + nz)
-        f_i = model.f_ode(wi[:nx], wi[nx:], ui, p)
-        resid = ca.vertcat(wi[:nx] - known - h * A[i][i] * f_i, model.f_alg(wi[:nx], wi[nx:], ui, p))
-        newton = wi - _equilibrated_solve(ca.jacobian(resid, wi), resid)
+        known = x0 + h * sum((A[i][j] * slopes[j] for j in range(i)), ca.SX.zeros(nx))
         for _ in range(newton_iterations):
-            w_next = ca.substitute(newton, wi, w)
-            last_update = ca.mmax(ca.fabs(w_next - w) / (ca.fabs(w_next) + 1e-6))
-            w = w_next
+            f_w = model.f_ode(w[:nx], w[nx:], ui, p)
+            resid = ca.vertcat(w[:nx] - known - h * A[i][i] * f_w, model.f_alg(w[:nx], w[nx:], ui, p))
+            dw = solve(resid)
+            last_update = ca.mmax(ca.fabs(dw) / (ca.fabs(w) + 1.0))
+            w = w - dw
         slopes.append(model.f_ode(w[:nx], w[nx:], ui, p))
-    return ca.Function("ehsa_dirk_step", [xz0, u0, u1, p], [w, last_update])
+    step = ca.Function("ehsa_dirk_step", [xz0, u0, u1, p, *fs], [w, last_update])
+    return factor, step
 
 
 def fixed_step_simulator(
-    model, h: float, substeps: int, n_samples: int, scheme: str = "sdirk2", newton_iterations: int = 3,
+    model, h: float, substeps: int, n_samples: int, scheme: str = "sdirk2", newton_iterations: int = 2,
     compile_c: bool = True,
 ) -> tuple[ca.Function, dict[str, Any]]:
     """Function (xz0, U, p) -> (XZ, update) over `n_samples` output intervals of `substeps` steps of `h` each.
@@ -250,19 +280,22 @@ def fixed_step_simulator(
     key = (id(model), h, scheme, newton_iterations, compile_c)
     if key not in _STEP_CACHE:
         wall = time.perf_counter()
-        step = dirk_step(model, h, scheme, newton_iterations)
+        fns = dirk_functions(model, h, scheme, newton_iterations)
         compiled = False
         if compile_c:
-            step, compiled = compile_function(step)
-        _STEP_CACHE[key] = (model, step, {"compiled": compiled, "build_time_s": time.perf_counter() - wall})
-    _, step, info = _STEP_CACHE[key]
+            fns, compiled = compile_functions(fns)
+        _STEP_CACHE[key] = (model, fns, {"compiled": compiled, "build_time_s": time.perf_counter() - wall})
+    _, (factor, step), info = _STEP_CACHE[key]
     nu = model.u.numel()
     xz_in = ca.MX.sym("xz", model.x.numel() + model.z.numel())
     U = ca.MX.sym("U", nu * (substeps + 1))
     p = ca.MX.sym("p", model.p.numel())
     xz, upd = xz_in, ca.MX(0)
     for k in range(substeps):
-        xz, d = step(xz, U[k * nu:(k + 1) * nu], U[(k + 1) * nu:(k + 2) * nu], p)
+        u_start, u_end = U[k * nu:(k + 1) * nu], U[(k + 1) * nu:(k + 2) * nu]
+        # A fresh iteration matrix every step: reusing one over a 1 ms sample made the simplified Newton
+        # iteration contract badly on the stiff pressure/jet-pipe modes (10x larger errors, measured).
+        xz, d = step(xz, u_start, u_end, p, *factor(xz, u_start, p))
         upd = ca.fmax(upd, d)
     sample = ca.Function("ehsa_sample", [xz_in, U, p], [xz, upd])
     return sample.mapaccum("ehsa_fixed", n_samples), info
@@ -273,7 +306,7 @@ _STEP_CACHE: dict[tuple, tuple] = {}
 
 def run_fixed_step(
     model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
-    *, step: float = 2.5e-4, scheme: str = "sdirk2", newton_iterations: int = 3, compile_c: bool = True,
+    *, step: float = 2.5e-4, scheme: str = "sdirk2", newton_iterations: int = 2, compile_c: bool = True,
 ) -> Trajectory:
     """Fixed-step implicit integration on a uniform `grid`; the step is shrunk to divide the grid spacing."""
     dt = np.diff(grid)

@@ -21,7 +21,7 @@ def headline(result: SimulationResult) -> dict[str, Any]:
     """Headline numbers in engineering units (mm, bar, mA, L/min), with the solver's cost."""
     out = result.outputs
     summary: dict[str, Any] = {
-        "method": result.method,
+        "integrator": result.method,
         "duration_s": result.duration,
         "samples": int(result.time.size),
         "wall_time_s": float(result.stats.get("wall_time_s", float("nan"))),

@@ -8,8 +8,8 @@ A scenario file (TOML) has this schema; every key is optional except the segment
 
     name = "leak check"                # free text
     duration_s = 30.0                  # total; the last segment is held (or the list cut) to fit
-    supply_pressure_bar = 345.0        # absolute supply pressure at the start
-    return_pressure_bar = 3.0
+    supply_pressure_bar = 346.0        # ABSOLUTE supply pressure at the start (default 345 bar gauge)
+    return_pressure_bar = 5.0          # absolute
     load_force_kN = 0.0                # positive resists extension
     oil_temperature_degC = 40.0
     restrictor_area_mm2 = 0.0          # bench by-pass restrictor (leakage injection), 0 = closed
@@ -18,7 +18,7 @@ A scenario file (TOML) has this schema; every key is optional except the segment
     type = "ramp"                      # hold | step | ramp | sine
     amplitude_mm = 10.0                # hold: ignored; step/ramp: target position; sine: amplitude
     duration_s = 5.0
-    supply_pressure_bar = 345.0        # optional: supply ramps linearly to this over the segment
+    supply_pressure_bar = 300.0        # optional: supply ramps linearly to this over the segment
     load_force_kN = 10.0               # optional: load ramps linearly to this over the segment
 
     [[segment]]

@@ -131,7 +131,7 @@ def simulate(
     rate: float = 1000.0,
     step: float = 2.5e-4,
     scheme: str = "sdirk2",
-    newton_iterations: int = 3,
+    newton_iterations: int = 2,
     compile_c: bool = True,
     initial: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SimulationResult:
@@ -173,6 +173,12 @@ def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, sc
     return run_scipy(model, pvals, signals, grid, x0, z0, method=scipy_method, rtol=rtol, atol=atol)
 
 
+def _states_si(model, x: np.ndarray) -> np.ndarray:
+    """States in SI: the model integrates scaled states (x_SI = state_scales * x) when it declares scales."""
+    scales = getattr(model, "state_scales", None)
+    return x if scales is None else x * np.asarray(scales, dtype=float).reshape(-1, 1)
+
+
 def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory, method: str,
                            extra_stats: Mapping[str, Any]) -> SimulationResult:
     """Evaluate the model outputs along a trajectory and wrap everything in a `SimulationResult`."""
@@ -180,7 +186,9 @@ def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory
     u = signals.sample(traj.time, model.input_names)
     y = np.array(model.f_out.map(n)(traj.x, traj.z, u, pvals)).reshape(len(model.output_names), n)
     outputs = dict(zip(model.output_names, y, strict=True))
-    states = dict(zip(model.state_names, traj.x, strict=True))
+    states = dict(zip(model.state_names, _states_si(model, traj.x), strict=True))
     algebraic = dict(zip(model.alg_names, traj.z, strict=True))
-    units = dict(zip(model.output_names, model.output_units, strict=True))
+    units = model.output_units
+    if not isinstance(units, Mapping):
+        units = dict(zip(model.output_names, units, strict=True))
     return SimulationResult(traj.time, outputs, states, method, {**traj.stats, **extra_stats}, units, algebraic)
