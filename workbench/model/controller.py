@@ -26,19 +26,21 @@ def pi_controller(command, measured, integral, active, P):
 
     u = Kp e + I with the dead-band on the integral path only (e_db = 0 for |e| < dead-band): inside the band
     the proportional path holds the rod and the integrator stops, so the loop does not hunt around the
-    command; outside it the integrator removes the load/leakage/null-bias error. u is saturated smoothly at
-    the rated current. dI/dt = Ki w(e) e_db + K_aw (u_sat - u) has two anti-wind-up mechanisms: conditional
+    command; outside it the integrator removes the load/leakage/null-bias error. u is clipped (smoothly) at the
+    rated current. dI/dt = Ki w(e) e_db - K_aw (I - clip(I)) has two anti-wind-up mechanisms: conditional
     integration (the weight w = 1/(1 + (e/e_w)^2) stops the integrator during large slews, so a step does not
-    overshoot by the charge it collected) and back-calculation from the current saturation. While the unit is
-    not commanded (active = 0) the demand is 0 and the integrator bleeds to 0 with the reset time, so a role
-    exchange starts from a clean state."""
+    overshoot by the charge it collected) and a clamp of the integral at the current limit. (Back-calculation
+    from the saturated output would wind the integral the other way while the proportional path saturates
+    during a slew, and the rod would stop short of the command.) While the unit is not commanded (active = 0)
+    the demand is 0 and the integrator bleeds to 0 with the reset time, so a role exchange starts clean."""
     db = P["controller_deadband"]
     e = command - measured
     e_db = dead_zone(e, db, 0.1 * db + 1e-7)
-    u = P["controller_kp"] * e + integral
-    u_sat = soft_clip(u, P["current_limit"], 0.02 * P["current_limit"])
+    limit = P["current_limit"]
+    u_sat = soft_clip(P["controller_kp"] * e + integral, limit, 0.02 * limit)
     window = 1.0 / (1.0 + (e / P["controller_integration_window"]) ** 2)
-    d_int = active * (P["controller_ki"] * window * e_db + P["controller_antiwindup_gain"] * (u_sat - u)) \
+    clamp = integral - soft_clip(integral, limit, 0.02 * limit)  # > 0 only beyond the current limit
+    d_int = active * (P["controller_ki"] * window * e_db - P["controller_antiwindup_gain"] * clamp) \
         - (1.0 - active) * integral / P["controller_reset_time"]
     return active * u_sat, d_int, e
 
