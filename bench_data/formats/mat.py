@@ -92,7 +92,7 @@ def _layout(variables: dict[str, Any], where: str) -> RawFile:
     for name, value in variables.items():
         if isinstance(value, dict):
             groups.append(_struct_group(name, value))
-        elif isinstance(value, np.ndarray) and value.size > 1 or _is_vector(value):
+        elif _is_vector(value):
             flat.signals.append(RawSignal(name, value, _unit(units, name)))
         else:
             attrs[name] = value.item() if isinstance(value, np.ndarray) and value.size == 1 else value
