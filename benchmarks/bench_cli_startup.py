@@ -6,6 +6,7 @@ Also timed, to show where the time goes: a bare interpreter (`python -c pass`) a
 
 from __future__ import annotations
 
+import os
 import shutil
 import statistics
 import subprocess
@@ -45,6 +46,7 @@ def run() -> str:
     for label, argv in cases:
         t = _wall(argv)
         rows.append(f"| {label} | {statistics.median(t):.3f} | {min(t):.3f} | {max(t):.3f} |")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     probe = f"import sys, workbench.cli; print(','.join(m for m in {HEAVY!r} if m in sys.modules))"
     loaded = subprocess.run([py, "-c", probe], capture_output=True, text=True, check=True).stdout.strip()
     return "\n".join([
@@ -58,6 +60,8 @@ def run() -> str:
         *rows,
         "",
         f"Heavy libraries imported by `import workbench.cli`: {loaded or 'none'} (checked: {', '.join(HEAVY)}).",
+        f"Load average (1 min) at the end of the measurement: {load:.2f} on {os.cpu_count()} cores; other work on "
+        "the machine inflates every row alike (compare with the bare interpreter).",
     ])
 
 
