@@ -82,3 +82,15 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, args
     err = capsys.readouterr().err.strip()
     assert err.startswith(line) and "\n" not in err
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_a_calibrated_parameter_file_reaches_the_loop(tmp_path, folder):
+    # twice the proportional gain: the loop's crossover (on its -20 dB/decade stretch) moves up about twice
+    params = tmp_path / "calibrated.toml"
+    params.write_text('[parameters]\ncontroller_kp = "3.0 mA/mm"\n', encoding="utf-8")
+    out = tmp_path / "stiff"
+    assert main(["linearize", "--params-file", str(params), "--at", AT, "--out", str(out)]) == 0
+    base = json.loads((folder / "summary.json").read_text())
+    stiff = json.loads((out / "summary.json").read_text())
+    assert stiff["gain_crossover_hz"] / base["gain_crossover_hz"] == pytest.approx(2.0, rel=0.15)
+    assert str(params) in json.loads((out / "manifest.json").read_text())["inputs"]

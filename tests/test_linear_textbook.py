@@ -313,3 +313,11 @@ def test_pressure_gain_sensitivity_to_leakage_agrees_between_a_sweep_and_a_point
     along = analysis.pressure_gain_sensitivity(np.array(spec.values), np.array(kp))[1]
     at_point = analysis.pressure_gain_leak_sensitivity(MODEL, PARAMS, base.replace(leak_flow=3 * LPM))
     assert at_point < 0 and at_point == pytest.approx(along, rel=0.02)
+
+
+def test_dynamic_stiffness_is_infinite_at_dc_and_the_mass_at_high_frequency(loaded_trim):
+    # the integrator holds any static load; far above every mode the load only sees the mass: |F/x| = m w^2
+    omega = np.array([1e-3, 3e5])  # rad/s
+    k = transfer.dynamic_stiffness(MODEL, loaded_trim, omega)
+    assert k[0] > 1e3 * transfer.dynamic_stiffness(MODEL, loaded_trim, np.array([10.0]))[0]
+    assert k[1] == pytest.approx(PARAMS.values["m"] * omega[1] ** 2, rel=0.01)

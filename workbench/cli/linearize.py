@@ -68,7 +68,7 @@ def _model_config(model: Any) -> dict[str, Any]:
 
 
 HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "gain_margin_db", "phase_margin_deg",
-            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature")
+            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "min_dynamic_stiffness")
 
 
 def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
@@ -112,7 +112,8 @@ UNITS = {
     "omega_mode": "rad/s",
     "hydraulic_stiffness": "N/m", "moving_mass": "kg", "gain_margin_db": "dB", "phase_margin_deg": "deg",
     "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
-    "spool_position": "m", "delta_p": "Pa", "load_force": "N", "stall_force": "N", "seal_gap": "m",
+    "min_dynamic_stiffness": "N/m", "min_dynamic_stiffness_hz": "Hz", "spool_position": "m", "delta_p": "Pa",
+    "load_force": "N", "stall_force": "N", "seal_gap": "m",
     "closed_loop_poles": "rad/s", "closed_loop_zeros": "rad/s",
 }
 SWEEP_VARIABLES = {
@@ -138,6 +139,7 @@ def write_folder(rf: Any, model: Any, point: Any, spec: Any, points: list, summa
     rf.save_figure(plots.bode_figure(point), "bode")
     rf.save_figure(plots.pole_map_figure(point), "poles")
     rf.save_figure(plots.step_figure(point), "step")
+    rf.save_figure(plots.stiffness_figure(model, point), "stiffness")
     if spec is not None:
         rf.write_table("sweep", _sweep_columns(summary["sweep"]))
         rf.save_figure(plots.sweep_figure(spec.display, points, f"{spec.key} ({spec.unit})"), "sweep")

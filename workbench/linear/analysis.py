@@ -55,6 +55,8 @@ class PointSummary:
     gain_crossover_hz: float | None  # where |L| = 1 (phase margin read there)
     bandwidth_hz: float | None  # -3 dB of command -> rod position
     leak_feature: float  # m/Pa, f_HALeak = RMS(x_spool)/RMS(delta p) at low speed
+    min_dynamic_stiffness: float  # N/m, the dip of |load force / rod position| over frequency (closed loop)
+    min_dynamic_stiffness_hz: float  # Hz, where it dips
     spool_position: float  # m at trim
     delta_p: float  # Pa at trim
     load_force: float  # N
@@ -81,6 +83,7 @@ def _finite_or_none(value: float, transform=lambda v: v) -> float | None:
 #: frequency grid (rad/s) of the margins: 0.01 Hz to 16 kHz; python-control interpolates the response with splines,
 #: which places the crossovers to ~1e-7 relative on this grid (checked against a direct evaluation in the tests)
 MARGIN_OMEGA = np.logspace(-1.2, 5.0, 1500)
+STIFFNESS_OMEGA = np.logspace(-1.0, 4.0, 1000)  # rad/s, where the dynamic stiffness is searched for its dip
 
 
 def margins(loop: ct.StateSpace, omega: np.ndarray = MARGIN_OMEGA) -> dict[str, float | None]:
@@ -165,6 +168,8 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
     }
     T = systems["closed_loop"]
     bandwidth = ct.bandwidth(T)
+    stiffness = transfer.dynamic_stiffness(model, tp, STIFFNESS_OMEGA)
+    k_min = int(np.argmin(stiffness))
     summary = PointSummary(
         operating_point=resolved_operating_point(model, tp), Kq=vc.Kq, Kc=vc.Kc, Kp=vc.Kp,
         Kp_system=float(np.real(ct.dcgain(systems["spool_to_delta_p_blocked"]))),  # see system_pressure_gain
@@ -172,7 +177,9 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
         hydraulic_stiffness=float(mode.stiffness),
         moving_mass=mode.mass, **margins(systems["loop"]),
         bandwidth_hz=_finite_or_none(bandwidth, lambda v: v / (2 * math.pi)),
-        leak_feature=leak_feature(model, tp), spool_position=vc.spool_position, delta_p=vc.load_pressure,
+        leak_feature=leak_feature(model, tp), min_dynamic_stiffness=float(stiffness[k_min]),
+        min_dynamic_stiffness_hz=float(STIFFNESS_OMEGA[k_min] / (2 * math.pi)),
+        spool_position=vc.spool_position, delta_p=vc.load_pressure,
         load_force=tp.load_force, stall_force=tp.stall_force, seal_gap=tp.seal_gap,
         closed_loop_poles=_pairs(T.poles()), closed_loop_zeros=_pairs(balanced(T).zeros()),
         trim_residual=tp.residual, frozen_states=list(tp.frozen), notes=list(tp.notes),

@@ -85,6 +85,25 @@ def step_figure(point: PointAnalysis, duration: float = 2.0):
     return fig
 
 
+def stiffness_figure(model, point: PointAnalysis):
+    """Dynamic stiffness |load force / rod position| of the closed loop over frequency."""
+    from workbench.linear import transfer
+
+    fig, axes = _figure(1, 1, (7.0, 4.0))
+    ax = axes[0, 0]
+    k = transfer.dynamic_stiffness(model, point.trim, BODE_OMEGA)
+    ax.loglog(BODE_OMEGA / (2 * math.pi), k * 1e-6)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("dynamic stiffness (N/um)")
+    ax.grid(True, which="both", alpha=0.3)
+    _plain_ticks(ax.xaxis, ax.yaxis)
+    s = point.summary
+    ax.set_title(f"closed-loop dynamic stiffness: minimum {s.min_dynamic_stiffness * 1e-6:.3g} N/um at "
+                 f"{s.min_dynamic_stiffness_hz:.3g} Hz")
+    fig.tight_layout()
+    return fig
+
+
 def sweep_figure(values: Sequence[float], points: Sequence[PointAnalysis], label: str):
     """Pressure gains, the leakage feature, the hydraulic mode and the margins along a sweep."""
     fig, axes = _figure(2, 2, (9.0, 7.0))
