@@ -113,3 +113,20 @@ def test_default_estimated_parameters_exist_and_are_toleranced():
     model = build_model(CONFIGS[0])
     for name in model.default_estimated:
         assert NOMINAL.spec(name).sigma > 0
+
+
+def test_spool_without_inertia_has_the_same_statics_and_close_dynamics():
+    full, light = build_model(CONFIGS[0]), build_model(ModelConfig(standby=False, spool_inertia=False))
+    assert light.x.numel() == full.x.numel() - 1 and light.alg_names == ("leak_flow", "spool_velocity")
+    u0 = full.inputs(load_force=45e3)
+    xf, zf = full.initial_state(NOMINAL, u0)
+    xl, zl = light.initial_state(NOMINAL, u0)
+    out_f, out_l = full.outputs(xf, zf, u0, NOMINAL), light.outputs(xl, zl, u0, NOMINAL)
+    for name in ("p1", "p2", "spool_position", "coil_current_1", "leak_flow"):
+        assert out_l[name] == pytest.approx(out_f[name], rel=1e-9, abs=1e-15)
+    u1 = full.inputs(load_force=45e3, position_command=2e-3)
+    grid = np.linspace(0.0, 0.1, 11)
+    traj = [_integrate("idas", m.dae_dict(), x0, z0, np.concatenate([NOMINAL.values, u1]), grid)
+            for m, x0, z0 in ((full, xf, zf), (light, xl, zl))]
+    k_f, k_l = full.state_index("x_rod"), light.state_index("x_rod")
+    np.testing.assert_allclose(traj[1][k_l], traj[0][k_f], atol=1e-3 * np.max(np.abs(traj[0][k_f])))

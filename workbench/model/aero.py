@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from workbench.model.smooth import smax
+from workbench.model.smooth import softplus
 
 
 def hinge_moment(q_dyn, airspeed, alpha, w_gust, delta, P):
-    v = smax(airspeed, 1.0, 1.0)
+    v = 1.0 + softplus(airspeed - 1.0, 0.5)  # airspeed floored at ~1 m/s, exact above a few m/s
     alpha_eff = alpha + w_gust / v
     ch = P["hinge_moment_coeff_0"] + P["hinge_moment_coeff_alpha"] * alpha_eff \
         + P["hinge_moment_coeff_delta"] * delta
@@ -23,15 +23,17 @@ def hinge_moment(q_dyn, airspeed, alpha, w_gust, delta, P):
 
 def dryden_vertical_gust(rng: np.random.Generator, duration: float, dt: float, airspeed: float,
                          altitude: float, sigma: float) -> np.ndarray:
-    """Vertical Dryden gust w_g [m/s] on a grid of step dt: white noise through
-    H(s) = sigma sqrt(L/(pi V)) (1 + sqrt(3) L s / V) / (1 + L s / V)^2 with the low-altitude scale
-    L_w = h (MIL-F-8785C, h in m, floored at 10 m), discretised by the bilinear transform."""
+    """Vertical Dryden gust w_g [m/s] on a grid of step dt, with standard deviation sigma: unit-intensity white
+    noise through H(s) = sigma sqrt(L/V) (1 + sqrt(3) L s / V) / (1 + L s / V)^2 (the MIL-F-8785C spectrum
+    sigma^2 (L/pi) (1 + 3 (L Omega)^2) / (1 + (L Omega)^2)^2; the handbook's sqrt(L/(pi V)) gain assumes white
+    noise of intensity pi), low-altitude scale L_w = h (h in m, floored at 10 m), discretised by the bilinear
+    transform."""
     from scipy import signal
 
     L = max(float(altitude), 10.0)
     V = max(float(airspeed), 1.0)
     tau = L / V
-    num = sigma * np.sqrt(L / (np.pi * V)) * np.array([np.sqrt(3.0) * tau, 1.0])
+    num = sigma * np.sqrt(tau) * np.array([np.sqrt(3.0) * tau, 1.0])
     den = np.array([tau * tau, 2.0 * tau, 1.0])
     b, a = signal.bilinear(num, den, fs=1.0 / dt)
     n = int(round(duration / dt)) + 1

@@ -4,7 +4,8 @@
 
 - `x`: differential states, SCALED: x_SI = state_scales * x (pressures in 1e7 Pa, spool in 0.1 mm, ...), so one
   absolute tolerance fits every state; `initial_state` returns scaled values and every output is SI.
-- `z`: algebraic states, the implicit leakage flow of Eq. 5 of each unit (scaled by 1e-5 m^3/s).
+- `z`: algebraic states, SCALED: the implicit leakage flow of Eq. 5 of each unit (`leak_flow`, 1e-5 m^3/s)
+  and, with `spool_inertia=False`, the spool velocity (`spool_velocity`, 0.1 m/s); names in `alg_names`.
 - `u`: inputs (SI), always the same 12 in the same order whatever the configuration (unused ones have no effect):
   `INPUT_NAMES`.
 - `p`: ALL parameters of `ParameterSet.nominal()` in table order (never baked in).
@@ -69,6 +70,8 @@ UNIT_STATES: tuple[tuple[str, float, str], ...] = (
 )
 LOAD_STATES: tuple[tuple[str, float, str], ...] = (("x_load", 1e-2, "m"), ("v_load", 0.1, "m/s"))
 Q_SCALE = 1e-5  # m^3/s, scale of the algebraic leakage flows
+V_SCALE = 0.1  # m/s, scale of the algebraic spool velocity (spool_inertia=False)
+F_SCALE = 1.0  # N, scale of the spool force balance residual (spool_inertia=False)
 
 #: SI units of the outputs of one unit (the same for the b_ copies).
 UNIT_OUTPUT_UNITS: dict[str, str] = {
@@ -96,10 +99,15 @@ class ModelConfig:
 
     standby: the two-EHSA active/stand-by arrangement on one load body (EHSA A and B); False = EHSA A alone.
     load: "bench" (equivalent mass + external force input) or "aero" (surface inertia + hinge moment).
+    spool_inertia: keep the spool mass of Eq. 3 (a state v_spool). With False the spool velocity becomes an
+        algebraic variable solving the force balance without inertia: the spool mass against the receivers'
+        damping is a ~1 us time constant (eigenvalue ~ -5e5 1/s) that an L-stable integrator ignores but a
+        fixed-step trapezoid rings on; without it the spool is first order with the same static behaviour.
     """
 
     standby: bool = True
     load: Literal["bench", "aero"] = "bench"
+    spool_inertia: bool = True
 
     def __post_init__(self) -> None:
         if self.load not in ("bench", "aero"):
@@ -120,8 +128,10 @@ class _UnitParams:
 # One EHSA
 # ------------------------------------------------------------------------------------------------------------
 
-def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, restrictor: bool):
-    """Derivatives (SI, by state name), leakage residual, outputs and link force of one EHSA."""
+def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: bool):
+    """Derivatives (SI, by state name), algebraic residuals (by name), outputs and link force of one EHSA.
+    `s` holds the SI values of the unit's states and algebraic variables (leak_flow, and v_spool when the
+    spool inertia is neglected)."""
     T, ps, pr = U["oil_temperature"], U["supply_pressure"], U["return_pressure"]
     rho, nu = fluid.density(T, P), fluid.kinematic_viscosity(T, P)
     p1, p2 = s["p1"], s["p2"]
@@ -141,12 +151,13 @@ def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, rest
     dp_ctrl = servovalve.control_pressure_difference(y_n, s["v_spool"], ps, pr, rho, P)
     q1_sv, q2_sv, f_flow = servovalve.metering_flows(s["x_spool"], ps, pr, p1, p2, rho, nu, P)
     q1, q2, f_flow = active * q1_sv, active * q2_sv, active * f_flow
-    a_spool = servovalve.spool_force(dp_ctrl, f_fb, s["x_spool"], s["v_spool"], f_flow, P) / P["spool_mass"]
+    f_spool = servovalve.spool_force(dp_ctrl, f_fb, s["x_spool"], s["v_spool"], f_flow, P)
 
     # leakage (Eqs. 5-7), wear, by-pass, restrictor
     h = P["h_leak"] + s["seal_wear"]
-    q_leak = z_leak * Q_SCALE
-    alg = leakage.leak_residual(q_leak, p1 - p2, h, T, P, Q_SCALE)
+    q_leak = s["leak_flow"]
+    algs = {"leak_flow": leakage.leak_residual(q_leak, p1 - p2, h, T, P, Q_SCALE),
+            "spool_velocity": f_spool / F_SCALE}
     q_c = leakage.couette_flow(h, v_rel, P)
     q_d1, q_d2 = modevalve.bypass_flows(active, p1, p2, pr, rho, P)
     q_restr = modevalve.efflux(P["restrictor_cd"], U["restrictor_area"], p1 - p2, rho) if restrictor else 0.0
@@ -164,7 +175,8 @@ def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, rest
 
     deriv = {
         "i1": di1, "i2": di2, "theta_jp": s["omega_jp"], "omega_jp": d_omega, "x_spool": s["v_spool"],
-        "v_spool": a_spool, "p1": dp1, "p2": dp2, "x_rod": s["v_rod"], "v_rod": a_rod, "y_cyl": s["v_cyl"],
+        "v_spool": f_spool / P["spool_mass"],  # unused (no such state) when the spool inertia is neglected
+        "p1": dp1, "p2": dp2, "x_rod": s["v_rod"], "v_rod": a_rod, "y_cyl": s["v_cyl"],
         "v_cyl": a_cyl, "x_mode": modevalve.mode_valve_rate(s["x_mode"], solenoid, P), "i_integral": d_int,
         "seal_wear": wear_rate,
     }
@@ -184,7 +196,7 @@ def _ehsa_unit(s: Mapping, z_leak, U: Mapping, P, solenoid, x_load, v_load, rest
     }
     if not restrictor:
         del out["bypass_flow"]
-    return deriv, alg, out, f_link
+    return deriv, algs, out, f_link
 
 
 def _load_body(config: ModelConfig, s: Mapping, U: Mapping, P, f_links):
@@ -420,26 +432,38 @@ def build_model(config: ModelConfig = ModelConfig()) -> EHSAModel:  # noqa: B008
     health = frozenset(n for n in nominal.names if n.startswith("fault_") or n == "h_leak")
 
     units = [("", U["mode_solenoid_a"])] + ([("b_", U["mode_solenoid_b"])] if config.standby else [])
-    state_spec = [(prefix + n, sc, un) for prefix, _ in units for n, sc, un in UNIT_STATES] + list(LOAD_STATES)
+    unit_states = [st for st in UNIT_STATES if config.spool_inertia or st[0] != "v_spool"]
+    unit_algs = [("leak_flow", Q_SCALE)] + ([] if config.spool_inertia else [("spool_velocity", V_SCALE)])
+    state_spec = [(prefix + n, sc, un) for prefix, _ in units for n, sc, un in unit_states] + list(LOAD_STATES)
     names = tuple(n for n, _, _ in state_spec)
     scales = np.array([sc for _, sc, _ in state_spec])
     x = ca.SX.sym("x", len(names))
     S = {n: x[i] * scales[i] for i, n in enumerate(names)}  # SI values of the states
-    z = ca.SX.sym("z", len(units))
+    alg_names = tuple(prefix + n for prefix, _ in units for n, _ in unit_algs)
+    z = ca.SX.sym("z", len(alg_names))
+    Z = {n: z[i] * sc for i, (n, sc) in enumerate((prefix + n, sc) for prefix, _ in units for n, sc in unit_algs)}
 
     deriv: dict[str, ca.SX] = {}
     algs, outputs, links, x_meas, z_guess = [], {}, [], {}, []
-    for k, (prefix, solenoid) in enumerate(units):
+    for prefix, solenoid in units:
         P = _UnitParams(P_all, prefix, health)
-        s = {n: S[prefix + n] for n, _, _ in UNIT_STATES}
-        d, alg, out, f_link = _ehsa_unit(s, z[k], U, P, solenoid, S["x_load"], S["v_load"], prefix == "")
+        s = {n: S[prefix + n] for n, _, _ in unit_states} | {"leak_flow": Z[prefix + "leak_flow"]}
+        s["v_spool"] = S[prefix + "v_spool"] if config.spool_inertia else Z[prefix + "spool_velocity"]
+        d, res, out, f_link = _ehsa_unit(s, U, P, solenoid, S["x_load"], S["v_load"], prefix == "")
         deriv.update({prefix + n: v for n, v in d.items()})
-        algs.append(alg)
         outputs.update({prefix + n: v for n, v in out.items()})
         links.append(f_link)
         x_meas[prefix] = out["rod_position"]
+        for n, _ in unit_algs:
+            algs.append(res[n])
         h = P["h_leak"] + s["seal_wear"]
         z_guess.append(leakage.laminar_guess(s["p1"] - s["p2"], h, U["oil_temperature"], P) / Q_SCALE)
+        if not config.spool_inertia:
+            # one Newton step from v = 0 on the (nearly linear, damping-dominated) spool force balance
+            zv = z[alg_names.index(prefix + "spool_velocity")]
+            r0 = ca.substitute(res["spool_velocity"], zv, 0.0)
+            slope = ca.substitute(ca.jacobian(res["spool_velocity"], zv), zv, 0.0)
+            z_guess.append(-r0 / slope)
     a_load, load_out = _load_body(config, S, U, P_all, links)
     deriv.update({"x_load": S["v_load"], "v_load": a_load})
 
@@ -451,13 +475,13 @@ def build_model(config: ModelConfig = ModelConfig()) -> EHSAModel:  # noqa: B008
     out_units = {**{n: GLOBAL_OUTPUT_UNITS[n] for n in glob},
                  **{n: UNIT_OUTPUT_UNITS[n.removeprefix("b_")] for n in outputs}}
     y = ca.vertcat(*glob.values(), *outputs.values())
-    ode = ca.vertcat(*[deriv[n] / scales[i] for i, n in enumerate(names)])
+    ode = ca.vertcat(*[deriv[n] / scales[i] for i, n in enumerate(names)])  # d(scaled x)/dt
     alg = ca.vertcat(*algs)
     args = [x, z, u, p]
     arg_names = ["x", "z", "u", "p"]
     model = EHSAModel(
         config=config, x=x, z=z, u=u, p=p, ode=ode, alg=alg, y=y, state_names=names,
-        alg_names=tuple(prefix + "leak_flow" for prefix, _ in units), input_names=INPUT_NAMES,
+        alg_names=alg_names, input_names=INPUT_NAMES,
         param_names=nominal.names, output_names=out_names, state_units=tuple(un for _, _, un in state_spec),
         state_scales=scales, output_units=out_units,
         f_ode=ca.Function("f_ode", args, [ode], arg_names, ["ode"]),
