@@ -111,3 +111,16 @@ def test_unknown_method_is_bad_input(setup):
     model, params = setup
     with pytest.raises(BadInputError, match="unknown method 'rk45'"):
         simulate(model, params, builtin_scenario("step", 0.01), method="rk45")
+
+
+def test_result_converts_to_a_bench_run_with_the_bench_channels_only(setup):
+    from bench_data.channels import CHANNELS
+    from bench_data.run import REQUIRED_CHANNELS, RunMetadata
+
+    model, params = setup
+    res = simulate(model, params, builtin_scenario("step", 0.02), method="idas", rate=500.0)
+    run = res.to_bench_run(RunMetadata(test_id="sim-1", stimulus="step"))
+    assert set(REQUIRED_CHANNELS) <= set(run.names) <= set(CHANNELS)
+    assert "leak_flow" not in run and "b_p1" not in run  # internal signals and EHSA B stay in the result
+    np.testing.assert_array_equal(run["p1"], res["p1"])
+    assert run.metadata.test_id == "sim-1" and len(run) == 11
