@@ -29,6 +29,7 @@ from reports.examples import (
     sample_files,
 )
 from reports.sections import section_kinds
+from reports.units import fmt
 
 SECTION_TITLES = [
     "Document control", "Contents", "List of figures", "List of tables", "Abbreviations", "1 Summary sheet",
@@ -107,11 +108,11 @@ def test_the_cover_and_document_control_name_the_document_and_the_unit(report):
     assert "B 2026-01-01 First issue A. Tester" in control
 
 
-def _requirement_rows(pages: list[str]) -> dict[str, str]:
+def _requirement_rows(pages: list[str], next_section: str = "6 Bench data") -> dict[str, str]:
     """Requirement id -> its verdict, read from the results table (row text runs from one id to the next)."""
     text = "\n".join(pages)
-    start = text.index("\n5 Results versus requirements\n")
-    table = text[start:text.index("\n6 Bench data\n")]
+    start = text.rindex("\n5 Results versus requirements\n")
+    table = text[start:text.rindex(f"\n{next_section}\n")]
     ids = re.findall(r"^([A-Z]{3}-\d{3})$", table, flags=re.M)
     verdicts = {}
     for here, nxt in zip(ids, [*ids[1:], None], strict=True):
@@ -336,3 +337,28 @@ def test_a_folder_of_a_kind_without_a_section_goes_to_other_results(tmp_path, mo
     assert "max_pressure_gain_sensitivity 0.4200" in text and "design latin hypercube" in text
     # Nothing the default requirements need is in a DOE folder: every one is open, and so is the verdict.
     assert (summary.passed, summary.failed, summary.open, summary.verdict) == (0, 0, 6, "OPEN")
+
+
+def test_a_real_linearize_folder_gives_the_linear_section_and_its_margin_verdicts(tmp_path):
+    """The folder `workbench linearize` writes; the expected verdicts come straight from its summary.json."""
+    lin = tmp_path / "lin"
+    done = run_cli("-q", "linearize", "--at", "ps=345 bar, load=30 %, x=0 mm, leak=0 L/min", "--sweep",
+                   "leak=0:3 L/min:2", "--out", str(lin))
+    assert done.returncode == 0, done.stderr
+    s = json.loads((lin / "summary.json").read_text())
+    summary = build_report([lin], tmp_path / "r.pdf", meta=META)
+    pages = [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
+    verdicts = _requirement_rows(pages, next_section="6 Linear analysis")
+
+    def worst(key: str) -> float:
+        values = [s["margins"][key], *(p["margins"][key] for p in s["sweep"])]
+        return min(float(v) for v in values)  # "inf" parses as infinity
+
+    assert verdicts["LIN-001"] == ("PASS" if worst("phase_deg") >= 45 else "FAIL")
+    assert verdicts["LIN-002"] == ("PASS" if worst("gain_db") >= 6 else "FAIL")
+    assert {verdicts[k] for k in ("BEN-001", "CAL-001", "CAL-002", "CAL-003")} == {"OPEN"}
+    assert "Linear analysis" in summary.sections and summary.figures == len(
+        {p.stem for p in lin.iterdir() if p.suffix in (".svg", ".png")})
+    text = flat(pages)
+    assert f"Valve flow gain Kq {fmt(s['Kq'])} m^2/s" in text
+    assert f"Phase margin {fmt(s['margins']['phase_deg'])} deg" in text

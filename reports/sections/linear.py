@@ -35,9 +35,14 @@ MARGINS = {
 #: operating-point key -> (label, how to show it).
 OPERATING_POINT = {
     "supply_pressure": ("Supply pressure", lambda v: fmt_si(v, "Pa")),
+    "return_pressure": ("Return pressure", lambda v: fmt_si(v, "Pa")),
     "load_fraction": ("Load (fraction of stall)", fmt_percent),
+    "load_force": ("Load force", lambda v: fmt_si(v, "N")),
+    "stall_force": ("Stall force", lambda v: fmt_si(v, "N")),
+    "position_command": ("Position command", lambda v: fmt_si(v, "m")),
     "rod_position": ("Rod position", lambda v: fmt_si(v, "m")),
     "leakage": ("Internal leakage", lambda v: fmt_si(v, "m^3/s")),
+    "seal_gap": ("Seal gap", lambda v: fmt_si(v, "m")),
     "oil_temperature": ("Oil temperature", lambda v: fmt_si(v, "K")),
 }
 
