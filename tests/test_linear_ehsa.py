@@ -112,6 +112,8 @@ def test_pressure_gain_falls_and_the_feature_rises_with_leakage_on_the_ehsa(nomi
     feature = np.array([pt.summary.leak_feature for pt in points])
     assert np.all(np.diff(kp) < 0) and kp[-1] < 0.1 * kp[0]
     assert np.all(np.diff(feature) > 0)
+    # seed Fig. 7: linear in the leakage once it dominates the healthy seal
+    assert np.corrcoef(np.array(parse_sweep("leak=0:6 L/min:5").values)[1:], feature[1:])[0, 1] > 0.999
 
 
 def test_leak_flow_becomes_the_gap_the_model_helper_gives(nominal_model):

@@ -165,8 +165,11 @@ def gap_for_leak_flow(model: Any, params: Any, p: np.ndarray, flow: float) -> fl
     lo, hi = np.log(MIN_GAP), np.log(MAX_GAP)
     if flow <= leak(lo):
         return MIN_GAP  # "no leakage": a tight gap passing a negligible flow, not a singular h = 0
-    if not flow < leak(hi):
-        raise BadInputError("leak", f"{flow / LPM:g} L/min at 270 bar is beyond the seal model's range")
+    top = leak(hi)
+    if not flow < top:
+        raise BadInputError(
+            "leak", f"{flow / LPM:g} L/min at 270 bar is beyond the seal model's range (< {top / LPM:.3g} L/min)"
+        )
     return float(np.exp(brentq(lambda log_h: leak(log_h) - flow, lo, hi, xtol=1e-12, rtol=1e-12)))
 
 
