@@ -89,44 +89,73 @@ def test_runs_read_back_through_every_format(campaign, tmp_path, suffix):
     assert again.metadata == original.metadata
 
 
+def steady_window(run) -> tuple[float, float]:
+    return run.metadata.extra["leakage_window_start"], run.metadata.extra["leakage_window_end"]
+
+
+def flowmeter_estimate(run) -> float:
+    """The steady leakage extrapolated from the slow-ramp phase with the flowmeter's stated time constant."""
+    tau = run.metadata.extra["flowmeter_time_constant"]
+    return steady_flow(run.time, run["bypass_flow"], steady_window(run), tau)
+
+
+def flowmeter_accuracy(run, flow: float) -> float:
+    """The flowmeter's stated accuracy for a steady reading of `flow` (from the run's metadata)."""
+    extra = run.metadata.extra
+    return extra["flowmeter_accuracy_of_reading"] * abs(flow) + extra["flowmeter_accuracy_floor"]
+
+
+def check_leakage_reading(run) -> None:
+    """The flowmeter reads the leakage setting (0 for a closed restrictor) within its stated accuracy."""
+    target = run.metadata.leakage_setting
+    estimate = flowmeter_estimate(run)
+    assert abs(estimate - target) <= flowmeter_accuracy(run, target), run.metadata.test_id
+    if target > 0:  # the turbulent restrictor scaled to the seed's 270 bar: Q * sqrt(270 bar / dp)
+        dp = run.metadata.extra["leakage_delta_p_steady"]
+        assert run.metadata.extra["leakage_at_270bar"] == pytest.approx(estimate * np.sqrt(270e5 / dp), rel=1e-3)
+
+
+def check_load_held(run, steady_tolerance: float = 0.01) -> float:
+    """The load actuator holds its share of stall within `steady_tolerance` (of stall) in the steady slow ramp;
+    returns the largest deviation (of stall) after pressurisation."""
+    extra = run.metadata.extra
+    window = steady_window(run)
+    steady = (run.time >= window[0]) & (run.time <= window[1])
+    held = np.mean(run["load_force"][steady]) / extra["stall_load"]
+    assert held == pytest.approx(run.metadata.load_fraction, abs=steady_tolerance), run.metadata.test_id
+    after = run.time >= extra["phase_pressurised"]
+    return float(np.max(np.abs(run["load_force"][after] / extra["stall_load"] - run.metadata.load_fraction)))
+
+
+def check_supply_fraction(run) -> None:
+    """The supply channel after pressurisation matches the metadata's fraction within 1 % of nominal
+    (reducer set by hand to +-0.5 bar (1 sigma), droop 0.2 bar per L/min, transducer gain 0.1 %)."""
+    after = run.time >= run.metadata.extra["phase_pressurised"] + 0.1
+    measured = np.mean(run["supply_pressure"][after]) / run.metadata.nominal_supply_pressure
+    assert measured == pytest.approx(run.metadata.supply_fraction, abs=0.01), run.metadata.test_id
+
+
 def test_the_flowmeter_reads_the_restrictor_flow_in_the_slow_ramp(campaign):
     result, _ = campaign
-    run = runs_by_id(campaign)["s100_l30_q2p00"]
-    meter = CONFIG.bench.flowmeter
-    window = (run.metadata.extra["leakage_window_start"], run.metadata.extra["leakage_window_end"])
-    estimate = steady_flow(run.time, run["bypass_flow"], window, meter.time_constant)
+    runs = runs_by_id(campaign)
+    leaky = runs["s100_l30_q2p00"]
     hidden = json.loads((result.folder / BENCH_TRUTH_FILE).read_text())["runs"]
     true_flow = next(h for h in hidden if h["test_id"] == "s100_l30_q2p00")["restrictor_flow_steady"]
-    assert abs(estimate - true_flow) <= meter.accuracy(true_flow)
-    assert abs(estimate - LEAK) <= meter.accuracy(LEAK)  # the restrictor was set to the target
-    assert run.metadata.leakage_setting == LEAK
-    # the turbulent restrictor scaled to the seed's 270 bar: Q * sqrt(270 bar / dp)
-    dp = run.metadata.extra["leakage_delta_p_steady"]
-    assert run.metadata.extra["leakage_at_270bar"] == pytest.approx(estimate * np.sqrt(270e5 / dp), rel=1e-3)
-    for test_id, healthy in runs_by_id(campaign).items():
-        if test_id.endswith("q0p00"):
-            assert abs(steady_flow(healthy.time, healthy["bypass_flow"], window, meter.time_constant)) \
-                <= meter.accuracy_floor
+    assert abs(flowmeter_estimate(leaky) - true_flow) <= flowmeter_accuracy(leaky, true_flow)
+    assert leaky.metadata.leakage_setting == LEAK
+    for run in runs.values():
+        check_leakage_reading(run)
 
 
 def test_the_load_actuator_holds_its_share_of_stall(campaign):
-    tolerance = 0.01  # of stall, in the steady slow ramp (force loop, velocity feed-through at 1 mm/s)
     for run in runs_by_id(campaign).values():
-        extra = run.metadata.extra
-        steady = (run.time >= extra["leakage_window_start"]) & (run.time <= extra["leakage_window_end"])
-        held = np.mean(run["load_force"][steady]) / extra["stall_load"]
-        assert held == pytest.approx(run.metadata.load_fraction, abs=tolerance), run.metadata.test_id
-        after = run.time >= extra["phase_pressurised"]
-        worst = np.max(np.abs(run["load_force"][after] / extra["stall_load"] - run.metadata.load_fraction))
+        worst = check_load_held(run)
         assert worst < 0.03, run.metadata.test_id  # during the sequence's sines (no step in these 5 s)
 
 
 def test_the_supply_fraction_matches_the_supply_channel(campaign):
     for run in runs_by_id(campaign).values():
-        after = run.time >= run.metadata.extra["phase_pressurised"] + 0.1
-        measured = np.mean(run["supply_pressure"][after]) / run.metadata.nominal_supply_pressure
-        # reducer set by hand to +-0.5 bar (1 sigma), droop 0.2 bar per L/min, transducer gain 0.1 %
-        assert measured == pytest.approx(run.metadata.supply_fraction, abs=0.01), run.metadata.test_id
+        check_supply_fraction(run)
 
 
 def test_the_same_seed_gives_byte_identical_files_whatever_the_plan_and_workers(campaign, tmp_path):

@@ -106,11 +106,14 @@ class AcquisitionConfig:
 
     The simulation grid is `oversampling` times finer than the sample rate; the anti-alias filter runs on it.
     Defaults: 1 kHz, 4th-order Butterworth at fs/4 (24 dB down at Nyquist), 16-bit ADCs (plausible for a
-    production test bench; the seed does not state its acquisition).
+    production test bench; the seed does not state its acquisition). Twice the sample rate is enough for that
+    filter: what lies between the sample Nyquist and the grid's is attenuated by at least 24 dB before sampling,
+    and the model has little above the grid's Nyquist (its fastest mode, the jet pipe, is at several hundred Hz).
+    Each grid point costs the integrator a restart, so a finer grid is slower.
     """
 
     sample_rate: float = 1000.0  # Hz
-    oversampling: int = 4
+    oversampling: int = 2
     anti_alias_order: int = 4
     anti_alias_cutoff: float = 0.25  # -3 dB frequency as a fraction of sample_rate
     sensors: Mapping[str, SensorSpec] = field(default_factory=default_sensors)

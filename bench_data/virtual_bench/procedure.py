@@ -54,9 +54,9 @@ class ProcedureConfig:
     """Timing and amplitudes of the section-3.2 procedure (plausible values; the seed gives no numbers)."""
 
     slow_ramp_amplitude: float = 0.3  # of the half-stroke, reached at the end of the steady slow ramp
-    steady_time: float = 4.0  # s at full pressure: 4 flowmeter time constants, the rest is extrapolated
+    steady_time: float = 3.0  # s at full pressure: 3 flowmeter time constants, the rest is extrapolated
     settle_time: float = 1.0  # s at the start of the steady phase left out (pressure transients)
-    return_time: float = 1.5  # s, ramp back to mechanical zero
+    return_time: float = 1.0  # s, ramp back to mechanical zero
     hold_time: float = 0.5  # s at zero before the sequence
     restrictor_iterations: int = 3  # full-run attempts at most after the pilot
     restrictor_tolerance: float = 0.2  # stop adjusting within this fraction of the flowmeter's stated accuracy

@@ -1,0 +1,106 @@
+"""Regenerate the shipped reference campaign in `bench_data/reference/`, bit for bit.
+
+    python -m bench_data.virtual_bench.make_reference [--out DIR] [--workers N]
+
+One unit (drawn with `UNIT_SEED`), the seed's bench grid: 4 supply pressures x 3 load levels without injected
+leakage, plus 1, 2 and 3 L/min of injected leakage at 30 % load and full supply. Durations and rate are chosen so
+the folder stays under 5 MB (`SIZE_LIMIT`). The folder's README.md is written from `readme_text` so the whole
+folder is reproduced; the files do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from bench_data.virtual_bench.acquisition import AcquisitionConfig
+from bench_data.virtual_bench.campaign import Campaign, CampaignConfig, generate_campaign
+from bench_data.virtual_bench.rig import LPM
+from bench_data.virtual_bench.units import draw_unit
+
+REFERENCE_DIR = Path(__file__).resolve().parent.parent / "reference"
+UNIT_SEED = 2021  # the seed paper's year
+SEED = 0
+SETTINGS: dict[str, Any] = {
+    "pressures": (0.85, 0.90, 0.95, 1.00),
+    "loads": (0.0, 0.3, 0.6),
+    "leakages": tuple(q * LPM for q in (1.0, 2.0, 3.0)),
+    "leakage_pressures": (1.00,),
+    "duration": 18.0,  # s: 6.5 s procedure lead-in, then 11.5 s of the on-ground sequence (sines, steps)
+}
+CONFIG = CampaignConfig(acquisition=AcquisitionConfig(sample_rate=500.0, oversampling=2))
+SIZE_LIMIT = 5_000_000  # bytes in the repository
+COMMAND = "python -m bench_data.virtual_bench.make_reference"
+
+
+def make_reference(out: str | Path = REFERENCE_DIR, workers: int = 2, progress=None) -> Campaign:
+    """Generate the reference campaign into `out` (replacing it) and write its README."""
+    campaign = generate_campaign(draw_unit(UNIT_SEED), out, **SETTINGS, seed=SEED, workers=workers,
+                                 config=CONFIG, progress=progress, overwrite=True)
+    (Path(out) / "README.md").write_text(readme_text(campaign), encoding="utf-8")
+    return campaign
+
+
+def readme_text(campaign: Campaign) -> str:
+    """The folder's README: what is in it and the one command that regenerates it (deterministic text)."""
+    rows = "\n".join(
+        f"| `{r.file}` | {r.supply_fraction:.0%} | {r.load_fraction:.0%} | {r.leakage_setting_lpm:g} | "
+        f"{r.flowmeter_steady / LPM:.3f} | {r.delta_p_steady / 1e5:.1f} |"
+        for r in campaign.runs
+    )
+    acq = CONFIG.acquisition
+    return f"""# Reference campaign of the virtual bench
+
+Bench runs of one virtual unit under test, `{campaign.unit["serial_number"]}` ({campaign.unit["source"]}), on
+the virtual test bench of `bench_data.virtual_bench` (the seed's modified production bench, section 3.2):
+{len(campaign.runs)} runs of {SETTINGS["duration"]:g} s at {acq.sample_rate:g} Hz (anti-alias Butterworth, order
+{acq.anti_alias_order}, {acq.anti_alias_cutoff * acq.sample_rate:g} Hz; 16-bit ADCs), bench seed {campaign.seed}.
+
+Regenerate it, bit for bit, with
+
+    {COMMAND}
+
+(the same files for any `--workers`; the versions of the software it was made with are in `campaign.json`).
+
+- `run_*.parquet`: one run each, channels in SI units, the settings and the procedure's phase times in the run
+  metadata (`workbench bench inspect bench_data/reference` shows them).
+- `campaign.json`: the campaign manifest (unit, seed, settings, acquisition, bench, procedure, and per run its
+  file, SHA-256 and settings).
+- `truth.json`: the unit's true parameters (name -> SI value, the names of the parameter table), and
+  `truth_bench.json`: the bench's hidden truth (sensor calibration errors, restrictor openings, reducer set
+  points). Only tests read them, to score a calibration; nothing in `identification` may.
+
+Each run follows the section-3.2 procedure: slow pressurisation with a slow position ramp against the load, a
+steady slow ramp in which the restrictor is set so that the flowmeter reads the target leakage, back to the
+mechanical zero, then the repeating on-ground sequence of sines, steps and ramps.
+
+| file | supply | load | leakage set (L/min) | flowmeter, slow ramp (L/min) | delta p, slow ramp (bar) |
+|---|---|---|---|---|---|
+{rows}
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=REFERENCE_DIR, help="folder to (re)write")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes")
+    args = parser.parse_args(argv)
+
+    def show(done: int, total: int, record) -> None:
+        print(f"[{done}/{total}] {record.test_id}", file=sys.stderr, flush=True)
+
+    campaign = make_reference(args.out, args.workers, show)
+    size = campaign.size
+    print(f"wrote {len(campaign.runs)} runs to {campaign.folder} ({size / 1e6:.2f} MB) in "
+          f"{campaign.wall_time:.1f} s")
+    if size > SIZE_LIMIT:
+        print(f"error: the reference campaign is {size / 1e6:.2f} MB, above {SIZE_LIMIT / 1e6:g} MB",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
