@@ -82,21 +82,6 @@ class OperatingPoint:
     def replace(self, **changes) -> OperatingPoint:
         return dataclasses.replace(self, **changes)
 
-    def describe(self) -> dict[str, float | str | None]:
-        """Engineering-unit view for summaries and plots."""
-        out: dict[str, float | str | None] = {
-            "supply_pressure_bar": self.supply_pressure / BAR,
-            "return_pressure_bar": None if self.return_pressure is None else self.return_pressure / BAR,
-            "load_percent_of_stall": None if self.load_fraction is None else 100.0 * self.load_fraction,
-            "load_force_N": self.load_force,
-            "rod_position_mm": self.rod_position * 1e3,
-            "leak_flow_270bar_L_min": None if self.leak_flow is None else self.leak_flow / LPM,
-            "seal_gap_um": None if self.seal_gap is None else self.seal_gap * 1e6,
-            "oil_temperature_degC": self.oil_temperature - ZERO_CELSIUS,
-        }
-        out.update({f"fault_{k}": v for k, v in self.faults.items()})
-        return out
-
 
 @dataclass(frozen=True)
 class SweepSpec:

@@ -7,8 +7,9 @@ trim exact for a proportional controller too, and for a PI law it lands the inte
 the load, which is how the real loop settles. States that do not take part in an equilibrium are *frozen* at
 their given value and their equations dropped: the seal-wear state (its rate is zero at rest, so its row of the
 Jacobian vanishes) and pure accumulators (sliding distance) that no equation reads. The controller's dead-band
-is set to zero for the analysis: inside it the loop is open, which is true but says nothing about the servo
-(the small-signal analysis is of the loop outside the dead-band).
+and the Coulomb friction are set to zero for the analysis (`SMALL_SIGNAL_ZEROS`): inside the dead-band the loop
+is open and at rest Coulomb friction sticks, both true but saying nothing about the servo; the small-signal
+analysis is of the loop outside the dead-band, with viscous friction.
 
 The solver is pseudo-transient continuation (Kelley & Keyes, SIAM J. Numer. Anal. 35, 1998): implicit-Euler
 steps of growing length along the physical dynamics, which follow the closed loop to its equilibrium from the
@@ -79,10 +80,6 @@ class TrimPoint:
         return float(self.p[self.param_names.index(name)])
 
 
-def _model_params(model: Any, params: Any) -> np.ndarray:
-    return roles.param_vector(model, params)
-
-
 def _set_param(model: Any, p: np.ndarray, name: str, value: float) -> None:
     p[list(model.param_names).index(name)] = value
 
@@ -131,7 +128,7 @@ def apply_operating_point(
     model: Any, params: Any, op: OperatingPoint
 ) -> tuple[np.ndarray, float | None, list[str]]:
     """Parameter vector for `op`: seal gap from the leakage, fault severities, dead-band off. Returns notes too."""
-    p = _model_params(model, params).copy()
+    p = roles.param_vector(model, params).copy()
     notes: list[str] = []
     for name, severity in op.faults.items():
         if name not in model.param_names:
@@ -354,26 +351,15 @@ def trim(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoint | None
     if guess is not None and guess.x.size == len(model.state_names):
         x0, z0 = guess.x.copy(), guess.z.copy()
     else:
-        x0, z0 = _initial_guess(model, params, p, u)
+        x0, z0 = _start(model, params, p, u)
     gap_state = roles.state(model, "seal_gap", required=False)
     if gap_state >= 0 and gap is not None:
         x0[gap_state] = gap
     frozen = _frozen_states(model, x0, z0, u, p)
-    k_cmd = roles.input_(model, "position_command")
-    # 1: follow the closed loop with the command at the requested position until it settles
-    settle = _problem(model, x0, u, p, frozen, None)
     try:
-        w, _, it1 = _ptc(settle, np.r_[x0[settle.free], z0])
+        x, z, u, residual, iterations = _solve(model, x0, z0, u, p, frozen, op.rod_position)
     except ComputationError as err:
         raise ComputationError(f"no equilibrium found at {_where(op)}: {err}") from None
-    # 2: Newton on the command so that the rod sits exactly there (a no-op for an integrating controller)
-    exact = _problem(model, x0, u, p, frozen, op.rod_position)
-    w, residual, it2 = _ptc(exact, np.r_[w, u[k_cmd]], h0=np.inf, max_iter=50)
-    x = x0.copy()
-    x[exact.free] = w[: len(exact.free)]
-    z = w[len(exact.free): len(exact.free) + exact.nz]
-    u[k_cmd] = w[-1]
-    iterations = it1 + it2
     _check_physical(model, x, op, pr)
     return TrimPoint(
         op=op, x=x, z=z, u=u, p=p, state_names=tuple(model.state_names), alg_names=tuple(model.alg_names),
@@ -381,6 +367,36 @@ def trim(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoint | None
         frozen=tuple(model.state_names[i] for i in frozen), load_force=force, stall_force=ext, seal_gap=gap,
         residual=residual, iterations=iterations, notes=tuple(notes),
     )
+
+
+def _start(model: Any, params: Any, p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's initial state at `u`; if the model cannot find one there, its unloaded one (the
+    pseudo-transient then follows the rod as the load comes on)."""
+    try:
+        return _initial_guess(model, params, p, u)
+    except ComputationError:
+        unloaded = u.copy()
+        unloaded[roles.input_(model, "load_force")] = 0.0
+        return _initial_guess(model, params, p, unloaded)
+
+
+def _solve(
+    model: Any, x0: np.ndarray, z0: np.ndarray, u: np.ndarray, p: np.ndarray, frozen: list[int], target: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    """(x, z, u with the holding command, residual, iterations) of the equilibrium with the rod at `target`."""
+    k_cmd = roles.input_(model, "position_command")
+    # 1: follow the closed loop with the command at the requested position until it settles
+    settle = _problem(model, x0, u, p, frozen, None)
+    w, _, it1 = _ptc(settle, np.r_[x0[settle.free], z0])
+    # 2: Newton on the command so that the rod sits exactly there (a no-op for an integrating controller)
+    exact = _problem(model, x0, u, p, frozen, target)
+    w, residual, it2 = _ptc(exact, np.r_[w, u[k_cmd]], h0=np.inf, max_iter=50)
+    x = x0.copy()
+    x[exact.free] = w[: len(exact.free)]
+    z = w[len(exact.free): len(exact.free) + exact.nz]
+    u = u.copy()
+    u[k_cmd] = w[-1]
+    return x, z, u, residual, it1 + it2
 
 
 def _where(op: OperatingPoint) -> str:
