@@ -263,27 +263,37 @@ def evaluate_one(
     verdict, shown = _aggregate(spec, items)
     parent_unit = (shown.hit.parent or {}).get("unit", "") if shown and shown.hit else ""
     unit = spec.unit or (parent_unit if isinstance(parent_unit, str) else "")
-    not_present = sum(1 for i in items if i.ok is None)
-    if shown is None:
-        value, margin = MISSING, MISSING
-    else:
-        value = _with_unit(fmt(shown.value), unit) + (f" ({shown.label})" if shown.label else "")
-        margin_unit = "% of half band" if spec.compare == "within" else unit
-        margin = MISSING if shown.margin is None else _with_unit(
-            ("+" if shown.margin >= 0 else "") + fmt(shown.margin, 3), margin_unit
-        )
-    notes = []
-    if not hits:
-        notes.append("no value found")
-    elif not_present:
-        notes.append(f"{not_present} of {len(items)} values not present")
-    if spec.aggregate != "all" or len(items) > 1:
-        notes.append(f"{spec.aggregate} of {len(items)} values" if spec.aggregate != "all"
-                     else f"worst of {len(items)} values")
+    value, margin = _value_and_margin(spec, shown, unit)
     return RequirementResult(
         spec.id, spec.text, _limit_text(spec, shown, unit), value, margin, _uncertainty(spec, shown, unit),
-        verdict, source, "; ".join(notes),
+        verdict, source, _notes(spec, items),
     )
+
+
+def _value_and_margin(spec: RequirementSpec, shown: _Item | None, unit: str) -> tuple[str, str]:
+    """The Value and Margin cells: the item shown (with its label) and its margin, signed."""
+    if shown is None:
+        return MISSING, MISSING
+    value = _with_unit(fmt(shown.value), unit) + (f" ({shown.label})" if shown.label else "")
+    if shown.margin is None:
+        return value, MISSING
+    margin_unit = "% of half band" if spec.compare == "within" else unit
+    return value, _with_unit(("+" if shown.margin >= 0 else "") + fmt(shown.margin, 3), margin_unit)
+
+
+def _notes(spec: RequirementSpec, items: list[_Item]) -> str:
+    """How many values the verdict rests on, and how many were not present."""
+    notes = []
+    not_present = sum(1 for i in items if i.ok is None)
+    if not items:
+        return "no value found"
+    if not_present:
+        notes.append(f"{not_present} of {len(items)} values not present")
+    if spec.aggregate != "all":
+        notes.append(f"{spec.aggregate} of {len(items)} values")
+    elif len(items) > 1:
+        notes.append(f"worst of {len(items)} values")
+    return "; ".join(notes)
 
 
 def evaluate(requirements: RequirementSet, folders: Sequence[Folder]) -> tuple[RequirementResult, ...]:

@@ -27,11 +27,11 @@ ENGINEERING: dict[str, tuple[str, float, float]] = {
 
 
 def as_number(value: Any) -> float | None:
-    """A finite or infinite float from a JSON value ("inf"/"-inf" strings allowed), else None."""
+    """A finite or infinite float from a JSON value ("inf"/"-inf" strings allowed), else None (NaN too)."""
     if isinstance(value, bool) or value is None:
         return None
     if isinstance(value, int | float):
-        return float(value)
+        return None if math.isnan(value) else float(value)
     if isinstance(value, str) and value.strip().lower() in ("inf", "+inf", "-inf", "infinity", "-infinity"):
         return -math.inf if value.strip().startswith("-") else math.inf
     return None
@@ -47,7 +47,7 @@ def fmt(value: Any, digits: int = 4) -> str:
         return str(value).replace("-", "−")
     number = as_number(value)
     if number is None:
-        return str(value)
+        return MISSING if isinstance(value, float) else str(value)  # NaN: not available
     if math.isinf(number):
         return "∞" if number > 0 else "−∞"
     if number == 0:

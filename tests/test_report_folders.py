@@ -187,3 +187,14 @@ def test_the_shipped_default_requirements_load():
     req = load_requirements()
     assert [s.id for s in req.specs] == ["BEN-001", "CAL-001", "CAL-002", "CAL-003", "LIN-001", "LIN-002"]
     assert math.isclose(req.specs[1].limit, 95.0)
+
+
+def test_numbers_are_shown_in_engineering_units_with_fixed_digits():
+    from reports.units import as_number, fmt, fmt_percent, fmt_si
+
+    assert fmt_si(3.45e7, "Pa") == "345.0 bar" and fmt_si(313.15, "K") == "40.00 degC"
+    assert fmt_si(5.05e-5, "m^3/s", 3) == "3.03 L/min" and fmt_si(-0.0098, "m") == "−9.800 mm"
+    assert fmt(1.2e-13) == "1.200e−13" and fmt(7.79e12) == "7.790e12" and fmt(20000) == "20000"
+    assert fmt_percent(0.925) == "92.5 %" and fmt_percent(0.3) == "30 %" and fmt_percent(1.0) == "100 %"
+    assert fmt(None) == "—" and fmt(float("nan")) == "—" and fmt("inf") == "∞" and fmt(True) == "yes"
+    assert as_number("-inf") == -math.inf and as_number(float("nan")) is None and as_number("3") is None
