@@ -51,6 +51,7 @@ def linearize_command(
         info(f"sweeping {spec.key} over {len(spec.values)} points ...")
         points = analysis.sweep(model, params, op, spec)
     summary = build_summary(point, spec, points)
+    summary["dKp_system_dleak"] = analysis.pressure_gain_leak_sensitivity(model, params, op)
     config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
               "model_config": _model_config(model)}
     with ResultFolder(out, command="linearize", config=config, inputs=[params_file] if params_file else []) as rf:
@@ -68,7 +69,8 @@ def _model_config(model: Any) -> dict[str, Any]:
 
 
 HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "gain_margin_db", "phase_margin_deg",
-            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "min_dynamic_stiffness")
+            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "min_dynamic_stiffness",
+            "dKp_system_dleak")
 
 
 def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
@@ -112,7 +114,8 @@ UNITS = {
     "omega_mode": "rad/s",
     "hydraulic_stiffness": "N/m", "moving_mass": "kg", "gain_margin_db": "dB", "phase_margin_deg": "deg",
     "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
-    "min_dynamic_stiffness": "N/m", "min_dynamic_stiffness_hz": "Hz", "spool_position": "m", "delta_p": "Pa",
+    "min_dynamic_stiffness": "N/m", "dKp_system_dleak": "(Pa/m)/(m^3/s)", "min_dynamic_stiffness_hz": "Hz",
+    "spool_position": "m", "delta_p": "Pa",
     "load_force": "N", "stall_force": "N", "seal_gap": "m",
     "closed_loop_poles": "rad/s", "closed_loop_zeros": "rad/s",
 }
