@@ -1,0 +1,107 @@
+"""Bench runs as the estimator sees them: uniform time grid, named SI channels, windowed and decimated.
+
+`RunData.from_bench_run` is the only place that knows how a `bench_data.BenchRun` stores its channels, so a change
+of that schema touches this module only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bench_data.errors import BadInputError
+
+#: metadata keys that may carry the identity of the unit under test, in order of preference
+UNIT_KEYS = ("unit", "unit_id", "unit_serial", "serial", "serial_number", "unit_seed")
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One run: `channels[name]` sampled on the uniform grid `time` (s), SI units."""
+
+    name: str
+    time: np.ndarray
+    channels: Mapping[str, np.ndarray]
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        return float(self.time[1] - self.time[0])
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0])
+
+    def has(self, name: str) -> bool:
+        return name in self.channels
+
+    def matrix(self, names: Sequence[str]) -> np.ndarray:
+        """Columns `names` as an (n, len(names)) array."""
+        if not names:
+            return np.zeros((len(self.time), 0))
+        return np.column_stack([np.asarray(self.channels[n], dtype=float) for n in names])
+
+    @classmethod
+    def from_bench_run(cls, run: Any, name: str | None = None) -> RunData:
+        """Adapt a `bench_data.BenchRun` (channels as a mapping or a DataFrame, metadata as a mapping)."""
+        channels = getattr(run, "channels", run)
+        if hasattr(channels, "columns"):  # a DataFrame
+            data = {str(c): np.asarray(channels[c], dtype=float) for c in channels.columns}
+        else:
+            data = {str(k): np.asarray(v, dtype=float) for k, v in dict(channels).items()}
+        metadata = dict(getattr(run, "metadata", {}) or {})
+        label = name or str(metadata.get("name") or metadata.get("run") or metadata.get("run_id") or "run")
+        if "time" not in data:
+            raise BadInputError(label, "has no 'time' channel")
+        t = data.pop("time")
+        return cls(name=label, time=t, channels=data, metadata=metadata)
+
+    def window(self, start: float = 0.0, duration: float | None = None) -> RunData:
+        """The part [start, start + duration] of the run, at its own rate, time restarting at 0."""
+        t = self.time - self.time[0]
+        stop = t[-1] if duration is None else min(t[-1], start + duration)
+        keep = (t >= start - 1e-12) & (t <= stop + 1e-12)
+        return RunData(self.name, t[keep] - t[keep][0],
+                       {k: np.asarray(v, dtype=float)[keep] for k, v in self.channels.items()}, self.metadata)
+
+    def factor(self, rate: float | None) -> int:
+        """Block length that takes the run's sample rate down to about `rate` Hz (1: keep the rate)."""
+        return 1 if rate is None else max(1, int(round(1.0 / (self.dt * rate))))
+
+
+def block_mean(values: np.ndarray, k: int) -> np.ndarray:
+    """Means over consecutive blocks of `k` rows (an anti-alias filter matched to decimation by `k`)."""
+    values = np.asarray(values, dtype=float)
+    m = len(values) // k
+    return values[: m * k].reshape(m, k, *values.shape[1:]).mean(axis=1)
+
+
+def unit_of(run: RunData) -> str | None:
+    for key in UNIT_KEYS:
+        if key in run.metadata and run.metadata[key] is not None:
+            return str(run.metadata[key])
+    return None
+
+
+def check_same_unit(runs: Iterable[RunData]) -> str | None:
+    """All runs come from one unit under test (by metadata), else `BadInputError`."""
+    runs = list(runs)
+    units = {r.name: unit_of(r) for r in runs}
+    known = {u for u in units.values() if u is not None}
+    if len(known) > 1:
+        first = runs[0]
+        other = next(r for r in runs if units[r.name] not in (None, units[first.name]))
+        raise BadInputError(other.name, f"is from unit {units[other.name]!r} but {first.name} is from unit "
+                                        f"{units[first.name]!r}; fit one unit at a time")
+    return next(iter(known), None)
+
+
+def require_channels(runs: Iterable[RunData], channels: Iterable[str], stage: str) -> None:
+    """Every run has every channel the stage needs, else `BadInputError` naming the run and channel."""
+    for run in runs:
+        for ch in channels:
+            if not run.has(ch):
+                raise BadInputError(run.name, f"has no channel {ch!r}, which the {stage} stage needs")

@@ -1,0 +1,294 @@
+"""Differentiable simulators of a (reduced) CasADi DAE on a uniform output grid.
+
+Two engines share one signature, `Simulator.simulate(x0, z0, p, U)` and `Simulator.jacobian(...)`:
+
+* `"idas"` / `"cvodes"`: the SUNDIALS integrator with outputs on the grid; derivatives with respect to the
+  estimated parameters are forward sensitivities created by CasADi (exact, no finite differences). This is the
+  accurate engine: the final estimate and its covariance always come from it.
+* `"fixed"`: an implicit trapezoidal step (Newton rootfinder, derivatives by the implicit-function theorem)
+  chained with `mapaccum`; a cheaper approximation for the early iterations of a fit.
+
+Inputs are first-order-hold (piecewise linear) between samples: the integrator carries them as extra states whose
+rate is the piecewise-constant control, so a stiff model never sees a step in its input (CVODES/IDAS stop on
+zero-order-hold steps, see DESIGN.md).
+
+`reduce_dae` builds the sub-model of a fitting stage: states replaced by measured channels ("forced"), and every
+state the chosen outputs do not depend on pruned away.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StageDAE:
+    """A DAE `dx/dt = ode(x, z, u, p)`, `0 = alg(x, z, u, p)`, `y = y(x, z, u, p)` cut from the full model."""
+
+    x: ca.SX
+    z: ca.SX
+    u: ca.SX
+    p: ca.SX
+    ode: ca.SX
+    alg: ca.SX
+    y: ca.SX
+    state_names: tuple[str, ...]
+    alg_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state_index: tuple[int, ...]  # position of each kept state in the full model's x
+    alg_index: tuple[int, ...]
+
+    @property
+    def nx(self) -> int:
+        return self.x.shape[0]
+
+    @property
+    def nz(self) -> int:
+        return self.z.shape[0]
+
+    def used_parameters(self) -> list[int]:
+        """Indices of the model parameters that the stage's equations or outputs depend on."""
+        expr = ca.vertcat(self.ode, self.alg, self.y)
+        return [i for i in range(self.p.shape[0]) if ca.depends_on(expr, self.p[i])]
+
+
+def _split(v: ca.SX) -> list[ca.SX]:
+    return [v[i] for i in range(v.shape[0])]
+
+
+def reduce_dae(model, forced: Mapping[str, str], outputs: Sequence[str]) -> StageDAE:
+    """The sub-model driven by measured channels.
+
+    `forced` maps a state name of `model` to the channel that replaces it (the state becomes an input and its
+    equation is dropped); `outputs` are output names of `model`. States and algebraic variables the outputs do not
+    depend on (directly or through the remaining equations) are removed.
+    """
+    xs, zs = _split(model.x), _split(model.z)
+    odes, algs = _split(model.ode), _split(model.alg)
+    ys = _split(model.y)
+    forced_sym = {name: ca.SX.sym(channel) for name, channel in forced.items()}
+    old = [xs[model.state_names.index(n)] for n in forced]
+    new = list(forced_sym.values())
+
+    def sub(exprs: list[ca.SX]) -> list[ca.SX]:
+        if not exprs or not old:
+            return exprs
+        return ca.substitute(exprs, old, new)
+
+    y_sel = sub([ys[model.output_names.index(n)] for n in outputs])
+    odes_s, algs_s = sub(odes), sub(algs)
+    free = [i for i, n in enumerate(model.state_names) if n not in forced]
+
+    # closure: the variables the outputs need, then the variables their equations need, until nothing is added
+    need_x: set[int] = set()
+    need_z = False
+    frontier = list(y_sel)
+    while frontier:
+        expr = ca.vertcat(*frontier)
+        frontier = []
+        for i in free:
+            if i not in need_x and ca.depends_on(expr, xs[i]):
+                need_x.add(i)
+                frontier.append(odes_s[i])
+        if not need_z and zs and ca.depends_on(expr, ca.vertcat(*zs)):
+            need_z = True
+            frontier.extend(algs_s)
+    keep_x = sorted(need_x)
+    keep_z = list(range(len(zs))) if need_z else []
+
+    inputs = list(_split(model.u)) + new
+    input_names = list(model.input_names) + [forced[n] for n in forced]
+    expr = ca.vertcat(*(y_sel + [odes_s[i] for i in keep_x] + [algs_s[j] for j in keep_z]))
+    used = [k for k, s in enumerate(inputs) if ca.depends_on(expr, s)]
+    # two forced states may read one channel (dual coil lanes): keep one input symbol per channel name
+    by_channel: dict[str, ca.SX] = {}
+    repl_old, repl_new = [], []
+    for k in used:
+        name = input_names[k]
+        if name in by_channel:
+            repl_old.append(inputs[k])
+            repl_new.append(by_channel[name])
+        else:
+            by_channel[name] = inputs[k]
+
+    def fix(exprs: list[ca.SX]) -> ca.SX:
+        out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
+        return ca.substitute(out, ca.vertcat(*repl_old), ca.vertcat(*repl_new)) if repl_old else out
+
+    return StageDAE(
+        x=ca.vertcat(*[xs[i] for i in keep_x]) if keep_x else ca.SX(0, 1),
+        z=ca.vertcat(*[zs[j] for j in keep_z]) if keep_z else ca.SX(0, 1),
+        u=ca.vertcat(*by_channel.values()) if by_channel else ca.SX(0, 1),
+        p=model.p,
+        ode=fix([odes_s[i] for i in keep_x]),
+        alg=fix([algs_s[j] for j in keep_z]),
+        y=fix(y_sel),
+        state_names=tuple(model.state_names[i] for i in keep_x),
+        alg_names=tuple(model.alg_names[j] for j in keep_z),
+        input_names=tuple(by_channel),
+        output_names=tuple(outputs),
+        state_index=tuple(keep_x),
+        alg_index=tuple(keep_z),
+    )
+
+
+def full_dae(model, outputs: Sequence[str]) -> StageDAE:
+    """The whole model (closed loop) with a chosen subset of outputs."""
+    return reduce_dae(model, {}, outputs)
+
+
+@dataclass(frozen=True)
+class IntegratorOptions:
+    """Tolerances of the accurate engine (relative, absolute per state is scaled by `x_scale`)."""
+
+    rtol: float = 1e-7
+    atol: float = 1e-8  # on states divided by their typical magnitude
+    max_num_steps: int = 100000
+
+
+class Simulator:
+    """Outputs of a `StageDAE` on `n` uniform samples `dt` apart, and their parameter Jacobian.
+
+    `sens` lists the parameter indices whose derivatives `jacobian` returns (the estimated ones); all others are
+    plain inputs. Functions are built once per (DAE, n, dt, sens, method) and reused for every run of that length.
+    """
+
+    def __init__(
+        self,
+        dae: StageDAE,
+        n: int,
+        dt: float,
+        sens: Sequence[int],
+        method: str = "idas",
+        options: IntegratorOptions | None = None,
+        x_scale: np.ndarray | None = None,
+        substeps: int = 4,
+        sens_scale: np.ndarray | None = None,
+        average: int = 1,
+    ):
+        self.dae, self.n, self.dt, self.sens = dae, int(n), float(dt), tuple(sens)
+        self.average = max(1, int(average))
+        self.method = method
+        opts = options or IntegratorOptions()
+        nx, nz, nu, np_ = dae.nx, dae.nz, dae.u.shape[0], dae.p.shape[0]
+        X0, Z0 = ca.MX.sym("x0", nx), ca.MX.sym("z0", nz)
+        Zg0 = Z0
+        P, D = ca.MX.sym("p", np_), ca.MX.sym("d", len(self.sens))
+        U = ca.MX.sym("u", nu, self.n)
+        # derivatives are taken along scaled directions (one sigma each) so the sensitivities are all O(1)
+        scale = np.ones(len(self.sens)) if sens_scale is None else np.asarray(sens_scale, dtype=float)
+        E = np.zeros((np_, len(self.sens)))
+        for j, i in enumerate(self.sens):
+            E[i, j] = scale[j]
+        Peff = P + ca.mtimes(ca.DM(E), D)
+        if nz:
+            # consistent algebraic start (and its parameter sensitivity) from the guess, by Newton in the graph
+            g = ca.Function("g0", [dae.z, ca.vertcat(dae.x, dae.u, dae.p)], [dae.alg])
+            rf = ca.rootfinder("z0", "newton", g, {"abstol": 1e-14})
+            Z0 = rf(Z0, ca.vertcat(X0, U[:, 0], Peff))
+        fy = ca.Function("fy", [dae.x, dae.z, dae.u, dae.p], [dae.y])
+        if method in ("idas", "cvodes"):
+            Xg, Zg = self._sundials(X0, Z0, Peff, U, opts, x_scale)
+        elif method == "fixed":
+            Xg, Zg = self._fixed_step(X0, Z0, Peff, U, max(1, int(substeps)), x_scale)
+        else:
+            raise ValueError(f"unknown simulation method {method!r}")
+        Y = fy.map(self.n)(Xg, Zg, U, ca.repmat(Peff, 1, self.n))
+        if self.average > 1:
+            # outputs averaged over blocks of `average` samples, as the measured outputs are (data.block_mean):
+            # the inputs keep the full rate, so a fast command edge is not smeared before the model sees it
+            m = self.n // self.average
+            A = np.zeros((self.n, m))
+            for j in range(m):
+                A[j * self.average:(j + 1) * self.average, j] = 1.0 / self.average
+            Y = ca.mtimes(Y, ca.sparsify(ca.DM(A)))
+        self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [Y])
+        self._jac = ca.Function("simjac", [X0, Zg0, P, U, D], [Y, ca.jacobian(ca.vec(Y.T), D)])
+
+    def _scaled(self, x_scale):
+        """States divided by their typical magnitude, so one absolute tolerance fits them all."""
+        dae = self.dae
+        xs = np.ones(dae.nx) if x_scale is None else np.maximum(np.abs(np.asarray(x_scale, float)), 1e-30)
+        xt = ca.SX.sym("xt", dae.nx)
+        ode = ca.substitute(dae.ode, dae.x, xt * ca.DM(xs)) / ca.DM(xs)
+        alg = ca.substitute(dae.alg, dae.x, xt * ca.DM(xs))
+        return ca.DM(xs), xt, ode, alg
+
+    def _sundials(self, X0, Z0, P, U, opts: IntegratorOptions, x_scale):
+        dae = self.dae
+        nx, nu = dae.nx, dae.u.shape[0]
+        xs, xt, ode, alg = self._scaled(x_scale)
+        # first-order hold: the inputs are extra states driven by their piecewise-constant rate, so the model
+        # never sees a step (measured faster than interpolating a table in time, which costs O(n) per call)
+        uf, rate = ca.SX.sym("uf", nu), ca.SX.sym("rate", nu)
+        ode = ca.substitute(ode, dae.u, uf)
+        alg = ca.substitute(alg, dae.u, uf)
+        spec = {"x": ca.vertcat(xt, uf), "p": dae.p, "u": rate, "ode": ca.vertcat(ode, rate)}
+        iopts = {"reltol": opts.rtol, "abstol": opts.atol, "max_num_steps": opts.max_num_steps}
+        if dae.nz:
+            spec.update(z=dae.z, alg=alg)
+            iopts["calc_ic"] = False  # z0 and its sensitivities are made consistent in the graph
+        plugin = "idas" if dae.nz else "cvodes"
+        grid = self.dt * np.arange(1, self.n)
+        F = ca.integrator("F", plugin, spec, 0.0, list(grid), iopts)
+        rates = (U[:, 1:] - U[:, :-1]) / self.dt
+        res = F(x0=ca.vertcat(X0 / xs, U[:, 0]), z0=Z0, p=P, u=rates)
+        Xg = ca.horzcat(X0, res["xf"][:nx, :] * ca.repmat(xs, 1, self.n - 1))
+        Zg = ca.horzcat(Z0, res["zf"]) if dae.nz else ca.MX(0, self.n)
+        return Xg, Zg
+
+    def _fixed_step(self, X0, Z0, P, U, substeps: int, x_scale):
+        dae = self.dae
+        nx, nz, nu = dae.nx, dae.nz, dae.u.shape[0]
+        h = self.dt / substeps
+        xs, xt, ode, alg = self._scaled(x_scale)
+        f = ca.Function("f", [xt, dae.z, dae.u, dae.p], [ode, alg])
+        xa, za, ua, xb, zb, ub = (ca.SX.sym(s, k) for s, k in
+                                  (("xa", nx), ("za", nz), ("ua", nu), ("xb", nx), ("zb", nz), ("ub", nu)))
+        pp = ca.SX.sym("p", dae.p.shape[0])
+        fa, _ = f(xa, za, ua, pp)
+        fb, gb = f(xb, zb, ub, pp)
+        w = ca.vertcat(xb, zb)
+        resid = ca.vertcat(xb - xa - 0.5 * h * (fa + fb), gb)
+        G = ca.Function("G", [w, ca.vertcat(xa, za, ua, ub, pp)], [resid])
+        # a fixed number of Newton iterations from the previous point: a fixed-cost approximation by design
+        rf = ca.rootfinder("rf", "fast_newton", G, {"abstol": 1e-10, "max_iter": 4, "error_on_fail": False})
+        wk = ca.vertcat(xa, za)
+        for s in range(substeps):
+            u0 = ua + (ub - ua) * (s / substeps)
+            u1 = ua + (ub - ua) * ((s + 1) / substeps)
+            wk = rf(wk, ca.vertcat(wk, u0, u1, pp))
+        step = ca.Function("step", [ca.vertcat(xa, za), ca.vertcat(ua, ub, pp)], [wk])
+        chain = step.mapaccum("chain", self.n - 1)
+        Uab = ca.vertcat(U[:, :-1], U[:, 1:], ca.repmat(P, 1, self.n - 1))
+        W = chain(ca.vertcat(X0 / xs, Z0), Uab)
+        Xg = ca.horzcat(X0, W[:nx, :] * ca.repmat(xs, 1, self.n - 1))
+        Zg = ca.horzcat(Z0, W[nx:, :]) if nz else ca.MX(0, self.n)
+        return Xg, Zg
+
+    def simulate(self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Outputs (n // average, ny) for inputs `U` of shape (n, nu), all SI."""
+        Y = self._sim(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
+        return np.asarray(Y).T
+
+    def jacobian(
+        self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs (m, ny) and d vec(Y)/d p[sens] of shape (ny*m, len(sens)), channel-major rows
+        (m = n // average)."""
+        Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
+        return np.asarray(Y).T, np.asarray(J)
+
+
+def consistent_alg(dae: StageDAE, x0: np.ndarray, u0: np.ndarray, p: np.ndarray, guess: np.ndarray) -> np.ndarray:
+    """Algebraic variables consistent with `x0` (Newton on alg = 0 from `guess`)."""
+    if dae.nz == 0:
+        return np.zeros(0)
+    g = ca.Function("g", [dae.z, ca.vertcat(dae.x, dae.u, dae.p)], [dae.alg])
+    rf = ca.rootfinder("z0", "newton", g, {"abstol": 1e-12, "error_on_fail": False})
+    return np.asarray(rf(guess, np.concatenate([x0, u0, p]))).ravel()
