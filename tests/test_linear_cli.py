@@ -94,3 +94,14 @@ def test_a_calibrated_parameter_file_reaches_the_loop(tmp_path, folder):
     stiff = json.loads((out / "summary.json").read_text())
     assert stiff["gain_crossover_hz"] / base["gain_crossover_hz"] == pytest.approx(2.0, rel=0.15)
     assert str(params) in json.loads((out / "manifest.json").read_text())["inputs"]
+
+
+def test_an_unstable_loop_is_reported_as_an_anomaly(tmp_path):
+    # the nominal loop has ~15 dB of gain margin at 1.5 mA/mm: 20 mA/mm (+22.5 dB) destabilises it
+    params = tmp_path / "hot.toml"
+    params.write_text('[parameters]\ncontroller_kp = "20 mA/mm"\n', encoding="utf-8")
+    out = tmp_path / "hot"
+    assert main(["linearize", "--params-file", str(params), "--at", AT, "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["warnings"] and s["warnings"][0].startswith("closed loop unstable (2 right-half-plane poles)")
+    assert any(pole["re"] > 0 for pole in s["poles"])

@@ -79,8 +79,8 @@ def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
 
     summary = analysis.summary_record(point)
     summary["units"] = UNITS
-    summary["method"] = METHOD
-    summary["warnings"] = list(point.summary.notes)
+    summary["method"] = {**METHOD, "small_signal_conventions": list(point.summary.notes)}
+    summary["warnings"] = [w for pt in [point, *points] for w in anomalies(pt)]
     if spec is not None:
         si_unit = SWEEP_SI_UNITS.get(spec.quantity, "")
         summary["sweep_variable"] = SWEEP_VARIABLES.get((spec.attr, spec.quantity), spec.key)
@@ -109,6 +109,19 @@ METHOD = {
     "error; bandwidth: python-control bandwidth (-3 dB) of command -> rod position",
     "feature": "f_HALeak = RMS(spool)/RMS(delta p) for a 0.5 mm, 0.2 Hz command on the linear model plus trim",
 }
+def anomalies(point: Any) -> list[str]:
+    """One line per finding an engineer must disposition: an unstable loop, a weakly converged trim."""
+    s = point.summary
+    where = ", ".join(f"{k}={v:.4g}" for k, v in s.operating_point.items() if isinstance(v, float))
+    found = []
+    unstable = [re_ for re_, _ in s.closed_loop_poles if re_ > 0.0]
+    if unstable:
+        found.append(f"closed loop unstable ({len(unstable)} right-half-plane poles) at {where}")
+    if s.trim_residual > 1e-9:
+        found.append(f"trim residual {s.trim_residual:.1e} (scaled) at {where}")
+    return found
+
+
 UNITS = {
     "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1",
     "omega_mode": "rad/s",
