@@ -184,8 +184,13 @@ PAGE_MARKERS = {
 }
 
 
-def render_docs_pages(docs: Path, simulate_dir: Path | None = None) -> list[Path]:
-    """Render the example report and keep the first page of each section kind as docs/report-<kind>.png."""
+def render_docs_pages(
+    docs: Path, simulate_dir: Path | None = None, linearize_dir: Path | None = None
+) -> list[Path]:
+    """Render the example report and keep the first page of each section kind as docs/report-<kind>.png.
+
+    `simulate_dir` / `linearize_dir`: folders written by `workbench simulate` / `workbench linearize` to show
+    (instead of no simulation and the stand-in linear analysis)."""
     import re
     import subprocess
 
@@ -196,7 +201,7 @@ def render_docs_pages(docs: Path, simulate_dir: Path | None = None) -> list[Path
         root = Path(tmp)
         os.environ.setdefault("SOURCE_DATE_EPOCH", CREATED)
         folders = [make_bench_inspect(root / "inspect"), make_fit(root / "fit", param_out_of_band=True),
-                   make_linearize(root / "lin"), make_other(root / "doe")]
+                   linearize_dir or make_linearize(root / "lin"), make_other(root / "doe")]
         if simulate_dir is not None:
             folders.insert(1, simulate_dir)
         meta = ReportMeta(doc_number="EHSA-TR-0042", revision="A",
@@ -227,7 +232,7 @@ def _save_small_png(source: Path, target: Path) -> None:
         image.convert("RGB").quantize(colors=64).save(target, optimize=True)
 
 
-if __name__ == "__main__":
-    sim = Path(sys.argv[2]) if len(sys.argv) > 2 else None
-    for path in render_docs_pages(Path(sys.argv[1] if len(sys.argv) > 1 else "docs"), sim):
+if __name__ == "__main__":  # python -m reports.examples [DOCS_DIR [SIMULATE_DIR [LINEARIZE_DIR]]]
+    given = [Path(a) for a in sys.argv[1:4]] + [None] * 3
+    for path in render_docs_pages(given[0] or Path("docs"), given[1], given[2]):
         print(path)

@@ -78,17 +78,19 @@ def operating_point_table(folder: Folder) -> Table | None:
 
 
 def poles_table(folder: Folder) -> Table | None:
-    poles = [p for p in folder.summary.get("poles") or [] if isinstance(p, dict)]
+    """Poles slowest first; a complex-conjugate pair is one row (imaginary part ±)."""
+    poles = [(as_number(p.get("re")), as_number(p.get("im"))) for p in folder.summary.get("poles") or []
+             if isinstance(p, dict)]
+    poles = [(re_, im) for re_, im in poles if re_ is not None and im is not None and im >= 0]
     if not poles:
         return None
     rows = []
-    for p in poles:
-        re_, im = as_number(p.get("re")), as_number(p.get("im"))
-        wn = None if re_ is None or im is None else math.hypot(re_, im)
-        zeta = None if wn in (None, 0) else -re_ / wn
-        rows.append((fmt(re_), fmt(im), fmt(wn), fmt(zeta)))
-    return Table(f"Poles of the linearised model, {folder.name}", ("Real (1/s)", "Imaginary (rad/s)",
-                 "Natural frequency (rad/s)", "Damping ratio"), tuple(rows), size="small")
+    for re_, im in sorted(poles, key=lambda p: (math.hypot(*p), p[1])):
+        wn = math.hypot(re_, im)
+        rows.append((fmt(re_), ("±" + fmt(im)) if im > 0 else "0", fmt(wn), fmt(-re_ / wn) if wn else MISSING))
+    return Table(f"Poles of the linearised model, {folder.name} (conjugate pairs on one row, slowest first)",
+                 ("Real (1/s)", "Imaginary (rad/s)", "Natural frequency (rad/s)", "Damping ratio"), tuple(rows),
+                 size="small")
 
 
 def sweep_table(folder: Folder) -> Table | None:
