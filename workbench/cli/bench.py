@@ -48,13 +48,16 @@ def inspect_command(
     files: Annotated[list[Path], typer.Argument(help="Bench files, or folders of them (sidecars are skipped).")],
     channel_map: ChannelMapOption = None,
     resample: ResampleOption = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Also write a bench-inspect result folder here (for reports).")
+    ] = None,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Show each run's channels, units, rate, duration, min/max, metadata and validation verdict.
 
     Exit code 2 (with one error line per bad file) when any file is unreadable or invalid.
     """
-    from bench_data.inspection import expand, inspect_file
+    from bench_data.inspection import expand
 
     cmap = _load_map(channel_map)
     paths, skipped = expand(files)
@@ -62,13 +65,34 @@ def inspect_command(
         info(f"skipping {sidecar} (sidecar of a bench file)")
     if not paths:
         raise BadInputError(" ".join(map(str, files)), "no bench files to inspect")
-    reports = [inspect_file(p, channel_map=cmap, resample=resample) for p in paths]
+    reports = inspect_files(paths, channel_map=cmap, resample=resample, out=out)
     emit([r.to_dict() for r in reports], as_json, lambda _: [_render(r) for r in reports])
     bad = [r for r in reports if not r.valid]
     for report in bad:
         stderr.print(Text.assemble(("error: ", "red"), report.problems[0]), highlight=False)
     if bad:
         raise typer.Exit(2)
+
+
+def inspect_files(
+    paths: list[Path], *, channel_map: Any = None, resample: float | None = None, out: Path | None = None
+) -> list[Any]:
+    """Inspect bench files; with `out` and every file valid, write a `bench-inspect` result folder.
+
+    The folder layout is the one reports/SCHEMAS.md documents.
+    """
+    from bench_data.inspection import inspect_file
+
+    reports = [inspect_file(p, channel_map=channel_map, resample=resample) for p in paths]
+    # A bad file is bad input: the command exits 2 and, as every command then, leaves no folder behind.
+    if out is not None and all(r.valid for r in reports):
+        from workbench.results import ResultFolder
+
+        config = {"files": [str(p) for p in paths], "resample_hz": resample}
+        with ResultFolder(out, command="bench inspect", kind="bench-inspect", config=config, inputs=paths) as rf:
+            rf.write_summary({"runs": [r.to_dict() for r in reports], "valid": all(r.valid for r in reports)})
+        info(f"wrote {out}")
+    return reports
 
 
 def _render(report: Any) -> None:
