@@ -24,7 +24,7 @@ _MIME = {".json": "application/json", ".toml": "application/toml", ".txt": "text
 
 def _stage(document: Document, root: Path) -> None:
     """Fill the compile root: templates, figures (renamed fig-NNN.ext), attachments, data.json."""
-    shutil.copytree(TEMPLATES, root, dirs_exist_ok=True)
+    shutil.copytree(TEMPLATES, root, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
     names: dict[Path, str] = {}
     for i, figure in enumerate(document.figures(), 1):
         if figure.source not in names:

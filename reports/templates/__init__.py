@@ -1,0 +1,1 @@
+"""Typst templates of the report (a package only so that installs ship the .typ files)."""
