@@ -10,7 +10,8 @@ The document model is in `reports.model`, the section kinds in `reports.sections
 
 from reports.build import ReportSummary, build_document, build_report
 from reports.context import ReportMeta
+from reports.meta import load_meta
 from reports.model import DocumentRef, Revision, Signatory
 
 __all__ = ["DocumentRef", "ReportMeta", "ReportSummary", "Revision", "Signatory", "build_document",
-           "build_report"]
+           "build_report", "load_meta"]

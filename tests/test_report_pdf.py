@@ -362,3 +362,57 @@ def test_a_real_linearize_folder_gives_the_linear_section_and_its_margin_verdict
     text = flat(pages)
     assert f"Valve flow gain Kq {fmt(s['Kq'])} m^2/s" in text
     assert f"Phase margin {fmt(s['margins']['phase_deg'])} deg" in text
+
+
+DOCUMENT = """
+title = "Calibration report, unit SN-0042"
+doc_number = "EHSA-TR-0077"
+revision = "B"
+date = 2026-02-03
+prepared = { name = "A. Tester", date = 2026-02-02 }
+approved = { name = "D. Authority", role = "Chief engineer", date = 2026-02-05 }
+
+[[revision_history]]
+revision = "A"
+date = 2026-01-10
+description = "First issue"
+author = "A. Tester"
+
+[[revision_history]]
+revision = "B"
+date = 2026-02-03
+description = "Held-out runs extended to 60 % load"
+author = "A. Tester"
+
+[[applicable]]
+ident = "EHSA-SPEC-100"
+title = "Primary flight-control EHSA specification"
+revision = "D"
+"""
+
+
+def test_the_document_file_sets_control_data_and_options_override_it(folders, tmp_path):
+    doc = tmp_path / "doc.toml"
+    doc.write_text(DOCUMENT)
+    out = tmp_path / "r.pdf"
+    done = run_cli("report", str(folders["fit"]), "--out", str(out), "--document", str(doc), "--checked",
+                   "C. Checker", "--revision", "C", "--json")
+    assert done.returncode == 0, done.stderr
+    pages = [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(out).pages]
+    control = pages[1]
+    assert "Prepared A. Tester Test engineer 2026-02-02" in control
+    assert "Checked C. Checker Independent checker —" in control
+    assert "Approved D. Authority Chief engineer 2026-02-05" in control
+    assert "A 2026-01-10 First issue A. Tester" in control
+    assert "B 2026-02-03 Held-out runs extended to 60 % load A. Tester" in control
+    assert "Revision C" in pages[0] and "Date 2026-02-03" in pages[0] and "EHSA-TR-0077 Rev. C" in pages[1]
+    assert "EHSA-SPEC-100" in flat(pages) and "Primary flight-control EHSA specification D" in flat(pages)
+
+
+def test_a_bad_document_file_is_one_line_exit_2(folders, tmp_path):
+    doc = tmp_path / "doc.toml"
+    doc.write_text('doc_number = "X"\nsignatures = 3\n')
+    done = run_cli("report", str(folders["fit"]), "--out", str(tmp_path / "r.pdf"), "--document", str(doc))
+    assert (done.returncode, done.stderr.strip()) == (2, f"error: {doc}: key 'signatures': Extra inputs are not "
+                                                         "permitted")
+    assert not (tmp_path / "r.pdf").exists()

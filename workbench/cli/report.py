@@ -35,13 +35,15 @@ def report_command(
     out: Annotated[Path, typer.Option("--out", "-o", help="The PDF to write.")],
     requirements: Annotated[Path | None, typer.Option(
         "--requirements", help="Requirements TOML (default: reports/requirements_default.toml).")] = None,
-    doc_number: Annotated[str, typer.Option("--doc-number", help="Document number.")] = "EHSA-TR-0001",
-    revision: Annotated[str, typer.Option("--revision", help="Document revision.")] = "A",
+    document: Annotated[Path | None, typer.Option(
+        "--document", help="Document TOML: title, number, signatories, revision history, documents, ...")] = None,
+    doc_number: Annotated[str | None, typer.Option("--doc-number", help="Document number.")] = None,
+    revision: Annotated[str | None, typer.Option("--revision", help="Document revision.")] = None,
     title: Annotated[str | None, typer.Option("--title", help="Document title.")] = None,
     programme: Annotated[str | None, typer.Option("--programme", help="Programme the item belongs to.")] = None,
-    prepared: Annotated[str, typer.Option("--prepared", help="Name of the engineer who prepared it.")] = "—",
-    checked: Annotated[str, typer.Option("--checked", help="Name of the independent checker.")] = "—",
-    approved: Annotated[str, typer.Option("--approved", help="Name of the approver.")] = "—",
+    prepared: Annotated[str | None, typer.Option("--prepared", help="Name of the preparer.")] = None,
+    checked: Annotated[str | None, typer.Option("--checked", help="Name of the independent checker.")] = None,
+    approved: Annotated[str | None, typer.Option("--approved", help="Name of the approver.")] = None,
     part_number: Annotated[str | None, typer.Option(
         "--part-number", help="Item part number (default: from the bench-run metadata).")] = None,
     serial_number: Annotated[str | None, typer.Option(
@@ -50,18 +52,21 @@ def report_command(
                                                             "manifest's, so reruns give the same bytes).")] = None,
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Render result folders into a PDF/A-3b test report with requirement verdicts and attached manifests."""
-    from reports import ReportMeta, Signatory, build_report
+    """Render result folders into a PDF/A-3b test report with requirement verdicts and attached manifests.
 
-    defaults = ReportMeta()
-    meta = ReportMeta(
-        title=title or defaults.title, doc_number=doc_number, revision=revision, date=_date(date),
-        programme=programme or defaults.programme, part_number=part_number, serial_number=serial_number,
-        prepared=Signatory(prepared, defaults.prepared.role),
-        checked=Signatory(checked, defaults.checked.role),
-        approved=Signatory(approved, defaults.approved.role),
-    )
-    summary = build_report(result_dirs, out, requirements=requirements, meta=meta)
+    Options given here override the --document file, which overrides the built-in defaults.
+    """
+    import dataclasses
+
+    from reports import ReportMeta, build_report, load_meta
+
+    meta = load_meta(document) if document is not None else ReportMeta()
+    options = {"title": title, "doc_number": doc_number, "revision": revision, "date": _date(date),
+               "programme": programme, "part_number": part_number, "serial_number": serial_number}
+    names = {"prepared": prepared, "checked": checked, "approved": approved}
+    changes: dict[str, Any] = {k: v for k, v in options.items() if v is not None}
+    changes |= {k: dataclasses.replace(getattr(meta, k), name=v) for k, v in names.items() if v is not None}
+    summary = build_report(result_dirs, out, requirements=requirements, meta=dataclasses.replace(meta, **changes))
     info(f"wrote {summary.out} ({summary.pages} pages, verdict {summary.verdict})")
     emit(summary, as_json, _render)
 
