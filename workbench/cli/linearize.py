@@ -69,8 +69,8 @@ def _model_config(model: Any) -> dict[str, Any]:
 
 
 HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "gain_margin_db", "phase_margin_deg",
-            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "min_dynamic_stiffness",
-            "dKp_system_dleak")
+            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "spool_gain",
+            "spool_bandwidth_hz", "min_dynamic_stiffness", "dKp_system_dleak")
 
 
 def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
@@ -127,7 +127,8 @@ UNITS = {
     "omega_mode": "rad/s",
     "hydraulic_stiffness": "N/m", "moving_mass": "kg", "gain_margin_db": "dB", "phase_margin_deg": "deg",
     "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
-    "min_dynamic_stiffness": "N/m", "dKp_system_dleak": "(Pa/m)/(m^3/s)", "min_dynamic_stiffness_hz": "Hz",
+    "spool_gain": "m/A", "spool_bandwidth_hz": "Hz", "min_dynamic_stiffness": "N/m",
+    "dKp_system_dleak": "(Pa/m)/(m^3/s)", "min_dynamic_stiffness_hz": "Hz",
     "spool_position": "m", "delta_p": "Pa",
     "load_force": "N", "stall_force": "N", "seal_gap": "m",
     "closed_loop_poles": "rad/s", "closed_loop_zeros": "rad/s",

@@ -55,6 +55,8 @@ class PointSummary:
     gain_crossover_hz: float | None  # where |L| = 1 (phase margin read there)
     bandwidth_hz: float | None  # -3 dB of command -> rod position
     leak_feature: float  # m/Pa, f_HALeak = RMS(x_spool)/RMS(delta p) at low speed
+    spool_gain: float  # m/A, DC gain coil current (each coil) -> spool position, rod held
+    spool_bandwidth_hz: float  # -3 dB of coil current -> spool position
     min_dynamic_stiffness: float  # N/m, the dip of |load force / rod position| over frequency (closed loop)
     min_dynamic_stiffness_hz: float  # Hz, where it dips
     spool_position: float  # m at trim
@@ -97,6 +99,23 @@ def margins(loop: ct.StateSpace, omega: np.ndarray = MARGIN_OMEGA) -> dict[str, 
         "phase_crossover_hz": _finite_or_none(wpc, lambda v: v / (2 * math.pi)),
         "gain_crossover_hz": _finite_or_none(wgc, lambda v: v / (2 * math.pi)),
     }
+
+
+def bandwidth_rad_s(sys: ct.StateSpace, omega: np.ndarray = MARGIN_OMEGA) -> float:
+    """-3 dB bandwidth (rad/s): python-control's `bandwidth`, or where its bracketing fails (a resonance inside
+    the first decade it scans), the first -3 dB crossing of python-control's frequency response on `omega`,
+    interpolated in log-frequency."""
+    try:
+        return float(ct.bandwidth(sys))
+    except ValueError:
+        mag = np.abs(np.ravel(ct.frequency_response(sys, omega).complex))
+        drop = 20 * np.log10(mag / abs(float(np.real(ct.dcgain(sys))))) + 3.0103
+        below = np.flatnonzero(drop < 0)
+        if below.size == 0 or below[0] == 0:
+            return math.inf
+        k = below[0]
+        frac = drop[k - 1] / (drop[k - 1] - drop[k])
+        return float(np.exp(np.log(omega[k - 1]) + frac * (np.log(omega[k]) - np.log(omega[k - 1]))))
 
 
 def balanced(sys: ct.StateSpace) -> ct.StateSpace:
@@ -167,7 +186,7 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
         "load_compliance": transfer.load_compliance(model, tp),
     }
     T = systems["closed_loop"]
-    bandwidth = ct.bandwidth(T)
+    bandwidth = bandwidth_rad_s(T)
     stiffness = transfer.dynamic_stiffness(model, tp, STIFFNESS_OMEGA)
     k_min = int(np.argmin(stiffness))
     summary = PointSummary(
@@ -177,7 +196,10 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
         hydraulic_stiffness=float(mode.stiffness),
         moving_mass=mode.mass, **margins(systems["loop"]),
         bandwidth_hz=_finite_or_none(bandwidth, lambda v: v / (2 * math.pi)),
-        leak_feature=leak_feature(model, tp), min_dynamic_stiffness=float(stiffness[k_min]),
+        leak_feature=leak_feature(model, tp),
+        spool_gain=float(np.real(ct.dcgain(systems["current_to_spool"]))),
+        spool_bandwidth_hz=bandwidth_rad_s(systems["current_to_spool"]) / (2 * math.pi),
+        min_dynamic_stiffness=float(stiffness[k_min]),
         min_dynamic_stiffness_hz=float(STIFFNESS_OMEGA[k_min] / (2 * math.pi)),
         spool_position=vc.spool_position, delta_p=vc.load_pressure,
         load_force=tp.load_force, stall_force=tp.stall_force, seal_gap=tp.seal_gap,

@@ -3,7 +3,7 @@
 Each is the linearised model with a piece of the loop cut out by state surgery (see `linearize.reduce`):
 
 - `current_to_spool`: coil current (both coils driven together, A each) -> spool position (m): torque motor,
-  jet pipe and second stage, with the controller cut off;
+  jet pipe and second stage, with the controller cut off and the rod held;
 - `spool_to_delta_p_blocked`: spool position (m) -> p1 - p2 (Pa) with the rod held at its trim position
   (the blocked-port test of a servo-valve on an actuator); its DC gain is the system's pressure gain,
   leakage included;
@@ -43,10 +43,13 @@ def _output_name(model: Any, role: str) -> str:
 
 
 def current_to_spool(model: Any, tp: Any) -> ct.StateSpace:
+    """With the rod held (the valve on blocked ports, as on a valve test stand): otherwise the free rod's
+    position, a marginal integrator once the loop is cut, leaks into the spool through the flow forces."""
     coils = _names(model, "coil_current_1") + _names(model, "coil_current_2", required=False)
     return linearize(
-        model, tp, drive={c: "coil_current" for c in coils}, inputs=["coil_current"],
-        outputs=[_output_name(model, "spool_position")], minimal=True, name="current_to_spool",
+        model, tp, drive={c: "coil_current" for c in coils}, hold=_names(model, "rod_position", "rod_velocity"),
+        inputs=["coil_current"], outputs=[_output_name(model, "spool_position")], minimal=True,
+        name="current_to_spool",
     )
 
 
