@@ -35,6 +35,17 @@ FEATURE_AMPLITUDE = 0.5e-3  # m
 FEATURE_FREQUENCY = 0.2  # Hz
 
 
+#: the transfer functions every point carries (name -> builder), see `workbench.linear.transfer`
+SYSTEMS = {
+    "closed_loop": transfer.closed_loop,
+    "loop": transfer.loop_transfer,
+    "spool_to_delta_p_blocked": transfer.spool_to_delta_p_blocked,
+    "spool_to_rod_velocity": transfer.spool_to_rod_velocity,
+    "current_to_spool": transfer.current_to_spool,
+    "load_compliance": transfer.load_compliance,
+}
+
+
 @dataclass(frozen=True)
 class PointSummary:
     """Headline numbers of one operating point (SI unless the name says otherwise); serialises to JSON."""
@@ -177,14 +188,7 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
     tp = trim(model, params, op, guess=guess)
     vc = valve_coefficients(model, tp)
     mode = hydraulic_mode(model, tp)
-    systems = {
-        "closed_loop": transfer.closed_loop(model, tp),
-        "loop": transfer.loop_transfer(model, tp),
-        "spool_to_delta_p_blocked": transfer.spool_to_delta_p_blocked(model, tp),
-        "spool_to_rod_velocity": transfer.spool_to_rod_velocity(model, tp),
-        "current_to_spool": transfer.current_to_spool(model, tp),
-        "load_compliance": transfer.load_compliance(model, tp),
-    }
+    systems = {name: build(model, tp) for name, build in SYSTEMS.items()}
     T = systems["closed_loop"]
     bandwidth = bandwidth_rad_s(T)
     stiffness = transfer.dynamic_stiffness(model, tp, STIFFNESS_OMEGA)
