@@ -130,3 +130,49 @@ def test_spool_without_inertia_has_the_same_statics_and_close_dynamics():
             for m, x0, z0 in ((full, xf, zf), (light, xl, zl))]
     k_f, k_l = full.state_index("x_rod"), light.state_index("x_rod")
     np.testing.assert_allclose(traj[1][k_l], traj[0][k_f], atol=1e-3 * np.max(np.abs(traj[0][k_f])))
+
+
+@pytest.mark.parametrize("config", [CONFIGS[1], ModelConfig(standby=False, spool_inertia=False)])
+def test_unrolled_newton_ode_form_solves_the_algebraic_equations(config):
+    model = build_model(config)
+    z_of = ca.Function("z", [model.x, model.u, model.p], [model.solve_alg_unrolled(8)])
+    rng = np.random.default_rng(4)
+    u0 = model.inputs()
+    x0, _ = model.initial_state(NOMINAL, u0)
+    worst = 0.0
+    for _ in range(200):
+        params = NOMINAL.replace(h_leak=rng.uniform(2e-6, 70e-6))
+        u = model.inputs(oil_temperature=rng.uniform(253.15, 373.15))
+        x = x0.copy()
+        for name in [n for n in model.state_names if n.endswith(("p1", "p2"))]:
+            x[model.state_index(name)] = rng.uniform(0.5, 35.0)  # 5-350 bar (scaled by 1e7 Pa)
+        for name in [n for n in model.state_names if n.endswith(("v_rod", "v_spool", "theta_jp"))]:
+            x[model.state_index(name)] = rng.normal(0.0, 1.0)
+        z = np.asarray(z_of(x, u, params.values)).ravel()
+        worst = max(worst, float(np.max(np.abs(np.asarray(model.f_alg(x, z, u, params.values))))))
+    assert worst < 1e-9
+    pu = np.concatenate([NOMINAL.values, u0])
+    sx, mx = model.ode_form(newton_steps=8), model.ode_form()
+    f_sx = ca.Function("f", [sx["x"], sx["p"]], [sx["ode"]])
+    f_mx = ca.Function("f", [mx["x"], mx["p"]], [mx["ode"]])
+    np.testing.assert_allclose(np.asarray(f_sx(x0, pu)), np.asarray(f_mx(x0, pu)), rtol=1e-9, atol=1e-9)
+
+
+def test_ode_form_is_differentiable_in_the_parameters():
+    # d(dp1/dt)/d(h_leak) of the rootfinder ODE against a central difference: calibration needs this
+    model = build_model(CONFIGS[0])
+    form = model.ode_form()
+    jac = ca.Function("j", [form["x"], form["p"]], [ca.jacobian(form["ode"], form["p"])])
+    f = ca.Function("f", [form["x"], form["p"]], [form["ode"]])
+    u0 = model.inputs(load_force=60e3)
+    x0, _ = model.initial_state(NOMINAL, u0)
+    pu = np.concatenate([NOMINAL.values, u0])
+    k_p, k_h = model.state_index("p1"), NOMINAL.index("h_leak")
+    analytic = float(np.asarray(jac(x0, pu))[k_p, k_h])
+    dh = 1e-9
+    hi, lo = pu.copy(), pu.copy()
+    hi[k_h] += dh
+    lo[k_h] -= dh
+    numeric = (float(f(x0, hi)[k_p]) - float(f(x0, lo)[k_p])) / (2 * dh)
+    assert analytic == pytest.approx(numeric, rel=1e-5)
+    assert analytic < 0  # a larger gap leaks more out of the high-pressure chamber

@@ -80,7 +80,8 @@ UNIT_OUTPUT_UNITS: dict[str, str] = {
     "coil_current_2": "A", "current_demand": "A", "position_error": "m", "mode_valve_position": "m",
     "rod_lvdt_v1": "V", "rod_lvdt_v2": "V", "bypass_flow": "m^3/s", "leak_flow": "m^3/s",
     "couette_flow": "m^3/s", "damping_flow_1": "m^3/s", "damping_flow_2": "m^3/s", "q1": "m^3/s",
-    "q2": "m^3/s", "friction_force": "N", "piston_force": "N", "link_force": "N", "chamber_volume_1": "m^3",
+    "q2": "m^3/s", "net_flow_1": "m^3/s", "net_flow_2": "m^3/s", "friction_force": "N", "piston_force": "N",
+    "link_force": "N", "chamber_volume_1": "m^3",
     "chamber_volume_2": "m^3", "h_leak": "m", "seal_wear": "m", "wear_rate": "m/s",
     "seal_contact_pressure": "Pa", "jet_pipe_angle": "rad", "nozzle_displacement": "m",
     "control_pressure_difference": "Pa", "torque_motor_torque": "N*m", "flow_force": "N",
@@ -166,8 +167,8 @@ def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: 
     v1, v2 = actuator.chamber_volumes(x_rel, P)
     a1, a2 = P["piston_area_extend"], P["piston_area_retract"]
     cross = q_leak + q_c + q_restr  # 1 -> 2
-    dp1, dp2 = actuator.pressure_derivatives(p1, p2, T, v1, v2, q1 - a1 * v_rel - cross - q_d1,
-                                             q2 + a2 * v_rel + cross - q_d2, P)
+    net1, net2 = q1 - cross - q_d1, q2 + cross - q_d2  # into each chamber through its ports and paths
+    dp1, dp2 = actuator.pressure_derivatives(p1, p2, T, v1, v2, net1 - a1 * v_rel, net2 + a2 * v_rel, P)
     f_link = P["link_stiffness"] * (x_load - s["x_rod"]) + P["link_damping"] * (v_load - s["v_rod"])
     a_rod, a_cyl, f_fr, f_piston = actuator.mechanics(p1, p2, s["x_rod"], s["v_rod"], s["y_cyl"], s["v_cyl"],
                                                       f_link, P)
@@ -186,7 +187,8 @@ def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: 
         "coil_current_1": s["i1"], "coil_current_2": s["i2"], "current_demand": i_dem, "position_error": err,
         "mode_valve_position": s["x_mode"], "rod_lvdt_v1": lvdt_v1, "rod_lvdt_v2": lvdt_v2,
         "bypass_flow": q_restr, "leak_flow": q_leak, "couette_flow": q_c, "damping_flow_1": q_d1,
-        "damping_flow_2": q_d2, "q1": q1, "q2": q2, "friction_force": f_fr, "piston_force": f_piston,
+        "damping_flow_2": q_d2, "q1": q1, "q2": q2, "net_flow_1": net1,
+        "net_flow_2": net2, "friction_force": f_fr, "piston_force": f_piston,
         "link_force": f_link, "chamber_volume_1": v1, "chamber_volume_2": v2, "h_leak": h,
         "seal_wear": s["seal_wear"], "wear_rate": wear_rate,
         "seal_contact_pressure": leakage.seal_contact_pressure(p1 - p2, P), "jet_pipe_angle": s["theta_jp"],
@@ -280,18 +282,37 @@ class EHSAModel:
         each integrator call)."""
         return {"x": self.x, "z": self.z, "p": ca.vertcat(self.p, self.u), "ode": self.ode, "alg": self.alg}
 
-    def ode_form(self) -> dict[str, ca.MX]:
-        """An equivalent ODE {"x", "p", "ode"} (MX) with z eliminated by a CasADi Newton rootfinder started at
-        the laminar solution of Eq. 5 (differentiable through the implicit-function theorem); for CVODES, the
-        fixed-step integrators and scipy solve_ivp. p_integrator = vertcat(p, u) as in `dae_dict`."""
-        if "ode_form" not in self._cache:
-            x = ca.MX.sym("x", self.x.numel())
-            pu = ca.MX.sym("pu", self.p.numel() + self.u.numel())
-            z_star = self.solve_alg_mx(x, pu)
-            n_p = self.p.numel()
-            ode = self.f_ode(x, z_star, pu[n_p:], pu[:n_p])
-            self._cache["ode_form"] = {"x": x, "p": pu, "ode": ode}
-        return dict(self._cache["ode_form"])
+    def ode_form(self, newton_steps: int | None = None) -> dict:
+        """An equivalent ODE {"x", "p", "ode"} with z eliminated, for CVODES, the fixed-step integrators and
+        scipy solve_ivp; p_integrator = vertcat(p, u) as in `dae_dict`. Both forms are differentiable.
+
+        newton_steps=None: z by a CasADi Newton rootfinder to 1e-12 (MX expressions; derivatives through the
+        implicit-function theorem). newton_steps=k: k Newton iterations unrolled into the SX graph from the
+        laminar solution of Eq. 5 (an upper bound of |Q|; the residual is convex in Q, so Newton converges
+        monotonically and 6-8 steps reach machine precision over the envelope, see tests). SX is ~2x faster
+        under CVODES and can be code-generated."""
+        key = ("ode_form", newton_steps)
+        if key not in self._cache:
+            if newton_steps is None:
+                x = ca.MX.sym("x", self.x.numel())
+                pu = ca.MX.sym("pu", self.p.numel() + self.u.numel())
+                n_p = self.p.numel()
+                ode = self.f_ode(x, self.solve_alg_mx(x, pu), pu[n_p:], pu[:n_p])
+                self._cache[key] = {"x": x, "p": pu, "ode": ode}
+            else:
+                z_star = self.solve_alg_unrolled(newton_steps)
+                self._cache[key] = {"x": self.x, "p": ca.vertcat(self.p, self.u),
+                                    "ode": ca.substitute(self.ode, self.z, z_star)}
+        return dict(self._cache[key])
+
+    def solve_alg_unrolled(self, newton_steps: int = 8) -> ca.SX:
+        """z(x, u, p) as an SX expression: `newton_steps` Newton iterations from the laminar guess."""
+        step = ca.Function("newton_step", [self.z, self.x, self.u, self.p],
+                           [self.z - ca.solve(ca.jacobian(self.alg, self.z), self.alg)])
+        z = self._cache["z_guess"]
+        for _ in range(int(newton_steps)):
+            z = step(z, self.x, self.u, self.p)
+        return z
 
     def solve_alg_mx(self, x: ca.MX, pu: ca.MX) -> ca.MX:
         """z(x, p, u) by the rootfinder (MX expression), p_integrator layout."""
