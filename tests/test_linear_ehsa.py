@@ -134,3 +134,13 @@ def test_load_beyond_stall_and_unknown_fault_are_refused(nominal_model):
     assert stall == pytest.approx(153350.0)
     with pytest.raises(BadInputError, match="^fault_magnet: value 2 .* outside its bounds"):
         trim.trim(nominal_model, nominal, OperatingPoint(faults={"fault_magnet": 2.0}))
+
+
+def test_the_loop_broken_at_the_error_closes_into_the_ehsa_closed_loop(nominal_model, loaded):
+    # the EHSA controller acts on command - measured position only, so L = (A + B_r C_m, B_r, C_m) is exact
+    L = transfer.loop_transfer(nominal_model, loaded)
+    T = transfer.closed_loop(nominal_model, loaded)
+    omega = np.logspace(-1, 3.5, 30)
+    a = np.ravel(ct.frequency_response(ct.feedback(L, 1), omega).complex)
+    b = np.ravel(ct.frequency_response(T, omega).complex)
+    assert np.max(np.abs(a - b) / np.abs(b)) < 1e-6
