@@ -328,8 +328,8 @@ def _design() -> list[Parameter]:
         _p("restrictor_cd", 0.61, "dimensionless", "dimensionless", 0, 0.4, 0.9, "sensor",
            "sharp-edged needle restrictor", "discharge coefficient of the bench leakage restrictor"),
         # --- controller and sensors --------------------------------------------------------------------------
-        _p("controller_kp", 1.5, "A/m", "mA/mm", 0, 0.01, 20, "controller",
-           PLAUSIBLE + "~3 Hz position bandwidth with ~14 m/s/A valve-actuator velocity gain",
+        _p("controller_kp", 2.0, "A/m", "mA/mm", 0, 0.01, 20, "controller",
+           PLAUSIBLE + "-3 dB position bandwidth ~3 Hz (1 mm sine, no load) with ~14 m/s/A velocity gain",
            "proportional gain of the PI position law (per lane)"),
         _p("controller_ki", 1.5, "A/(m*s)", "mA/(mm*s)", 0, 0, 200, "controller", PLAUSIBLE,
            "integral gain of the PI position law"),
