@@ -146,3 +146,15 @@ def test_archard_gap_growth_over_a_stroke_cycle_equals_distance_times_pressure()
     dp = float(_out(x0, z0, u, NOMINAL, "delta_p"))
     expected = archard_gap_increment(4 * amplitude, float(seal_contact_pressure(dp, NOMINAL)), NOMINAL)
     assert growth == pytest.approx(expected, rel=1e-4)
+
+
+def test_bench_restrictor_passes_the_flow_it_was_sized_for():
+    from workbench.model.leakage import DETECTION_LEAK_FLOW, DETECTION_PRESSURE_DROP
+    from workbench.model.modevalve import restrictor_area_for_flow
+
+    area = restrictor_area_for_flow(DETECTION_LEAK_FLOW, DETECTION_PRESSURE_DROP, NOMINAL)
+    u = MODEL.inputs(restrictor_area=area)
+    x0, z0 = MODEL.initial_state(NOMINAL, MODEL.inputs())
+    x, z = partial_steady_state(MODEL, NOMINAL, u, x0, free=[], equations=[],
+                                fixed_si={"p1": 280e5, "p2": 280e5 - DETECTION_PRESSURE_DROP})
+    assert _out(x, z, u, NOMINAL, "bypass_flow") == pytest.approx(DETECTION_LEAK_FLOW, rel=1e-9)

@@ -51,3 +51,12 @@ def bypass_flows(active, p1, p2, pr, rho, P):
     area_cv = P["anti_cavitation_valve_area"] * closed
     cd = P["damping_orifice_cd"]
     return tuple(efflux(cd, area_d, p - pr, rho) - check_valve(cd, area_cv, pr - p, rho) for p in (p1, p2))
+
+
+def restrictor_area_for_flow(q: float, dp: float, params, temperature: float = 313.15) -> float:
+    """Bench restrictor area [m^2] that passes q [m^3/s] at the pressure drop dp [Pa] (turbulent efflux with
+    `restrictor_cd`, oil density at `temperature`), e.g. the seed's 3.03 L/min at 270 bar."""
+    from workbench.model import fluid
+
+    rho = float(fluid.density(temperature, params))
+    return float(q) / (params["restrictor_cd"] * (2.0 * float(dp) / rho) ** 0.5)
