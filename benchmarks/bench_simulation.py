@@ -6,9 +6,10 @@ same model's right-hand side and Jacobian through CasADi Functions (`Function.bu
 with a tight-tolerance reference (CVODES, rtol 1e-10): the error is the maximum absolute deviation over the run
 divided by the signal's range, on rod position and on the chamber pressures p1 and p2.
 
-For each variable-step method the tolerance is tightened from 1e-4 until the error is below the accuracy
-target (`TARGET`); its speed at that tolerance is the one compared ("matched accuracy"). The fixed-step method
-has no tolerance: its accuracy at each step size is stated next to its speed.
+For each variable-step method the tolerance is tightened from 1e-4 until the error on the first 10 s is below
+half the accuracy target (`TARGET`); its speed on the whole sequence at that tolerance is the one compared
+("matched accuracy"). The fixed-step method has no tolerance: its accuracy at each step size is stated next to
+its speed.
 
 `run()` returns a Markdown section (collected by `benchmarks/run.py`); `python -m benchmarks.bench_simulation`
 prints it. Set `EHSA_BENCH_DURATION` (s) for a shorter trial run.
@@ -26,8 +27,15 @@ import numpy as np
 TARGET = 1e-4  # max error / range on rod position, p1, p2 that counts as "the same accuracy"
 SIGNALS = ("rod_position", "p1", "p2")
 TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
-FIXED_STEPS = (1e-3, 5e-4, 2.5e-4, 1.25e-4)
+VARIABLE_STEP = ("idas", "cvodes", "scipy-bdf", "scipy-lsoda")
+#: Fixed-step variants: (label, scheme, step s, Newton iterations).
+FIXED = (
+    ("SDIRK2", "sdirk2", 2.5e-4, 2), ("SDIRK2", "sdirk2", 2.5e-4, 1), ("SDIRK2", "sdirk2", 5e-4, 2),
+    ("SDIRK2", "sdirk2", 1.25e-4, 2), ("trapezoid", "trapezoid", 2.5e-4, 2),
+)
 RATE = 1000.0
+REFERENCE = ("idas", 1e-9)  # tight-tolerance reference: IDAS on the DAE itself, rtol 1e-9, atol 1e-12
+CALIBRATION_WINDOW = 10.0  # s: the tolerance of each method is chosen on the first seconds of the sequence
 
 
 @dataclass
@@ -35,13 +43,23 @@ class Row:
     method: str
     setting: str
     wall: float
-    rtf: float
+    cpu: float
+    duration: float
     errors: dict
     note: str = ""
 
     @property
     def worst(self) -> float:
         return max(self.errors.values()) if self.errors else float("nan")
+
+    @property
+    def rtf(self) -> float:
+        """Real-time factor on CPU time (one thread): simulated s per CPU s."""
+        return self.duration / self.cpu if self.cpu > 0 else float("nan")
+
+    @property
+    def rtf_wall(self) -> float:
+        return self.duration / self.wall if self.wall > 0 else float("nan")
 
 
 def _errors(result, ref) -> dict:
@@ -54,63 +72,78 @@ def _errors(result, ref) -> dict:
 
 
 def _timed(fn):
-    t0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     res = fn()
-    return res, time.perf_counter() - t0
+    return res, time.perf_counter() - w0, time.process_time() - c0
 
 
-def _setup():
+def _setup(duration: float):
     from workbench.model.parameters import ParameterSet
     from workbench.simulation.scenarios import builtin_scenario
     from workbench.simulation.setup import default_model, half_stroke
 
     params = ParameterSet.nominal()
-    duration = float(os.environ.get("EHSA_BENCH_DURATION", "60"))
     scenario = builtin_scenario("bench-sequence", duration, half_stroke=half_stroke(params))
     return default_model(), params, scenario
 
 
-def _matched(label, run_at, ref, duration) -> list[Row]:
-    """Tighten the tolerance until the error meets TARGET; return every attempt (last one is the match)."""
-    rows = []
-    for tol in TOLERANCES:
-        try:
-            res, wall = _timed(lambda tol=tol: run_at(tol))
-        except Exception as err:  # a failed loose run is a data point, not the end of the benchmark
-            rows.append(Row(label, f"rtol {tol:g}", float("nan"), float("nan"), {}, f"failed: {err}"[:80]))
-            continue
-        row = Row(label, f"rtol {tol:g}", wall, duration / wall, _errors(res, ref))
-        rows.append(row)
-        if row.worst <= TARGET:
-            row.note = "matched"
-            break
-    return rows
-
-
-def measure() -> tuple[list[Row], dict]:
-    from threadpoolctl import threadpool_limits
-
+def _simulator(model, params):
     from workbench.simulation.simulate import simulate
 
+    def sim(signals, method, **kw):
+        return simulate(model, params, signals, method=method, rate=RATE, **kw)
+
+    return sim
+
+
+def _calibrate(sim, window) -> tuple[dict, float]:
+    """Loosest tolerance of each variable-step method meeting TARGET / 2 on the window; the reference's own
+    error (IDAS vs CVODES, both at the reference tolerance) on the window."""
+    ref = sim(window, REFERENCE[0], rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3)
+    check = sim(window, "cvodes", rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3)
+    chosen = {}
+    for method in VARIABLE_STEP:
+        chosen[method] = TOLERANCES[-1]
+        for tol in TOLERANCES:
+            try:
+                res = sim(window, method, rtol=tol)
+            except Exception:  # a failed loose run: tighten
+                continue
+            if max(_errors(res, ref).values()) <= TARGET / 2:
+                chosen[method] = tol
+                break
+    return chosen, max(_errors(check, ref).values())
+
+
+def measure(duration: float | None = None) -> tuple[list[Row], dict]:
+    from threadpoolctl import threadpool_limits
+
+    duration = float(os.environ.get("EHSA_BENCH_DURATION", "60")) if duration is None else duration
     with threadpool_limits(1):
-        model, params, scenario = _setup()
+        model, params, scenario = _setup(duration)
+        sim = _simulator(model, params)
+        window = scenario.with_duration(min(CALIBRATION_WINDOW, duration)).inputs()
+        tolerances, ref_self_error = _calibrate(sim, window)
         signals = scenario.inputs()
-        duration = scenario.duration
-        sim = lambda method, **kw: simulate(model, params, signals, method=method, rate=RATE, **kw)  # noqa: E731
-        ref, ref_wall = _timed(lambda: sim("cvodes", rtol=1e-10, atol=1e-13))
+        ref, ref_wall, ref_cpu = _timed(lambda: sim(signals, REFERENCE[0], rtol=REFERENCE[1],
+                                                    atol=REFERENCE[1] * 1e-3))
         rows: list[Row] = []
-        for method in ("cvodes", "idas"):
-            rows += _matched(method, lambda tol, m=method: sim(m, rtol=tol), ref, duration)
-        # Fixed step: compile once outside the timing (the compiled step is cached per model and step size).
-        for h in FIXED_STEPS:
-            sim("fixed", step=h, grid=np.linspace(0, 0.01, 11))
-            res, wall = _timed(lambda h=h: sim("fixed", step=h))
+        for method in VARIABLE_STEP:
+            tol = tolerances[method]
+            res, wall, cpu = _timed(lambda m=method, t=tol: sim(signals, m, rtol=t))
+            rows.append(Row(method, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref),
+                            f"{res.stats.get('nsteps', '')} steps" if "nsteps" in res.stats else ""))
+        for label, scheme, h, iters in FIXED:
+            # Compile once outside the timing (the compiled step is cached per model, scheme and step size).
+            sim(window, "fixed", step=h, scheme=scheme, newton_iterations=iters, grid=np.linspace(0, 0.01, 11))
+            res, wall, cpu = _timed(lambda s=scheme, h=h, n=iters: sim(signals, "fixed", step=h, scheme=s,
+                                                                      newton_iterations=n))
             note = "compiled C" if res.stats.get("compiled") else "CasADi VM (no compiler)"
-            rows.append(Row("fixed SDIRK2", f"h = {h * 1e3:g} ms", wall, duration / wall, _errors(res, ref), note))
-        for method in ("scipy-lsoda", "scipy-bdf"):
-            rows += _matched(method, lambda tol, m=method: sim(m, rtol=tol), ref, duration)
-    info = {"ref_wall": ref_wall, "duration": duration, "nx": model.x.numel(), "nz": model.z.numel(),
-            "nu": model.u.numel(), "np": model.p.numel()}
+            rows.append(Row(f"fixed {label}", f"h = {h * 1e3:g} ms, {iters} Newton", wall, cpu, duration,
+                            _errors(res, ref), note))
+    info = {"ref_wall": ref_wall, "ref_cpu": ref_cpu, "ref_self_error": ref_self_error, "duration": duration,
+            "nx": model.x.numel(), "nz": model.z.numel(), "nu": model.u.numel(), "np": model.p.numel(),
+            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")}
     return rows, info
 
 
@@ -129,30 +162,46 @@ def run() -> str:
         "## Simulation: real-time factor at matched accuracy",
         "",
         f"Full two-actuator EHSA model ({info['nx']} states, {info['nz']} algebraic, {info['nu']} inputs, "
-        f"{info['np']} parameters), bench sequence of {info['duration']:g} s, output at {RATE:g} Hz, one thread "
-        f"(threadpoolctl), {platform.processor() or platform.machine()}, CasADi {casadi.__version__}, "
-        f"scipy {scipy.__version__}. Reference: CVODES rtol 1e-10 ({info['ref_wall']:.1f} s). Error = max |x - "
-        f"x_ref| / range(x_ref); target {TARGET:g} on rod position, p1, p2. Real-time factor = simulated s per "
-        "wall s (model build and compilation excluded only for the fixed step, which is compiled once per model).",
+        f"{info['np']} parameters), `bench-sequence` of {info['duration']:g} s, output at {RATE:g} Hz, one thread "
+        f"(threadpoolctl), {platform.machine()}, CasADi {casadi.__version__}, scipy {scipy.__version__}, "
+        f"load average {info['load']:.1f} at the end. Reference: {REFERENCE[0].upper()} rtol {REFERENCE[1]:g} "
+        f"({info['ref_cpu']:.0f} s CPU; it differs from CVODES at the same tolerance by "
+        f"{info['ref_self_error']:.1e} on the first {CALIBRATION_WINDOW:g} s). Error = max |x - x_ref| / "
+        f"range(x_ref); target {TARGET:g} on rod position, p1, p2. Each variable-step method runs at the "
+        "loosest tolerance of 1e-4 ... 1e-8 that met "
+        f"{TARGET / 2:g} on the first {CALIBRATION_WINDOW:g} s. Real-time factor (RTF) = simulated s per CPU s of "
+        "the call (`time.process_time`, which the other jobs on this shared machine do not inflate as they do "
+        "wall time). C code generation (IDAS residual and Jacobian, each fixed step) happens once per process, "
+        "in the calibration runs, and is not timed; CVODES runs the ODE form in CasADi's virtual machine (its "
+        "rootfinder has no C code generation).",
         "",
-        "| method | setting | wall [s] | real-time factor | err rod | err p1 | err p2 | note |",
-        "|---|---|---:|---:|---:|---:|---:|---|",
+        "| method | setting | CPU [s] | RTF (CPU) | RTF (wall) | err rod | err p1 | err p2 | note |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         e = [f"{r.errors[s]:.1e}" if s in r.errors else "-" for s in SIGNALS]
-        lines.append(f"| {r.method} | {r.setting} | {r.wall:.2f} | {r.rtf:.1f} | {' | '.join(e)} | {r.note} |")
+        flag = "" if r.worst <= TARGET else " (above target)"
+        lines.append(f"| {r.method} | {r.setting} | {r.cpu:.1f} | {r.rtf:.1f} | {r.rtf_wall:.1f} | "
+                     f"{' | '.join(e)} | {r.note}{flag} |")
     casadi_best = max(filter(None, [_best(rows, "cvodes"), _best(rows, "idas"), _best(rows, "fixed")]),
                       key=lambda r: r.rtf, default=None)
-    scipy_best = max(filter(None, [_best(rows, "scipy")]), key=lambda r: r.rtf, default=None)
+    sundials_best = max(filter(None, [_best(rows, "cvodes"), _best(rows, "idas")]), key=lambda r: r.rtf,
+                        default=None)
+    scipy_best = _best(rows, "scipy")
     lines.append("")
     if casadi_best and scipy_best:
-        ratio = casadi_best.rtf / scipy_best.rtf
         lines.append(
             f"Best CasADi path at matched accuracy: **{casadi_best.method} ({casadi_best.setting}) "
             f"{casadi_best.rtf:.1f}x real time**; best scipy path: {scipy_best.method} ({scipy_best.setting}) "
-            f"{scipy_best.rtf:.1f}x; ratio **{ratio:.1f}x** (target >= 4x; >= 20x real time: "
+            f"{scipy_best.rtf:.2f}x; ratio **{casadi_best.rtf / scipy_best.rtf:.1f}x** (target >= 4x: "
+            f"{'met' if casadi_best.rtf >= 4 * scipy_best.rtf else 'missed'}; >= 20x real time: "
             f"{'met' if casadi_best.rtf >= 20 else 'missed'})."
         )
+        if sundials_best:
+            lines.append(
+                f"Best SUNDIALS path: {sundials_best.method} ({sundials_best.setting}) {sundials_best.rtf:.2f}x "
+                f"real time, {sundials_best.rtf / scipy_best.rtf:.1f}x the best scipy path."
+            )
     else:
         lines.append("No CasADi or no scipy path met the accuracy target; see the table.")
     return "\n".join(lines) + "\n"

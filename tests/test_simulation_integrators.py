@@ -68,16 +68,20 @@ def test_fixed_step_converges_at_second_order_and_is_within_1e_4_at_0_25_ms(setu
     assert 3.0 < errs[0] / errs[1] < 6.0
 
 
-def test_fixed_step_without_a_compiler_gives_the_same_numbers(setup, monkeypatch):
+@pytest.mark.parametrize(("method", "rtol"), [("fixed", 1e-9), ("idas", 1e-6)])
+def test_without_a_compiler_the_same_numbers_come_out(setup, monkeypatch, method, rtol):
+    """Compiled C and CasADi's virtual machine evaluate the same expressions: the fixed step agrees to rounding,
+    IDAS (whose step sequence rounding can change) to well within its tolerance (run at 1e-9)."""
     model, params = setup
-    scen = builtin_scenario("step", 0.02, half_stroke=half_stroke(params))
-    grid = np.linspace(0.0, 0.02, 21)
-    compiled = simulate(model, params, scen, method="fixed", grid=grid)
+    scen = builtin_scenario("step", 0.15, half_stroke=half_stroke(params))
+    grid = np.linspace(0.0, 0.15, 151)
+    compiled = simulate(model, params, scen, method=method, grid=grid, rtol=1e-9)
     monkeypatch.setenv("WORKBENCH_NO_JIT", "1")
-    plain = simulate(model, params, scen, method="fixed", grid=grid)
-    assert plain.stats["compiled"] is False
+    plain = simulate(model, params, scen, method=method, grid=grid, rtol=1e-9)
+    assert compiled.stats["compiled"] is True and plain.stats["compiled"] is False
     for name in SIGNALS:
-        np.testing.assert_allclose(plain[name], compiled[name], rtol=1e-9, atol=1e-12)
+        span = np.ptp(plain[name]) or 1.0
+        assert np.max(np.abs(plain[name] - compiled[name])) <= rtol * span, name
 
 
 def test_outputs_are_on_the_user_grid_and_follow_the_inputs(setup):

@@ -165,7 +165,8 @@ def simulate(
 def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton, compile_c
                ) -> Trajectory:
     if method in SUNDIALS_METHODS:
-        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=rtol, atol=atol)
+        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=rtol, atol=atol,
+                            compile_c=compile_c)
     if method == "fixed":
         return run_fixed_step(model, pvals, signals, grid, x0, z0, step=step, scheme=scheme,
                               newton_iterations=newton, compile_c=compile_c)
