@@ -105,3 +105,13 @@ def test_draw_is_seeded_clipped_and_follows_sigma():
     clipped = np.array([wide.draw(rng, names=["spool_underlap"])["spool_underlap"] for _ in range(50)])
     assert set(np.round(clipped, 12)) <= {round(p, 12) for p in (NOMINAL.spec("spool_underlap").lower,
                                                                      NOMINAL.spec("spool_underlap").upper)}
+
+
+def test_engineering_table_rows():
+    rows = {row["name"]: row for row in NOMINAL.eng_table()}
+    assert len(rows) == len(NOMINAL)
+    assert rows["piston_area_extend"]["value"] == pytest.approx(45.0)
+    assert rows["piston_area_extend"]["unit"] == "cm^2"
+    assert rows["bulk_modulus_ref"]["sigma"] == pytest.approx(0.05)  # GPa
+    assert rows["oil_temperature_ref"]["value"] == pytest.approx(40.0)  # degC: the offset applies to values ...
+    assert rows["oil_temperature_ref"]["sigma"] == 0.0  # ... not to tolerances (0 K stays 0 degC wide)

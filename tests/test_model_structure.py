@@ -176,3 +176,10 @@ def test_ode_form_is_differentiable_in_the_parameters():
     numeric = (float(f(x0, hi)[k_p]) - float(f(x0, lo)[k_p])) / (2 * dh)
     assert analytic == pytest.approx(numeric, rel=1e-5)
     assert analytic < 0  # a larger gap leaks more out of the high-pressure chamber
+
+
+def test_model_pickles_as_a_rebuild_of_its_structure():
+    import pickle
+
+    model = build_model(CONFIGS[2])
+    assert pickle.loads(pickle.dumps(model)) is model  # same process: the cached build

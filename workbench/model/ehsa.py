@@ -248,6 +248,11 @@ class EHSAModel:
     default_estimated: tuple[str, ...] = DEFAULT_ESTIMATED
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
+    def __reduce__(self):
+        """Pickle as "rebuild this structure" (dask workers, process pools): the symbolic graph is rebuilt
+        (and cached) on the receiving side instead of serialising SX expressions."""
+        return (build_model, (self.config,))
+
     # --- indices and vectors ------------------------------------------------------------------------------
     def state_index(self, name: str) -> int:
         return _index(self.state_names, name, "state")

@@ -477,6 +477,20 @@ class ParameterSet:
             pars.append(par)
         return ParameterSet(tuple(pars))
 
+    def eng_table(self) -> list[dict[str, object]]:
+        """Rows for tables and reports: name, group, value and sigma in engineering units, unit, bounds, source,
+        description."""
+        rows = []
+        for par in self.parameters:
+            rows.append({
+                "name": par.name, "group": par.group, "value": convert(par.value, par.unit, par.eng_unit),
+                "sigma": _scale(par.sigma, par.unit, par.eng_unit), "unit": par.eng_unit,
+                "lower": convert(par.lower, par.unit, par.eng_unit) if math.isfinite(par.lower) else par.lower,
+                "upper": convert(par.upper, par.unit, par.eng_unit) if math.isfinite(par.upper) else par.upper,
+                "source": par.source, "description": par.description,
+            })
+        return rows
+
     # TOML in engineering units -------------------------------------------------------------------------------
     def eng_value(self, name: str) -> float:
         spec = self.spec(name)
