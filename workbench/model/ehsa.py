@@ -381,8 +381,12 @@ class EHSAModel:
             else:
                 w = None
         if w is None:
+            hint = ""
+            if max(target[self.input_index("mode_solenoid_a")], target[self.input_index("mode_solenoid_b")]
+                   if self.config.standby else 0.0) < 0.5:
+                hint = "; no unit is commanded, so only a load balance (aero hinge stiffness) can fix the position"
             raise ComputationError("initial_state: no steady state found for these parameters and inputs "
-                                   f"(continuation stopped at {lam:.3f} of the way from the nominal unit)")
+                                   f"(continuation stopped at {lam:.3f} of the way from the nominal unit{hint})")
         return w
 
     def _steady_solver(self) -> ca.Function:
