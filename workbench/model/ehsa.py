@@ -222,9 +222,10 @@ def _load_body(config: ModelConfig, s: Mapping, U: Mapping, P, f_links):
 # The model object
 # ------------------------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EHSAModel:
-    """The built model. See the module docstring for the meaning and layout of x, z, u, p, y."""
+    """The built model. See the module docstring for the meaning and layout of x, z, u, p, y.
+    (Identity semantics: comparing CasADi expressions element-wise would be symbolic, not boolean.)"""
 
     config: ModelConfig
     x: ca.SX
