@@ -77,11 +77,12 @@ def test_generated_runs_pass_inspection(campaign, capsys):
     assert len(reports) == 5 and all(r["valid"] for r in reports)
 
 
-@pytest.mark.parametrize("suffix", [".csv", ".h5", ".mat", ".tdms", ".mf4"])
-def test_runs_read_back_through_every_format(campaign, tmp_path, suffix):
+@pytest.mark.parametrize(("suffix", "mat_version"), [
+    (".csv", "5"), (".h5", "5"), (".mat", "5"), (".mat", "7.3"), (".tdms", "5"), (".mf4", "5")])
+def test_runs_read_back_through_every_format(campaign, tmp_path, suffix, mat_version):
     result, _ = campaign
     original = read_run(result.folder / result.runs[-1].file)
-    converted = write_run(original, tmp_path / f"run{suffix}")
+    converted = write_run(original, tmp_path / f"run{suffix}", mat_version=mat_version)
     again = read_run(converted)
     assert again.names == original.names
     for name in original.names:

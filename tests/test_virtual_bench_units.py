@@ -111,3 +111,15 @@ def test_campaign_plan_rejects_bad_settings_with_the_flag():
         plan_campaign([1.0, 1.0], [0.0], [0.0], 30.0)
     with pytest.raises(BadInputError, match=r"^--leakage-load: injected-leakage runs need a load"):
         plan_campaign([1.0], [0.0], [1 * LPM], 30.0, leakage_load=0.0)
+
+
+def test_nothing_in_identification_reads_the_truth_files():
+    from pathlib import Path
+
+    import identification
+
+    package = Path(identification.__file__).parent
+    for source in package.rglob("*.py"):
+        text = source.read_text(encoding="utf-8")
+        for needle in ("truth.json", "truth_bench.json", "TRUTH_FILE", "read_truth", "virtual_bench.units"):
+            assert needle not in text, f"{source} mentions {needle}: calibration must not see the truth"
