@@ -295,7 +295,9 @@ def _execute(jobs: list[dict[str, Any]], params: Any, method: str | None, worker
     # spawn, not fork: CasADi and BLAS threads do not survive a fork reliably.
     with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"),
                              initializer=_init_worker, initargs=(params, method)) as pool:
-        futures = {pool.submit(_run_one, job): i for i, job in enumerate(jobs)}
+        # Injected-leakage runs carry a pilot simulation: start them first so no worker idles at the end.
+        order = sorted(range(len(jobs)), key=lambda i: jobs[i]["settings"].leakage <= 0)
+        futures = {pool.submit(_run_one, jobs[i]): i for i in order}
         pending = set(futures)
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
