@@ -180,6 +180,14 @@ def test_a_failing_campaign_leaves_nothing_behind(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_cli_refuses_a_folder_that_is_not_empty(tmp_path, capsys):
+    (tmp_path / "old.txt").write_text("keep me")
+    assert main(["bench", "generate", "--unit", "1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {tmp_path}: exists and is not empty (choose another --out, or --overwrite)"
+    assert [p.name for p in tmp_path.iterdir()] == ["old.txt"]
+
+
 def test_bad_destinations_and_durations_are_refused_before_any_run(tmp_path):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "x.txt").write_text("keep me")
@@ -210,6 +218,7 @@ def test_cli_generates_a_campaign_that_inspects_clean(tmp_path, capsys):
     (["--unit", "1", "--leakages", "1,x L/min"], "error: --leakages: 'x L/min' is not a number with a unit"),
     (["--unit", "1", "--duration", "2 s"], "error: --duration: 2 s is shorter than the procedure's lead-in"),
     (["--unit", "1", "--rate", "0"], "error: --rate: must be a positive rate in Hz, got 0"),
+    (["--unit", "1", "--workers", "0"], "error: --workers: must be a whole number >= 1, got 0"),
 ])
 def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, flags, message):
     out = tmp_path / "bad"

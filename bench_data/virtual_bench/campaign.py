@@ -37,7 +37,6 @@ from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
 from bench_data.virtual_bench.acquisition import AcquisitionConfig
 from bench_data.virtual_bench.procedure import (
-    BenchState,
     ProcedureConfig,
     RunSettings,
     draw_bench_state,
@@ -55,6 +54,8 @@ DEFAULT_PRESSURES = (0.85, 0.90, 0.95, 1.00)  # of nominal supply (seed, section
 DEFAULT_LOADS = (0.0, 0.3, 0.6)  # of stall load (seed: no load, 30 %, 60 %)
 DEFAULT_LEAKAGES = tuple(q * LPM for q in (0.0, 1.0, 2.0, 3.0))  # m^3/s (seed detected 3.03 L/min on average)
 DEFAULT_LEAKAGE_LOAD = 0.3  # of stall: injected-leakage runs need a pressure drop across the chambers
+#: Part number written into every run of a virtual unit.
+PART_NUMBER = "EHSA-345-VB"
 
 Progress = Callable[[int, int, "RunRecord"], None]
 
@@ -243,10 +244,8 @@ def generate_campaign(
     """
     config = config or CampaignConfig()
     runs = plan_for(config, pressures, loads, leakages, duration, leakage_pressures)
-    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-        raise BadInputError("--workers", f"must be a whole number >= 1, got {workers!r}")
     out = Path(out)
-    _check_destination(out, overwrite)
+    check_output(out, overwrite, workers)
     started = time.perf_counter()
     state = draw_bench_state(config.acquisition, config.bench, np.random.default_rng(bench_seed(seed)))
     width = len(str(len(runs) - 1))
@@ -264,15 +263,11 @@ def generate_campaign(
         records = tuple(r["record"] for r in results)
         _write_json(tmp / MANIFEST_FILE, manifest(unit, seed, runs, config, records))
         (tmp / TRUTH_FILE).write_text(truth_text(unit.params), encoding="utf-8")
-        _write_json(tmp / BENCH_TRUTH_FILE, {**state_dict(state), "runs": [r["hidden"] for r in results]})
+        _write_json(tmp / BENCH_TRUTH_FILE, {**state.to_dict(), "runs": [r["hidden"] for r in results]})
         _move_into_place(tmp, out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return Campaign(out, unit.describe(), seed, records, time.perf_counter() - started)
-
-
-#: Part number written into every run of a virtual unit.
-PART_NUMBER = "EHSA-345-VB"
 
 
 def _execute(jobs: list[dict[str, Any]], params: Any, method: str | None, workers: int,
@@ -310,7 +305,10 @@ def _execute(jobs: list[dict[str, Any]], params: Any, method: str | None, worker
     return results  # type: ignore[return-value]
 
 
-def _check_destination(out: Path, overwrite: bool) -> None:
+def check_output(out: Path, overwrite: bool, workers: int) -> None:
+    """The destination can take a campaign (absent or empty, unless `overwrite`) and `workers` is usable."""
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise BadInputError("--workers", f"must be a whole number >= 1, got {workers!r}")
     if out.exists() and not out.is_dir():
         raise BadInputError(str(out), "exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
@@ -334,10 +332,6 @@ def _write_json(path: Path, obj: Any) -> None:
     from workbench.results import to_jsonable
 
     path.write_text(json.dumps(to_jsonable(obj), indent=2, sort_keys=True) + "\n", encoding="utf-8")
-
-
-def state_dict(state: BenchState) -> dict[str, Any]:
-    return state.to_dict()
 
 
 def manifest(unit: UnitUnderTest, seed: int, runs: Sequence[RunSettings], config: CampaignConfig,

@@ -86,11 +86,13 @@ def generate_command(
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
     from bench_data.virtual_bench.acquisition import AcquisitionConfig
-    from bench_data.virtual_bench.campaign import CampaignConfig, generate_campaign, plan_for
+    from bench_data.virtual_bench.campaign import CampaignConfig, check_output, generate_campaign, plan_for
     from bench_data.virtual_bench.units import resolve_unit
     from workbench.cli.common import progress
 
-    config = CampaignConfig(acquisition=_acquisition(AcquisitionConfig, rate), leakage_load=leakage_load / 100.0)
+    if not rate > 0:
+        raise BadInputError("--rate", f"must be a positive rate in Hz, got {rate:g}")
+    config = CampaignConfig(acquisition=AcquisitionConfig(sample_rate=rate), leakage_load=leakage_load / 100.0)
     the_unit = resolve_unit(unit)
     settings = dict(
         pressures=parse_percentages(pressures, "--pressures"), loads=parse_percentages(loads, "--loads"),
@@ -99,6 +101,7 @@ def generate_command(
                                                                                    "--leakage-pressures"),
     )
     total = len(plan_for(config, **settings))  # every flag checked before the progress bar shows
+    check_output(out, overwrite, workers)
     with progress() as bar:
         task = bar.add_task(f"{the_unit.serial_number}: runs", total=total)
         campaign = generate_campaign(
@@ -109,12 +112,6 @@ def generate_command(
               "files": [r.file for r in campaign.runs], "bytes": campaign.size,
               "wall_time_s": round(campaign.wall_time, 3)}
     emit(result, as_json, _render)
-
-
-def _acquisition(cls: Any, rate: float) -> Any:
-    if not rate > 0:
-        raise BadInputError("--rate", f"must be a positive rate in Hz, got {rate:g}")
-    return cls(sample_rate=float(rate))
 
 
 def _render(result: dict[str, Any]) -> None:
