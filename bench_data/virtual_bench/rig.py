@@ -4,7 +4,9 @@
   force loop has a finite bandwidth and does not fully reject the motion of the rod it pushes on (a velocity
   feed-through). The load force is an *input* of the EHSA model, so the rod velocity the load actuator sees is
   estimated from the position command through the position loop's bandwidth (documented approximation: the
-  bench is simulated open-loop around the unit).
+  bench is simulated open-loop around the unit). Stated tolerance, measured on the reference campaign: the
+  force holds its target within 0.1 % of stall in the steady slow ramp (Z v at 2.4 mm/s) and deviates by up to
+  13 % of stall for a few milliseconds at the sequence's position steps.
 - `PressureReducer`: supply through a manually set reducer at 85-100 % of nominal, opened slowly at the start of
   a test, with a setting error and a droop with the flow drawn; return at tank pressure.
 - `OilTemperature`: measured, not controlled; it drifts linearly over a test from a start value that depends on
