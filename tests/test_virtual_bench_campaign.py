@@ -80,6 +80,8 @@ def test_generated_runs_pass_inspection(campaign, capsys):
 @pytest.mark.parametrize(("suffix", "mat_version"), [
     (".csv", "5"), (".h5", "5"), (".mat", "5"), (".mat", "7.3"), (".tdms", "5"), (".mf4", "5")])
 def test_runs_read_back_through_every_format(campaign, tmp_path, suffix, mat_version):
+    if suffix == ".mf4":
+        pytest.importorskip("asammdf")  # the optional 'mdf' extra
     result, _ = campaign
     original = read_run(result.folder / result.runs[-1].file)
     converted = write_run(original, tmp_path / f"run{suffix}", mat_version=mat_version)
