@@ -86,8 +86,11 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, args
 
 def test_a_calibrated_parameter_file_reaches_the_loop(tmp_path, folder):
     # twice the proportional gain: the loop's crossover (on its -20 dB/decade stretch) moves up about twice
+    from workbench.model.parameters import ParameterSet
+
+    kp = 2 * ParameterSet.nominal()["controller_kp"]  # A/m = mA/mm
     params = tmp_path / "calibrated.toml"
-    params.write_text('[parameters]\ncontroller_kp = "3.0 mA/mm"\n', encoding="utf-8")
+    params.write_text(f'[parameters]\ncontroller_kp = "{kp} mA/mm"\n', encoding="utf-8")
     out = tmp_path / "stiff"
     assert main(["linearize", "--params-file", str(params), "--at", AT, "--out", str(out)]) == 0
     base = json.loads((folder / "summary.json").read_text())
@@ -97,7 +100,7 @@ def test_a_calibrated_parameter_file_reaches_the_loop(tmp_path, folder):
 
 
 def test_an_unstable_loop_is_reported_as_an_anomaly(tmp_path):
-    # the nominal loop has ~15 dB of gain margin at 1.5 mA/mm: 20 mA/mm (+22.5 dB) destabilises it
+    # the nominal loop has ~12-15 dB of gain margin at 1.5-2 mA/mm: 20 mA/mm (+20 dB or more) destabilises it
     params = tmp_path / "hot.toml"
     params.write_text('[parameters]\ncontroller_kp = "20 mA/mm"\n', encoding="utf-8")
     out = tmp_path / "hot"
