@@ -53,10 +53,12 @@ def readme_text(campaign: Campaign) -> str:
     acq = CONFIG.acquisition
     return f"""# Reference campaign of the virtual bench
 
-Bench runs of one virtual unit under test, `{campaign.unit["serial_number"]}` ({campaign.unit["source"]}), on
-the virtual test bench of `bench_data.virtual_bench` (the seed's modified production bench, section 3.2):
-{len(campaign.runs)} runs of {SETTINGS["duration"]:g} s at {acq.sample_rate:g} Hz (anti-alias Butterworth, order
-{acq.anti_alias_order}, {acq.anti_alias_cutoff * acq.sample_rate:g} Hz; 16-bit ADCs), bench seed {campaign.seed}.
+Bench runs of one virtual unit under test, `{campaign.unit["serial_number"]}` ({campaign.unit["source"]}),
+on the virtual test bench of `bench_data.virtual_bench` (the seed's modified production bench, section 3.2).
+
+- {len(campaign.runs)} runs of {SETTINGS["duration"]:g} s at {acq.sample_rate:g} Hz, bench seed {campaign.seed};
+- anti-alias filter: Butterworth of order {acq.anti_alias_order} at {acq.anti_alias_cutoff * acq.sample_rate:g} Hz;
+  16-bit ADCs; sensor noise and ADC step of each channel in the run metadata (`noise_*`, `adc_lsb_*`).
 
 Regenerate it, bit for bit, with
 

@@ -344,6 +344,11 @@ def run_metadata(
         "flowmeter_accuracy_floor": bench.flowmeter.accuracy_floor,
         "load_actuator_bandwidth": bench.load_actuator.bandwidth,
     }
+    for name in channels:  # the sensors' data-sheet figures, e.g. to weight residuals in a calibration
+        spec = acquisition.sensors.get(name)
+        if spec is not None:
+            extra[f"noise_{name}"] = spec.noise
+            extra[f"adc_lsb_{name}"] = spec.lsb
     if "bypass_flow" in channels and "delta_p" in channels:
         flow = steady_flow(t, channels["bypass_flow"], sch.leakage_window, bench.flowmeter.time_constant)
         delta_p = window_mean(t, channels["delta_p"], sch.leakage_window)
