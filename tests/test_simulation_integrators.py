@@ -90,7 +90,7 @@ def test_outputs_are_on_the_user_grid_and_follow_the_inputs(setup):
     sig = InputSignals(np.array([0.0, 0.02]), {"load_force": np.array([0.0, 2000.0])})
     res = simulate(model, params, sig, method="idas", grid=grid)
     np.testing.assert_array_equal(res.time, grid)
-    np.testing.assert_allclose(res["load_force"], grid / 0.02 * 2000.0, rtol=1e-12)
+    np.testing.assert_allclose(res["load_force"], grid / 0.02 * 2000.0, rtol=1e-12, atol=1e-9)
     assert res["supply_pressure"][0] == pytest.approx(345e5 + 101325.0)  # the default: 345 bar gauge
 
 

@@ -24,10 +24,18 @@ def test_unset_inputs_take_the_bench_defaults_and_unknown_inputs_are_refused():
     assert default_input("load_force") == DEFAULT_INPUTS["load_force"] == 0.0
 
 
-def test_inputs_are_linear_between_knots_and_held_outside():
-    sig = InputSignals(np.array([0.0, 1.0, 3.0]), {"load_force": np.array([0.0, 10.0, 30.0])})
-    got = sig.sample(np.array([-1.0, 0.5, 2.0, 5.0]), ("load_force",))[0]
-    np.testing.assert_allclose(got, [0.0, 5.0, 20.0, 30.0])
+def test_inputs_pass_through_their_knots_reproduce_lines_and_are_held_outside():
+    t = np.linspace(0.0, 3.0, 31)
+    sig = InputSignals(t, {"load_force": 5.0 + 2.0 * t, "supply_pressure": np.sin(t) * 1e5 + 3e7})
+    names = ("load_force", "supply_pressure", "oil_temperature")
+    at_knots = sig.sample(t, names)
+    np.testing.assert_allclose(at_knots[0], 5.0 + 2.0 * t, rtol=1e-12)
+    np.testing.assert_allclose(at_knots[1], np.sin(t) * 1e5 + 3e7, rtol=1e-12)
+    between = sig.sample(np.array([-1.0, 0.05, 1.234, 4.0]), names)
+    np.testing.assert_allclose(between[0], [5.0, 5.1, 5.0 + 2.468, 11.0], rtol=1e-12)  # a line stays a line
+    # a cubic spline of a smooth signal on 0.1 s knots: error ~ h^4 max|4th derivative| / 384 = 3e-7 x amplitude
+    np.testing.assert_allclose(between[1][1:3], np.sin([0.05, 1.234]) * 1e5 + 3e7, atol=0.1)
+    assert np.all(between[2] == 313.15)  # unset: the default, constant
 
 
 def test_smooth_step_is_monotone_reaches_its_height_and_has_zero_slope_at_both_ends():

@@ -18,7 +18,8 @@ def register(app: typer.Typer) -> None:
 
 
 def simulate_command(
-    scenario: Annotated[str, typer.Option("--scenario", help="step, sine, ramp, bench-sequence or FILE.toml.")],
+    scenario: Annotated[str, typer.Option("--scenario", help="step, sine, ramp, bench-sequence or "
+                                                  "FILE.toml (schema: workbench/simulation/scenarios.py).")],
     out: Annotated[Path, typer.Option("--out", help="Result folder to write.")],
     param: Annotated[list[str] | None, typer.Option("--param", help="NAME=VALUE with its unit, e.g. "
                                                     "'stroke_half=35 mm'.")] = None,
@@ -64,7 +65,7 @@ def simulate_command(
         rf.write_table("states", {"time": result.time, **result.states})
         method_info = {"integrator": method, "rtol": rtol if method != "fixed" else None,
                        "step_s": h if method == "fixed" else None, "rate_hz": rate,
-                       "inputs": "piecewise linear between knots (smoothed steps)"}
+                       "inputs": "cubic B-spline through 0.5 ms knots (smoothed steps)"}
         rf.write_summary({
             **summary, "method": method_info, "units": {"time": "s", **result.output_units},
             "solver_stats": dict(result.stats),

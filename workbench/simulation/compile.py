@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 _SCRATCH: Path | None = None
 #: Set WORKBENCH_NO_JIT=1 to force the pure-CasADi path (tests of the fallback, debugging).
@@ -71,3 +72,32 @@ def compile_functions(fns: Sequence[ca.Function], *, opt_level: str = "-O1") -> 
     if done.returncode != 0 or not library.exists():
         return fns, False
     return [ca.external(fn.name(), str(library)) for fn in fns], True
+
+
+def evaluate(fn: ca.Function, *args: np.ndarray) -> list[np.ndarray]:
+    """Outputs of `fn` (dense) as numpy arrays, through `Function.buffer` (no DM round trip: converting a
+    100 x 60000 DM to numpy costs more than evaluating a compiled output Function over it)."""
+    buf, trigger = fn.buffer()
+    keep = []
+    for i, a in enumerate(args):
+        arr = np.asfortranarray(np.broadcast_to(np.asarray(a, dtype=float),
+                                                (fn.size1_in(i), fn.size2_in(i)))).reshape(-1, order="F")
+        keep.append(arr)
+        buf.set_arg(i, memoryview(arr))
+    outs = [np.zeros(fn.size1_out(i) * fn.size2_out(i)) for i in range(fn.n_out())]
+    for i, out in enumerate(outs):
+        buf.set_res(i, memoryview(out))
+    trigger()
+    return [out.reshape((fn.size1_out(i), fn.size2_out(i)), order="F") for i, out in enumerate(outs)]
+
+
+_OUTPUTS: dict[int, tuple] = {}
+
+
+def output_function(model) -> ca.Function:
+    """`model.f_out`, compiled to C when a compiler is present (cached per model)."""
+    key = id(model)
+    if key not in _OUTPUTS or _OUTPUTS[key][2] != (c_compiler() is not None):
+        fns, ok = compile_functions([model.f_out])
+        _OUTPUTS[key] = (model, fns[0], ok)
+    return _OUTPUTS[key][1]

@@ -1,8 +1,11 @@
-"""Input signals of a simulation: every model input as a piecewise-linear function of time, in SI units.
+"""Input signals of a simulation: every model input as a smooth function of time, in SI units.
 
-Inputs are piecewise linear between knots (not zero-order hold): CVODES/IDAS stop with "error test failed
-repeatedly" when a zero-order-hold input steps on the stiff EHSA (DESIGN.md, CasADi issue #3189), so steps are
-smoothed here (`smooth_step`) and every integrator sees the same continuous signal. An input the caller does not
+Each input is the cubic B-spline through its samples at the knots (C2-continuous, `casadi.interpolant`
+"bspline"), held constant outside them, and every integrator sees this same function. Not zero-order hold:
+CVODES/IDAS stop with "error test failed repeatedly" when a zero-order-hold input steps on the stiff EHSA
+(DESIGN.md, CasADi issue #3189); and not piecewise linear either: its kink at every knot (0.5 ms apart) made
+IDAS take 3-5x more steps than the spline on the bench sequence (measured). Steps are smoothed here
+(`smooth_step`) and sampled finely enough that the spline reproduces them. An input the caller does not
 set takes its default (`DEFAULT_INPUTS`, the model's nominal bench point), e.g. 345 bar supply and 40 degC oil.
 """
 
@@ -12,6 +15,7 @@ import types
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from bench_data.errors import BadInputError
@@ -36,7 +40,7 @@ def default_input(name: str) -> float:
 
 @dataclass(frozen=True, eq=False)
 class InputSignals:
-    """Named inputs (SI) sampled at increasing knot times; linear interpolation between knots.
+    """Named inputs (SI) sampled at increasing knot times; a cubic B-spline through them (see module doc).
 
     `values` maps input names to arrays of the same length as `time`; names not given take `default_input`.
     Before the first knot and after the last one the signals are held constant.
@@ -79,13 +83,41 @@ class InputSignals:
             self.values[n] if n in self.values else np.full(self.time.shape, default_input(n)) for n in input_names
         ])
 
+    def function(self, input_names: Sequence[str]) -> ca.Function:
+        """CasADi Function t -> u (n_inputs) in the model's input order: the cubic B-spline through the knots of
+        each varying input (constants stay constants), t clipped to the knots' span. Cached per input order."""
+        key = tuple(input_names)
+        cache = self.__dict__.setdefault("_functions", {})
+        if key not in cache:
+            cache[key] = _spline_function(self.time, self.matrix(input_names))
+        return cache[key]
+
     def sample(self, t: np.ndarray, input_names: Sequence[str]) -> np.ndarray:
-        """(n_inputs, len(t)) values at times `t` (linear interpolation, held outside the knots)."""
-        m = self.matrix(input_names)
-        return np.vstack([np.interp(t, self.time, row) for row in m])
+        """(n_inputs, len(t)) values of `function` at times `t`."""
+        from workbench.simulation.compile import evaluate
+
+        t = np.asarray(t, dtype=float).reshape(1, -1)
+        return evaluate(self.function(input_names).map(t.shape[1]), t)[0]
 
     def initial(self, input_names: Sequence[str]) -> np.ndarray:
         return self.matrix(input_names)[:, 0]
+
+
+def _spline_function(time: np.ndarray, values: np.ndarray) -> ca.Function:
+    t = ca.MX.sym("t")
+    clipped = ca.fmin(ca.fmax(t, float(time[0])), float(time[-1]))
+    rows = [ca.MX(float(row[0])) for row in values]
+    varying = [i for i, row in enumerate(values) if np.ptp(row) > 0]
+    if varying:
+        knots, data = time, values[varying]
+        if knots.size < 4:  # a cubic spline needs four points: resample the (linear) segment
+            knots = np.linspace(time[0], time[-1], 4)
+            data = np.vstack([np.interp(knots, time, row) for row in data])
+        spline = ca.interpolant("u_spline", "bspline", [knots], data.ravel(order="F"))
+        out = spline(clipped)
+        for k, i in enumerate(varying):
+            rows[i] = out[k]
+    return ca.Function("u_of_t", [t], [ca.vertcat(*rows)])
 
 
 def smooth_step(t: np.ndarray, t0: float, height: float, rise: float) -> np.ndarray:

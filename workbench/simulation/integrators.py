@@ -1,16 +1,16 @@
-"""Integrators of the EHSA DAE on a user time grid with piecewise-linear inputs.
+"""Integrators of the EHSA DAE on a user time grid, all driven by the same smooth input functions.
 
-Three CasADi paths and one scipy path share one input convention: every input is linear in time between the
-knots of `InputSignals` (`inputs.py`).
+Every path evaluates the inputs as `InputSignals.function` (a cubic B-spline through the knots, `inputs.py`).
 
 - `run_sundials(..., method="idas")`: IDAS on the DAE (x, z) directly.
 - `run_sundials(..., method="cvodes")`: CVODES on the model's ODE form (z eliminated by a rootfinder).
-  Both integrate over the union of the knot and output times; on each interval the inputs are passed as
-  piecewise-constant controls (value, slope, start time) so the right-hand side sees u(t) = u_k + s_k (t - t_k),
-  continuous across knots: no zero-order-hold steps (DESIGN.md: cvodes/idas fail on those).
+  The inputs enter the right-hand side as functions of time, so the integrator steps across output times and
+  interpolates its output (no integrator controls: with piecewise-constant controls CasADi stops and restarts
+  SUNDIALS at every output time, which cost more than one step per millisecond, measured). The residual and
+  Jacobian are compiled to C when a compiler is present (IDAS; CVODES's rootfinder has no C code generation).
 - `run_fixed_step`: an L-stable SDIRK2 (or trapezoid / implicit Euler) step of the DAE with a fixed number of
-  Newton iterations, written in SX, compiled to C when a compiler is present (`compile.py`), chained over the
-  grid with `mapaccum`.
+  simplified-Newton iterations, written in SX, compiled to C when a compiler is present (`compile.py`), chained
+  over the grid with `mapaccum`.
 - `run_scipy`: `scipy.integrate.solve_ivp` on the ODE form, right-hand side and Jacobian evaluated through
   CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
 
@@ -51,34 +51,6 @@ class Trajectory:
 
 # ----------------------------------------------------------------------------------------------------------------
 # Shared pieces
-
-
-def integration_times(signals: InputSignals, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(times, index of each grid time in it): the union of knots and output times after grid[0]."""
-    t0 = grid[0]
-    knots = signals.time[(signals.time > t0) & (signals.time < grid[-1])]
-    times = np.union1d(knots, grid[1:])
-    # Merge times closer than 1 ns (rounding of two grids that should coincide) onto the output grid.
-    keep = np.concatenate([[True], np.diff(times) > 1e-9])
-    times = times[keep]
-    index = np.searchsorted(times, grid[1:] - 1e-9)
-    return times, index
-
-
-def interval_controls(signals: InputSignals, input_names, t_start: float, times: np.ndarray) -> np.ndarray:
-    """(2 nu + 1, len(times)) controls per interval ending at times[k]: value at its start, slope, start time."""
-    starts = np.concatenate([[t_start], times[:-1]])
-    u_start = signals.sample(starts, input_names)
-    u_end = signals.sample(times, input_names)
-    slope = (u_end - u_start) / (times - starts)
-    return np.vstack([u_start, slope, starts])
-
-
-def _linear_input(kind, nu: int):
-    """Symbols (t, controls) and the expression u(t) = u_k + s_k (t - t_k)."""
-    t = kind.sym("t")
-    uc = kind.sym("uc", 2 * nu + 1)
-    return t, uc, uc[:nu] + uc[nu:2 * nu] * (t - uc[2 * nu])
 
 
 def algebraic_solver(model) -> ca.Function | None:
@@ -132,62 +104,54 @@ _SUNDIALS_HINTS = {
 }
 
 
-def _dae_expressions(model, method: str) -> tuple[dict, bool]:
-    """Symbols and expressions of the integrator's DAE (inputs linear in t through the controls), and whether
-    it has algebraic variables (IDAS on the DAE) or not (the ODE form, z eliminated by the model's rootfinder)."""
-    nu = model.u.numel()
+def _dae_function(model, method: str) -> tuple[ca.Function, bool]:
+    """(Function (x, z, p, u) -> (ode, alg), True) for IDAS on the DAE, else ((x, u, p) -> ode, False)."""
     if method == "idas" and model.z.numel() > 0:
-        t, uc, u_of_t = _linear_input(ca.SX, nu)
-        return {"t": t, "x": model.x, "z": model.z, "p": model.p, "u": uc,
-                "ode": ca.substitute(model.ode, model.u, u_of_t),
-                "alg": ca.substitute(model.alg, model.u, u_of_t)}, True
-    rhs = ode_rhs(model)
-    kind = ca.SX if model.z.numel() == 0 else ca.MX
-    t, uc, u_of_t = _linear_input(kind, nu)
-    x = kind.sym("x", model.x.numel())
-    p = kind.sym("p", model.p.numel())
-    return {"t": t, "x": x, "p": p, "u": uc, "ode": rhs(x, u_of_t, p)}, False
+        fn = ca.Function("ehsa_dae", [model.x, model.z, model.p, model.u], [model.ode, model.alg],
+                         ["x", "z", "p", "u"], ["ode", "alg"])
+        return fn, True
+    return ode_rhs(model), False
 
 
-def _compiled_dae(model, method: str) -> dict | None:
-    """The DAE as MX calls of a compiled (C) Function and its Jacobian, or None without a compiler.
-
-    The integrator differentiates the MX graph, and an external Function brings its Jacobian from the same
-    library (`jac_<name>`), so CVODES/IDAS evaluate residuals and Jacobians in native code: measured 2.1x less
-    CPU per IDAS step on the EHSA than the CasADi virtual machine. Cached per model and method.
-    """
+def _compiled_dae(model, method: str) -> tuple[ca.Function, bool, bool]:
+    """(Function, has z, compiled?): `_dae_function` compiled to C with its Jacobian when a compiler is present
+    (the integrator then uses that Jacobian too). Cached per model and method."""
     key = (id(model), method, "dae")
     if key not in _COMPILED:
-        d, has_z = _dae_expressions(model, method)
-        names = ["t", "x", "z", "p", "u"] if has_z else ["t", "x", "p", "u"]
-        outs = ["ode", "alg"] if has_z else ["ode"]
-        fn = ca.Function(f"ehsa_{method}_dae", [d[n] for n in names], [d[o] for o in outs], names, outs)
+        fn, has_z = _dae_function(model, method)
+        compiled = False
         try:
-            (compiled, _), ok = compile_functions([fn, fn.jacobian()])
-        except RuntimeError:  # e.g. a component without C code generation: stay in the virtual machine
-            ok = False
-        _COMPILED[key] = (model, compiled if ok else None, names, outs)
-    _, compiled, names, outs = _COMPILED[key]
-    if compiled is None:
-        return None
-    syms = {n: ca.MX.sym(n, compiled.size_in(k)) for k, n in enumerate(names)}
-    res = compiled(*[syms[n] for n in names])
-    res = res if isinstance(res, (list, tuple)) else [res]
-    return {**syms, **dict(zip(outs, res, strict=True))}
+            (fn_c, _), compiled = compile_functions([fn, fn.jacobian()])
+        except RuntimeError:  # e.g. a rootfinder without C code generation: stay in the virtual machine
+            compiled = False
+        _COMPILED[key] = (model, fn_c if compiled else fn, has_z, compiled)
+    _, fn, has_z, compiled = _COMPILED[key]
+    return fn, has_z, compiled
 
 
-def sundials_integrator(model, method: str, t0: float, times: np.ndarray, opts: dict,
+def sundials_integrator(model, method: str, signals: InputSignals, t0: float, times: np.ndarray, opts: dict,
                         compile_c: bool = True) -> tuple[ca.Function, bool]:
-    """(CasADi integrator over `times`, compiled?) with inputs as (value, slope, start) controls per interval.
+    """(CasADi integrator from t0 to each of `times`, compiled?) with the inputs as functions of time.
 
-    With a C compiler (and `compile_c`) the residual and Jacobian run as compiled code, else in CasADi's VM.
+    An external (compiled) Function carries its Jacobian (`jac_<name>` in the same library), so the integrator's
+    Jacobian is native code too: measured 2.1x less CPU per IDAS step on the EHSA than the virtual machine.
     """
     if method not in SUNDIALS_METHODS:
         raise BadInputError("--method", f"unknown integrator {method!r}")
-    dae = _compiled_dae(model, method) if compile_c and c_compiler() is not None else None
-    compiled = dae is not None
-    if dae is None:
-        dae, _ = _dae_expressions(model, method)
+    if compile_c and c_compiler() is not None:
+        fn, has_z, compiled = _compiled_dae(model, method)
+    else:
+        (fn, has_z), compiled = _dae_function(model, method), False
+    t = ca.MX.sym("t")
+    x = ca.MX.sym("x", model.x.numel())
+    p = ca.MX.sym("p", model.p.numel())
+    u = signals.function(model.input_names)(t)
+    if has_z:
+        z = ca.MX.sym("z", model.z.numel())
+        ode, alg = fn(x, z, p, u)
+        dae = {"t": t, "x": x, "z": z, "p": p, "ode": ode, "alg": alg}
+    else:
+        dae = {"t": t, "x": x, "p": p, "ode": fn(x, u, p)}
     integ = ca.integrator("ehsa_" + method, method, dae, float(t0), list(map(float, times)), opts)
     return integ, compiled
 
@@ -198,17 +162,15 @@ def run_sundials(
     max_step: float | None = None, compile_c: bool = True,
 ) -> Trajectory:
     """Integrate with CVODES (ODE form) or IDAS (DAE) and return x, z on `grid`."""
-    times, index = integration_times(signals, grid)
     opts: dict[str, Any] = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps}
     if max_step:
         opts["max_step_size"] = max_step
     if method == "idas":
         opts["calc_ic"] = True
     wall = time.perf_counter()
-    integ, compiled = sundials_integrator(model, method, grid[0], times, opts, compile_c)
+    integ, compiled = sundials_integrator(model, method, signals, grid[0], grid[1:], opts, compile_c)
     build = time.perf_counter() - wall
-    controls = interval_controls(signals, model.input_names, grid[0], times)
-    args = {"x0": x0, "p": pvals, "u": controls}
+    args = {"x0": x0, "p": pvals}
     if integ.size1_in("z0") > 0:
         args["z0"] = z0
     try:
@@ -218,14 +180,14 @@ def run_sundials(
         hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
     xf = np.array(out["xf"]).reshape(len(x0), -1)
-    x = np.hstack([np.reshape(x0, (-1, 1)), xf[:, index]])
-    if method == "idas" and model.z.numel() > 0:
+    x = np.hstack([np.reshape(x0, (-1, 1)), xf])
+    if integ.size1_in("z0") > 0:
         zf = np.array(out["zf"]).reshape(model.z.numel(), -1)
-        z = np.hstack([np.reshape(z0, (-1, 1)), zf[:, index]])
+        z = np.hstack([np.reshape(z0, (-1, 1)), zf])
     else:
         z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0)
     stats = {k: v for k, v in integ.stats().items() if isinstance(v, (int, float, str, bool))}
-    stats.update(build_time_s=build, rtol=rtol, atol=atol, n_intervals=len(times), compiled=compiled)
+    stats.update(build_time_s=build, rtol=rtol, atol=atol, compiled=compiled)
     return Trajectory(grid, x, z, stats)
 
 
@@ -384,51 +346,42 @@ def run_fixed_step(
 class ScipyRHS:
     """Right-hand side and Jacobian of the ODE form for `solve_ivp`, evaluated through `Function.buffer()`.
 
-    A plain `f(DM)` call costs ~80 us (DESIGN.md); the buffer interface writes into preallocated numpy arrays.
+    The inputs are the same spline functions of time as in the CasADi integrators, inside the Function. A plain
+    `f(DM)` call costs ~80 us (DESIGN.md); the buffer interface writes into preallocated numpy arrays.
     """
 
     def __init__(self, model, pvals: np.ndarray, signals: InputSignals):
         rhs = ode_rhs(model)
-        x, u, p = (ca.MX.sym(n, s.numel()) for n, s in (("x", model.x), ("u", model.u), ("p", model.p)))
-        f = rhs(x, u, p)
-        self._f = ca.Function("f", [x, u, p], [f])
-        self._j = ca.Function("j", [x, u, p], [ca.densify(ca.jacobian(f, x))])
-        self._signals = signals
-        self._names = model.input_names
-        self._knots = signals.time
-        self._U = signals.matrix(model.input_names)
-        self._p = np.ascontiguousarray(pvals, dtype=float)
+        t = ca.MX.sym("t")
+        x, p = ca.MX.sym("x", model.x.numel()), ca.MX.sym("p", model.p.numel())
+        f = rhs(x, signals.function(model.input_names)(t), p)
+        self._f = ca.Function("f", [t, x, p], [f])
+        self._j = ca.Function("j", [t, x, p], [ca.densify(ca.jacobian(f, x))])
         nx = model.x.numel()
-        self._fb, self._ftrigger = self._f.buffer()
-        self._jb, self._jtrigger = self._j.buffer()
+        self._p = np.ascontiguousarray(pvals, dtype=float)
+        self._tbuf = np.zeros(1)
         self._xbuf = np.zeros(nx)
-        self._ubuf = np.zeros(model.u.numel())
         self._fout = np.zeros(nx)
         self._jout = np.zeros((nx, nx), order="F")
+        self._fb, self._ftrigger = self._f.buffer()
+        self._jb, self._jtrigger = self._j.buffer()
         for buf in (self._fb, self._jb):
-            buf.set_arg(0, memoryview(self._xbuf))
-            buf.set_arg(1, memoryview(self._ubuf))
+            buf.set_arg(0, memoryview(self._tbuf))
+            buf.set_arg(1, memoryview(self._xbuf))
             buf.set_arg(2, memoryview(self._p))
         self._fb.set_res(0, memoryview(self._fout))
         self._jb.set_res(0, memoryview(self._jout.reshape(-1, order="F")))
         self.nfev = 0
         self.njev = 0
 
-    def _set(self, t: float, x: np.ndarray) -> None:
-        self._xbuf[:] = x
-        k = int(np.clip(np.searchsorted(self._knots, t, side="right") - 1, 0, len(self._knots) - 2))
-        a = (t - self._knots[k]) / (self._knots[k + 1] - self._knots[k])
-        a = min(max(a, 0.0), 1.0)
-        self._ubuf[:] = self._U[:, k] + a * (self._U[:, k + 1] - self._U[:, k])
-
     def fun(self, t: float, x: np.ndarray) -> np.ndarray:
-        self._set(t, x)
+        self._tbuf[0], self._xbuf[:] = t, x
         self._ftrigger()
         self.nfev += 1
         return self._fout.copy()
 
     def jac(self, t: float, x: np.ndarray) -> np.ndarray:
-        self._set(t, x)
+        self._tbuf[0], self._xbuf[:] = t, x
         self._jtrigger()
         self.njev += 1
         return self._jout.copy()

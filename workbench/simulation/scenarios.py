@@ -145,7 +145,7 @@ class Scenario:
         return _replace(self, segments=tuple(kept))
 
     def inputs(self, spacing: float = KNOT_SPACING) -> InputSignals:
-        """The scenario as piecewise-linear input signals with knots at most `spacing` apart."""
+        """The scenario as input signals with knots at most `spacing` apart (a spline through them)."""
         t = knot_grid(self.duration, spacing)
         edges = np.concatenate([[0.0], np.cumsum([s.duration for s in self.segments])])
         cmd = np.zeros_like(t)

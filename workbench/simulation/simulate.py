@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.errors import BadInputError
+from workbench.simulation.compile import evaluate, output_function
 from workbench.simulation.inputs import InputSignals
 from workbench.simulation.integrators import (
     FIXED_SCHEMES,
@@ -111,6 +112,13 @@ def _param_values(model, params) -> np.ndarray:
     return values
 
 
+def default_atol(model, rtol: float) -> float:
+    """Absolute tolerance for `rtol`: rtol / 10 when the model integrates O(1)-scaled states (it declares
+    `state_scales`), rtol / 1000 otherwise. Measured on the EHSA bench sequence: atol = rtol / 1000 made IDAS take
+    2.6x more steps than rtol / 10 for errors far below what rtol allows (states resting near 0 dominate)."""
+    return rtol * (0.1 if getattr(model, "state_scales", None) is not None else 1e-3)
+
+
 def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
     """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
     if not rate > 0:
@@ -138,7 +146,7 @@ def simulate(
     """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
 
     method: "cvodes" (ODE form), "idas" (DAE), "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
-    "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default rtol * 1e-3) apply to the variable-step
+    "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default `default_atol`) apply to the variable-step
     methods. `grid` (s) overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
@@ -154,7 +162,7 @@ def simulate(
     u0 = signals.sample(grid[:1], model.input_names)[:, 0]
     x0, z0 = initial if initial is not None else model.initial_state(params, u0)
     x0, z0 = np.asarray(x0, float).ravel(), np.asarray(z0, float).ravel()
-    atol = rtol * 1e-3 if atol is None else atol
+    atol = default_atol(model, rtol) if atol is None else atol
     wall = time.perf_counter()
     traj = _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton_iterations,
                       compile_c)
@@ -185,7 +193,7 @@ def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory
     """Evaluate the model outputs along a trajectory and wrap everything in a `SimulationResult`."""
     n = traj.time.size
     u = signals.sample(traj.time, model.input_names)
-    y = np.array(model.f_out.map(n)(traj.x, traj.z, u, pvals)).reshape(len(model.output_names), n)
+    y = evaluate(output_function(model).map(n), traj.x, traj.z, u, pvals.reshape(-1, 1))[0]
     outputs = dict(zip(model.output_names, y, strict=True))
     states = dict(zip(model.state_names, _states_si(model, traj.x), strict=True))
     algebraic = dict(zip(model.alg_names, traj.z, strict=True))
