@@ -1,0 +1,128 @@
+"""The main job, `workbench demo`: inspect -> fit -> linearize -> report on the shipped reference campaign.
+
+Each stage is the public function behind the matching command, so the demo shows exactly what an engineer gets
+from `workbench bench inspect`, `workbench fit`, `workbench linearize` and `workbench report` run by hand. Each
+stage writes its result folder under `out/`; the report reads those folders and nothing else.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+REFERENCE = Path(__file__).resolve().parents[1] / "bench_data" / "reference"
+
+#: Runs held out of the fit and used for validation (not fitted on): one per load level plus a leakage run.
+HOLDOUT = ("run_05_s090_l60_q0p00", "run_07_s095_l30_q0p00", "run_13_s100_l30_q2p00")
+
+#: `--quick`: fewer runs (two supplies x three loads, one leakage run) and shorter records.
+QUICK_RUNS = (
+    "run_00_s085_l00_q0p00", "run_01_s085_l30_q0p00", "run_02_s085_l60_q0p00",
+    "run_09_s100_l00_q0p00", "run_10_s100_l30_q0p00", "run_11_s100_l60_q0p00", "run_13_s100_l30_q2p00",
+)
+QUICK_HOLDOUT = ("run_02_s085_l60_q0p00", "run_13_s100_l30_q2p00")
+
+#: The linear analysis: the seed's diagnostic condition (30 % of stall load, rod at null), swept over leakage up
+#: to twice the seed's detection level of 3.03 L/min at 270 bar (section 5.3).
+OPERATING_POINT = "ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC"
+LEAK_SWEEP = "leak=0:6 L/min:7"
+QUICK_LEAK_SWEEP = "leak=0:6 L/min:4"
+
+
+@dataclass(frozen=True)
+class StageTime:
+    name: str
+    seconds: float
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    out: Path
+    report: Path
+    headline: dict[str, Any]
+    stages: list[StageTime] = field(default_factory=list)
+
+
+def reference_runs(quick: bool, reference: Path = REFERENCE) -> list[Path]:
+    """The reference campaign's run files (the quick subset with `quick`)."""
+    runs = sorted(reference.glob("run_*.parquet"))
+    if quick:
+        runs = [r for r in runs if r.stem in QUICK_RUNS]
+    return runs
+
+
+def fit_settings(quick: bool) -> Any:
+    """Fit settings of the demo: the documented defaults; `quick` keeps only the short first window."""
+    from identification.config import FitConfig
+
+    holdout = list(QUICK_HOLDOUT if quick else HOLDOUT)
+    if quick:
+        return FitConfig(holdout=holdout, windows_s=[2.0], max_iter=15)
+    return FitConfig(holdout=holdout)
+
+
+def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] = lambda _: None) -> DemoResult:
+    """Run the four stages into `out` and return the headline figures and the path of the PDF."""
+    from identification.report import fit_and_write
+    from reports import build_report
+    from workbench.cli.bench import inspect_files
+    from workbench.linear.run import linearize_to_folder
+
+    out = Path(out)
+    runs = reference_runs(quick)
+    stages: list[StageTime] = []
+
+    def stage(name: str, fn: Callable[[], Any]) -> Any:
+        on_stage(name)
+        start = time.perf_counter()
+        value = fn()
+        stages.append(StageTime(name, time.perf_counter() - start))
+        return value
+
+    inspected = stage("inspect", lambda: inspect_files(runs, out=out / "inspect"))
+    fit = stage("fit", lambda: fit_and_write(runs, out / "fit", fit_settings(quick), progress=lambda _m: None))
+    calibrated = out / "fit" / "calibrated.toml"
+    lin = stage("linearize", lambda: linearize_to_folder(
+        out / "linearize", at=OPERATING_POINT, sweep=QUICK_LEAK_SWEEP if quick else LEAK_SWEEP,
+        params_file=calibrated,
+    ))
+    report_path = out / "report.pdf"
+    report = stage("report", lambda: build_report(
+        [out / "inspect", out / "fit", out / "linearize"], report_path,
+    ))
+    headline = headline_figures(inspected, fit, lin, report)
+    return DemoResult(out=out, report=report_path, headline=headline, stages=stages)
+
+
+def headline_figures(inspected: list[Any], fit: dict[str, Any], lin: dict[str, Any], report: Any) -> dict:
+    """The closing table: one number per stage an engineer would look at first."""
+    params = fit.get("parameters", [])
+    fits = [v["fit"] for v in fit.get("validation", [])]
+
+    def worst(channel: str) -> float | None:
+        values = [f[channel] for f in fits if f.get(channel) is not None]
+        return min(values) if values else None
+
+    margins = lin.get("margins", {})
+    return {
+        "runs inspected": len(inspected),
+        "runs valid": sum(r.valid for r in inspected),
+        "parameters estimated": len(params),
+        "parameters identifiable": sum(bool(p.get("identifiable")) for p in params),
+        "worst held-out fit, rod position (%)": worst("rod_position"),
+        "worst held-out fit, delta p (%)": worst("delta_p"),
+        "pressure gain Kp (bar/mm)": _scaled(lin.get("Kp"), 1e-5 * 1e-3),
+        "hydraulic natural frequency (Hz)": _scaled(lin.get("omega_h"), 1 / (2 * 3.141592653589793)),
+        "phase margin (deg)": margins.get("phase_deg"),
+        "gain margin (dB)": margins.get("gain_db"),
+        "requirements passed / failed / open": f"{report.passed} / {report.failed} / {report.open}",
+        "verdict": report.verdict,
+        "report pages": report.pages,
+    }
+
+
+def _scaled(value: Any, factor: float) -> Any:
+    return value * factor if isinstance(value, (int, float)) else value
