@@ -5,8 +5,10 @@
 
 `fit` runs the stages of `identification.stages` (servo-valve, actuator, closed loop), then the covariance and
 identifiability analysis on the final closed-loop fit. A parameter that the runs cannot determine (its standard
-deviation after the fit exceeds `fix_threshold` production tolerances) is fixed at nominal, the others refitted,
-and it is reported non-identifiable with its tolerance interval, so no spurious value is reported for it.
+deviation exceeds `sigma_ratio` production tolerances, or its 95 % interval is wider than `rel_ci` of its value,
+or it lies in a direction the runs do not see at all) is reported non-identifiable: no value is reported for it
+(the calibrated table keeps the fitted value, which only matters in combination with the others). The intervals
+of the identifiable ones are marginal over the others, non-identifiable ones included, so they stay honest.
 """
 
 from __future__ import annotations
@@ -18,13 +20,14 @@ from typing import Any
 
 import numpy as np
 
+from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
-from identification.data import RunData, check_same_unit
+from identification.data import RunData, check_same_unit, require_channels
 from identification.params import table_arrays, with_array
 from identification.problem import ParameterSpace, parameter_space
-from identification.simulator import IntegratorOptions, Simulator, StageDAE, consistent_alg
+from identification.simulator import IntegratorOptions, Simulator, StageDAE, consistent_alg, reduce_dae
 from identification.stages import Stage, StageContext, StageReport, default_stages, fit_stage, state_channels
-from identification.uncertainty import Z95, Uncertainty, analyse
+from identification.uncertainty import Uncertainty, analyse
 from identification.validation import ChannelFit, RunSimulation, validate
 
 
@@ -39,14 +42,15 @@ class ParameterEstimate:
     identifiable: bool
     nominal: float
     sigma: float
-    fixed: bool  # fixed at nominal because the runs could not determine it
+    tolerance_low: float  # the box the estimate is bounded to (nominal -/+ `box` tolerances, within bounds)
+    tolerance_high: float
 
 
 @dataclass(frozen=True)
 class CalibrationResult:
     unit: str | None
     parameters: tuple[ParameterEstimate, ...]
-    correlation: tuple[tuple[float, ...], ...]  # over the estimated (not fixed) parameters, in their order
+    correlation: tuple[tuple[float, ...], ...]  # of the estimated parameters, in `correlation_names` order
     correlation_names: tuple[str, ...]
     rank: int
     condition: float
@@ -70,7 +74,8 @@ def _model_and_table(model, table):
     if model is None:
         from workbench.model import ModelConfig, build_model
 
-        model = build_model(ModelConfig())
+        # the bench configuration: EHSA A alone on the bench's equivalent mass, external load force
+        model = build_model(ModelConfig(standby=False, load="bench"))
     if table is None:
         table = getattr(model, "parameters", None)
         if table is None:
@@ -97,41 +102,50 @@ class Calibrator:
         map_prior: bool = False,
         model: Any = None,
         table: Any = None,
-        offsets: bool = True,
-        rate: float | None = 200.0,
-        start: float = 0.0,
+        nuisance: str = "shared",
+        rate: float | None = 100.0,
+        start: float | str = "auto",
         duration: float | None = None,
-        windows: Sequence[float | None] = (1.0, None),
+        windows: Sequence[float | None] = (2.0, 5.0),
         stages: Sequence[str] | None = None,
         threads: int = 1,
         rtol: float = 1e-7,
         box: float = 4.0,
-        fix_threshold: float = 1.0,
         sigma_ratio: float = 0.5,
         rel_ci: float = 0.02,
         max_iter: int = 40,
+        substeps: int = 4,
+        compile: bool = True,
+        accurate_steps: int = 2,
         log: Callable[[str], None] | None = None,
     ):
         self.params, self.holdout, self.map_prior = params, tuple(holdout), map_prior
-        self.model, self.table, self.offsets = model, table, offsets
+        self.model, self.table, self.nuisance = model, table, nuisance
+        self.substeps, self.compile, self.accurate_steps = substeps, compile, accurate_steps
         self.rate, self.start, self.duration, self.windows = rate, start, duration, tuple(windows)
         self.stages, self.threads, self.rtol, self.box = stages, threads, rtol, box
-        self.fix_threshold, self.sigma_ratio, self.rel_ci = fix_threshold, sigma_ratio, rel_ci
+        self.sigma_ratio, self.rel_ci = sigma_ratio, rel_ci
         self.max_iter, self.log = max_iter, log
 
     # --- helpers ---------------------------------------------------------------------------------------
     def _initial_state(self, model, table) -> Callable[[np.ndarray, RunData, StageDAE], np.ndarray]:
         reads = state_channels(model)
 
+        cache: dict[tuple, np.ndarray] = {}
+
         def x0(p: np.ndarray, run: RunData, dae: StageDAE) -> np.ndarray:
-            u0 = np.array([float(run.channels[n][0]) if run.has(n) else 0.0 for n in model.input_names])
-            full = np.asarray(model.initial_state(with_array(table, p), u0), dtype=float).ravel()
-            out = full[list(dae.state_index)]
-            for k, s in enumerate(dae.state_names):
-                ch = reads.get(s)
-                if ch is not None and ch in dae.output_names and run.has(ch):
-                    out[k] = float(run.channels[ch][0])  # a measured state starts where it was measured
-            return out
+            key = (p.tobytes(), run.name, float(run.time[-1]), dae.state_index)
+            if key not in cache:
+                u0 = model_inputs(model, run, 0)
+                state = model.initial_state(with_array(table, p), u0)
+                full = np.asarray(state[0] if isinstance(state, tuple) else state, dtype=float).ravel()
+                out = full[list(dae.state_index)]
+                for k, s in enumerate(dae.state_names):
+                    ch, gain = reads.get(s, (None, 1.0))
+                    if ch is not None and ch in dae.output_names and run.has(ch):
+                        out[k] = float(run.channels[ch][0]) / gain  # a measured state starts where measured
+                cache[key] = out
+            return cache[key]
 
         return x0
 
@@ -146,39 +160,42 @@ class Calibrator:
 
         return f
 
+    def _start(self, run: RunData) -> float:
+        """Start of the fit window: "auto" = the hold at mechanical zero before the test sequence (the
+        procedure's `phase_at_zero` in the run metadata, a steady state to start the simulation from), else 0."""
+        if self.start == "auto":
+            return float(run.extra("phase_at_zero", 0.0) or 0.0)
+        return float(self.start)
+
     def _say(self, msg: str) -> None:
         self._log_lines.append(msg)
         if self.log:
             self.log(msg)
 
-    # --- fit -------------------------------------------------------------------------------------------
-    def fit(self, runs: Sequence[Any]) -> Calibrator:
+    # --- checks ----------------------------------------------------------------------------------------
+    def check(self, runs: Sequence[Any]) -> None:
+        """Every input error (no runs, mixed units, unknown parameter or held-out run, missing channel), raised
+        as `BadInputError` before anything is computed."""
         model, table = _model_and_table(self.model, self.table)
-        self._log_lines: list[str] = []
-        data = [r if isinstance(r, RunData) else RunData.from_bench_run(r) for r in runs]
-        if not data:
-            raise BadInputError("runs", "no runs given")
+        data = self._data(runs)
         names = [r.name for r in data]
         unknown = [h for h in self.holdout if h not in names]
         if unknown:
             raise BadInputError("--holdout", f"no run named {unknown[0]!r} among {', '.join(names)}")
-        unit = check_same_unit(data)
-        if self.duration is not None:
-            data = [r.window(0.0, self.start + self.duration) for r in data]
-        fit_runs = [r for r in data if r.name not in self.holdout]
-        held = [r for r in data if r.name in self.holdout]
-        if not fit_runs:
-            raise BadInputError("--holdout", "every run is held out; nothing left to fit")
-        pnames = tuple(self.params) if self.params else default_parameters(model)
-        space = parameter_space(table, pnames, self.box)
-        arr = table_arrays(table)
-        base = arr.values.copy()
-        opts = IntegratorOptions(rtol=self.rtol, atol=self.rtol * 0.1)
-        ctx = StageContext(
-            model=model, base_params=base, initial_state=self._initial_state(model, table), rate=self.rate,
-            start=self.start, threads=self.threads, offsets=self.offsets, map_prior=self.map_prior,
-            options=opts, x_scale=self._x_scale(model), max_iter=self.max_iter, log=self._say,
-        )
+        check_same_unit(data)
+        parameter_space(table, tuple(self.params) if self.params else default_parameters(model), self.box)
+        for stage in self._stages(model):
+            dae = reduce_dae(model, stage.forced, stage.outputs)
+            require_channels(data, [n for n in dae.input_names if n in CHANNELS] + list(dae.output_names),
+                             stage.name)
+
+    def _data(self, runs: Sequence[Any]) -> list[RunData]:
+        data = [r if isinstance(r, RunData) else RunData.from_bench_run(r) for r in runs]
+        if not data:
+            raise BadInputError("runs", "no runs given")
+        return data
+
+    def _stages(self, model) -> list[Stage]:
         stages = default_stages(model, self.windows)
         if self.stages is not None:
             known = {s.name for s in stages}
@@ -186,6 +203,38 @@ class Calibrator:
             if bad:
                 raise BadInputError("stages", f"unknown stage {bad[0]!r} (known: {', '.join(sorted(known))})")
             stages = [s for s in stages if s.name in self.stages or s.name == "closed-loop"]
+        return stages
+
+    # --- fit -------------------------------------------------------------------------------------------
+    def fit(self, runs: Sequence[Any]) -> Calibrator:
+        model, table = _model_and_table(self.model, self.table)
+        self._log_lines: list[str] = []
+        self.check(runs)
+        data = self._data(runs)
+        unit = check_same_unit(data)
+        if self.duration is not None:
+            data = [r.window(0.0, self._start(r) + self.duration) for r in data]
+        leak = [r for r in data if float(r.metadata.get("leakage_setting") or 0.0) > 0.0]
+        self.excluded_ = {r.name: "injected leakage (restrictor opening unknown): analysed by the leakage step"
+                          for r in leak}
+        fit_runs = [r for r in data if r.name not in self.holdout and r.name not in self.excluded_]
+        held = [r for r in data if r.name in self.holdout]
+        self.leakage_runs_ = leak
+        if not fit_runs:
+            raise BadInputError("--holdout", "every run is held out or excluded; nothing left to fit")
+        pnames = tuple(self.params) if self.params else default_parameters(model)
+        space = parameter_space(table, pnames, self.box)
+        arr = table_arrays(table)
+        base = arr.values.copy()
+        opts = IntegratorOptions(rtol=self.rtol, atol=self.rtol * 0.1)
+        ctx = StageContext(
+            model=model, base_params=base, initial_state=self._initial_state(model, table), rate=self.rate,
+            start=self._start, threads=self.threads, nuisance=self.nuisance, map_prior=self.map_prior,
+            options=opts, x_scale=self._x_scale(model), max_iter=self.max_iter, substeps=self.substeps,
+            compile=self.compile, accurate_steps=self.accurate_steps, log=self._say,
+        )
+        self.context_ = ctx
+        stages = self._stages(model)
         delta = np.zeros(len(space.names))
         reports: list[StageReport] = []
         for stage in stages[:-1]:
@@ -193,80 +242,105 @@ class Calibrator:
             if rep:
                 reports.append(rep)
         final = stages[-1]
-        fixed: list[str] = []
-        while True:
-            active = space.subset([n for n in space.names if n not in fixed])
-            pos = [space.names.index(n) for n in active.names]
-            d_act, result, problem, rep = fit_stage(final, fit_runs, active, delta[pos], ctx)
-            delta[pos] = d_act
-            unc = analyse(result.jacobian, result.residuals, problem.segments, problem.space,
-                          result.x, n_prior_rows=problem.n_params if self.map_prior else 0,
-                          sigma_ratio=self.sigma_ratio, rel_ci=self.rel_ci)
-            worst = int(np.argmax(unc.std_tolerances))
-            if unc.std_tolerances[worst] <= self.fix_threshold or len(active.names) == 1:
-                break
-            name = active.names[worst]
-            self._say(f"{name}: std {unc.std_tolerances[worst]:.2f} tolerances after the fit; "
-                      "not identifiable from these runs, fixed at nominal and the rest refitted")
-            fixed.append(name)
-            delta[space.names.index(name)] = 0.0
+        delta, result, problem, rep = fit_stage(final, fit_runs, space, delta, ctx)
         reports.append(rep)
-        self._store(model, table, space, delta, fixed, unc, active, problem, result)
+        unc = analyse(result.jacobian, result.residuals, problem.segments, problem.space, result.x,
+                      n_prior_rows=problem.n_params if self.map_prior else 0,
+                      sigma_ratio=self.sigma_ratio, rel_ci=self.rel_ci)
+        for n, ok, sd in zip(space.names, unc.identifiable, unc.std_tolerances, strict=True):
+            if not ok:
+                self._say(f"{n}: not identifiable from these runs (std {sd:.3g} production tolerances)")
+        self._store(space, unc, problem, result)
         theta = base.copy()
         theta[list(space.index)] = space.to_si(delta)
         self.calibrated_table_ = with_array(table, theta)
         outputs = final.outputs
         fits, sims = ([], [])
         if held:
-            fits, sims = validate(model, [r.window(self.start, None) for r in held], theta, outputs,
-                                  ctx.initial_state, opts, ctx.x_scale)
+            fits, sims = validate(model, held, theta, outputs, ctx, self.sensor_)
         self.validation_, self.simulations_ = fits, sims
         corr = tuple(tuple(float(v) for v in row) for row in unc.correlation)
         self.result_ = CalibrationResult(
-            unit=unit, parameters=tuple(self.parameters_), correlation=corr, correlation_names=active.names,
+            unit=unit, parameters=tuple(self.parameters_), correlation=corr, correlation_names=space.names,
             rank=unc.rank, condition=unc.condition, hac_lag=unc.hac_lag,
             fit_runs=tuple(r.name for r in fit_runs), holdout_runs=tuple(r.name for r in held),
             stages=tuple(reports), validation=tuple(fits), settings=self._settings(pnames),
         )
         self.log_ = list(self._log_lines)
+        self.model_, self.theta_ = model, theta
         return self
 
-    def _store(self, model, table, space: ParameterSpace, delta, fixed, unc: Uncertainty, active, problem,
-               result) -> None:
-        arr = table_arrays(table)
+    def leakage(self, runs: Sequence[Any]) -> list:
+        """Leak-path coefficient and 270 bar flow of each injected-leakage run, with the calibrated unit."""
+        from identification.leakage import estimate_leakage
+
+        data = [r for r in self._data(runs) if float(r.metadata.get("leakage_setting") or 0.0) > 0.0]
+        if not data:
+            return []
+        rho, internal = _leak_references(self.model_, self.calibrated_table_, data[0])
+        return estimate_leakage(data, self.context_, self.theta_, rho, internal)
+
+    def _store(self, space: ParameterSpace, unc: Uncertainty, problem, result) -> None:
         est: list[ParameterEstimate] = []
         for i, n in enumerate(space.names):
-            nom, sig = float(space.nominal[i]), float(space.sigma[i])
-            if n in fixed:
-                est.append(ParameterEstimate(n, space.units[i], nom, None, nom - Z95 * sig, nom + Z95 * sig,
-                                             False, nom, sig, True))
-                continue
-            k = active.names.index(n)
             est.append(ParameterEstimate(
-                n, space.units[i], float(unc.estimate[k]), float(unc.std[k]), float(unc.ci95_low[k]),
-                float(unc.ci95_high[k]), bool(unc.identifiable[k]), nom, sig, False,
+                n, space.units[i], float(unc.estimate[i]), float(unc.std[i]), float(unc.ci95_low[i]),
+                float(unc.ci95_high[i]), bool(unc.identifiable[i]), float(space.nominal[i]),
+                float(space.sigma[i]), float(space.nominal[i] + space.lower[i] * space.sigma[i]),
+                float(space.nominal[i] + space.upper[i] * space.sigma[i]),
             ))
-        del arr
         self.parameters_ = est
         self.estimates_ = {e.name: e.estimate for e in est}
         self.confidence_intervals_ = {e.name: (e.ci95_low, e.ci95_high) for e in est}
         self.identifiable_ = {e.name: e.identifiable for e in est}
         self.covariance_ = unc.covariance
-        self.covariance_names_ = active.names
         self.uncertainty_ = unc
-        self.offsets_ = {
-            exp.run.name: dict(zip(problem.dae.output_names, row.tolist(), strict=True))
-            for exp, row in zip(problem.experiments, problem.offset_values(result.x), strict=True)
+        gains, offsets = problem.sensor_model(result.x)
+        names = problem.dae.output_names
+        self.sensor_ = {
+            exp.run.name: {c: {"gain": float(g), "offset": float(o)} for c, g, o in zip(names, gr, orow,
+                                                                                        strict=True)}
+            for exp, gr, orow in zip(problem.experiments, gains, offsets, strict=True)
         }
         self.solver_result_ = result
 
     def _settings(self, pnames) -> dict[str, Any]:
         return {
-            "params": list(pnames), "map_prior": self.map_prior, "offsets": self.offsets, "rate_hz": self.rate,
+            "params": list(pnames), "map_prior": self.map_prior, "nuisance": self.nuisance, "rate_hz": self.rate,
             "start_s": self.start, "duration_s": self.duration, "windows_s": list(self.windows),
-            "rtol": self.rtol, "box_tolerances": self.box, "fix_threshold": self.fix_threshold,
+            "rtol": self.rtol, "box_tolerances": self.box,
             "sigma_ratio": self.sigma_ratio, "rel_ci": self.rel_ci, "threads": self.threads,
+            "substeps": self.substeps, "accurate_steps": self.accurate_steps,
         }
+
+
+def _leak_references(model, table, run: RunData) -> tuple[float, float]:
+    """Oil density (kg/m^3) at the run's mean temperature and the unit's own seal leakage at 270 bar (m^3/s)."""
+    from identification.leakage import REFERENCE_DELTA_P
+
+    temp = float(np.mean(run.channels["oil_temperature"])) if run.has("oil_temperature") else None
+    names = list(model.output_names)
+    try:
+        from workbench.model import leakage as leak_model  # the model's own Eq. 5 solution
+
+        P = dict(zip(table.names, table.values, strict=True))
+        T = temp if temp is not None else P.get("oil_temperature_ref", 313.15)
+        u = model.inputs(oil_temperature=T)
+        x0, z0 = model.initial_state(table, u)
+        rho = float(model.outputs(x0, z0, u, table)["oil_density"]) if "oil_density" in names else 845.0
+        internal = float(leak_model.leak_flow(P["h_leak"], REFERENCE_DELTA_P, table, temperature=T))
+    except (AttributeError, KeyError, TypeError):
+        rho, internal = 845.0, float("nan")
+    return rho, internal
+
+
+def model_inputs(model, run: RunData, k: int | slice) -> np.ndarray:
+    """The model's input vector(s) at sample(s) `k` of `run`: the run's channels where it has them, the model's
+    defaults (`model.inputs()`: solenoid energised, restrictor closed, ...) for the others."""
+    defaults = np.asarray(model.inputs(), dtype=float) if hasattr(model, "inputs") else np.zeros(
+        len(model.input_names))
+    return np.array([float(run.channels[n][k]) if run.has(n) else d
+                     for n, d in zip(model.input_names, defaults, strict=True)])
 
 
 __all__ = ["Calibrator", "CalibrationResult", "ParameterEstimate", "RunSimulation", "Simulator",

@@ -15,7 +15,7 @@ import numpy as np
 from bench_data.errors import BadInputError
 
 #: metadata keys that may carry the identity of the unit under test, in order of preference
-UNIT_KEYS = ("unit", "unit_id", "unit_serial", "serial", "serial_number", "unit_seed")
+UNIT_KEYS = ("serial_number", "unit", "unit_id", "unit_serial", "serial", "unit_seed")
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,11 @@ class RunData:
     time: np.ndarray
     channels: Mapping[str, np.ndarray]
     metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def extra(self, key: str, default: Any = None) -> Any:
+        """A metadata value, looked up in the metadata's `extra` table first."""
+        extra = self.metadata.get("extra") or {}
+        return extra.get(key, self.metadata.get(key, default))
 
     @property
     def dt(self) -> float:
@@ -52,8 +57,9 @@ class RunData:
             data = {str(c): np.asarray(channels[c], dtype=float) for c in channels.columns}
         else:
             data = {str(k): np.asarray(v, dtype=float) for k, v in dict(channels).items()}
-        metadata = dict(getattr(run, "metadata", {}) or {})
-        label = name or str(metadata.get("name") or metadata.get("run") or metadata.get("run_id") or "run")
+        meta = getattr(run, "metadata", {}) or {}
+        metadata = dict(meta.to_dict() if hasattr(meta, "to_dict") else meta)
+        label = name or str(metadata.get("test_id") or metadata.get("name") or metadata.get("run") or "run")
         if "time" not in data:
             raise BadInputError(label, "has no 'time' channel")
         t = data.pop("time")
@@ -105,3 +111,19 @@ def require_channels(runs: Iterable[RunData], channels: Iterable[str], stage: st
         for ch in channels:
             if not run.has(ch):
                 raise BadInputError(run.name, f"has no channel {ch!r}, which the {stage} stage needs")
+
+
+def read_runs(paths: Iterable[str]) -> list[RunData]:
+    """Bench run files (any format `bench_data.io.read_run` reads) as `RunData`, named by their test id (or the
+    file stem when that is empty or repeated)."""
+    from pathlib import Path
+
+    from bench_data.io import read_run
+
+    runs: list[RunData] = []
+    for path in paths:
+        run = RunData.from_bench_run(read_run(path))
+        if run.name in ("", "run") or any(r.name == run.name for r in runs):
+            run = RunData(Path(path).stem, run.time, run.channels, run.metadata)
+        runs.append(run)
+    return runs

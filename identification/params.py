@@ -40,6 +40,20 @@ def _as_array(v, names: tuple[str, ...], fill: float) -> np.ndarray:
 
 def table_arrays(table) -> TableArrays:
     """Names, current values, nominal values, sigmas, bounds and units of a parameter table (SI)."""
+    records = getattr(table, "parameters", None)
+    if records and hasattr(records[0], "sigma"):
+        # workbench.model.ParameterSet: a tuple of Parameter records; its nominal is the table's own nominal
+        nominal = table.nominal() if hasattr(type(table), "nominal") else table
+        nom = {par.name: par.value for par in nominal.parameters}
+        return TableArrays(
+            names=tuple(par.name for par in records),
+            values=np.array([par.value for par in records], dtype=float),
+            nominal=np.array([nom.get(par.name, par.value) for par in records], dtype=float),
+            sigma=np.array([par.sigma for par in records], dtype=float),
+            lower=np.array([par.lower for par in records], dtype=float),
+            upper=np.array([par.upper for par in records], dtype=float),
+            units=tuple(par.unit for par in records),
+        )
     names = tuple(_first(table, "names", "param_names"))
     values = _as_array(_first(table, "values"), names, np.nan)
     nominal = _as_array(_first(table, "nominal_values", "nominal_array", default=values), names, np.nan)
@@ -60,6 +74,8 @@ def with_values(table, values: dict[str, float]):
 
 def with_array(table, values: np.ndarray):
     """A copy of `table` whose values are the full SI vector `values` (in the table's name order)."""
+    if hasattr(table, "with_values"):
+        return table.with_values(values)
     arr = table_arrays(table)
     changed = {n: float(v) for n, v, old in zip(arr.names, values, arr.values, strict=True) if v != old}
     return table.replace(**changed) if changed else table

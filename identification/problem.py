@@ -74,13 +74,41 @@ def parameter_space(table, names: Sequence[str], box: float = 4.0) -> ParameterS
 
 @dataclass
 class Experiment:
-    """One run prepared for a stage: inputs and measured outputs on the stage's grid, and its initial state."""
+    """One run prepared for a stage: inputs at the run's rate, measured outputs as block means of `average`
+    samples, its initial state, and the anti-alias filter the bench applied to the measured outputs."""
 
     run: RunData
     U: np.ndarray  # (n, nu) at the run's rate
     Y: np.ndarray  # (n // average, ny): block means of the measured outputs
     x0: Callable[[np.ndarray], np.ndarray]  # full parameter vector -> initial state of the stage DAE
     average: int = 1
+    sos: np.ndarray | None = None  # second-order sections of the acquisition's anti-alias filter, or None
+
+
+def acquisition_filter(run: RunData) -> np.ndarray | None:
+    """The bench's anti-alias low-pass as second-order sections at the run's rate (from the run metadata:
+    `anti_alias_order`, `anti_alias_cutoff` in Hz), or None when the metadata does not state one."""
+    from scipy import signal
+
+    order, cutoff = run.extra("anti_alias_order"), run.extra("anti_alias_cutoff")
+    if not order or not cutoff or not 0 < float(cutoff) < 0.5 / run.dt:
+        return None
+    return signal.butter(int(order), float(cutoff), btype="low", output="sos", fs=1.0 / run.dt)
+
+
+def filter_and_average(sos: np.ndarray | None, average: int, values: np.ndarray) -> np.ndarray:
+    """What the acquisition does to a simulated signal: the anti-alias filter run causally from steady state
+    (linear, so applied alike to outputs and to their parameter sensitivities), then block means."""
+    from scipy import signal
+
+    from identification.data import block_mean
+
+    v = np.asarray(values, dtype=float)
+    if sos is not None:
+        zi = signal.sosfilt_zi(sos)
+        zi = zi[:, :, None] * v[0][None, None, :] if v.ndim == 2 else zi * v[0]
+        v, _ = signal.sosfilt(sos, v, axis=0, zi=zi)
+    return block_mean(v, average) if average > 1 else v
 
 
 @dataclass(frozen=True)
@@ -93,8 +121,23 @@ class Segment:
     stop: int
 
 
+#: sensor nuisance models: "shared" = one offset per channel for all runs, and a gain for the channels in
+#: `gain_channels` (the bench's sensor calibration errors are fixed for a campaign); "per-run" = one offset per
+#: channel and run; "none"
+NUISANCE_MODES = ("shared", "per-run", "none")
+
+#: channels whose sensor gain is estimated by default: the rod LVDT, whose gain error shows directly against the
+#: digital position command. A gain on the spool LVDT would be indistinguishable from the valve's flow gain
+#: (the flow sees the true spool travel, the LVDT a scaled one), so it is left out.
+GAIN_CHANNELS = ("rod_position",)
+
+
 class MultiExperimentProblem:
-    """Residuals and Jacobian of all experiments over w = [delta, offsets]."""
+    """Residuals and Jacobian of all experiments over w = [delta, sensor nuisances].
+
+    The measured output model is `y = (1 + gain_c) * F(y_model) + offset_c` with F the acquisition (anti-alias
+    filter, block mean); gains are dimensionless, offsets are stored in units of the channel's residual scale.
+    """
 
     def __init__(
         self,
@@ -103,27 +146,33 @@ class MultiExperimentProblem:
         space: ParameterSpace,
         base_params: np.ndarray,
         method: str = "idas",
-        offsets: bool = True,
+        nuisance: str = "shared",
         map_prior: bool = False,
         scales: np.ndarray | None = None,
         threads: int = 1,
         options: IntegratorOptions | None = None,
         x_scale: np.ndarray | None = None,
         substeps: int = 4,
+        compile: bool = False,
+        gain_channels: Sequence[str] = GAIN_CHANNELS,
     ):
+        if nuisance not in NUISANCE_MODES:
+            raise BadInputError("nuisance", f"must be one of {', '.join(NUISANCE_MODES)}, got {nuisance!r}")
         self.dae, self.experiments, self.space = dae, list(experiments), space
         self.base = np.asarray(base_params, dtype=float).copy()
-        self.method, self.offsets, self.map_prior = method, offsets, map_prior
+        self.method, self.nuisance, self.map_prior = method, nuisance, map_prior
         self.threads = max(1, int(threads))
         ny = len(dae.output_names)
         self.ny = ny
+        self.gain_channels = tuple(c for c in dae.output_names if c in gain_channels)
+        self._gain_idx = [dae.output_names.index(c) for c in self.gain_channels]
         self.scales = np.ones(ny) if scales is None else np.asarray(scales, dtype=float)
-        self._sims: dict[tuple[int, int], Simulator] = {}
+        self._sims: dict[int, Simulator] = {}
         dt = {round(e.run.dt, 12) for e in self.experiments}
         if len(dt) != 1:
             raise BadInputError(self.experiments[0].run.name, "runs of one fit must share one sample rate")
         self.dt = dt.pop()
-        self._opts, self._x_scale, self._substeps = options, x_scale, substeps
+        self._opts, self._x_scale, self._substeps, self._compile = options, x_scale, substeps, compile
         self.segments: list[Segment] = []
         row = 0
         for r, e in enumerate(self.experiments):
@@ -139,77 +188,121 @@ class MultiExperimentProblem:
         return len(self.space.names)
 
     @property
-    def n_offsets(self) -> int:
-        return len(self.experiments) * self.ny if self.offsets else 0
+    def n_nuisance(self) -> int:
+        if self.nuisance == "shared":
+            return len(self._gain_idx) + self.ny
+        if self.nuisance == "per-run":
+            return len(self.experiments) * self.ny
+        return 0
 
     @property
     def size(self) -> int:
-        return self.n_params + self.n_offsets
+        return self.n_params + self.n_nuisance
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        inf = np.full(self.n_offsets, np.inf)
+        inf = np.full(self.n_nuisance, np.inf)
         return np.concatenate([self.space.lower, -inf]), np.concatenate([self.space.upper, inf])
 
     def initial_guess(self, delta: np.ndarray | None = None) -> np.ndarray:
         d = np.zeros(self.n_params) if delta is None else np.asarray(delta, dtype=float)
-        return np.concatenate([d, np.zeros(self.n_offsets)])
+        return np.concatenate([d, np.zeros(self.n_nuisance)])
 
     def full_params(self, delta: np.ndarray) -> np.ndarray:
         p = self.base.copy()
         p[list(self.space.index)] = self.space.to_si(delta)
         return p
 
-    def offset_values(self, w: np.ndarray) -> np.ndarray:
-        """Offsets (n_runs, ny) in SI units of each channel."""
-        if not self.offsets:
-            return np.zeros((len(self.experiments), self.ny))
-        return w[self.n_params:].reshape(len(self.experiments), self.ny) * self.scales
+    def sensor_model(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(gains (n_runs, ny), offsets in SI (n_runs, ny)) of the measured-output model at `w`."""
+        nr = len(self.experiments)
+        v = np.asarray(w[self.n_params:], dtype=float)
+        if self.nuisance == "shared":
+            ng = len(self._gain_idx)
+            gains = np.zeros(self.ny)
+            gains[self._gain_idx] = v[:ng]
+            return np.tile(gains, (nr, 1)), np.tile(v[ng:] * self.scales, (nr, 1))
+        if self.nuisance == "per-run":
+            return np.zeros((nr, self.ny)), v.reshape(nr, self.ny) * self.scales
+        return np.zeros((nr, self.ny)), np.zeros((nr, self.ny))
+
+    def nuisance_from(self, gains: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """The nuisance part of w for given gains and SI offsets (inverse of `sensor_model`, e.g. after the
+        residual scales changed)."""
+        if self.nuisance == "shared":
+            return np.concatenate([gains[0][self._gain_idx], offsets[0] / self.scales])
+        if self.nuisance == "per-run":
+            return (offsets / self.scales).ravel()
+        return np.zeros(0)
 
     # --- evaluation ------------------------------------------------------------------------------------
-    def simulator(self, n: int, average: int = 1) -> Simulator:
-        if (n, average) not in self._sims:
-            self._sims[n, average] = Simulator(
+    def simulator(self, n: int) -> Simulator:
+        if n not in self._sims:
+            self._sims[n] = Simulator(
                 self.dae, n, self.dt, self.space.index, method=self.method, options=self._opts,
-                x_scale=self._x_scale, substeps=self._substeps, sens_scale=self.space.sigma, average=average,
+                x_scale=self._x_scale, substeps=self._substeps, sens_scale=self.space.sigma,
+                compile=self._compile and self.method == "fixed",
             )
-        return self._sims[n, average]
+        return self._sims[n]
 
-    def _one(self, e: Experiment, p: np.ndarray, jac: bool):
-        sim = self.simulator(len(e.U), e.average)
+    def _start(self, e: Experiment, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x0 = e.x0(p)
-        z0 = consistent_alg(self.dae, x0, e.U[0], p, np.zeros(self.dae.nz))
+        return x0, consistent_alg(self.dae, x0, e.U[0], p, np.zeros(self.dae.nz))
+
+    def _one(self, e: Experiment, p: np.ndarray, start: tuple[np.ndarray, np.ndarray], jac: bool):
+        sim = self.simulator(len(e.U))
+        x0, z0 = start
         if jac:
-            return sim.jacobian(x0, z0, p, e.U)
-        return sim.simulate(x0, z0, p, e.U), None
+            Y, J = sim.jacobian(x0, z0, p, e.U)
+            n, k = len(e.U), J.shape[1]
+            # rows of J are channel-major: (ny, n, k) -> filter along time per channel
+            J3 = J.reshape(self.ny, n, k).transpose(1, 0, 2).reshape(n, self.ny * k)
+            Jf = filter_and_average(e.sos, e.average, J3)
+            m = Jf.shape[0]
+            Jf = Jf.reshape(m, self.ny, k).transpose(1, 0, 2).reshape(self.ny * m, k)
+            return filter_and_average(e.sos, e.average, Y), Jf
+        return filter_and_average(e.sos, e.average, sim.simulate(x0, z0, p, e.U)), None
 
     def simulate_all(self, w: np.ndarray, jac: bool = False) -> list[tuple[np.ndarray, np.ndarray | None]]:
         p = self.full_params(w[: self.n_params])
+        # initial states first, in this thread: the model's steady-state solver is one shared CasADi Function
+        starts = [self._start(e, p) for e in self.experiments]
+        for e in self.experiments:
+            self.simulator(len(e.U))  # build each simulator once, before the threads share it
         if self.threads == 1 or len(self.experiments) == 1:
-            return [self._one(e, p, jac) for e in self.experiments]
+            return [self._one(e, p, s, jac) for e, s in zip(self.experiments, starts, strict=True)]
         # CasADi releases the GIL while integrating: threads give ~2x on 2 cores (DESIGN.md)
         with ThreadPoolExecutor(self.threads) as pool:
-            return list(pool.map(lambda e: self._one(e, p, jac), self.experiments))
+            return list(pool.map(lambda es: self._one(es[0], p, es[1], jac), zip(self.experiments, starts,
+                                                                                 strict=True)))
 
     def residuals(self, w: np.ndarray, jac: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
         sims = self.simulate_all(w, jac)
-        off = self.offset_values(w)
+        gains, offsets = self.sensor_model(w)
         r = np.empty(self.n_data)
         J = np.zeros((self.n_data, self.size)) if jac else None
+        np_ = self.n_params
         for seg in self.segments:
             e = self.experiments[seg.run]
             Ysim, Jsim = sims[seg.run]
             n = len(e.Y)
-            s = self.scales[seg.channel]
-            r[seg.start:seg.stop] = (e.Y[:, seg.channel] - Ysim[:, seg.channel] - off[seg.run, seg.channel]) / s
+            s, c, rr = self.scales[seg.channel], seg.channel, seg.run
+            yhat = Ysim[:, c]
+            r[seg.start:seg.stop] = (e.Y[:, c] - (1.0 + gains[rr, c]) * yhat - offsets[rr, c]) / s
             if jac:
-                J[seg.start:seg.stop, : self.n_params] = -Jsim[seg.channel * n:(seg.channel + 1) * n] / s
-                if self.offsets:
-                    J[seg.start:seg.stop, self.n_params + seg.run * self.ny + seg.channel] = -1.0
+                rows = slice(seg.start, seg.stop)
+                J[rows, :np_] = -(1.0 + gains[rr, c]) * Jsim[c * n:(c + 1) * n] / s
+                if self.nuisance == "shared":
+                    ng = len(self._gain_idx)
+                    if c in self._gain_idx:
+                        J[rows, np_ + self._gain_idx.index(c)] = -yhat / s
+                    J[rows, np_ + ng + c] = -1.0
+                elif self.nuisance == "per-run":
+                    J[rows, np_ + rr * self.ny + c] = -1.0
         if self.map_prior:
-            r = np.concatenate([r, w[: self.n_params]])
+            r = np.concatenate([r, w[:np_]])
             if jac:
-                prior = np.zeros((self.n_params, self.size))
-                prior[:, : self.n_params] = np.eye(self.n_params)
+                prior = np.zeros((np_, self.size))
+                prior[:, :np_] = np.eye(np_)
                 J = np.vstack([J, prior])
         return r, J
 

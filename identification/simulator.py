@@ -18,8 +18,14 @@ state the chosen outputs do not depend on pruned away.
 
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -61,19 +67,19 @@ def _split(v: ca.SX) -> list[ca.SX]:
     return [v[i] for i in range(v.shape[0])]
 
 
-def reduce_dae(model, forced: Mapping[str, str], outputs: Sequence[str]) -> StageDAE:
+def reduce_dae(model, forced: Mapping[str, tuple[str, float]], outputs: Sequence[str]) -> StageDAE:
     """The sub-model driven by measured channels.
 
-    `forced` maps a state name of `model` to the channel that replaces it (the state becomes an input and its
-    equation is dropped); `outputs` are output names of `model`. States and algebraic variables the outputs do not
-    depend on (directly or through the remaining equations) are removed.
+    `forced` maps a state name of `model` to (channel, gain): the state is replaced by channel / gain (it becomes
+    an input and its equation is dropped); `outputs` are output names of `model`. States and algebraic variables
+    the outputs do not depend on (directly or through the remaining equations) are removed.
     """
     xs, zs = _split(model.x), _split(model.z)
     odes, algs = _split(model.ode), _split(model.alg)
     ys = _split(model.y)
-    forced_sym = {name: ca.SX.sym(channel) for name, channel in forced.items()}
+    forced_sym = {name: ca.SX.sym(cg[0]) for name, cg in forced.items()}
     old = [xs[model.state_names.index(n)] for n in forced]
-    new = list(forced_sym.values())
+    new = [forced_sym[n] / forced[n][1] for n in forced]
 
     def sub(exprs: list[ca.SX]) -> list[ca.SX]:
         if not exprs or not old:
@@ -101,8 +107,8 @@ def reduce_dae(model, forced: Mapping[str, str], outputs: Sequence[str]) -> Stag
     keep_x = sorted(need_x)
     keep_z = list(range(len(zs))) if need_z else []
 
-    inputs = list(_split(model.u)) + new
-    input_names = list(model.input_names) + [forced[n] for n in forced]
+    inputs = list(_split(model.u)) + list(forced_sym.values())
+    input_names = list(model.input_names) + [forced[n][0] for n in forced]
     expr = ca.vertcat(*(y_sel + [odes_s[i] for i in keep_x] + [algs_s[j] for j in keep_z]))
     used = [k for k, s in enumerate(inputs) if ca.depends_on(expr, s)]
     # two forced states may read one channel (dual coil lanes): keep one input symbol per channel name
@@ -170,8 +176,10 @@ class Simulator:
         substeps: int = 4,
         sens_scale: np.ndarray | None = None,
         average: int = 1,
+        compile: bool = False,
     ):
         self.dae, self.n, self.dt, self.sens = dae, int(n), float(dt), tuple(sens)
+        self.compile = compile
         self.average = max(1, int(average))
         self.method = method
         opts = options or IntegratorOptions()
@@ -189,7 +197,8 @@ class Simulator:
         if nz:
             # consistent algebraic start (and its parameter sensitivity) from the guess, by Newton in the graph
             g = ca.Function("g0", [dae.z, ca.vertcat(dae.x, dae.u, dae.p)], [dae.alg])
-            rf = ca.rootfinder("z0", "newton", g, {"abstol": 1e-14})
+            # fast_newton: code-generatable, so the whole simulator can be compiled to C
+            rf = ca.rootfinder("z0", "fast_newton", g, {"abstol": 1e-14, "max_iter": 30, "error_on_fail": False})
             Z0 = rf(Z0, ca.vertcat(X0, U[:, 0], Peff))
         fy = ca.Function("fy", [dae.x, dae.z, dae.u, dae.p], [dae.y])
         if method in ("idas", "cvodes"):
@@ -264,6 +273,8 @@ class Simulator:
             u1 = ua + (ub - ua) * ((s + 1) / substeps)
             wk = rf(wk, ca.vertcat(wk, u0, u1, pp))
         step = ca.Function("step", [ca.vertcat(xa, za), ca.vertcat(ua, ub, pp)], [wk])
+        if self.compile:
+            step = compiled_step(step, len(self.sens))
         chain = step.mapaccum("chain", self.n - 1)
         Uab = ca.vertcat(U[:, :-1], U[:, 1:], ca.repmat(P, 1, self.n - 1))
         W = chain(ca.vertcat(X0 / xs, Z0), Uab)
@@ -283,6 +294,63 @@ class Simulator:
         (m = n // average)."""
         Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
         return np.asarray(Y).T, np.asarray(J)
+
+
+_COMPILED_STEPS: dict[str, ca.Function] = {}
+
+
+def cache_dir() -> Path:
+    """Where compiled step libraries are kept between processes (EHSA_CACHE_DIR, else ~/.cache)."""
+    root = os.environ.get("EHSA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "ehsa-workbench")
+    path = Path(root) / "identification"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def compiled_step(step: ca.Function, nfwd: int) -> ca.Function:
+    """`step` as native code, with its forward derivative in `nfwd` directions, or `step` itself without a C
+    compiler (or if compilation fails).
+
+    Only the step is compiled, not the chain over the samples (which stays in CasADi's virtual machine), so one
+    library serves every record length. Compiling the EHSA step takes a minute or two, so the library is kept in
+    a cache folder keyed by the SHA-256 of the serialised step, the CasADi version and the compiler: the unlike
+    `workbench.simulation.compile` (one temporary library per process), a second fit starts at once. Written
+    under a temporary name and renamed, so concurrent processes never load a half-written library.
+    """
+    from workbench.simulation.compile import c_compiler
+
+    # the Jacobian lets CasADi form forward derivatives in any number of directions (jac times seeds)
+    fns = [step, step.jacobian()]
+    cc = c_compiler()
+    if cc is None:
+        return step
+    digest = hashlib.sha256(("|".join([ca.__version__, cc, str(nfwd)] + [f.serialize() for f in fns]))
+                            .encode()).hexdigest()[:24]
+    if digest in _COMPILED_STEPS:
+        return _COMPILED_STEPS[digest]
+    library = cache_dir() / f"step_{digest}.so"
+    if not library.exists():
+        with tempfile.TemporaryDirectory(prefix="ehsa-step-") as tmp:
+            gen = ca.CodeGenerator("step.c", {"with_header": False})
+            for f in fns:
+                gen.add(f)
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)  # CodeGenerator writes into the working directory
+                gen.generate()
+            finally:
+                os.chdir(cwd)
+            out = Path(tmp) / "step.so"
+            done = subprocess.run([cc, "-O1", "-fPIC", "-shared", "-o", str(out), str(Path(tmp) / "step.c"),
+                                   "-lm"], capture_output=True, text=True, timeout=1800)
+            if done.returncode != 0 or not out.exists():
+                return step
+            partial = library.with_suffix(f".{os.getpid()}.tmp")
+            shutil.copyfile(out, partial)
+            os.replace(partial, library)
+    _COMPILED_STEPS[digest] = ca.external(step.name(), str(library))
+    return _COMPILED_STEPS[digest]
 
 
 def consistent_alg(dae: StageDAE, x0: np.ndarray, u0: np.ndarray, p: np.ndarray, guess: np.ndarray) -> np.ndarray:

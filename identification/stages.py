@@ -20,22 +20,25 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from bench_data.channels import CHANNELS
 from identification.data import RunData, block_mean, require_channels
-from identification.problem import Experiment, MultiExperimentProblem, ParameterSpace
+from identification.problem import Experiment, MultiExperimentProblem, ParameterSpace, acquisition_filter
 from identification.simulator import IntegratorOptions, StageDAE, reduce_dae
 from identification.solver import SolverResult, levenberg_marquardt
 
 
 @dataclass(frozen=True)
 class Stage:
-    """One fitting stage: states replaced by channels, fitted outputs, window durations (s; None = whole run)."""
+    """One fitting stage: states replaced by channels (state -> (channel, gain), state = channel / gain), fitted
+    outputs, window durations (s; None = whole run)."""
 
     name: str
-    forced: Mapping[str, str]
+    forced: Mapping[str, tuple[str, float]]
     outputs: tuple[str, ...]
     windows: tuple[float | None, ...] = (None,)
-    method: str = "fixed"  # engine of all passes but the accurate final one
-    final_method: str | None = None  # engine of the last pass (None: same as `method`)
+    method: str = "fixed"  # engine of the least-squares passes
+    accurate: bool = False  # end with Gauss-Newton corrections on the accurate integrator's residuals
+    filter_outputs: bool = False  # pass the simulated outputs through the acquisition's anti-alias filter
     strict: bool = True  # a pass that does not converge raises (False: keep its best iterate and go on)
 
 
@@ -48,13 +51,25 @@ class StageReport:
     channel_rms: dict[str, float]
 
 
-def state_channels(model) -> dict[str, str]:
-    """States that an output reads directly (output expression == the state): state name -> channel name."""
-    out = {}
+def state_channels(model) -> dict[str, tuple[str, float]]:
+    """States that an output reads directly, `output = gain * state` (a scaled state read by a sensor channel):
+    state name -> (channel name, gain)."""
+    out: dict[str, tuple[str, float]] = {}
+    everything = ca.vertcat(model.z, model.u, model.p)
     for k, oname in enumerate(model.output_names):
-        for i, sname in enumerate(model.state_names):
-            if ca.is_equal(model.y[k], model.x[i], 2):
-                out.setdefault(sname, oname)
+        y = model.y[k]
+        if y.is_constant() or ca.depends_on(y, everything):
+            continue
+        hits = [i for i in range(model.x.shape[0]) if ca.depends_on(y, model.x[i])]
+        if len(hits) != 1:
+            continue
+        i = hits[0]
+        g = ca.jacobian(y, model.x[i])
+        if not g.is_constant():
+            continue
+        gain = float(ca.evalf(g))
+        if gain != 0.0 and float(ca.evalf(ca.substitute(y, model.x[i], 0))) == 0.0:
+            out.setdefault(model.state_names[i], (oname, gain))
     return out
 
 
@@ -65,11 +80,10 @@ def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list
     servo-valve stage, the spool-position state for the actuator stage.
     """
     reads = state_channels(model)
-    by_channel: dict[str, list[str]] = {}
-    for s, ch in reads.items():
-        by_channel.setdefault(ch, []).append(s)
-    coil = {s: ch for ch in ("coil_current_1", "coil_current_2") for s in by_channel.get(ch, [])}
-    spool = {s: "spool_position" for s in by_channel.get("spool_position", [])}
+    # the servo-valve stage also reads the measured chamber pressures (they set the spool's flow forces), so
+    # nothing of the actuator is left in it
+    coil = {s: cg for s, cg in reads.items() if cg[0] in ("coil_current_1", "coil_current_2", "p1", "p2")}
+    spool = {s: cg for s, cg in reads.items() if cg[0] == "spool_position"}
     outs = set(model.output_names)
     w = tuple(windows)
     # the open-loop sub-models only start the fit: the rod position integrates any flow error, so a driven
@@ -82,7 +96,7 @@ def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list
     if spool and act:
         stages.append(Stage("actuator", spool, act, short, strict=False))
     closed = tuple(o for o in ("rod_position", "delta_p", "spool_position", "coil_current_1") if o in outs)
-    stages.append(Stage("closed-loop", {}, closed, w, final_method="idas"))
+    stages.append(Stage("closed-loop", {}, closed, w, accurate=True, filter_outputs=True))
     return stages
 
 
@@ -94,27 +108,94 @@ class StageContext:
     base_params: np.ndarray
     initial_state: Callable[[np.ndarray, RunData, StageDAE], np.ndarray]
     rate: float | None
-    start: float
+    start: Callable[[RunData], float] | float
     threads: int = 1
-    offsets: bool = True
+    nuisance: str = "shared"
     map_prior: bool = False
     options: IntegratorOptions = field(default_factory=IntegratorOptions)
     x_scale: Callable[[StageDAE], np.ndarray] | None = None
     max_iter: int = 40
-    substeps: int = 1  # fixed-step engine: implicit trapezoid steps per input sample interval
+    substeps: int = 4  # fixed-step engine: implicit trapezoid steps per input sample interval
+    compile: bool = True  # fixed-step engine: compile its step to C when a compiler is present
+    accurate_steps: int = 2  # Gauss-Newton corrections with the accurate integrator's residuals at the end
     log: Callable[[str], None] | None = None
 
 
-def _experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext, duration: float | None):
+def input_matrix(model, dae: StageDAE, run: RunData) -> np.ndarray:
+    """The stage's inputs over the run: its channels, and the model's default for an input the bench does not
+    record (mode solenoid energised, restrictor closed, ...)."""
+    defaults = dict(zip(model.input_names, np.asarray(model.inputs(), dtype=float), strict=True)) \
+        if hasattr(model, "inputs") else {}
+    n = len(run.time)
+    return np.column_stack([np.asarray(run.channels[c], dtype=float) if run.has(c)
+                            else np.full(n, defaults.get(c, 0.0)) for c in dae.input_names])
+
+
+def window_start(ctx: StageContext, run: RunData) -> float:
+    return float(ctx.start(run) if callable(ctx.start) else ctx.start)
+
+
+def experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext, duration: float | None,
+                filter_outputs: bool) -> list[Experiment]:
+    """The runs cut to the window, outputs block-averaged to about `ctx.rate`, inputs at the run's rate."""
     exps = []
     for run in runs:
-        part = run.window(ctx.start, duration)
+        part = run.window(window_start(ctx, run), duration)
         k = part.factor(ctx.rate)
         n = (len(part.time) // k) * k
-        U = part.matrix(dae.input_names)[:n]
+        U = input_matrix(ctx.model, dae, part)[:n]
         Y = block_mean(part.matrix(dae.output_names)[:n], k)
-        exps.append(Experiment(part, U, Y, (lambda p, part=part: ctx.initial_state(p, part, dae)), k))
+        # a stage driven by measured (already filtered) channels sees the filter's delay on its inputs, so its
+        # outputs are compared unfiltered; the closed loop is driven by the digital command and gets the filter
+        sos = acquisition_filter(part) if filter_outputs else None
+        exps.append(Experiment(part, U, Y, (lambda p, part=part: ctx.initial_state(p, part, dae)), k, sos))
     return exps
+
+
+def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales) -> MultiExperimentProblem:
+    return MultiExperimentProblem(
+        dae, exps, sub, base, method=method, nuisance=ctx.nuisance, map_prior=ctx.map_prior, scales=scales,
+        threads=ctx.threads, options=ctx.options, x_scale=ctx.x_scale(dae) if ctx.x_scale else None,
+        substeps=ctx.substeps, compile=ctx.compile,
+    )
+
+
+def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, ctx: StageContext,
+                        method: str = "idas") -> tuple[MultiExperimentProblem, SolverResult]:
+    """Gauss-Newton corrections with the residuals of the accurate integrator and the fixed-step Jacobian.
+
+    The fixed-step simulator biases the optimum (DESIGN.md); its Jacobian, though, differs from the accurate one
+    only by the (small) discretisation error. A Gauss-Newton step with the accurate residuals therefore moves
+    the estimate to the accurate integrator's least-squares optimum (to second order), and the final residuals,
+    hence the estimate and its covariance, are the accurate integrator's.
+    """
+    acc = MultiExperimentProblem(
+        problem.dae, problem.experiments, problem.space, problem.base, method=method, nuisance=problem.nuisance,
+        map_prior=problem.map_prior, scales=problem.scales, threads=problem.threads, options=ctx.options,
+        x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None,
+    )
+    x, J = result.x, result.jacobian
+    r, _ = acc.residuals(x)
+    cost = 0.5 * float(r @ r)
+    lo, hi = acc.bounds()
+    history = list(result.history)
+    for k in range(ctx.accurate_steps):
+        step, *_ = np.linalg.lstsq(J, -r, rcond=None)
+        trial = np.clip(x + step, lo, hi)
+        r_new, _ = acc.residuals(trial)
+        new_cost = 0.5 * float(r_new @ r_new)
+        history.append({"iteration": f"accurate-{k + 1}", "cost": cost, "trial_cost": new_cost,
+                        "step_inf": float(np.max(np.abs(trial - x)[: acc.n_params], initial=0.0))})
+        if ctx.log:
+            ctx.log(f"accurate integrator ({method}): correction {k + 1}, cost {cost:.6g} -> {new_cost:.6g}, "
+                    f"largest parameter change {history[-1]['step_inf']:.3g} tolerances")
+        if new_cost >= cost:
+            break
+        x, r, cost = trial, r_new, new_cost
+        if history[-1]["step_inf"] < 0.01:
+            break
+    status = result.status + f"; refined with the accurate integrator ({method})"
+    return acc, SolverResult(x, cost, result.iterations, status, result.converged, r, J, tuple(history))
 
 
 def fit_stage(
@@ -124,7 +205,7 @@ def fit_stage(
     `space`), the last solver result and problem (for the covariance) and a report. A stage that depends on none
     of the parameters is skipped (returns None for the rest)."""
     dae = reduce_dae(ctx.model, stage.forced, stage.outputs)
-    require_channels(runs, list(dae.input_names) + list(dae.output_names), stage.name)
+    require_channels(runs, [n for n in dae.input_names if n in CHANNELS] + list(dae.output_names), stage.name)
     used = set(dae.used_parameters())
     names = [n for n, i in zip(space.names, space.index, strict=True) if i in used]
     if not names:
@@ -134,42 +215,42 @@ def fit_stage(
     base = ctx.base_params.copy()
     base[list(space.index)] = space.to_si(delta)
     d = delta[pos].copy()
-    scales = None
-    offsets_si = None
+    scales = sensor = None
     passes = []
     result = problem = None
     for k, duration in enumerate(stage.windows):
         last = k == len(stage.windows) - 1
-        method = (stage.final_method or stage.method) if last else stage.method
-        exps = _experiments(dae, runs, ctx, duration)
+        exps = experiments(dae, runs, ctx, duration, stage.filter_outputs)
         if scales is None:
             # first guess of the residual scale per channel: 2 % of its spread over all runs
             scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
                                for c in range(len(dae.output_names))])
         for reweight in range(2 if last else 1):
-            problem = MultiExperimentProblem(
-                dae, exps, sub, base, method=method, offsets=ctx.offsets, map_prior=ctx.map_prior,
-                scales=scales, threads=ctx.threads, options=ctx.options,
-                x_scale=ctx.x_scale(dae) if ctx.x_scale else None, substeps=ctx.substeps,
-            )
+            problem = _problem(dae, exps, sub, base, ctx, stage.method, scales)
             w0 = problem.initial_guess(d)
-            if offsets_si is not None and ctx.offsets:
-                w0[problem.n_params:] = (offsets_si / scales).ravel()
+            if sensor is not None:
+                w0[problem.n_params:] = problem.nuisance_from(*sensor)
             lo, hi = problem.bounds()
             result = levenberg_marquardt(problem.residuals, w0, lo, hi, max_iter=ctx.max_iter,
                                          names=sub.names, raise_on_failure=stage.strict)
             d = result.x[: problem.n_params]
-            offsets_si = problem.offset_values(result.x)
+            sensor = problem.sensor_model(result.x)
             rms = problem.channel_rms(result.residuals[: problem.n_data])
-            passes.append({"window_s": duration, "method": method, "reweight": reweight,
+            passes.append({"window_s": duration, "method": stage.method, "reweight": reweight,
                            "cost": result.cost, "iterations": result.iterations, "status": result.status})
             if ctx.log:
                 shown = ", ".join(f"{n}={v:+.2f}" for n, v in zip(sub.names, d, strict=True))
-                ctx.log(f"{stage.name}: window {duration or 'all'} s, {method}, pass {reweight}: "
+                ctx.log(f"{stage.name}: window {duration or 'all'} s, {stage.method}, pass {reweight}: "
                         f"{result.status} after {result.iterations} iterations, cost {result.cost:.6g}; "
                         f"tolerances from nominal: {shown}")
-            # residual scale per channel from this fit (iteratively reweighted least squares)
-            scales = np.maximum(rms, 1e-300)
+            if not (last and reweight == 1):
+                # residual scale per channel from this fit (iteratively reweighted least squares)
+                scales = np.maximum(rms, 1e-300)
+    if stage.accurate and stage.method != "idas":
+        problem, result = accurate_refinement(problem, result, ctx)
+        d = result.x[: problem.n_params]
+        passes.append({"window_s": stage.windows[-1], "method": "idas", "reweight": "accurate",
+                       "cost": result.cost, "iterations": 0, "status": result.status})
     out = delta.copy()
     out[pos] = d
     report = StageReport(stage.name, sub.names, tuple(r.name for r in runs), tuple(passes),

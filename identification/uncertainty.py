@@ -86,7 +86,7 @@ def analyse(
     n_prior_rows: int = 0,
     sigma_ratio: float = 0.5,
     rel_ci: float = 0.02,
-    rank_tol: float = 1e-8,
+    rank_tol: float = 1e-6,
 ) -> Uncertainty:
     """Uncertainty of the first `len(space.names)` unknowns (the parameters; the rest are nuisance)."""
     k = len(space.names)
@@ -119,13 +119,15 @@ def analyse(
     cov = cov_d * np.outer(space.sigma, space.sigma)
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_d / np.outer(std_d, std_d)
-    rel = Z95 * std / np.maximum(np.abs(est), 1e-300)
-    ident = (std_d <= sigma_ratio) & (rel <= rel_ci) & (rank == k)
     if rank < k:
-        # the well-determined directions still identify the parameters that do not load on the null space
+        # a direction the runs do not see at all: its variance is infinite, not the pseudo-inverse's zero, so
+        # every parameter that loads on it is undetermined
         _, _, vt = np.linalg.svd(Jp, full_matrices=False)
         null_load = np.sum(vt[rank:] ** 2, axis=0)
-        ident = (std_d <= sigma_ratio) & (rel <= rel_ci) & (null_load < 1e-6)
+        std = np.where(null_load > 1e-6, np.inf, std)
+        std_d = np.where(null_load > 1e-6, np.inf, std_d)
+    rel = Z95 * std / np.maximum(np.abs(est), 1e-300)
+    ident = (std_d <= sigma_ratio) & (rel <= rel_ci)
     return Uncertainty(
         names=space.names, estimate=est, std=std, ci95_low=est - Z95 * std, ci95_high=est + Z95 * std,
         covariance=cov, correlation=corr, std_tolerances=std_d, identifiable=ident, rank=rank, condition=cond,

@@ -6,13 +6,15 @@ better than the mean, negative = worse), plus the residual autocorrelation (whit
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from bench_data.channels import CHANNELS
 from identification.data import RunData, require_channels
-from identification.simulator import IntegratorOptions, Simulator, StageDAE, consistent_alg, full_dae
+from identification.problem import filter_and_average
+from identification.simulator import Simulator, consistent_alg, full_dae
 from identification.uncertainty import residual_acf
 
 
@@ -38,30 +40,13 @@ class RunSimulation:
     run: str
     time: np.ndarray
     measured: dict[str, np.ndarray]
-    simulated: dict[str, np.ndarray]
+    simulated: dict[str, np.ndarray]  # as the bench would have measured the model: sensor model applied
 
 
-def simulate_run(
-    model, dae: StageDAE, run: RunData, params: np.ndarray,
-    initial_state: Callable[[np.ndarray, RunData, StageDAE], np.ndarray],
-    options: IntegratorOptions | None = None, x_scale: np.ndarray | None = None,
-) -> RunSimulation:
-    """The closed-loop outputs of `dae` over the whole of `run` (accurate integrator)."""
-    U = run.matrix(dae.input_names)
-    sim = Simulator(dae, len(U), run.dt, [], method="idas", options=options, x_scale=x_scale)
-    x0 = initial_state(params, run, dae)
-    z0 = consistent_alg(dae, x0, U[0], params, np.zeros(dae.nz))
-    Y = sim.simulate(x0, z0, params, U)
-    return RunSimulation(
-        run.name, run.time, {c: np.asarray(run.channels[c]) for c in dae.output_names},
-        {c: Y[:, k] for k, c in enumerate(dae.output_names)},
-    )
-
-
-def channel_fits(sim: RunSimulation, offsets: dict[str, float] | None = None) -> list[ChannelFit]:
+def channel_fits(sim: RunSimulation) -> list[ChannelFit]:
     fits = []
     for c, y in sim.measured.items():
-        yhat = sim.simulated[c] + (offsets or {}).get(c, 0.0)
+        yhat = sim.simulated[c]
         e = y - yhat
         n = len(e)
         acf = residual_acf(e, min(n - 1, max(2, n // 5)))
@@ -72,15 +57,37 @@ def channel_fits(sim: RunSimulation, offsets: dict[str, float] | None = None) ->
 
 
 def validate(
-    model, runs: Sequence[RunData], params: np.ndarray, outputs: Sequence[str],
-    initial_state: Callable[[np.ndarray, RunData, StageDAE], np.ndarray],
-    options: IntegratorOptions | None = None, x_scale: Callable[[StageDAE], np.ndarray] | None = None,
+    model, runs: Sequence[RunData], params: np.ndarray, outputs: Sequence[str], ctx,
+    sensor: dict[str, dict[str, dict[str, float]]] | None = None,
 ) -> tuple[list[ChannelFit], list[RunSimulation]]:
-    """Fit per held-out run and channel, and the simulations (for plots)."""
+    """Closed-loop simulation of each held-out run (accurate integrator, from the same window start as the fit,
+    whole run, at the run's own rate), the fitted sensor model applied (mean over the fit runs), and the fit
+    per channel. Returns the fits and the simulations (for the overlay plots)."""
+    from dataclasses import replace
+
+    from identification.stages import experiments
+
     dae = full_dae(model, [o for o in outputs if o in model.output_names])
-    require_channels(runs, list(dae.input_names) + list(dae.output_names), "validation")
-    sims = [simulate_run(model, dae, r, params, initial_state, options, x_scale(dae) if x_scale else None)
-            for r in runs]
+    require_channels(runs, [n for n in dae.input_names if n in CHANNELS] + list(dae.output_names), "validation")
+    full = replace(ctx, rate=None)
+    per_run = list((sensor or {}).values())
+
+    def mean_of(c: str, key: str) -> float:
+        return float(np.mean([s[c][key] for s in per_run if c in s] or [0.0]))
+
+    gains = {c: mean_of(c, "gain") for c in dae.output_names}
+    offs = {c: mean_of(c, "offset") for c in dae.output_names}
+    sims = []
+    for e in experiments(dae, runs, full, None, filter_outputs=True):
+        sim = Simulator(dae, len(e.U), e.run.dt, [], method="idas", options=ctx.options,
+                        x_scale=ctx.x_scale(dae) if ctx.x_scale else None)
+        x0 = e.x0(params)
+        z0 = consistent_alg(dae, x0, e.U[0], params, np.zeros(dae.nz))
+        Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))
+        sims.append(RunSimulation(
+            e.run.name, e.run.time[: len(e.Y)], {c: e.Y[:, k] for k, c in enumerate(dae.output_names)},
+            {c: (1.0 + gains[c]) * Y[:, k] + offs[c] for k, c in enumerate(dae.output_names)},
+        ))
     return [f for s in sims for f in channel_fits(s)], sims
 
 

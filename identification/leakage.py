@@ -1,0 +1,74 @@
+"""Injected-leakage runs: the leak-path coefficient of the bench's by-pass restrictor, estimated from the unit's
+signals with the calibrated model, and the leakage flow at 270 bar against the flowmeter.
+
+The restrictor is a turbulent orifice between the chambers, `Q = Cd A sqrt(2 dp / rho)` (the model's `efflux`
+with `restrictor_cd` and the `restrictor_area` input). Its coefficient `Cd A` (m^2) is estimated per run from the
+closed-loop response (the servo-valve must feed the by-pass flow, which shows in spool position and pressure),
+with the unit's calibrated parameters held: the model is run with `restrictor_area = 1 m^2` so that the estimated
+`restrictor_cd` *is* `Cd A`. The flowmeter reading is used only as the starting guess; the comparison is against
+the bench's steady flowmeter reading scaled to 270 bar (`leakage_at_270bar` in the run metadata).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from identification.data import RunData
+from identification.problem import ParameterSpace
+from identification.stages import StageContext, default_stages, fit_stage
+from identification.uncertainty import Z95, analyse
+
+REFERENCE_DELTA_P = 270e5  # Pa: the pressure drop at which the seed quotes leakage (3.03 L/min at 270 bar)
+COEFFICIENT = "restrictor_cd"  # estimated as Cd*A with a unit area input
+
+
+@dataclass(frozen=True)
+class LeakageEstimate:
+    run: str
+    leak_coefficient: float  # Cd*A of the by-pass path, m^2
+    leak_coefficient_ci95: tuple[float, float]
+    estimated_flow_270bar: float  # m^3/s through the by-pass at 270 bar (model, estimated coefficient)
+    internal_flow_270bar: float  # m^3/s through the unit's own seal at 270 bar (calibrated h_leak)
+    flowmeter: float | None  # m^3/s: the bench's steady reading scaled to 270 bar
+    relative_error: float | None  # estimated / flowmeter - 1
+
+
+def _orifice_flow(cd_area: float, delta_p: float, rho: float) -> float:
+    return float(cd_area * np.sqrt(2.0 * delta_p / rho))
+
+
+def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
+                     internal_flow: float) -> list[LeakageEstimate]:
+    """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held)."""
+    model = ctx.model
+    k = list(model.param_names).index(COEFFICIENT)
+    closed = default_stages(model, ctx_windows(ctx))[-1]
+    out = []
+    for run in runs:
+        q_meter = run.extra("leakage_flowmeter_steady")
+        dp_meter = run.extra("leakage_delta_p_steady")
+        guess = 1e-7
+        if q_meter and dp_meter and abs(dp_meter) > 1e5:
+            guess = abs(float(q_meter)) / np.sqrt(2.0 * abs(float(dp_meter)) / rho)
+        space = ParameterSpace((COEFFICIENT,), (k,), np.array([guess]), np.array([0.3 * guess]), ("m^2",),
+                               np.array([-3.0]), np.array([3.0]))
+        unit_area = RunData(run.name, run.time, {**run.channels, "restrictor_area": np.ones_like(run.time)},
+                            run.metadata)
+        c = replace(ctx, base_params=theta.copy(), nuisance="per-run")
+        c.base_params[k] = guess
+        delta, result, problem, _ = fit_stage(closed, [unit_area], space, np.zeros(1), c)
+        unc = analyse(result.jacobian, result.residuals, problem.segments, space, result.x)
+        cda, sd = float(unc.estimate[0]), float(unc.std[0])
+        flow = _orifice_flow(cda, REFERENCE_DELTA_P, rho)
+        meter = run.extra("leakage_at_270bar")
+        meter = float(meter) if meter else None
+        out.append(LeakageEstimate(run.name, cda, (cda - Z95 * sd, cda + Z95 * sd), flow, internal_flow, meter,
+                                   flow / meter - 1.0 if meter else None))
+    return out
+
+
+def ctx_windows(ctx: StageContext) -> tuple[float | None, ...]:
+    return getattr(ctx, "windows", None) or (2.0, 5.0)
