@@ -60,3 +60,18 @@ def test_bad_flags_are_one_line_and_exit_2(tmp_path, capsys, args, line):
     err = capsys.readouterr().err.strip()
     assert err.startswith(line) and "\n" not in err
     assert not out.exists()
+
+
+def test_a_scenario_file_runs_with_the_fixed_step_method(tmp_path, capsys):
+    scen = tmp_path / "short.toml"
+    scen.write_text('supply_pressure_bar = 300.0\n[[segment]]\ntype = "step"\namplitude_mm = 1.0\n'
+                    'duration_s = 0.03\n')
+    out = tmp_path / "sim"
+    assert main(["simulate", "--scenario", str(scen), "--method", "fixed", "--step", "0.5 ms", "--out", str(out),
+                 "--json"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["integrator"] == "fixed" and summary["method"]["step_s"] == pytest.approx(5e-4)
+    table = pq.read_table(out / "signals.parquet")
+    assert table.column("supply_pressure")[0].as_py() == pytest.approx(300e5)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert str(scen) in manifest["inputs"]  # the scenario file's checksum is recorded

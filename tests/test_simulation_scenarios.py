@@ -1,5 +1,6 @@
 """Input signals and scenarios: the command profiles, the bench sequence and the scenario-file schema."""
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -143,3 +144,15 @@ def test_unknown_scenario_name_and_missing_file():
         resolve_scenario("stair")
     with pytest.raises(BadInputError, match="file not found"):
         resolve_scenario("/nonexistent/x.toml")
+
+
+def test_the_schema_example_in_the_module_documentation_is_a_valid_scenario(tmp_path):
+    import workbench.simulation.scenarios as module
+
+    doc = module.__doc__
+    start = doc.rfind("\n", 0, doc.index("name = ")) + 1
+    text = textwrap.dedent(doc[start:doc.index("Steps have a raised-cosine")])
+    sc = load_scenario_file(_write(tmp_path, text))
+    assert [s.kind for s in sc.segments] == ["ramp", "sine", "hold"]
+    assert sc.duration == pytest.approx(30.0)  # duration_s = 30 extends the 9 s of segments by a hold
+    assert sc.load_force == 0.0 and sc.segments[0].load_force == pytest.approx(10e3)
