@@ -7,6 +7,7 @@ a minute; the checks are the ones the reference campaign must pass too.
 from __future__ import annotations
 
 import json
+import tomllib
 
 import numpy as np
 import pytest
@@ -14,7 +15,6 @@ import pytest
 from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
 from bench_data.io import read_run, write_run
-from bench_data.virtual_bench.acquisition import AcquisitionConfig
 from bench_data.virtual_bench.campaign import (
     BENCH_TRUTH_FILE,
     MANIFEST_FILE,
@@ -22,17 +22,29 @@ from bench_data.virtual_bench.campaign import (
     generate_campaign,
     read_manifest,
 )
-from bench_data.virtual_bench.procedure import ProcedureConfig, steady_flow
-from bench_data.virtual_bench.rig import LPM, Bench, DigitalFlowmeter, PressureReducer
+from bench_data.virtual_bench.config import config_from_dict
+from bench_data.virtual_bench.procedure import steady_flow
+from bench_data.virtual_bench.rig import LPM
 from bench_data.virtual_bench.units import TRUTH_FILE, draw_unit, parameter_values, read_truth
 from workbench.cli import main
 
-#: A quicker bench for tests: 1 s pressurisation, 2.5 s steady slow ramp, a 0.4 s flowmeter.
-CONFIG = CampaignConfig(
-    acquisition=AcquisitionConfig(sample_rate=200.0, oversampling=2),
-    bench=Bench(reducer=PressureReducer(pressurisation_time=1.0), flowmeter=DigitalFlowmeter(time_constant=0.4)),
-    procedure=ProcedureConfig(steady_time=2.5, settle_time=0.5, return_time=0.5, hold_time=0.25),
-)
+#: A quicker bench for tests: 1 s pressurisation, 2.5 s steady slow ramp, a 0.4 s flowmeter (also given to the
+#: CLI as a --config file).
+QUICK_BENCH = """
+[acquisition]
+sample_rate = "200 Hz"
+oversampling = 2
+[bench.reducer]
+pressurisation_time = "1 s"
+[bench.flowmeter]
+time_constant = "0.4 s"
+[procedure]
+steady_time = "2.5 s"
+settle_time = "0.5 s"
+return_time = "0.5 s"
+hold_time = "0.25 s"
+"""
+CONFIG = config_from_dict(tomllib.loads(QUICK_BENCH), "QUICK_BENCH", CampaignConfig())
 DURATION = 5.0
 LEAK = 2.0 * LPM
 
@@ -203,14 +215,18 @@ def test_bad_destinations_and_durations_are_refused_before_any_run(tmp_path):
 
 def test_cli_generates_a_campaign_that_inspects_clean(tmp_path, capsys):
     out = tmp_path / "cli"
+    (tmp_path / "quick.toml").write_text(QUICK_BENCH, encoding="utf-8")
     rc = main(["bench", "generate", "--unit", "3", "--out", str(out), "--pressures", "95", "--loads", "30",
-               "--leakages", "0 L/min", "--duration", "8.5s", "--rate", "100", "--workers", "1", "--json"])
+               "--leakages", "0 L/min", "--duration", "5s", "--rate", "100", "--workers", "1",
+               "--config", str(tmp_path / "quick.toml"), "--json"])
     assert rc == 0
     result = json.loads(capsys.readouterr().out)
     assert result["runs"] == 1 and result["unit"]["serial_number"] == "VB-000003"
     (run_file,) = result["files"]
     run = read_run(out / run_file)
     assert run.sample_rate == 100.0 and run.metadata.supply_fraction == 0.95 and run.metadata.load_fraction == 0.3
+    assert run.metadata.extra["flowmeter_time_constant"] == 0.4  # from the --config file
+    assert read_manifest(out)["procedure"]["steady_time"] == 2.5
     assert main(["bench", "inspect", str(out)]) == 0
 
 
@@ -219,6 +235,7 @@ def test_cli_generates_a_campaign_that_inspects_clean(tmp_path, capsys):
     (["--unit", "1", "--pressures", "40"], "error: --pressures: 40 % is outside 50-110 %"),
     (["--unit", "1", "--leakages", "1,x L/min"], "error: --leakages: 'x L/min' is not a number with a unit"),
     (["--unit", "1", "--duration", "2 s"], "error: --duration: 2 s is shorter than the procedure's lead-in"),
+    (["--unit", "1", "--config", "nope.toml"], "error: nope.toml: no such configuration file"),
     (["--unit", "1", "--rate", "0"], "error: --rate: must be a positive rate in Hz, got 0"),
     (["--unit", "1", "--workers", "0"], "error: --workers: must be a whole number >= 1, got 0"),
 ])

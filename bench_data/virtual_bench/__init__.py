@@ -8,6 +8,7 @@
 - `units`: units under test drawn from the production tolerances or read from TOML, and `truth.json`;
 - `campaign`: `generate_campaign(unit, out, ...)`, all runs of one unit in parallel, written atomically;
 - `simulator`: the unit under test as the bench sees it, over `workbench.model` and `workbench.simulation`;
+- `config`: the bench configuration TOML (`workbench bench generate --config`), engineering units in;
 - `make_reference`: regenerates the shipped reference campaign in `bench_data/reference/`.
 
 Only this package (inside `bench_data`) imports `workbench.model`; it does so lazily.
@@ -33,6 +34,7 @@ _EXPORTS = {
     "generate_campaign": "bench_data.virtual_bench.campaign",
     "plan_campaign": "bench_data.virtual_bench.campaign",
     "read_manifest": "bench_data.virtual_bench.campaign",
+    "load_campaign_config": "bench_data.virtual_bench.config",
 }
 
 __all__ = sorted(_EXPORTS)

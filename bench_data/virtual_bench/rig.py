@@ -51,7 +51,6 @@ class LoadActuator:
     bandwidth: float = 20.0  # Hz, -3 dB of the force loop (plausible for a bench load actuator, 10-30 Hz)
     velocity_feedthrough: float = 5.0e4  # N/(m/s): residual force per rod speed the loop does not reject (plaus.)
     position_loop_bandwidth: float = 5.0  # Hz, EHSA position loop, to estimate rod speed from the command (plaus.)
-    ramp_time: float = 2.0  # s, the load is brought on together with the supply pressure
 
     def force(self, t: np.ndarray, target: float, command: np.ndarray, engage: np.ndarray) -> np.ndarray:
         """Load force (N, positive resists extension) on the grid `t` for a target force held by the loop.

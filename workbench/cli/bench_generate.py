@@ -74,25 +74,33 @@ def generate_command(
     loads: Annotated[str, typer.Option(help="Load levels, % of the unit's stall load.")] = "0,30,60",
     leakages: Annotated[str, typer.Option(help="Injected leakages (flowmeter reading in the slow ramp); "
                                                 "non-zero ones run at --leakage-load.")] = "0,1,2,3 L/min",
-    leakage_load: Annotated[float, typer.Option(help="Load of the injected-leakage runs, % of stall.")] = 30.0,
+    leakage_load: Annotated[float | None, typer.Option(
+        help="Load of the injected-leakage runs, % of stall (default: the config's, else 30).")] = None,
     leakage_pressures: Annotated[str | None, typer.Option(
         help="Supply pressures of the injected-leakage runs, % of nominal (default: --pressures).")] = None,
     duration: Annotated[str, typer.Option(help="Length of each run.")] = "30s",
-    rate: Annotated[float, typer.Option(help="Sample rate, Hz.")] = 1000.0,
+    rate: Annotated[float | None, typer.Option(help="Sample rate, Hz (default: the config's, else 1000).")] = None,
+    config_file: Annotated[Path | None, typer.Option("--config", help="Bench configuration TOML (acquisition, "
+                                                     "sensors, load actuator, reducer, oil, flowmeter, "
+                                                     "procedure); see bench_data.virtual_bench.config.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed of the bench (sensor errors, noise, oil temperature).")] = 0,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing campaign folder.")] = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
-    from bench_data.virtual_bench.acquisition import AcquisitionConfig
     from bench_data.virtual_bench.campaign import CampaignConfig, check_output, generate_campaign, plan_for
+    from bench_data.virtual_bench.config import load_campaign_config
     from bench_data.virtual_bench.units import resolve_unit
     from workbench.cli.common import progress
 
-    if not rate > 0:
-        raise BadInputError("--rate", f"must be a positive rate in Hz, got {rate:g}")
-    config = CampaignConfig(acquisition=AcquisitionConfig(sample_rate=rate), leakage_load=leakage_load / 100.0)
+    config = load_campaign_config(config_file) if config_file is not None else CampaignConfig()
+    if rate is not None:
+        if not rate > 0:
+            raise BadInputError("--rate", f"must be a positive rate in Hz, got {rate:g}")
+        config = config.replace(acquisition=config.acquisition.replace(sample_rate=rate))
+    if leakage_load is not None:
+        config = config.replace(leakage_load=leakage_load / 100.0)
     the_unit = resolve_unit(unit)
     settings = dict(
         pressures=parse_percentages(pressures, "--pressures"), loads=parse_percentages(loads, "--loads"),
