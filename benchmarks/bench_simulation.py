@@ -27,7 +27,9 @@ import numpy as np
 TARGET = 1e-4  # max error / range on rod position, p1, p2 that counts as "the same accuracy"
 SIGNALS = ("rod_position", "p1", "p2")
 TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
-VARIABLE_STEP = ("idas", "cvodes", "scipy-bdf", "scipy-lsoda")
+#: (method, compiled?): scipy both on the model's own ODE form in CasADi's VM and on the compiled one CVODES uses.
+VARIABLE_STEP = (("idas", True), ("cvodes", True), ("scipy-bdf", False), ("scipy-lsoda", False),
+                 ("scipy-bdf", True), ("scipy-lsoda", True))
 #: Fixed-step variants: (label, scheme, step s, Newton iterations).
 FIXED = (
     ("SDIRK2", "sdirk2", 2.5e-4, 2), ("SDIRK2", "sdirk2", 2.5e-4, 1), ("SDIRK2", "sdirk2", 5e-4, 2),
@@ -102,15 +104,15 @@ def _calibrate(sim, window) -> tuple[dict, float]:
     ref = sim(window, REFERENCE[0], rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3)
     check = sim(window, "cvodes", rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3)
     chosen = {}
-    for method in VARIABLE_STEP:
-        chosen[method] = TOLERANCES[-1]
+    for method, compiled in VARIABLE_STEP:
+        chosen[method, compiled] = TOLERANCES[-1]
         for tol in TOLERANCES:
             try:
-                res = sim(window, method, rtol=tol)
+                res = sim(window, method, rtol=tol, compile_c=compiled)
             except Exception:  # a failed loose run: tighten
                 continue
             if max(_errors(res, ref).values()) <= TARGET / 2:
-                chosen[method] = tol
+                chosen[method, compiled] = tol
                 break
     return chosen, max(_errors(check, ref).values())
 
@@ -128,11 +130,13 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
         ref, ref_wall, ref_cpu = _timed(lambda: sim(signals, REFERENCE[0], rtol=REFERENCE[1],
                                                     atol=REFERENCE[1] * 1e-3))
         rows: list[Row] = []
-        for method in VARIABLE_STEP:
-            tol = tolerances[method]
-            res, wall, cpu = _timed(lambda m=method, t=tol: sim(signals, m, rtol=t))
-            rows.append(Row(method, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref),
-                            f"{res.stats.get('nsteps', '')} steps" if "nsteps" in res.stats else ""))
+        for method, compiled in VARIABLE_STEP:
+            tol = tolerances[method, compiled]
+            res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c))
+            note = ("compiled C" if res.stats.get("compiled") else "CasADi VM") + (
+                f", {res.stats['nsteps']} steps" if "nsteps" in res.stats else "")
+            label = f"{method} (compiled RHS)" if method.startswith("scipy") and compiled else method
+            rows.append(Row(label, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref), note))
         for label, scheme, h, iters in FIXED:
             # Compile once outside the timing (the compiled step is cached per model, scheme and step size).
             sim(window, "fixed", step=h, scheme=scheme, newton_iterations=iters, grid=np.linspace(0, 0.01, 11))
@@ -171,9 +175,9 @@ def run() -> str:
         "loosest tolerance of 1e-4 ... 1e-8 that met "
         f"{TARGET / 2:g} on the first {CALIBRATION_WINDOW:g} s. Real-time factor (RTF) = simulated s per CPU s of "
         "the call (`time.process_time`, which the other jobs on this shared machine do not inflate as they do "
-        "wall time). C code generation (IDAS residual and Jacobian, each fixed step) happens once per process, "
-        "in the calibration runs, and is not timed; CVODES runs the ODE form in CasADi's virtual machine (its "
-        "rootfinder has no C code generation).",
+        "wall time). C code generation (IDAS and CVODES residuals and Jacobians, each fixed step) happens once "
+        "per process, in the calibration runs, and is not timed; scipy calls, through `Function.buffer`, either "
+        "the model's own ODE form in CasADi's virtual machine or the compiled one CVODES uses.",
         "",
         "| method | setting | CPU [s] | RTF (CPU) | RTF (wall) | err rod | err p1 | err p2 | note |",
         "|---|---|---:|---:|---:|---:|---:|---:|---|",

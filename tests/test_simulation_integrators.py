@@ -36,7 +36,8 @@ def sine_runs(setup):
     # 0.2 s of a 1 Hz sine from rest: the loop's start-up transient, both flow directions through the valve.
     scen = builtin_scenario("sine", 0.2, half_stroke=half_stroke(params))
     grid = np.linspace(0.0, 0.2, 201)
-    radau = simulate(model, params, scen, method="scipy-radau", rtol=1e-8, atol=1e-11, grid=grid)
+    # The model's own ODE form in the virtual machine (not the compiled one CVODES uses): independent paths.
+    radau = simulate(model, params, scen, method="scipy-radau", rtol=1e-8, atol=1e-11, grid=grid, compile_c=False)
     return scen, grid, radau
 
 
@@ -68,10 +69,11 @@ def test_fixed_step_converges_at_second_order_and_is_within_1e_4_at_0_25_ms(setu
     assert 3.0 < errs[0] / errs[1] < 6.0
 
 
-@pytest.mark.parametrize(("method", "rtol"), [("fixed", 1e-9), ("idas", 1e-6)])
+@pytest.mark.parametrize(("method", "rtol"), [("fixed", 1e-9), ("idas", 1e-6), ("cvodes", 1e-6)])
 def test_without_a_compiler_the_same_numbers_come_out(setup, monkeypatch, method, rtol):
-    """Compiled C and CasADi's virtual machine evaluate the same expressions: the fixed step agrees to rounding,
-    IDAS (whose step sequence rounding can change) to well within its tolerance (run at 1e-9)."""
+    """Compiled C and CasADi's virtual machine evaluate the same equations: the fixed step agrees to rounding,
+    IDAS and CVODES (whose step sequences rounding can change; compiled CVODES eliminates z with another Newton
+    rootfinder) to well within their tolerance (run at 1e-9)."""
     model, params = setup
     scen = builtin_scenario("step", 0.15, half_stroke=half_stroke(params))
     grid = np.linspace(0.0, 0.15, 151)

@@ -7,7 +7,8 @@ Every path evaluates the inputs as `InputSignals.function` (a cubic B-spline thr
   The inputs enter the right-hand side as functions of time, so the integrator steps across output times and
   interpolates its output (no integrator controls: with piecewise-constant controls CasADi stops and restarts
   SUNDIALS at every output time, which cost more than one step per millisecond, measured). The residual and
-  Jacobian are compiled to C when a compiler is present (IDAS; CVODES's rootfinder has no C code generation).
+  Jacobian are compiled to C when a compiler is present (for CVODES with z eliminated by `fast_newton`, which,
+  unlike the model's "newton" rootfinder, has C code generation).
 - `run_fixed_step`: an L-stable SDIRK2 (or trapezoid / implicit Euler) step of the DAE with a fixed number of
   simplified-Newton iterations, written in SX, compiled to C when a compiler is present (`compile.py`), chained
   over the grid with `mapaccum`.
@@ -118,12 +119,25 @@ def _dae_function(model, method: str) -> tuple[ca.Function, bool]:
     return ode_rhs(model), False
 
 
+def _codegen_ode_form(model) -> ca.Function:
+    """(x, u, p) -> dx/dt with z eliminated by CasADi's `fast_newton` rootfinder, which has C code generation
+    (the model's `ode_form` uses "newton", which has none). Same equations; the Newton iteration starts at z = 0
+    (the scaled leak flows are O(1)) and runs to 1e-12 or 50 iterations. Only for compiling CVODES's ODE."""
+    g = ca.Function("g_alg", [model.z, model.x, model.u, model.p], [model.alg])
+    rf = ca.rootfinder("z_fast", "fast_newton", g, {"abstol": 1e-12, "max_iter": 50})
+    x, u, p = (ca.MX.sym(n, s.numel()) for n, s in (("x", model.x), ("u", model.u), ("p", model.p)))
+    z = rf(ca.DM.zeros(model.z.numel()), x, u, p)
+    return ca.Function("ehsa_ode", [x, u, p], [model.f_ode(x, z, u, p)], ["x", "u", "p"], ["ode"])
+
+
 def _compiled_dae(model, method: str) -> tuple[ca.Function, bool, bool]:
     """(Function, has z, compiled?): `_dae_function` compiled to C with its Jacobian when a compiler is present
     (the integrator then uses that Jacobian too). Cached per model and method."""
     key = (id(model), method, "dae")
     if key not in _COMPILED:
         fn, has_z = _dae_function(model, method)
+        if not has_z and model.z.numel() > 0:
+            fn = _codegen_ode_form(model)
         compiled = False
         try:
             (fn_c, _), compiled = compile_functions([fn, fn.jacobian()])
@@ -355,8 +369,10 @@ class ScipyRHS:
     `f(DM)` call costs ~80 us (DESIGN.md); the buffer interface writes into preallocated numpy arrays.
     """
 
-    def __init__(self, model, pvals: np.ndarray, signals: InputSignals):
-        rhs = ode_rhs(model)
+    def __init__(self, model, pvals: np.ndarray, signals: InputSignals, compile_c: bool = False):
+        # compile_c: the same compiled right-hand side and Jacobian as CVODES (fair speed comparisons); else the
+        # model's own ODE form in CasADi's virtual machine (the most independent cross-check).
+        rhs = _compiled_dae(model, "cvodes")[0] if compile_c and c_compiler() is not None else ode_rhs(model)
         t = ca.MX.sym("t")
         x, p = ca.MX.sym("x", model.x.numel()), ca.MX.sym("p", model.p.numel())
         f = rhs(x, signals.function(model.input_names)(t), p)
@@ -394,14 +410,14 @@ class ScipyRHS:
 
 def run_scipy(
     model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
-    *, method: str = "Radau", rtol: float = 1e-6, atol: float | np.ndarray = 1e-9,
+    *, method: str = "Radau", rtol: float = 1e-6, atol: float | np.ndarray = 1e-9, compile_c: bool = False,
 ) -> Trajectory:
     """`scipy.integrate.solve_ivp` with the model's right-hand side and Jacobian through CasADi."""
     from scipy.integrate import solve_ivp
 
     if method not in SCIPY_METHODS:
         raise BadInputError("--method", f"unknown scipy method {method!r}")
-    rhs = ScipyRHS(model, pvals, signals)
+    rhs = ScipyRHS(model, pvals, signals, compile_c)
     wall = time.perf_counter()
     sol = solve_ivp(rhs.fun, (grid[0], grid[-1]), x0, method=method, t_eval=grid, rtol=rtol, atol=atol,
                     jac=rhs.jac, max_step=np.inf)
@@ -410,5 +426,5 @@ def run_scipy(
         raise ComputationError(f"solve_ivp {method} failed: {sol.message}")
     z = solve_z_on_grid(model, sol.y, signals.sample(grid, model.input_names), pvals, z0)
     stats = {"nfev": rhs.nfev, "njev": rhs.njev, "nlu": int(sol.nlu), "integration_time_s": run,
-             "rtol": rtol}
+             "rtol": rtol, "compiled": bool(compile_c and c_compiler() is not None)}
     return Trajectory(grid, sol.y, z, stats)

@@ -180,7 +180,8 @@ def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, sc
         return run_fixed_step(model, pvals, signals, grid, x0, z0, step=step, scheme=scheme,
                               newton_iterations=newton, compile_c=compile_c)
     scipy_method = {m.lower(): m for m in SCIPY_METHODS}[method.removeprefix("scipy-")]
-    return run_scipy(model, pvals, signals, grid, x0, z0, method=scipy_method, rtol=rtol, atol=atol)
+    return run_scipy(model, pvals, signals, grid, x0, z0, method=scipy_method, rtol=rtol, atol=atol,
+                     compile_c=compile_c)
 
 
 def _states_si(model, x: np.ndarray) -> np.ndarray:
