@@ -32,40 +32,12 @@ def linearize_command(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Trim, linearise and analyse: Kq, Kc, Kp, omega_h, zeta_h, margins, bandwidth, the leakage feature."""
-    from workbench.linear import analysis
-    from workbench.linear.spec import parse_at, parse_sweep
-    from workbench.model.ehsa import ModelConfig, build_model
-    from workbench.model.parameters import FAULT_NAMES, ParameterSet
-    from workbench.results import ResultFolder
+    from workbench.linear.run import linearize_to_folder
 
-    op = parse_at(at, tuple(FAULT_NAMES))
-    spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
-    params = ParameterSet.nominal()
-    if params_file is not None:
-        params = ParameterSet.from_toml(params_file, base=params)
-    model = build_model(ModelConfig())  # the default structure, as `workbench simulate` uses
-    point = analysis.analyze_point(model, params, op)  # silent: a refused operating point is one line only
-    info(f"trimmed and linearised at {at}")
-    points = []
-    if spec is not None:
-        info(f"sweeping {spec.key} over {len(spec.values)} points ...")
-        points = analysis.sweep(model, params, op, spec)
-    summary = build_summary(point, spec, points)
-    summary["dKp_system_dleak"] = analysis.pressure_gain_leak_sensitivity(model, params, op)
-    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
-              "model_config": _model_config(model)}
-    with ResultFolder(out, command="linearize", config=config, inputs=[params_file] if params_file else []) as rf:
-        write_folder(rf, model, point, spec, points, summary)
+    summary = linearize_to_folder(out, at=at, sweep=sweep, params_file=params_file, progress=info)
     headline = {k: summary[k] for k in HEADLINE if k in summary}
-    headline.update(out=str(out), sweep_points=len(points))
+    headline.update(out=str(out), sweep_points=len(summary.get("sweep", [])))
     emit(headline if not as_json else {**summary, "out": str(out)}, as_json, _render)
-
-
-def _model_config(model: Any) -> dict[str, Any]:
-    import dataclasses
-
-    config = getattr(model, "config", None)
-    return dataclasses.asdict(config) if dataclasses.is_dataclass(config) else {}
 
 
 HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "gain_margin_db", "phase_margin_deg",
@@ -73,117 +45,10 @@ HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "g
             "spool_bandwidth_hz", "min_dynamic_stiffness", "dKp_system_dleak")
 
 
-def build_summary(point: Any, spec: Any, points: list) -> dict[str, Any]:
-    """summary.json: the point's record, its unit legend, and for a sweep the per-point records."""
-    from workbench.linear import analysis
-
-    summary = analysis.summary_record(point)
-    summary["units"] = UNITS
-    summary["method"] = {**METHOD, "small_signal_conventions": list(point.summary.notes)}
-    summary["warnings"] = [w for pt in [point, *points] for w in anomalies(pt)]
-    if spec is not None:
-        si_unit = SWEEP_SI_UNITS.get(spec.quantity, "")
-        summary["sweep_variable"] = SWEEP_VARIABLES.get((spec.attr, spec.quantity), spec.key)
-        summary["sweep_unit"] = si_unit
-        summary["sweep_display_unit"] = spec.unit
-        records = []
-        for value, shown, pt in zip(spec.values, spec.display, points, strict=True):
-            records.append({"value": value, "display_value": shown, **analysis.summary_record(pt)})
-        kp = [r["Kp_system"] for r in records]
-        slopes = analysis.pressure_gain_sensitivity(spec.values, kp)
-        for record, slope in zip(records, slopes, strict=True):
-            record["dKp_system_dvalue"] = float(slope)
-        summary["sweep"] = records
-    return summary
-
-
-METHOD = {
-    "trim": "steady state of the nonlinear DAE by pseudo-transient continuation, then Newton on the command "
-    "that puts the rod at the requested position (workbench.linear.trim)",
-    "linearisation": "CasADi Jacobians at the trim, algebraic leakage flows eliminated (A = fx - fz gz^-1 gx), "
-    "seal wear held (quasi-static)",
-    "valve_coefficients": "Kq, Kc from the model's metering flows, QL = (Q1 - Q2)/2, pL = p1 - p2 (Merritt 1967)",
-    "hydraulic_mode": "omega_h = sqrt(K_h / m) with rigid links; zeta_h of the lowest oscillatory pole pair of "
-    "spool -> rod velocity (omega_mode)",
-    "margins": "python-control stability_margins on the frequency response of the loop broken at the position "
-    "error; bandwidth: python-control bandwidth (-3 dB) of command -> rod position",
-    "feature": "f_HALeak = RMS(spool)/RMS(delta p) for a 0.5 mm, 0.2 Hz command on the linear model plus trim",
-}
-def anomalies(point: Any) -> list[str]:
-    """One line per finding an engineer must disposition: an unstable loop, a weakly converged trim."""
-    s = point.summary
-    where = ", ".join(f"{k}={v:.4g}" for k, v in s.operating_point.items() if isinstance(v, float))
-    found = []
-    unstable = [re_ for re_, _ in s.closed_loop_poles if re_ > 0.0]
-    if unstable:
-        found.append(f"closed loop unstable ({len(unstable)} right-half-plane poles) at {where}")
-    if s.trim_residual > 1e-9:
-        found.append(f"trim residual {s.trim_residual:.1e} (scaled) at {where}")
-    return found
-
-
-UNITS = {
-    "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1",
-    "omega_mode": "rad/s",
-    "hydraulic_stiffness": "N/m", "moving_mass": "kg", "gain_margin_db": "dB", "phase_margin_deg": "deg",
-    "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
-    "spool_gain": "m/A", "spool_bandwidth_hz": "Hz", "min_dynamic_stiffness": "N/m",
-    "dKp_system_dleak": "(Pa/m)/(m^3/s)", "min_dynamic_stiffness_hz": "Hz",
-    "spool_position": "m", "delta_p": "Pa",
-    "load_force": "N", "stall_force": "N", "seal_gap": "m",
-    "closed_loop_poles": "rad/s", "closed_loop_zeros": "rad/s",
-}
-SWEEP_VARIABLES = {
-    ("supply_pressure", "pressure"): "supply_pressure", ("return_pressure", "pressure"): "return_pressure",
-    ("load", "fraction"): "load_fraction", ("load", "force"): "load_force", ("rod_position", "length"):
-    "rod_position", ("leak", "flow"): "leakage", ("leak", "length"): "seal_gap",
-    ("oil_temperature", "temperature"): "oil_temperature",
-}
-SWEEP_SI_UNITS = {"pressure": "Pa", "fraction": "1", "force": "N", "length": "m", "flow": "m^3/s",
-                  "temperature": "K", "number": ""}
-
-
-def write_folder(rf: Any, model: Any, point: Any, spec: Any, points: list, summary: dict[str, Any]) -> None:
-    """summary.json, the state-space matrices, the sweep table and the figures."""
-    from workbench.linear import plots
-    from workbench.linear.linearize import linearize
-
-    rf.write_summary(summary)
-    full = linearize(model, point.trim, name="ehsa")
-    rf.write_json("state_space.json", _matrices(full, "the whole model (closed loop), all inputs and outputs"))
-    rf.write_json("transfer_functions.json", {
-        name: _matrices(sys, name.replace("_", " ")) for name, sys in point.systems.items()})
-    rf.save_figure(plots.bode_figure(point), "bode")
-    rf.save_figure(plots.pole_map_figure(point), "poles")
-    rf.save_figure(plots.step_figure(point), "step")
-    rf.save_figure(plots.stiffness_figure(model, point), "stiffness")
-    if spec is not None:
-        rf.write_table("sweep", _sweep_columns(summary["sweep"]))
-        rf.save_figure(plots.sweep_figure(spec.display, points, f"{spec.key} ({spec.unit})"), "sweep")
-
-
-def _matrices(sys: Any, description: str) -> dict[str, Any]:
-    import numpy as np
-
-    return {
-        "description": description, "states": list(sys.state_labels), "inputs": list(sys.input_labels),
-        "outputs": list(sys.output_labels), "units": "SI", "A": np.asarray(sys.A), "B": np.asarray(sys.B),
-        "C": np.asarray(sys.C), "D": np.asarray(sys.D),
-    }
-
-
-SWEEP_COLUMNS = ("value", "display_value", "Kq", "Kc", "Kp", "Kp_system", "dKp_system_dvalue", "omega_h",
-                 "omega_mode", "zeta_h", "hydraulic_stiffness", "gain_margin_db", "phase_margin_deg",
-                 "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "spool_position",
-                 "delta_p", "seal_gap")
-
-
-def _sweep_columns(records: list[dict[str, Any]]) -> dict[str, list[float]]:
-    return {c: [float("nan") if r.get(c) is None else float(r[c]) for r in records] for c in SWEEP_COLUMNS}
-
-
 def _render(summary: dict[str, Any]) -> None:
     from rich.table import Table
+
+    from workbench.linear.run import UNITS
 
     table = Table(title=f"linearize -> {summary['out']}", show_header=False)
     for key, value in summary.items():
