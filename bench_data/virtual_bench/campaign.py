@@ -27,6 +27,7 @@ import shutil
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.checksums import sha256_file
-from bench_data.errors import BadInputError
+from bench_data.errors import BadInputError, ComputationError
 from bench_data.virtual_bench.acquisition import AcquisitionConfig
 from bench_data.virtual_bench.procedure import (
     ProcedureConfig,
@@ -239,7 +240,8 @@ def generate_campaign(
     """Generate and write a whole campaign of `unit` into the folder `out` (see the module docstring).
 
     `pressures` and `loads` are fractions (0.85, 0.3), `leakages` m^3/s, `duration` s per run. `workers` processes
-    run in parallel (1: in this process). `progress(done, total, record)` is called as each run completes.
+    run in parallel (1: in this process; more are spawned, so a script calling this needs the usual
+    `if __name__ == "__main__":` guard). `progress(done, total, record)` is called as each run completes.
     `out` must not exist or be empty unless `overwrite`. Leakage runs use `leakage_pressures` (default all).
     """
     config = config or CampaignConfig()
@@ -297,10 +299,15 @@ def _execute(jobs: list[dict[str, Any]], params: Any, method: str | None, worker
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
-                if fut.exception() is not None:
+                error = fut.exception()
+                if error is not None:
                     for other in pending:
                         other.cancel()
-                    raise fut.exception()
+                    if isinstance(error, BrokenProcessPool):
+                        raise ComputationError(
+                            "a worker process died (killed, out of memory, or a script that starts a campaign "
+                            "outside `if __name__ == '__main__':`, which spawned workers re-run)") from None
+                    raise error
                 done(futures[fut], fut.result())
     return results  # type: ignore[return-value]
 
