@@ -2,13 +2,17 @@
 
 The function is written by `casadi.CodeGenerator` into a private temporary folder (never the working directory:
 the shell JIT leaves `tmp_casadi_compiler_shell*` files there, DESIGN.md), compiled with the system C compiler
-and loaded back with `casadi.external`. The folder lives as long as the process. Without a compiler, or when
-compilation fails, the original (virtual-machine) Function is returned, so results never depend on gcc.
+and loaded back with `casadi.external`. The library is kept in a cache folder keyed by the SHA-256 of its C
+source and compiler command (`WORKBENCH_CODEGEN_CACHE`, default `~/.cache/ehsa-workbench/codegen`; "off"
+disables it), so the seconds of compilation are paid once per model structure, not once per process. Without a
+compiler, or when compilation fails, the original (virtual-machine) Function is returned, so results never
+depend on gcc.
 """
 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import os
 import shutil
 import subprocess
@@ -34,6 +38,19 @@ def c_compiler() -> str | None:
     return None
 
 
+def _cache_dir() -> Path | None:
+    setting = os.environ.get("WORKBENCH_CODEGEN_CACHE", "")
+    if setting.lower() in ("off", "0", "no"):
+        return None
+    root = Path(setting) if setting else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    path = root if setting else root / "ehsa-workbench" / "codegen"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return path
+
+
 def _scratch() -> Path:
     global _SCRATCH
     if _SCRATCH is None:
@@ -53,24 +70,29 @@ def compile_functions(fns: Sequence[ca.Function], *, opt_level: str = "-O1") -> 
         return fns, False
     stem = fns[0].name()
     folder = Path(tempfile.mkdtemp(prefix=f"{stem}-", dir=_scratch()))
-    source = folder / f"{stem}.c"
-    library = folder / f"{stem}.so"
-    gen = ca.CodeGenerator(source.name, {"with_header": False})
+    gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
     for fn in fns:
         gen.add(fn)
-    cwd = os.getcwd()
-    try:
-        os.chdir(folder)  # CodeGenerator.generate writes relative to the working directory
-        gen.generate()
-    finally:
-        os.chdir(cwd)
-    cmd = [cc, opt_level, "-fPIC", "-shared", "-o", str(library), str(source), "-lm"]
-    try:
-        done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    except (OSError, subprocess.SubprocessError):
-        return fns, False
-    if done.returncode != 0 or not library.exists():
-        return fns, False
+    source = Path(gen.generate(str(folder) + os.sep))
+    flags = [opt_level, "-fPIC", "-shared"]
+    key = hashlib.sha256(source.read_bytes() + " ".join([cc, *flags]).encode()).hexdigest()[:24]
+    cache = _cache_dir()
+    library = cache / f"{stem}-{key}.so" if cache else folder / f"{stem}.so"
+    if not library.exists():
+        built = folder / f"{stem}.so"
+        try:
+            done = subprocess.run([cc, *flags, "-o", str(built), str(source), "-lm"], capture_output=True,
+                                  text=True, timeout=600)
+        except (OSError, subprocess.SubprocessError):
+            return fns, False
+        if done.returncode != 0 or not built.exists():
+            return fns, False
+        if cache:  # atomic: a concurrent process either sees the whole library or none
+            tmp = cache / f".{library.name}.{os.getpid()}.tmp"
+            shutil.copyfile(built, tmp)
+            os.replace(tmp, library)
+        else:
+            library = built
     return [ca.external(fn.name(), str(library)) for fn in fns], True
 
 
