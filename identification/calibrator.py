@@ -178,16 +178,28 @@ class Calibrator:
         as `BadInputError` before anything is computed."""
         model, table = _model_and_table(self.model, self.table)
         data = self._data(runs)
-        names = [r.name for r in data]
-        unknown = [h for h in self.holdout if h not in names]
-        if unknown:
-            raise BadInputError("--holdout", f"no run named {unknown[0]!r} among {', '.join(names)}")
+        self._held_names(data)
         check_same_unit(data)
         parameter_space(table, tuple(self.params) if self.params else default_parameters(model), self.box)
         for stage in self._stages(model):
             dae = reduce_dae(model, stage.forced, stage.outputs)
             require_channels(data, [n for n in dae.input_names if n in CHANNELS] + list(dae.output_names),
                              stage.name)
+
+    def _held_names(self, data: Sequence[RunData]) -> set[str]:
+        """Names of the held-out runs; a run may be named by its test id or its file name (with or without
+        the extension)."""
+        aliases: dict[str, str] = {}
+        for r in data:
+            src = str(r.metadata.get("source_file") or "")
+            for a in (r.name, src, src.rsplit(".", 1)[0]):
+                if a:
+                    aliases.setdefault(a, r.name)
+        unknown = [h for h in self.holdout if h not in aliases]
+        if unknown:
+            known = ", ".join(r.name for r in data)
+            raise BadInputError("--holdout", f"no run named {unknown[0]!r} among {known}")
+        return {aliases[h] for h in self.holdout}
 
     def _data(self, runs: Sequence[Any]) -> list[RunData]:
         data = [r if isinstance(r, RunData) else RunData.from_bench_run(r) for r in runs]
@@ -217,8 +229,10 @@ class Calibrator:
         leak = [r for r in data if float(r.metadata.get("leakage_setting") or 0.0) > 0.0]
         self.excluded_ = {r.name: "injected leakage (restrictor opening unknown): analysed by the leakage step"
                           for r in leak}
-        fit_runs = [r for r in data if r.name not in self.holdout and r.name not in self.excluded_]
-        held = [r for r in data if r.name in self.holdout]
+        held_names = self._held_names(data)
+        fit_runs = [r for r in data if r.name not in held_names and r.name not in self.excluded_]
+        held = [r for r in data if r.name in held_names and r.name not in self.excluded_]
+        self.held_leakage_ = [r for r in leak if r.name in held_names]
         self.leakage_runs_ = leak
         if not fit_runs:
             raise BadInputError("--holdout", "every run is held out or excluded; nothing left to fit")
@@ -278,7 +292,28 @@ class Calibrator:
         if not data:
             return []
         rho, internal = _leak_references(self.model_, self.calibrated_table_, data[0])
-        return estimate_leakage(data, self.context_, self.theta_, rho, internal)
+        found = estimate_leakage(data, self.context_, self.theta_, rho, internal)
+        held = {r.name for r in self.held_leakage_}
+        for run, est in zip(data, found, strict=True):
+            if run.name in held:
+                self._validate_leakage_run(run, est.leak_coefficient)
+        return found
+
+    def _validate_leakage_run(self, run: RunData, cd_area: float) -> None:
+        """A held-out injected-leakage run, simulated with its estimated by-pass coefficient."""
+        from dataclasses import replace
+
+        from identification.leakage import COEFFICIENT, with_unit_restrictor
+
+        theta = self.theta_.copy()
+        theta[list(self.model_.param_names).index(COEFFICIENT)] = cd_area
+        outputs = self._stages(self.model_)[-1].outputs
+        fits, sims = validate(self.model_, [with_unit_restrictor(run)], theta, outputs, self.context_,
+                              self.sensor_)
+        self.validation_ = list(self.validation_) + fits
+        self.simulations_ = list(self.simulations_) + sims
+        self.result_ = replace(self.result_, validation=tuple(self.validation_),
+                               holdout_runs=self.result_.holdout_runs + (run.name,))
 
     def _store(self, space: ParameterSpace, unc: Uncertainty, problem, result) -> None:
         est: list[ParameterEstimate] = []

@@ -93,16 +93,19 @@ def unit_of(run: RunData) -> str | None:
 
 
 def check_same_unit(runs: Iterable[RunData]) -> str | None:
-    """All runs come from one unit under test (by metadata), else `BadInputError`."""
-    runs = list(runs)
-    units = {r.name: unit_of(r) for r in runs}
-    known = {u for u in units.values() if u is not None}
-    if len(known) > 1:
-        first = runs[0]
-        other = next(r for r in runs if units[r.name] not in (None, units[first.name]))
-        raise BadInputError(other.name, f"is from unit {units[other.name]!r} but {first.name} is from unit "
-                                        f"{units[first.name]!r}; fit one unit at a time")
-    return next(iter(known), None)
+    """All runs come from one unit under test (by metadata), else `BadInputError` naming the first run of
+    another unit."""
+    first: RunData | None = None
+    for run in runs:
+        unit = unit_of(run)
+        if unit is None:
+            continue
+        if first is None:
+            first = run
+        elif unit != unit_of(first):
+            raise BadInputError(run.name, f"is from unit {unit!r} but {first.name} is from unit "
+                                          f"{unit_of(first)!r}; fit one unit at a time")
+    return unit_of(first) if first is not None else None
 
 
 def require_channels(runs: Iterable[RunData], channels: Iterable[str], stage: str) -> None:
@@ -123,6 +126,8 @@ def read_runs(paths: Iterable[str]) -> list[RunData]:
     runs: list[RunData] = []
     for path in paths:
         run = RunData.from_bench_run(read_run(path))
+        if not run.metadata.get("source_file"):
+            run = RunData(run.name, run.time, run.channels, {**run.metadata, "source_file": Path(path).name})
         if run.name in ("", "run") or any(r.name == run.name for r in runs):
             run = RunData(Path(path).stem, run.time, run.channels, run.metadata)
         runs.append(run)

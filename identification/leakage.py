@@ -55,8 +55,7 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
             guess = abs(float(q_meter)) / np.sqrt(2.0 * abs(float(dp_meter)) / rho)
         space = ParameterSpace((COEFFICIENT,), (k,), np.array([guess]), np.array([0.3 * guess]), ("m^2",),
                                np.array([-3.0]), np.array([3.0]))
-        unit_area = RunData(run.name, run.time, {**run.channels, "restrictor_area": np.ones_like(run.time)},
-                            run.metadata)
+        unit_area = with_unit_restrictor(run)
         c = replace(ctx, base_params=theta.copy(), nuisance="per-run")
         c.base_params[k] = guess
         delta, result, problem, _ = fit_stage(closed, [unit_area], space, np.zeros(1), c)
@@ -68,6 +67,11 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
         out.append(LeakageEstimate(run.name, cda, (cda - Z95 * sd, cda + Z95 * sd), flow, internal_flow, meter,
                                    flow / meter - 1.0 if meter else None))
     return out
+
+
+def with_unit_restrictor(run: RunData) -> RunData:
+    """The run with a `restrictor_area` input of 1 m^2, so that the model's `restrictor_cd` stands for Cd*A."""
+    return RunData(run.name, run.time, {**run.channels, "restrictor_area": np.ones_like(run.time)}, run.metadata)
 
 
 def ctx_windows(ctx: StageContext) -> tuple[float | None, ...]:

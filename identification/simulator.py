@@ -238,7 +238,10 @@ class Simulator:
         ode = ca.substitute(ode, dae.u, uf)
         alg = ca.substitute(alg, dae.u, uf)
         spec = {"x": ca.vertcat(xt, uf), "p": dae.p, "u": rate, "ode": ca.vertcat(ode, rate)}
-        iopts = {"reltol": opts.rtol, "abstol": opts.atol, "max_num_steps": opts.max_num_steps}
+        # sensitivities inside the error test: without it they are integrated at the states' step sizes only
+        # and came out a few % off on the toy model
+        iopts = {"reltol": opts.rtol, "abstol": opts.atol, "max_num_steps": opts.max_num_steps,
+                 "fsens_err_con": True}
         if dae.nz:
             spec.update(z=dae.z, alg=alg)
             iopts["calc_ic"] = False  # z0 and its sensitivities are made consistent in the graph

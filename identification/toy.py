@@ -17,6 +17,8 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
+from bench_data.errors import ComputationError
+
 #: name, nominal (SI), production sigma (SI), unit, source
 _TABLE = [
     ("coil_time_constant", 2.0e-3, 1.0e-4, "s", "L/R of a 1 kOhm torque-motor coil, plausible estimate"),
@@ -120,8 +122,8 @@ class ToyModel:
         w = ca.SX.sym("w", self.x.shape[0] + self.z.shape[0])
         eqs = ca.substitute(ca.vertcat(self.ode / ca.DM(X_SCALE), self.alg), ca.vertcat(self.x, self.z),
                             w * ca.DM(scale))
-        rf = ca.rootfinder("ss", "newton", ca.Function("g", [w, ca.vertcat(self.u, self.p)], [eqs]),
-                           {"abstol": 1e-12, "max_iter": 100})
+        g = ca.Function("g", [w, ca.vertcat(self.u, self.p)], [eqs])
+        rf = ca.rootfinder("ss", "newton", g, {"abstol": 1e-12, "max_iter": 100, "error_on_fail": False})
         u0 = np.asarray(u0, dtype=float)
         ps, pr, load = u0[1], u0[2], u0[3]
         a1 = params.values[params.names.index("piston_area_1")]
@@ -132,8 +134,16 @@ class ToyModel:
         guess[self.state_names.index("rod_position")] = u0[0]
         guess[self.state_names.index("p1")] = p1
         guess[self.state_names.index("p2")] = ps + pr - p1
-        sol = np.asarray(rf(guess / scale, np.concatenate([u0, params.values]))).ravel() * scale
-        return sol[: self.x.shape[0]]
+        w = guess / scale
+        # continuation in the load from zero: Newton from the guess alone can miss at high loads
+        for frac in (0.0, 0.25, 0.5, 0.75, 1.0):
+            u = u0.copy()
+            u[3] = frac * load
+            arg = np.concatenate([u, params.values])
+            w = np.asarray(rf(w, arg)).ravel()
+        if not np.max(np.abs(np.asarray(g(w, arg)))) < 1e-8:
+            raise ComputationError("toy initial_state: no steady state for these parameters and inputs")
+        return (w * scale)[: self.x.shape[0]]
 
 
 #: typical magnitude of each toy state (A, m, m/s, m, m/s, Pa, Pa, m*s), for scaling Newton and the integrator

@@ -1,0 +1,274 @@
+"""Identification machinery on a small stiff servo-valve + cylinder DAE with known parameters (identification.toy).
+
+The estimator, its covariance and the identifiability analysis are the real ones; only the model is small, so
+that a whole staged calibration takes seconds. The reduction: 3 supply/load conditions + 1 held out, 2 s records
+at 500 Hz, outputs compared at 100 Hz (the reference campaign has 12 runs of 18 s at 500 Hz).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench_data.errors import BadInputError
+from identification.calibrator import Calibrator
+from identification.data import RunData
+from identification.problem import Experiment, MultiExperimentProblem, parameter_space
+from identification.simulator import IntegratorOptions, Simulator, full_dae, reduce_dae
+from identification.solver import levenberg_marquardt
+from identification.stages import default_stages, state_channels
+from identification.toy import ToyParameters, bench_stimulus, build_toy_model
+from identification.uncertainty import analyse, hac_meat
+from identification.validation import nrmse_fit
+
+MODEL = build_toy_model()
+NOMINAL = ToyParameters.nominal()
+OUTPUTS = ("rod_position", "delta_p", "spool_position", "coil_current_1", "coil_current_2", "p1", "p2")
+NOISE = {"rod_position": 2e-6, "delta_p": 2e4, "p1": 2e4, "p2": 2e4, "spool_position": 2e-7,
+         "coil_current_1": 2e-5, "coil_current_2": 2e-5}  # SI, white, as a 16-bit bench roughly
+CONDITIONS = ((300e5, 0.0), (345e5, 2e4), (320e5, 4e4), (335e5, 3e4))  # supply Pa, load N; the last held out
+
+
+def toy_unit(seed: int) -> ToyParameters:
+    """A unit drawn from the tolerances in the estimated parameters (the others nominal)."""
+    drawn = NOMINAL.draw(np.random.default_rng(seed))
+    return NOMINAL.replace(**{n: drawn.values[drawn.names.index(n)] for n in MODEL.default_estimated})
+
+
+def toy_campaign(unit: ToyParameters, seed: int, duration: float = 2.0, rate: float = 500.0,
+                 serial: str = "TOY-1") -> list[RunData]:
+    """Bench runs of `unit`: accurate (IDAS) closed-loop simulation plus white sensor noise."""
+    rng = np.random.default_rng(seed)
+    dae = full_dae(MODEL, OUTPUTS)
+    runs = []
+    for supply, load in CONDITIONS:
+        st = bench_stimulus(duration, rate, supply, load)
+        U = np.column_stack([st[n] for n in MODEL.input_names])
+        sim = Simulator(dae, len(U), 1.0 / rate, [], method="idas", x_scale=np.array(list(
+            MODEL.state_scale.values())), options=IntegratorOptions(rtol=1e-9, atol=1e-10))
+        Y = sim.simulate(MODEL.initial_state(unit, U[0]), np.zeros(1), unit.values, U)
+        channels = {n: st[n] for n in MODEL.input_names}
+        for k, o in enumerate(OUTPUTS):
+            channels[o] = Y[:, k] + NOISE[o] * rng.standard_normal(len(Y))
+        runs.append(RunData(f"s{supply / 1e5:.0f}_l{load / 1e3:.0f}", st["time"], channels,
+                            {"serial_number": serial}))
+    return runs
+
+
+def calibrate(runs: list[RunData], **kw) -> Calibrator:
+    return Calibrator(model=MODEL, table=NOMINAL, holdout=[runs[-1].name], rate=100.0, start=0.0,
+                      windows=(1.0, None), **kw).fit(runs)
+
+
+@pytest.fixture(scope="module")
+def unit_a():
+    unit = toy_unit(11)
+    return unit, calibrate(toy_campaign(unit, seed=1))
+
+
+# --- simulator ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("method", "tol"), [("idas", 5e-2), ("fixed", 1e-5)])
+def test_parameter_jacobian_matches_central_differences(method, tol):
+    """Exact derivatives: IDAS forward sensitivities against differences of the (variable-step, hence slightly
+    noisy) integrator, worst sample over the record (the step edges, where the smoothed Coulomb friction
+    switches, dominate); the fixed-step chain's AD against its own differences to rounding."""
+    dae = full_dae(MODEL, ("rod_position", "delta_p", "spool_position"))
+    st = bench_stimulus(0.4, 500.0, 330e5, 2e4)
+    U = np.column_stack([st[n] for n in MODEL.input_names])
+    sens = [NOMINAL.names.index(n) for n in ("valve_gain", "bulk_modulus", "leak_gap")]
+    sigma = NOMINAL.sigma[sens]
+    opts = IntegratorOptions(rtol=1e-9, atol=1e-10)
+    sim = Simulator(dae, len(U), 1 / 500.0, sens, method=method, sens_scale=sigma, options=opts,
+                    x_scale=np.array(list(MODEL.state_scale.values())))
+    x0 = MODEL.initial_state(NOMINAL, U[0])
+    _, J = sim.jacobian(x0, np.zeros(1), NOMINAL.values, U)
+    for j, i in enumerate(sens):
+        h = 1e-2
+        up, dn = NOMINAL.values.copy(), NOMINAL.values.copy()
+        up[i] += h * sigma[j]
+        dn[i] -= h * sigma[j]
+        fd = (sim.simulate(x0, np.zeros(1), up, U) - sim.simulate(x0, np.zeros(1), dn, U)).T.ravel() / (2 * h)
+        assert np.max(np.abs(J[:, j] - fd)) <= tol * np.max(np.abs(fd))
+
+
+def test_fixed_step_approaches_the_accurate_integrator_at_second_order():
+    dae = full_dae(MODEL, ("rod_position", "delta_p"))
+    st = bench_stimulus(0.5, 500.0, 330e5, 2e4)
+    U = np.column_stack([st[n] for n in MODEL.input_names])
+    x0 = MODEL.initial_state(NOMINAL, U[0])
+    scale = np.array(list(MODEL.state_scale.values()))
+    ref = Simulator(dae, len(U), 1 / 500.0, [], method="idas", x_scale=scale,
+                    options=IntegratorOptions(rtol=1e-11, atol=1e-12)).simulate(x0, np.zeros(1), NOMINAL.values, U)
+    err = [np.max(np.abs(Simulator(dae, len(U), 1 / 500.0, [], method="fixed", substeps=s, x_scale=scale)
+                         .simulate(x0, np.zeros(1), NOMINAL.values, U) - ref)[:, 1]) for s in (2, 4)]
+    assert 3.0 < err[0] / err[1] < 5.5  # trapezoid: halving the step quarters the error
+
+
+def test_stage_models_keep_only_what_their_outputs_need():
+    reads = state_channels(MODEL)
+    assert reads["spool_position"] == ("spool_position", 1.0)
+    servo, actuator, closed = default_stages(MODEL)
+    sv = reduce_dae(MODEL, servo.forced, servo.outputs)
+    assert sv.state_names == ("spool_position", "spool_velocity")
+    assert sv.input_names == ("coil_current_1",)  # the toy's spool feels no flow force from p1, p2
+    act = reduce_dae(MODEL, actuator.forced, actuator.outputs)
+    assert act.state_names == ("rod_position", "rod_velocity", "p1", "p2")
+    assert "spool_position" in act.input_names and act.alg_names == ("leak_flow",)
+    used = {MODEL.param_names[i] for i in act.used_parameters()}
+    assert "leak_gap" in used and "valve_gain" not in used
+    assert len(reduce_dae(MODEL, closed.forced, closed.outputs).state_names) == len(MODEL.state_names)
+
+
+# --- solver and uncertainty on problems with known answers -------------------------------------------------
+
+def test_levenberg_marquardt_reaches_the_linear_least_squares_solution_and_respects_bounds():
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((200, 4))
+    b = A @ np.array([1.0, -2.0, 0.5, 3.0]) + 0.01 * rng.standard_normal(200)
+
+    def fun(x, jac):
+        return A @ x - b, (A if jac else None)
+
+    inf = np.full(4, np.inf)
+    res = levenberg_marquardt(fun, np.zeros(4), -inf, inf)
+    assert np.allclose(res.x, np.linalg.lstsq(A, b, rcond=None)[0], atol=1e-8)
+    capped = levenberg_marquardt(fun, np.zeros(4), -inf, np.array([np.inf, np.inf, np.inf, 2.0]))
+    assert capped.x[3] == pytest.approx(2.0)
+
+
+def test_hac_intervals_cover_the_truth_with_coloured_noise_where_white_intervals_do_not():
+    """Linear regression with AR(1) noise (phi 0.9): the Newey-West standard deviation matches the Monte-Carlo
+    spread of the estimate, the white-noise formula is ~4x too small."""
+    from identification.problem import Segment
+
+    rng = np.random.default_rng(5)
+    n = 2000
+    t = np.linspace(0, 1, n)
+    A = np.column_stack([np.sin(2 * np.pi * t), t])
+    ests, hac_sd, white_sd = [], [], []
+    for _ in range(200):
+        e = np.zeros(n)
+        w = rng.standard_normal(n)
+        for k in range(1, n):
+            e[k] = 0.9 * e[k - 1] + w[k]
+        y = A @ np.array([1.0, 2.0]) + e
+        x = np.linalg.lstsq(A, y, rcond=None)[0]
+        r = y - A @ x
+        seg = [Segment(0, 0, 0, n)]
+        Hinv = np.linalg.inv(A.T @ A)
+        from identification.uncertainty import bandwidth
+
+        cov = Hinv @ hac_meat(A, r, seg, bandwidth(r, seg)) @ Hinv
+        ests.append(x[0])
+        hac_sd.append(np.sqrt(cov[0, 0]))
+        white_sd.append(np.sqrt(Hinv[0, 0] * r @ r / (n - 2)))
+    mc = np.std(ests)
+    assert 0.75 < np.median(hac_sd) / mc < 1.3
+    assert np.median(white_sd) / mc < 0.4
+
+
+def test_nrmse_fit_is_matlab_compare():
+    y = np.array([1.0, 2.0, 3.0, 4.0])
+    yhat = np.array([1.0, 2.5, 3.0, 3.5])
+    assert nrmse_fit(y, yhat) == pytest.approx(100 * (1 - np.sqrt(0.5) / np.sqrt(5.0)))
+    assert nrmse_fit(y, y) == 100.0
+
+
+def test_a_parameter_the_runs_cannot_see_is_reported_not_identifiable():
+    """coil_current_2 is read by no state but the first coil's: with a run holding the rod still at no load
+    the mass and the Coulomb friction do not act; they must come out non-identifiable, with no interval
+    pretending otherwise."""
+    runs = toy_campaign(toy_unit(11), seed=2, duration=1.0)
+    st = {n: np.full_like(runs[0].time, v) for n, v in
+          (("position_command", 0.0), ("supply_pressure", 330e5), ("return_pressure", 5e5), ("load_force", 0.0))}
+    still = RunData("still", runs[0].time, {**runs[0].channels, **st}, runs[0].metadata)
+    dae = full_dae(MODEL, ("rod_position", "delta_p"))
+    space = parameter_space(NOMINAL, ("mass", "coulomb_friction", "leak_gap"))
+    U = still.matrix(dae.input_names)
+    exp = Experiment(still, U, still.matrix(dae.output_names), lambda p: MODEL.initial_state(
+        NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0]), 1)
+    prob = MultiExperimentProblem(dae, [exp], space, NOMINAL.values, method="fixed", nuisance="none",
+                                  scales=np.array([2e-6, 2e4]))
+    r, J = prob.residuals(prob.initial_guess(), True)
+    unc = analyse(J, r, prob.segments, space, prob.initial_guess())
+    assert not unc.identifiable[0] and not unc.identifiable[1]
+
+
+# --- the calibration ---------------------------------------------------------------------------------------
+
+def _check_unit(unit: ToyParameters, cal: Calibrator) -> None:
+    identifiable = [p for p in cal.parameters_ if p.identifiable]
+    assert len(identifiable) >= 6
+    for p in identifiable:
+        true = unit.values[unit.names.index(p.name)]
+        assert p.ci95_low <= true <= p.ci95_high, p
+        assert abs(p.estimate / true - 1) <= 0.02, p
+    fits = {f.channel: f.fit_percent for f in cal.validation_}
+    assert fits["rod_position"] >= 95.0 and fits["delta_p"] >= 90.0
+
+
+def test_calibration_finds_the_unit_within_its_intervals(unit_a):
+    unit, cal = unit_a
+    _check_unit(unit, cal)
+    assert [s.name for s in cal.result_.stages] == ["servo-valve", "actuator", "closed-loop"]
+    assert "accurate integrator" in cal.solver_result_.status
+    doc = cal.result_.to_dict()
+    assert {p["name"] for p in doc["parameters"]} == set(MODEL.default_estimated)
+
+
+def test_calibration_finds_a_second_unit_drawn_with_another_seed():
+    unit = toy_unit(12345)
+    _check_unit(unit, calibrate(toy_campaign(unit, seed=7, serial="TOY-2")))
+
+
+def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
+    """Closed-loop problem on 1 s windows of three runs, started from ten points of a Latin hypercube over
+    +-2.5 tolerances: at least nine end within a tenth of the optimum's 95 % interval of each other."""
+    from scipy.stats import qmc
+
+    unit, _ = unit_a
+    runs = toy_campaign(unit, seed=1, duration=1.0)[:3]
+    names = ("valve_gain", "spool_natural_frequency", "valve_area_gradient", "bulk_modulus", "leak_gap",
+             "coulomb_friction")
+    space = parameter_space(NOMINAL, names)
+    dae = full_dae(MODEL, ("rod_position", "delta_p", "spool_position"))
+    exps = []
+    for run in runs:
+        U = run.matrix(dae.input_names)
+        exps.append(Experiment(run, U, run.matrix(dae.output_names), (lambda p, U=U: MODEL.initial_state(
+            NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0])), 1))
+    prob = MultiExperimentProblem(dae, exps, space, NOMINAL.values, method="fixed", nuisance="none",
+                                  scales=np.array([2e-6, 2e4, 2e-7]))
+    lo, hi = prob.bounds()
+    starts = qmc.scale(qmc.LatinHypercube(d=len(names), seed=np.random.default_rng(4)).random(10),
+                       -2.5 * np.ones(len(names)), 2.5 * np.ones(len(names)))
+    ends = [levenberg_marquardt(prob.residuals, s, lo, hi, raise_on_failure=False).x for s in starts]
+    best = min(ends, key=lambda x: float(np.sum(prob.residuals(x)[0] ** 2)))
+    r, J = prob.residuals(best, True)
+    half = 1.96 * analyse(J, r, prob.segments, space, best).std_tolerances
+    same = [np.all(np.abs(e - best) <= 0.1 * half) for e in ends]
+    assert sum(same) >= 9
+
+
+# --- bad input ---------------------------------------------------------------------------------------------
+
+def test_runs_of_two_units_are_refused():
+    a = toy_campaign(NOMINAL, seed=1, duration=0.2)[:2]
+    b = toy_campaign(NOMINAL, seed=2, duration=0.2, serial="TOY-2")[:1]
+    with pytest.raises(BadInputError, match=r"^s300_l0: is from unit 'TOY-2' but s300_l0 is from unit 'TOY-1'; fit one unit at a time$"):
+        Calibrator(model=MODEL, table=NOMINAL).check(a + b)
+
+
+def test_an_unknown_parameter_is_refused():
+    with pytest.raises(BadInputError, match=r"^--params: unknown parameter 'leak_gapp'"):
+        Calibrator(model=MODEL, table=NOMINAL, params=["leak_gapp"]).check(toy_campaign(NOMINAL, 1, 0.2))
+
+
+def test_a_run_missing_a_channel_the_stage_needs_is_refused():
+    runs = toy_campaign(NOMINAL, 1, 0.2)
+    cut = RunData(runs[0].name, runs[0].time, {k: v for k, v in runs[0].channels.items()
+                                               if k != "spool_position"}, runs[0].metadata)
+    with pytest.raises(BadInputError, match=r"^s300_l0: has no channel 'spool_position', which the servo-valve "
+                                            r"stage needs$"):
+        Calibrator(model=MODEL, table=NOMINAL).check([cut] + runs[1:])
