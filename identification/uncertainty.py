@@ -3,9 +3,9 @@
 Residuals of a dynamic fit are coloured (model and input errors are low-pass), so the textbook covariance
 `s^2 (J'J)^-1` is over-confident. We use the sandwich (Newey-West, HAC) estimator
 `H^-1 (sum_l w_l Gamma_l) H^-1` with `H = J'J`, `Gamma_l = sum_t g_t g_{t-l}'` over the per-sample scores
-`g_t = J_t' r_t` of each run and Bartlett weights `w_l = 1 - l/(L+1)`; the bandwidth L is three times the lag at which
-the residual autocorrelation has decayed (first lag below 2/sqrt(n)), so white residuals give back about
-`s^2 (J'J)^-1`.
+`g_t = J_t' r_t` of each run and Bartlett weights `w_l = 1 - l/(L+1)`; the bandwidth L is three times the
+lag at which the residual autocorrelation has decayed (first lag below 2/sqrt(n)), so white residuals give back
+about `s^2 (J'J)^-1`.
 The ratio of the HAC variance to the white-noise one is reported as an effective-sample-size factor.
 
 Identifiability: the singular values of the parameter columns of J (offsets projected out, parameters scaled by

@@ -256,7 +256,8 @@ def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
 def test_runs_of_two_units_are_refused():
     a = toy_campaign(NOMINAL, seed=1, duration=0.2)[:2]
     b = toy_campaign(NOMINAL, seed=2, duration=0.2, serial="TOY-2")[:1]
-    with pytest.raises(BadInputError, match=r"^s300_l0: is from unit 'TOY-2' but s300_l0 is from unit 'TOY-1'; fit one unit at a time$"):
+    with pytest.raises(BadInputError, match=r"^s300_l0: is from unit 'TOY-2' but s300_l0 is from unit 'TOY-1'; "
+                                            r"fit one unit at a time$"):
         Calibrator(model=MODEL, table=NOMINAL).check(a + b)
 
 
