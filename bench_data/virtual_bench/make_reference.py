@@ -64,7 +64,8 @@ Regenerate it, bit for bit, with
 
     {COMMAND}
 
-(the same files for any `--workers`; the versions of the software it was made with are in `campaign.json`).
+(the same files for any `--workers`, given the same software versions, listed in `campaign.json`, and the same
+C compiler for the simulation's generated code).
 
 - `run_*.parquet`: one run each, channels in SI units, the settings and the procedure's phase times in the run
   metadata (`workbench bench inspect bench_data/reference` shows them).
