@@ -133,6 +133,10 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
         for method, compiled in VARIABLE_STEP:
             tol = tolerances[method, compiled]
             res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c))
+            if max(_errors(res, ref).values()) > TARGET and tol > TOLERANCES[-1]:
+                # the window under-estimated the error on the whole sequence: one step tighter
+                tol = TOLERANCES[TOLERANCES.index(tol) + 1]
+                res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c))
             note = ("compiled C" if res.stats.get("compiled") else "CasADi VM") + (
                 f", {res.stats['nsteps']} steps" if "nsteps" in res.stats else "")
             label = f"{method} (compiled RHS)" if method.startswith("scipy") and compiled else method
@@ -189,24 +193,21 @@ def run() -> str:
                      f"{' | '.join(e)} | {r.note}{flag} |")
     casadi_best = max(filter(None, [_best(rows, "cvodes"), _best(rows, "idas"), _best(rows, "fixed")]),
                       key=lambda r: r.rtf, default=None)
-    sundials_best = max(filter(None, [_best(rows, "cvodes"), _best(rows, "idas")]), key=lambda r: r.rtf,
-                        default=None)
-    scipy_best = _best(rows, "scipy")
+    scipy_vm = _best([r for r in rows if "compiled" not in r.method], "scipy")
+    scipy_c = _best([r for r in rows if "compiled" in r.method], "scipy")
     lines.append("")
-    if casadi_best and scipy_best:
-        lines.append(
-            f"Best CasADi path at matched accuracy: **{casadi_best.method} ({casadi_best.setting}) "
-            f"{casadi_best.rtf:.1f}x real time**; best scipy path: {scipy_best.method} ({scipy_best.setting}) "
-            f"{scipy_best.rtf:.2f}x; ratio **{casadi_best.rtf / scipy_best.rtf:.1f}x** (target >= 4x: "
-            f"{'met' if casadi_best.rtf >= 4 * scipy_best.rtf else 'missed'}; >= 20x real time: "
-            f"{'met' if casadi_best.rtf >= 20 else 'missed'})."
-        )
-        if sundials_best:
-            lines.append(
-                f"Best SUNDIALS path: {sundials_best.method} ({sundials_best.setting}) {sundials_best.rtf:.2f}x "
-                f"real time, {sundials_best.rtf / scipy_best.rtf:.1f}x the best scipy path."
-            )
-    else:
+    if casadi_best:
+        lines.append(f"- Best CasADi path at matched accuracy: **{casadi_best.method} ({casadi_best.setting}) "
+                     f"{casadi_best.rtf:.1f}x real time** (target >= 20x: "
+                     f"{'met' if casadi_best.rtf >= 20 else 'missed'}).")
+    for label, other in (("the model's ODE form in CasADi's VM", scipy_vm),
+                         ("the compiled ODE form (same C code as CVODES)", scipy_c)):
+        if casadi_best and other:
+            ratio = casadi_best.rtf / other.rtf
+            verdict = "met" if ratio >= 4 else "missed"
+            lines.append(f"- Best scipy path on {label}: {other.method} ({other.setting}) {other.rtf:.1f}x real "
+                         f"time; CasADi/scipy **{ratio:.1f}x** (target >= 4x: {verdict}).")
+    if not casadi_best or not (scipy_vm or scipy_c):
         lines.append("No CasADi or no scipy path met the accuracy target; see the table.")
     return "\n".join(lines) + "\n"
 
