@@ -117,8 +117,10 @@ class Calibrator:
         substeps: int = 4,
         compile: bool = True,
         accurate_steps: int = 2,
+        burn_in: float = 0.5,
         log: Callable[[str], None] | None = None,
     ):
+        self.burn_in = burn_in
         self.params, self.holdout, self.map_prior = params, tuple(holdout), map_prior
         self.model, self.table, self.nuisance = model, table, nuisance
         self.substeps, self.compile, self.accurate_steps = substeps, compile, accurate_steps
@@ -245,7 +247,7 @@ class Calibrator:
             model=model, base_params=base, initial_state=self._initial_state(model, table), rate=self.rate,
             start=self._start, threads=self.threads, nuisance=self.nuisance, map_prior=self.map_prior,
             options=opts, x_scale=self._x_scale(model), max_iter=self.max_iter, substeps=self.substeps,
-            compile=self.compile, accurate_steps=self.accurate_steps, log=self._say,
+            compile=self.compile, accurate_steps=self.accurate_steps, burn_in=self.burn_in, log=self._say,
         )
         self.context_ = ctx
         stages = self._stages(model)
@@ -345,7 +347,7 @@ class Calibrator:
             "start_s": self.start, "duration_s": self.duration, "windows_s": list(self.windows),
             "rtol": self.rtol, "box_tolerances": self.box,
             "sigma_ratio": self.sigma_ratio, "rel_ci": self.rel_ci, "threads": self.threads,
-            "substeps": self.substeps, "accurate_steps": self.accurate_steps,
+            "substeps": self.substeps, "accurate_steps": self.accurate_steps, "burn_in_s": self.burn_in,
         }
 
 

@@ -83,6 +83,7 @@ class Experiment:
     x0: Callable[[np.ndarray], np.ndarray]  # full parameter vector -> initial state of the stage DAE
     average: int = 1
     sos: np.ndarray | None = None  # second-order sections of the acquisition's anti-alias filter, or None
+    skip: int = 0  # leading (averaged) samples simulated but not compared: the start-up transient
 
 
 def acquisition_filter(run: RunData) -> np.ndarray | None:
@@ -258,9 +259,9 @@ class MultiExperimentProblem:
             J3 = J.reshape(self.ny, n, k).transpose(1, 0, 2).reshape(n, self.ny * k)
             Jf = filter_and_average(e.sos, e.average, J3)
             m = Jf.shape[0]
-            Jf = Jf.reshape(m, self.ny, k).transpose(1, 0, 2).reshape(self.ny * m, k)
-            return filter_and_average(e.sos, e.average, Y), Jf
-        return filter_and_average(e.sos, e.average, sim.simulate(x0, z0, p, e.U)), None
+            Jf = Jf.reshape(m, self.ny, k)[e.skip:].transpose(1, 0, 2).reshape(self.ny * (m - e.skip), k)
+            return filter_and_average(e.sos, e.average, Y)[e.skip:], Jf
+        return filter_and_average(e.sos, e.average, sim.simulate(x0, z0, p, e.U))[e.skip:], None
 
     def simulate_all(self, w: np.ndarray, jac: bool = False) -> list[tuple[np.ndarray, np.ndarray | None]]:
         p = self.full_params(w[: self.n_params])

@@ -118,6 +118,7 @@ class StageContext:
     substeps: int = 4  # fixed-step engine: implicit trapezoid steps per input sample interval
     compile: bool = True  # fixed-step engine: compile its step to C when a compiler is present
     accurate_steps: int = 2  # Gauss-Newton corrections with the accurate integrator's residuals at the end
+    burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None
 
 
@@ -148,7 +149,11 @@ def experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext, durat
         # a stage driven by measured (already filtered) channels sees the filter's delay on its inputs, so its
         # outputs are compared unfiltered; the closed loop is driven by the digital command and gets the filter
         sos = acquisition_filter(part) if filter_outputs else None
-        exps.append(Experiment(part, U, Y, (lambda p, part=part: ctx.initial_state(p, part, dae)), k, sos))
+        # the run is not at rest where the window starts (the procedure has just ramped back to zero): the
+        # first `burn_in` seconds are simulated from the steady state but not compared
+        skip = min(len(Y) - 1, int(round(ctx.burn_in / (k * part.dt))))
+        exps.append(Experiment(part, U, Y[skip:], (lambda p, part=part: ctx.initial_state(p, part, dae)), k, sos,
+                               skip))
     return exps
 
 

@@ -83,9 +83,10 @@ def validate(
                         x_scale=ctx.x_scale(dae) if ctx.x_scale else None)
         x0 = e.x0(params)
         z0 = consistent_alg(dae, x0, e.U[0], params, np.zeros(dae.nz))
-        Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))
+        Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))[e.skip:]
         sims.append(RunSimulation(
-            e.run.name, e.run.time[: len(e.Y)], {c: e.Y[:, k] for k, c in enumerate(dae.output_names)},
+            e.run.name, e.run.time[e.skip:e.skip + len(e.Y)],
+            {c: e.Y[:, k] for k, c in enumerate(dae.output_names)},
             {c: (1.0 + gains[c]) * Y[:, k] + offs[c] for k, c in enumerate(dae.output_names)},
         ))
     return [f for s in sims for f in channel_fits(s)], sims

@@ -56,8 +56,9 @@ def toy_campaign(unit: ToyParameters, seed: int, duration: float = 2.0, rate: fl
 
 
 def calibrate(runs: list[RunData], **kw) -> Calibrator:
+    # the toy's data are simulated at rtol 1e-9 and its noise is small: the accurate pass needs rtol 1e-9 too
     return Calibrator(model=MODEL, table=NOMINAL, holdout=[runs[-1].name], rate=100.0, start=0.0,
-                      windows=(1.0, None), **kw).fit(runs)
+                      windows=(1.0, None), rtol=1e-9, burn_in=0.0, **kw).fit(runs)
 
 
 @pytest.fixture(scope="module")

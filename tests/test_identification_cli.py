@@ -1,0 +1,90 @@
+"""`workbench fit`: bad inputs give one line and exit 2 before anything is computed or written; a short real fit
+on the reference campaign writes the folder of reports/SCHEMAS.md (`fit`).
+
+The real fit here is reduced so the test stays short: three reference runs + one held out, 1 s windows from the
+hold at zero, outputs at 50 Hz, two parameters.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bench_data.io import read_run, write_run
+from workbench.cli import main
+
+REFERENCE = Path(__file__).resolve().parent.parent / "bench_data" / "reference"
+RUNS = [REFERENCE / f"{n}.parquet" for n in ("run_01_s085_l30_q0p00", "run_04_s090_l30_q0p00",
+                                              "run_11_s100_l60_q0p00", "run_07_s095_l30_q0p00")]
+
+
+def _fit(tmp_path: Path, *args: str) -> tuple[int, Path]:
+    out = tmp_path / "fit"
+    return main(["fit", *map(str, RUNS), "--out", str(out), *args]), out
+
+
+def test_unknown_parameter_exits_2_and_writes_nothing(tmp_path, capsys):
+    rc, out = _fit(tmp_path, "--params", "h_leak,no_such_thing")
+    assert rc == 2
+    assert capsys.readouterr().err.strip().endswith("--params: unknown parameter 'no_such_thing' (see the "
+                                                    "parameter table)")
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_runs_of_two_units_exit_2(tmp_path, capsys):
+    run = read_run(RUNS[0])
+    other = tmp_path / "other.parquet"
+    write_run(run.replace(serial_number="VB-000007", test_id="other_unit"), other)
+    out = tmp_path / "fit"
+    rc = main(["fit", *map(str, RUNS[:2]), str(other), "--out", str(out)])
+    assert rc == 2
+    assert "other_unit: is from unit 'VB-000007' but s085_l30_q0p00 is from unit" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_missing_channel_exits_2(tmp_path, capsys):
+    run = read_run(RUNS[0])
+    cut = tmp_path / "cut.parquet"
+    write_run(run.select([n for n in run.names if n != "spool_position"]), cut)
+    rc = main(["fit", str(cut), str(RUNS[1]), "--out", str(tmp_path / "fit")])
+    assert rc == 2
+    assert capsys.readouterr().err.strip().endswith("s085_l30_q0p00: has no channel 'spool_position', which the "
+                                                    "servo-valve stage needs")
+
+
+def test_bad_config_key_exits_2(tmp_path, capsys):
+    cfg = tmp_path / "fit.toml"
+    cfg.write_text("windows = [1.0]\n", encoding="utf-8")
+    rc, out = _fit(tmp_path, "--config", str(cfg))
+    assert rc == 2
+    assert "fit.toml: windows: Extra inputs are not permitted" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_short_fit_writes_the_schema_folder(tmp_path):
+    cfg = tmp_path / "fit.toml"
+    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\nwindows_s = [1.0]\nrate_hz = 50.0\n'
+                   'holdout = ["run_07_s095_l30_q0p00"]\n', encoding="utf-8")
+    rc, out = _fit(tmp_path, "--config", str(cfg))
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kind"] == "fit"
+    assert [p["name"] for p in summary["parameters"]] == ["valve_discharge_coefficient", "h_leak"]
+    for p in summary["parameters"]:
+        assert {"unit", "estimate", "ci95_low", "ci95_high", "identifiable", "nominal", "sigma"} <= set(p)
+        if p["identifiable"]:
+            assert p["ci95_low"] < p["estimate"] < p["ci95_high"]
+    assert summary["validation"][0]["run"] == "s095_l30_q0p00"
+    assert set(summary["validation"][0]["fit"]) >= {"rod_position", "delta_p"}
+    for name in ("calibrated.toml", "solver.log", "correlation.parquet", "estimates.parquet",
+                 "validation.parquet", "overlay_s095_l30_q0p00.svg", "manifest.json"):
+        assert (out / name).is_file(), name
+    from workbench.model import ParameterSet
+
+    calibrated = ParameterSet.from_toml(out / "calibrated.toml")
+    est = {p["name"]: p for p in summary["parameters"]}
+    if est["h_leak"]["identifiable"]:
+        assert calibrated["h_leak"] == pytest.approx(est["h_leak"]["estimate"], rel=1e-9)
