@@ -96,21 +96,51 @@ def compile_functions(fns: Sequence[ca.Function], *, opt_level: str = "-O1") -> 
     return [ca.external(fn.name(), str(library)) for fn in fns], True
 
 
-def evaluate(fn: ca.Function, *args: np.ndarray) -> list[np.ndarray]:
+def evaluate(fn: ca.Function, *args: np.ndarray, **named: np.ndarray) -> list[np.ndarray]:
     """Outputs of `fn` (dense) as numpy arrays, through `Function.buffer` (no DM round trip: converting a
-    100 x 60000 DM to numpy costs more than evaluating a compiled output Function over it)."""
+    100 x 60000 DM to numpy costs more than evaluating a compiled output Function over it). Inputs by position
+    or by name; missing ones are zero; a single column is repeated for a mapped input."""
+    values = dict(zip(fn.name_in(), args, strict=False)) | named
     buf, trigger = fn.buffer()
     keep = []
-    for i, a in enumerate(args):
-        arr = np.asfortranarray(np.broadcast_to(np.asarray(a, dtype=float),
-                                                (fn.size1_in(i), fn.size2_in(i)))).reshape(-1, order="F")
-        keep.append(arr)
+    for i, name in enumerate(fn.name_in()):
+        shape = (fn.size1_in(i), fn.size2_in(i))
+        arr = np.asarray(values.get(name, 0.0), dtype=float)
+        arr = arr.reshape(shape[0], -1) if arr.size > 1 else np.full(shape, float(arr.sum()))
+        if arr.shape[1] == 1 and shape[1] > 1:
+            arr = np.repeat(arr, shape[1], axis=1)
+        arr = np.asfortranarray(arr).reshape(-1, order="F")
+        keep.append(arr)  # the buffer holds pointers: keep the arrays alive until the call
         buf.set_arg(i, memoryview(arr))
     outs = [np.zeros(fn.size1_out(i) * fn.size2_out(i)) for i in range(fn.n_out())]
     for i, out in enumerate(outs):
         buf.set_res(i, memoryview(out))
     trigger()
     return [out.reshape((fn.size1_out(i), fn.size2_out(i)), order="F") for i, out in enumerate(outs)]
+
+
+_CHUNK = 2048  # columns per mapped call: Function.map(n) costs ~20 us per column to build, once per n
+
+
+def evaluate_columns(fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndarray]:
+    """`fn` evaluated on n columns (args with one column are broadcast), in chunks of one cached map size."""
+    chunk = min(n, _CHUNK)
+    mapped = fn.map(chunk)
+    cols = [np.asarray(a, dtype=float).reshape(fn.size1_in(i), -1) for i, a in enumerate(args)]
+    pieces: list[list[np.ndarray]] = [[] for _ in range(fn.n_out())]
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        part = []
+        for c in cols:
+            if c.shape[1] == 1:
+                part.append(c)
+            else:
+                block = c[:, start:stop]
+                pad = chunk - block.shape[1]
+                part.append(np.pad(block, ((0, 0), (0, pad)), mode="edge") if pad else block)
+        for k, out in enumerate(evaluate(mapped, *part)):
+            pieces[k].append(out[:, : stop - start])
+    return [np.hstack(p) for p in pieces]
 
 
 _OUTPUTS: dict[int, tuple] = {}

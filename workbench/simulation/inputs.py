@@ -1,7 +1,7 @@
 """Input signals of a simulation: every model input as a smooth function of time, in SI units.
 
-Each input is the cubic B-spline through its samples at the knots (C2-continuous, `casadi.interpolant`
-"bspline"), held constant outside them, and every integrator sees this same function. Not zero-order hold:
+Each input is the cubic B-spline through its samples at the knots (C2-continuous, not-a-knot; a CasADi
+`bspline` node), held constant outside them, and every integrator sees this same function. Not zero-order hold:
 CVODES/IDAS stop with "error test failed repeatedly" when a zero-order-hold input steps on the stiff EHSA
 (DESIGN.md, CasADi issue #3189); and not piecewise linear either: its kink at every knot (0.5 ms apart) made
 IDAS take 3-5x more steps than the spline on the bench sequence (measured). Steps are smoothed here
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from scipy.interpolate import make_interp_spline
 
 from bench_data.errors import BadInputError
 
@@ -86,38 +87,56 @@ class InputSignals:
     def function(self, input_names: Sequence[str]) -> ca.Function:
         """CasADi Function t -> u (n_inputs) in the model's input order: the cubic B-spline through the knots of
         each varying input (constants stay constants), t clipped to the knots' span. Cached per input order."""
-        key = tuple(input_names)
-        cache = self.__dict__.setdefault("_functions", {})
-        if key not in cache:
-            cache[key] = _spline_function(self.time, self.matrix(input_names))
-        return cache[key]
+        return self._spline(input_names).function
 
     def sample(self, t: np.ndarray, input_names: Sequence[str]) -> np.ndarray:
-        """(n_inputs, len(t)) values of `function` at times `t`."""
-        from workbench.simulation.compile import evaluate
+        """(n_inputs, len(t)) values of `function` at times `t` (the same spline, evaluated by scipy)."""
+        return self._spline(input_names).sample(np.asarray(t, dtype=float).reshape(-1))
 
-        t = np.asarray(t, dtype=float).reshape(1, -1)
-        return evaluate(self.function(input_names).map(t.shape[1]), t)[0]
+    def _spline(self, input_names: Sequence[str]) -> _Spline:
+        key = tuple(input_names)
+        cache = self.__dict__.setdefault("_splines", {})  # frozen dataclass: a private cache, not a field
+        if key not in cache:
+            cache[key] = _Spline(self.time, self.matrix(input_names))
+        return cache[key]
 
     def initial(self, input_names: Sequence[str]) -> np.ndarray:
         return self.matrix(input_names)[:, 0]
 
 
-def _spline_function(time: np.ndarray, values: np.ndarray) -> ca.Function:
-    t = ca.MX.sym("t")
-    clipped = ca.fmin(ca.fmax(t, float(time[0])), float(time[-1]))
-    rows = [ca.MX(float(row[0])) for row in values]
-    varying = [i for i, row in enumerate(values) if np.ptp(row) > 0]
-    if varying:
-        knots, data = time, values[varying]
-        if knots.size < 4:  # a cubic spline needs four points: resample the (linear) segment
-            knots = np.linspace(time[0], time[-1], 4)
-            data = np.vstack([np.interp(knots, time, row) for row in data])
-        spline = ca.interpolant("u_spline", "bspline", [knots], data.ravel(order="F"))
-        out = spline(clipped)
-        for k, i in enumerate(varying):
-            rows[i] = out[k]
-    return ca.Function("u_of_t", [t], [ca.vertcat(*rows)])
+class _Spline:
+    """The inputs' cubic B-splines: coefficients by scipy (a banded solve, 20x faster than casadi.interpolant's
+    on 10^5 knots), evaluated by a CasADi `bspline` node inside the integrators and by scipy for sampling."""
+
+    def __init__(self, time: np.ndarray, values: np.ndarray):
+        self.span = (float(time[0]), float(time[-1]))
+        self.constant = values[:, 0].copy()
+        self.varying = [i for i, row in enumerate(values) if np.ptp(row) > 0]
+        self.fit = None
+        if self.varying:
+            knots, data = time, values[self.varying]
+            if knots.size < 4:  # a cubic spline needs four points: resample the (linear) segment
+                knots = np.linspace(time[0], time[-1], 4)
+                data = np.vstack([np.interp(knots, time, row) for row in data])
+            self.fit = make_interp_spline(knots, data.T, k=3)  # not-a-knot end conditions
+        self.function = self._casadi()
+
+    def _casadi(self) -> ca.Function:
+        t = ca.MX.sym("t")
+        rows = [ca.MX(float(v)) for v in self.constant]
+        if self.fit is not None:
+            clipped = ca.fmin(ca.fmax(t, self.span[0]), self.span[1])
+            coeffs = ca.DM(self.fit.c.T.ravel(order="F"))
+            out = ca.bspline(clipped, coeffs, [list(self.fit.t)], [3], len(self.varying), {})
+            for k, i in enumerate(self.varying):
+                rows[i] = out[k]
+        return ca.Function("u_of_t", [t], [ca.vertcat(*rows)])
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        out = np.repeat(self.constant.reshape(-1, 1), t.size, axis=1)
+        if self.fit is not None:
+            out[self.varying] = self.fit(np.clip(t, *self.span)).T
+        return out
 
 
 def smooth_step(t: np.ndarray, t0: float, height: float, rise: float) -> np.ndarray:

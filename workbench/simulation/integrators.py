@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
-from workbench.simulation.compile import c_compiler, compile_functions
+from workbench.simulation.compile import c_compiler, compile_functions, evaluate_columns
 from workbench.simulation.inputs import InputSignals
 
 SUNDIALS_METHODS = ("cvodes", "idas")
@@ -85,9 +85,8 @@ def solve_z_on_grid(model, x: np.ndarray, u: np.ndarray, pvals: np.ndarray, z0: 
     solver = algebraic_solver(model)
     if solver is None:
         return np.zeros((0, x.shape[1]))
-    n = x.shape[1]
-    guess = np.repeat(np.asarray(z0, dtype=float).reshape(-1, 1), n, axis=1)
-    return np.array(solver.map(n)(guess, x, u, pvals))
+    guess = np.asarray(z0, dtype=float).reshape(-1, 1)
+    return evaluate_columns(solver, x.shape[1], guess, x, u, np.asarray(pvals, dtype=float).reshape(-1, 1))[0]
 
 
 def _error_line(err: Exception) -> str:
@@ -189,20 +188,16 @@ def run_sundials(
     wall = time.perf_counter()
     integ, compiled = sundials_integrator(model, method, signals, grid[0], grid[1:], opts, compile_c)
     build = time.perf_counter() - wall
-    args = {"x0": x0, "p": pvals}
-    if integ.size1_in("z0") > 0:
-        args["z0"] = z0
-    try:
-        out = integ(**args)
+    has_z = integ.size1_in("z0") > 0
+    try:  # a plain call (a buffer call would leave no solver statistics)
+        out = integ(x0=x0, p=pvals, **({"z0": z0} if has_z else {}))
     except RuntimeError as err:
         line = _error_line(err)
         hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
-    xf = np.array(out["xf"]).reshape(len(x0), -1)
-    x = np.hstack([np.reshape(x0, (-1, 1)), xf])
-    if integ.size1_in("z0") > 0:
-        zf = np.array(out["zf"]).reshape(model.z.numel(), -1)
-        z = np.hstack([np.reshape(z0, (-1, 1)), zf])
+    x = np.hstack([np.reshape(x0, (-1, 1)), out["xf"].full()])
+    if has_z:
+        z = np.hstack([np.reshape(z0, (-1, 1)), out["zf"].full()])
     else:
         z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0)
     stats = {k: v for k, v in integ.stats().items() if isinstance(v, (int, float, str, bool))}

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.errors import BadInputError
-from workbench.simulation.compile import evaluate, output_function
+from workbench.simulation.compile import evaluate_columns, output_function
 from workbench.simulation.inputs import InputSignals
 from workbench.simulation.integrators import (
     FIXED_SCHEMES,
@@ -195,7 +195,7 @@ def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory
     """Evaluate the model outputs along a trajectory and wrap everything in a `SimulationResult`."""
     n = traj.time.size
     u = signals.sample(traj.time, model.input_names)
-    y = evaluate(output_function(model).map(n), traj.x, traj.z, u, pvals.reshape(-1, 1))[0]
+    y = evaluate_columns(output_function(model), n, traj.x, traj.z, u, pvals.reshape(-1, 1))[0]
     outputs = dict(zip(model.output_names, y, strict=True))
     states = dict(zip(model.state_names, _states_si(model, traj.x), strict=True))
     algebraic = dict(zip(model.alg_names, traj.z, strict=True))
