@@ -119,12 +119,12 @@ def evaluate(fn: ca.Function, *args: np.ndarray, **named: np.ndarray) -> list[np
     return [out.reshape((fn.size1_out(i), fn.size2_out(i)), order="F") for i, out in enumerate(outs)]
 
 
-_CHUNK = 2048  # columns per mapped call: Function.map(n) costs ~20 us per column to build, once per n
+CHUNK = 2048  # columns per mapped call: Function.map(n) costs ~20 us per column to build, once per n
 
 
 def evaluate_columns(fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndarray]:
     """`fn` evaluated on n columns (args with one column are broadcast), in chunks of one cached map size."""
-    chunk = min(n, _CHUNK)
+    chunk = min(n, CHUNK)
     mapped = fn.map(chunk)
     cols = [np.asarray(a, dtype=float).reshape(fn.size1_in(i), -1) for i, a in enumerate(args)]
     pieces: list[list[np.ndarray]] = [[] for _ in range(fn.n_out())]

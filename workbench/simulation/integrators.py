@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
-from workbench.simulation.compile import c_compiler, compile_functions, evaluate_columns
+from workbench.simulation.compile import CHUNK, c_compiler, compile_functions, evaluate, evaluate_columns
 from workbench.simulation.inputs import InputSignals
 
 SUNDIALS_METHODS = ("cvodes", "idas")
@@ -305,20 +305,22 @@ def fixed_step_simulator(
             fns, compiled = compile_functions(fns)
         _COMPILED[key] = (model, fns, {"compiled": compiled, "build_time_s": time.perf_counter() - wall})
     _, (factor, step), info = _COMPILED[key]
-    nu = model.u.numel()
-    xz_in = ca.MX.sym("xz", model.x.numel() + model.z.numel())
-    U = ca.MX.sym("U", nu * (substeps + 1))
-    p = ca.MX.sym("p", model.p.numel())
-    xz, upd = xz_in, ca.MX(0)
-    for k in range(substeps):
-        u_start, u_end = U[k * nu:(k + 1) * nu], U[(k + 1) * nu:(k + 2) * nu]
-        # A fresh iteration matrix every step: reusing one over a 1 ms sample made the simplified Newton
-        # iteration contract badly on the stiff pressure/jet-pipe modes (10x larger errors, measured).
-        xz, d = step(xz, u_start, u_end, p, *factor(xz, u_start, p))
-        upd = ca.fmax(upd, d)
-    sample = ca.Function("ehsa_sample", [xz_in, U, p], [xz, upd])
-    return sample.mapaccum("ehsa_fixed", n_samples), info
-
+    sample_key = (*key, substeps, n_samples)
+    if sample_key not in _COMPILED:
+        nu = model.u.numel()
+        xz_in = ca.MX.sym("xz", model.x.numel() + model.z.numel())
+        U = ca.MX.sym("U", nu * (substeps + 1))
+        p = ca.MX.sym("p", model.p.numel())
+        xz, upd = xz_in, ca.MX(0)
+        for k in range(substeps):
+            u_start, u_end = U[k * nu:(k + 1) * nu], U[(k + 1) * nu:(k + 2) * nu]
+            # A fresh iteration matrix every step: reusing one over a 1 ms sample made the simplified Newton
+            # iteration contract badly on the stiff pressure/jet-pipe modes (10x larger errors, measured).
+            xz, d = step(xz, u_start, u_end, p, *factor(xz, u_start, p))
+            upd = ca.fmax(upd, d)
+        sample = ca.Function("ehsa_sample", [xz_in, U, p], [xz, upd])
+        _COMPILED[sample_key] = (model, sample.mapaccum("ehsa_fixed", n_samples))
+    return _COMPILED[sample_key][1], info
 
 
 def run_fixed_step(
@@ -331,7 +333,7 @@ def run_fixed_step(
         raise BadInputError("grid", "the fixed-step method needs a uniform output grid")
     substeps = max(int(np.ceil(dt[0] / step - 1e-9)), 1)
     h = float(dt[0] / substeps)
-    sim, info = fixed_step_simulator(model, h, substeps, len(grid) - 1, scheme, newton_iterations, compile_c)
+    n = len(grid) - 1
     nu = model.u.numel()
     t_sub = grid[0] + h * np.arange((len(grid) - 1) * substeps + 1)
     u_sub = signals.sample(t_sub, model.input_names)  # (nu, K*m + 1)
@@ -340,10 +342,18 @@ def run_fixed_step(
     assert U.shape == (nu * (substeps + 1), len(grid) - 1)
     xz0 = np.concatenate([x0, z0])
     wall = time.perf_counter()
-    XZ, upd = sim(xz0, U, pvals)
+    # Chained in chunks of one cached size: building mapaccum(60000) alone took ~1 s (as for Function.map).
+    xz, blocks, updates = xz0, [xz0.reshape(-1, 1)], []
+    for start in range(0, n, CHUNK):
+        stop = min(start + CHUNK, n)
+        sim, info = fixed_step_simulator(model, h, substeps, stop - start, scheme, newton_iterations, compile_c)
+        XZ, upd = evaluate(sim, xz, U[:, start:stop], pvals)
+        blocks.append(XZ)
+        updates.append(upd.ravel())
+        xz = XZ[:, -1]
     run = time.perf_counter() - wall
-    XZ = np.hstack([xz0.reshape(-1, 1), np.array(XZ)])
-    upd = np.array(upd).ravel()
+    XZ = np.hstack(blocks)
+    upd = np.concatenate(updates)
     if not np.all(np.isfinite(XZ)):
         bad = int(np.argmax(~np.all(np.isfinite(XZ), axis=0)))
         raise ComputationError(f"fixed-step {scheme} diverged at t = {grid[bad]:.6g} s (try a smaller step)")
