@@ -15,10 +15,11 @@ Every path evaluates the inputs as `InputSignals.function` (a cubic B-spline thr
 - `run_scipy`: `scipy.integrate.solve_ivp` on the ODE form, right-hand side and Jacobian evaluated through
   CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
 
-Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`): IDAS (compiled,
-rtol 1e-5) ~30x real time at 7e-5 of the pressure range; CVODES ~5x; scipy LSODA ~7x and BDF ~3.5x at the same
-accuracy; the fixed step ~7x at 0.25 ms with ~5e-4 (it cannot take the long steps the smooth stretches allow,
-but its cost is fixed and it has no tolerance to tune: for short windows, sweeps and derivatives).
+Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`, CPU time): IDAS
+(compiled, rtol 1e-5) ~50x real time at 6e-5 of the pressure range; CVODES (compiled, rtol 1e-6) ~16x; scipy
+LSODA ~6x on the model's ODE form in the VM, ~17x on the compiled one; the fixed step ~15x at 0.25 ms with
+~5e-4 (it cannot take the long steps the smooth stretches allow, but its cost is fixed and it has no tolerance
+to tune: for short windows, sweeps and derivatives).
 
 Every runner returns a `Trajectory` (x and z on the grid); `simulate.py` turns it into outputs.
 """

@@ -145,7 +145,7 @@ def simulate(
 ) -> SimulationResult:
     """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
 
-    method: "cvodes" (ODE form), "idas" (DAE; compiled when gcc exists, the fastest: ~30x real time on the
+    method: "cvodes" (ODE form), "idas" (DAE; compiled when gcc exists, the fastest: ~50x real time on the
     bench sequence at rtol 1e-5), "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
     "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default `default_atol`) apply to the variable-step
     methods. `grid` (s) overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
