@@ -75,3 +75,18 @@ def test_a_scenario_file_runs_with_the_fixed_step_method(tmp_path, capsys):
     assert table.column("supply_pressure")[0].as_py() == pytest.approx(300e5)
     manifest = json.loads((out / "manifest.json").read_text())
     assert str(scen) in manifest["inputs"]  # the scenario file's checksum is recorded
+
+
+def test_params_file_values_are_used_and_recorded(tmp_path, capsys):
+    from workbench.model.parameters import ParameterSet
+
+    calibrated = tmp_path / "calibrated.toml"
+    ParameterSet.nominal().replace(h_leak=20e-6).to_toml(calibrated)
+    out = tmp_path / "sim"
+    assert main(["simulate", "--scenario", "step", "--duration", "0.02 s", "--method", "idas",
+                 "--params-file", str(calibrated), "--param", "stroke_half=38 mm", "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    values = manifest["config"]["parameter_values"]
+    assert values["h_leak"] == pytest.approx(20e-6)  # from the file
+    assert values["stroke_half"] == pytest.approx(0.038)  # --param applies on top of the file
+    assert str(calibrated) in manifest["inputs"]
