@@ -118,9 +118,10 @@ class Calibrator:
         compile: bool = True,
         accurate_steps: int = 2,
         burn_in: float = 0.5,
+        consider: bool = True,
         log: Callable[[str], None] | None = None,
     ):
-        self.burn_in = burn_in
+        self.burn_in, self.consider = burn_in, consider
         self.params, self.holdout, self.map_prior = params, tuple(holdout), map_prior
         self.model, self.table, self.nuisance = model, table, nuisance
         self.substeps, self.compile, self.accurate_steps = substeps, compile, accurate_steps
@@ -260,9 +261,10 @@ class Calibrator:
         final = stages[-1]
         delta, result, problem, rep = fit_stage(final, fit_runs, space, delta, ctx)
         reports.append(rep)
+        consider = self._consider_jacobian(problem, result, table, space) if self.consider else None
         unc = analyse(result.jacobian, result.residuals, problem.segments, problem.space, result.x,
                       n_prior_rows=problem.n_params if self.map_prior else 0,
-                      sigma_ratio=self.sigma_ratio, rel_ci=self.rel_ci)
+                      sigma_ratio=self.sigma_ratio, rel_ci=self.rel_ci, consider=consider)
         for n, ok, sd in zip(space.names, unc.identifiable, unc.std_tolerances, strict=True):
             if not ok:
                 self._say(f"{n}: not identifiable from these runs (std {sd:.3g} production tolerances)")
@@ -317,6 +319,29 @@ class Calibrator:
         self.result_ = replace(self.result_, validation=tuple(self.validation_),
                                holdout_runs=self.result_.holdout_runs + (run.name,))
 
+    def _consider_jacobian(self, problem, result, table, space: ParameterSpace) -> np.ndarray | None:
+        """Residual Jacobian at the optimum with respect to every toleranced parameter the stage depends on but
+        that is not estimated (one column per tolerance), for the consider covariance."""
+        from identification.problem import MultiExperimentProblem
+
+        arr = table_arrays(table)
+        used = set(problem.dae.used_parameters())
+        names = [n for i, n in enumerate(arr.names) if i in used and arr.sigma[i] > 0 and n not in space.names]
+        if not names:
+            return None
+        cspace = parameter_space(table, names, self.box)
+        base = problem.full_params(result.x[: problem.n_params])
+        cprob = MultiExperimentProblem(
+            problem.dae, problem.experiments, cspace, base, method="fixed", nuisance=problem.nuisance,
+            scales=problem.scales, threads=self.threads, substeps=self.substeps, compile=self.compile,
+        )
+        w = cprob.initial_guess(cspace.to_delta(base[list(cspace.index)]))
+        w[cprob.n_params:] = result.x[problem.n_params:problem.size]
+        _, Jc = cprob.residuals(w, True)
+        self._say(f"consider covariance: {len(names)} toleranced parameters held at their values")
+        self.considered_ = tuple(names)
+        return Jc[: problem.n_data, : cprob.n_params]
+
     def _store(self, space: ParameterSpace, unc: Uncertainty, problem, result) -> None:
         est: list[ParameterEstimate] = []
         for i, n in enumerate(space.names):
@@ -348,6 +373,7 @@ class Calibrator:
             "rtol": self.rtol, "box_tolerances": self.box,
             "sigma_ratio": self.sigma_ratio, "rel_ci": self.rel_ci, "threads": self.threads,
             "substeps": self.substeps, "accurate_steps": self.accurate_steps, "burn_in_s": self.burn_in,
+            "consider_covariance": self.consider,
         }
 
 

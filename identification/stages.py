@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.channels import CHANNELS
+from bench_data.errors import ComputationError
 from identification.data import RunData, block_mean, require_channels
 from identification.problem import Experiment, MultiExperimentProblem, ParameterSpace, acquisition_filter
 from identification.simulator import IntegratorOptions, StageDAE, reduce_dae
@@ -40,6 +41,7 @@ class Stage:
     accurate: bool = False  # end with Gauss-Newton corrections on the accurate integrator's residuals
     filter_outputs: bool = False  # pass the simulated outputs through the acquisition's anti-alias filter
     strict: bool = True  # a pass that does not converge raises (False: keep its best iterate and go on)
+    prior: bool = False  # regularise by the tolerances (MAP) whatever the calibration's switch says
 
 
 @dataclass(frozen=True)
@@ -91,10 +93,12 @@ def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list
     short = tuple(x for x in w if x is not None) or w
     stages = []
     if coil and "spool_position" in outs:
-        stages.append(Stage("servo-valve", coil, ("spool_position",), short, strict=False))
+        # the open-loop stages only start the closed-loop fit: the tolerance prior keeps directions they cannot
+        # see (e.g. the flow gain, seen by the servo-valve stage only through the flow forces) near nominal
+        stages.append(Stage("servo-valve", coil, ("spool_position",), short, strict=False, prior=True))
     act = tuple(o for o in ("p1", "p2", "rod_position") if o in outs)
     if spool and act:
-        stages.append(Stage("actuator", spool, act, short, strict=False))
+        stages.append(Stage("actuator", spool, act, short, strict=False, prior=True))
     closed = tuple(o for o in ("rod_position", "delta_p", "spool_position", "coil_current_1") if o in outs)
     stages.append(Stage("closed-loop", {}, closed, w, accurate=True, filter_outputs=True))
     return stages
@@ -117,7 +121,7 @@ class StageContext:
     max_iter: int = 40
     substeps: int = 4  # fixed-step engine: implicit trapezoid steps per input sample interval
     compile: bool = True  # fixed-step engine: compile its step to C when a compiler is present
-    accurate_steps: int = 2  # Gauss-Newton corrections with the accurate integrator's residuals at the end
+    accurate_steps: int = 3  # Gauss-Newton corrections with the accurate integrator's residuals at the end
     burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None
 
@@ -157,9 +161,10 @@ def experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext, durat
     return exps
 
 
-def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales) -> MultiExperimentProblem:
+def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales, prior: bool) -> MultiExperimentProblem:
     return MultiExperimentProblem(
-        dae, exps, sub, base, method=method, nuisance=ctx.nuisance, map_prior=ctx.map_prior, scales=scales,
+        dae, exps, sub, base, method=method, nuisance=ctx.nuisance, map_prior=ctx.map_prior or prior,
+        scales=scales,
         threads=ctx.threads, options=ctx.options, x_scale=ctx.x_scale(dae) if ctx.x_scale else None,
         substeps=ctx.substeps, compile=ctx.compile,
     )
@@ -174,33 +179,47 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
     the estimate to the accurate integrator's least-squares optimum (to second order), and the final residuals,
     hence the estimate and its covariance, are the accurate integrator's.
     """
-    acc = MultiExperimentProblem(
-        problem.dae, problem.experiments, problem.space, problem.base, method=method, nuisance=problem.nuisance,
-        map_prior=problem.map_prior, scales=problem.scales, threads=problem.threads, options=ctx.options,
-        x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None,
-    )
-    x, J = result.x, result.jacobian
-    r, _ = acc.residuals(x)
-    cost = 0.5 * float(r @ r)
+    opts = ctx.options
+    for attempt in range(3):
+        acc = MultiExperimentProblem(
+            problem.dae, problem.experiments, problem.space, problem.base, method=method,
+            nuisance=problem.nuisance, map_prior=problem.map_prior, scales=problem.scales, threads=problem.threads,
+            options=opts, x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None,
+        )
+        try:
+            acc.residuals(result.x)
+            break
+        except RuntimeError as err:
+            # IDAS can fail its error test repeatedly at very tight tolerances on a stiff transient: relax
+            if attempt == 2:
+                raise ComputationError(f"accurate integrator ({method}) failed at the fixed-step optimum: "
+                                       f"{str(err).splitlines()[-1]}") from err
+            opts = IntegratorOptions(rtol=opts.rtol * 10, atol=opts.atol * 10, max_num_steps=opts.max_num_steps)
+            if ctx.log:
+                ctx.log(f"accurate integrator ({method}) failed; retrying with rtol {opts.rtol:g}")
+    J = result.jacobian
+    evaluations: list[float] = []
+
+    def fun(x: np.ndarray, jac: bool):
+        if jac:  # the solver takes only the Jacobian from this call: no simulation needed
+            return np.zeros(0), J
+        r, _ = acc.residuals(x)
+        evaluations.append(0.5 * float(r @ r))
+        return r, None
+
     lo, hi = acc.bounds()
-    history = list(result.history)
-    for k in range(ctx.accurate_steps):
-        step, *_ = np.linalg.lstsq(J, -r, rcond=None)
-        trial = np.clip(x + step, lo, hi)
-        r_new, _ = acc.residuals(trial)
-        new_cost = 0.5 * float(r_new @ r_new)
-        history.append({"iteration": f"accurate-{k + 1}", "cost": cost, "trial_cost": new_cost,
-                        "step_inf": float(np.max(np.abs(trial - x)[: acc.n_params], initial=0.0))})
-        if ctx.log:
-            ctx.log(f"accurate integrator ({method}): correction {k + 1}, cost {cost:.6g} -> {new_cost:.6g}, "
-                    f"largest parameter change {history[-1]['step_inf']:.3g} tolerances")
-        if new_cost >= cost:
-            break
-        x, r, cost = trial, r_new, new_cost
-        if history[-1]["step_inf"] < 0.01:
-            break
+    # Levenberg-Marquardt keeps the damping: an undamped step along a poorly determined direction, with the
+    # Jacobian frozen, can leave the region where that Jacobian holds
+    res = levenberg_marquardt(fun, result.x, lo, hi, max_iter=ctx.accurate_steps, raise_on_failure=False,
+                              lam0=1e-2)
+    if ctx.log:
+        ctx.log(f"accurate integrator ({method}): cost {evaluations[0]:.6g} -> {res.cost:.6g} in "
+                f"{res.iterations} Gauss-Newton corrections, largest parameter change "
+                f"{np.max(np.abs(res.x - result.x)[: acc.n_params], initial=0.0):.3g} tolerances")
+    history = list(result.history) + [dict(h, iteration=f"accurate-{h['iteration']}") for h in res.history]
     status = result.status + f"; refined with the accurate integrator ({method})"
-    return acc, SolverResult(x, cost, result.iterations, status, result.converged, r, J, tuple(history))
+    return acc, SolverResult(res.x, res.cost, result.iterations + res.iterations, status, result.converged,
+                             res.residuals, J, tuple(history))
 
 
 def fit_stage(
@@ -231,7 +250,7 @@ def fit_stage(
             scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
                                for c in range(len(dae.output_names))])
         for reweight in range(2 if last else 1):
-            problem = _problem(dae, exps, sub, base, ctx, stage.method, scales)
+            problem = _problem(dae, exps, sub, base, ctx, stage.method, scales, stage.prior)
             w0 = problem.initial_guess(d)
             if sensor is not None:
                 w0[problem.n_params:] = problem.nuisance_from(*sensor)

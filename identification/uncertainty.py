@@ -91,8 +91,16 @@ def analyse(
     sigma_ratio: float = 0.5,
     rel_ci: float = 0.02,
     rank_tol: float = 1e-6,
+    consider: np.ndarray | None = None,
 ) -> Uncertainty:
-    """Uncertainty of the first `len(space.names)` unknowns (the parameters; the rest are nuisance)."""
+    """Uncertainty of the first `len(space.names)` unknowns (the parameters; the rest are nuisance).
+
+    `consider`: residual Jacobian (data rows) with respect to the model parameters that are NOT estimated but
+    differ from unit to unit, each column per production tolerance. Their spread enters the covariance as in a
+    "consider" analysis: the estimate moves by `G = -H^-1 J' J_c` per tolerance of each, so `G G'` is added.
+    Without it an estimate that soaks up an unestimated parameter (e.g. the discharge coefficient taking the
+    port-width tolerance) would be given an interval far too narrow for its own true value.
+    """
     k = len(space.names)
     n_data = J.shape[0] - n_prior_rows
     Jd, rd = J[:n_data], r[:n_data]
@@ -105,6 +113,9 @@ def analyse(
     cov_hac = Hinv @ meat @ Hinv
     dof = max(1, n_data - J.shape[1])
     cov_white = Hinv * float(rd @ rd) / dof
+    if consider is not None and consider.shape[1]:
+        G = Hinv @ (Jd.T @ consider)
+        cov_hac = cov_hac + G @ G.T
     cov_d = 0.5 * (cov_hac[:k, :k] + cov_hac[:k, :k].T)
     var_white = np.diag(cov_white)[:k]
     std_d = np.sqrt(np.maximum(np.diag(cov_d), 0.0))

@@ -12,9 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench_data.channels import CHANNELS
+from bench_data.errors import ComputationError
 from identification.data import RunData, require_channels
 from identification.problem import filter_and_average
-from identification.simulator import Simulator, consistent_alg, full_dae
+from identification.simulator import IntegratorOptions, Simulator, consistent_alg, full_dae
 from identification.uncertainty import residual_acf
 
 
@@ -79,11 +80,20 @@ def validate(
     offs = {c: mean_of(c, "offset") for c in dae.output_names}
     sims = []
     for e in experiments(dae, runs, full, None, filter_outputs=True):
-        sim = Simulator(dae, len(e.U), e.run.dt, [], method="idas", options=ctx.options,
-                        x_scale=ctx.x_scale(dae) if ctx.x_scale else None)
         x0 = e.x0(params)
         z0 = consistent_alg(dae, x0, e.U[0], params, np.zeros(dae.nz))
-        Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))[e.skip:]
+        opts = ctx.options
+        for attempt in range(3):
+            sim = Simulator(dae, len(e.U), e.run.dt, [], method="idas", options=opts,
+                            x_scale=ctx.x_scale(dae) if ctx.x_scale else None)
+            try:
+                Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))[e.skip:]
+                break
+            except RuntimeError as err:  # IDAS error-test failures at tight tolerances: relax, as the fit does
+                if attempt == 2:
+                    raise ComputationError(f"{e.run.name}: validation simulation failed: "
+                                           f"{str(err).splitlines()[-1]}") from err
+                opts = IntegratorOptions(rtol=opts.rtol * 10, atol=opts.atol * 10)
         sims.append(RunSimulation(
             e.run.name, e.run.time[e.skip:e.skip + len(e.Y)],
             {c: e.Y[:, k] for k, c in enumerate(dae.output_names)},

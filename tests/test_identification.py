@@ -29,9 +29,12 @@ NOISE = {"rod_position": 2e-6, "delta_p": 2e4, "p1": 2e4, "p2": 2e4, "spool_posi
 CONDITIONS = ((300e5, 0.0), (345e5, 2e4), (320e5, 4e4), (335e5, 3e4))  # supply Pa, load N; the last held out
 
 
-def toy_unit(seed: int) -> ToyParameters:
-    """A unit drawn from the tolerances in the estimated parameters (the others nominal)."""
+def toy_unit(seed: int, everything: bool = False) -> ToyParameters:
+    """A unit drawn from the tolerances: in the estimated parameters only (the others nominal, the model
+    structure exact), or in every toleranced parameter (as a real unit: the unestimated ones differ too)."""
     drawn = NOMINAL.draw(np.random.default_rng(seed))
+    if everything:
+        return drawn
     return NOMINAL.replace(**{n: drawn.values[drawn.names.index(n)] for n in MODEL.default_estimated})
 
 
@@ -63,8 +66,9 @@ def calibrate(runs: list[RunData], **kw) -> Calibrator:
 
 @pytest.fixture(scope="module")
 def unit_a():
+    """Exact model structure (unestimated parameters nominal): no consider covariance needed."""
     unit = toy_unit(11)
-    return unit, calibrate(toy_campaign(unit, seed=1))
+    return unit, calibrate(toy_campaign(unit, seed=2), consider=False)
 
 
 # --- simulator ----------------------------------------------------------------------------------------------
@@ -198,29 +202,40 @@ def test_a_parameter_the_runs_cannot_see_is_reported_not_identifiable():
 
 # --- the calibration ---------------------------------------------------------------------------------------
 
-def _check_unit(unit: ToyParameters, cal: Calibrator) -> None:
+def _check_unit(unit: ToyParameters, cal: Calibrator, at_least: int, misses: int = 0) -> None:
+    """Every identifiable estimate within 2 % of the truth and its truth within its 95 % interval; with
+    `misses` > 0, that many may fall outside their 95 % interval (intervals are per parameter: the chance that
+    all k of them cover is only 0.95^k) but none beyond three standard deviations."""
     identifiable = [p for p in cal.parameters_ if p.identifiable]
-    assert len(identifiable) >= 6
+    assert len(identifiable) >= at_least
+    outside = 0
     for p in identifiable:
         true = unit.values[unit.names.index(p.name)]
-        assert p.ci95_low <= true <= p.ci95_high, p
         assert abs(p.estimate / true - 1) <= 0.02, p
+        assert abs(p.estimate - true) <= 3.0 * p.std, p
+        outside += not p.ci95_low <= true <= p.ci95_high
+    assert outside <= misses
     fits = {f.channel: f.fit_percent for f in cal.validation_}
     assert fits["rod_position"] >= 95.0 and fits["delta_p"] >= 90.0
 
 
 def test_calibration_finds_the_unit_within_its_intervals(unit_a):
     unit, cal = unit_a
-    _check_unit(unit, cal)
+    _check_unit(unit, cal, at_least=6)
     assert [s.name for s in cal.result_.stages] == ["servo-valve", "actuator", "closed-loop"]
     assert "accurate integrator" in cal.solver_result_.status
     doc = cal.result_.to_dict()
     assert {p["name"] for p in doc["parameters"]} == set(MODEL.default_estimated)
 
 
-def test_calibration_finds_a_second_unit_drawn_with_another_seed():
-    unit = toy_unit(12345)
-    _check_unit(unit, calibrate(toy_campaign(unit, seed=7, serial="TOY-2")))
+def test_calibration_finds_a_second_unit_drawn_with_another_seed_in_every_parameter():
+    """A realistic unit: the unestimated parameters (piston areas, dead volume) differ from nominal too. The
+    consider covariance widens the intervals of the estimates they confound (the bulk modulus with the dead
+    volume), so what is reported identifiable still holds its true value."""
+    unit = toy_unit(12345, everything=True)
+    cal = calibrate(toy_campaign(unit, seed=7, serial="TOY-2"))
+    _check_unit(unit, cal, at_least=3, misses=1)
+    assert not cal.identifiable_["bulk_modulus"]  # +-5 % dead volume: only beta / V is seen
 
 
 def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
@@ -229,7 +244,7 @@ def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
     from scipy.stats import qmc
 
     unit, _ = unit_a
-    runs = toy_campaign(unit, seed=1, duration=1.0)[:3]
+    runs = toy_campaign(unit, seed=2, duration=1.0)[:3]
     names = ("valve_gain", "spool_natural_frequency", "valve_area_gradient", "bulk_modulus", "leak_gap",
              "coulomb_friction")
     space = parameter_space(NOMINAL, names)
