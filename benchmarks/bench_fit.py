@@ -2,9 +2,10 @@
 
 1. **Reference fit**: `Calibrator` with its documented defaults on the shipped reference campaign (12 runs at
    85-100 % supply x 0/30/60 % load; one held out, leakage runs excluded), threads = 1. Target <= 120 s.
-2. **Same problem, two ways** (both in this run): the closed-loop least-squares problem on four reference runs
-   (2 s windows from the hold at zero, outputs at 100 Hz through the bench's anti-alias filter, three parameters,
-   no sensor nuisances; small so that the finite-difference solver finishes in minutes), solved by
+2. **Same problem, two ways** (both in this run): the closed-loop least-squares problem on two reference runs
+   (1.5 s windows from the hold at zero, the first 0.5 s not compared, outputs at 100 Hz through the bench's
+   anti-alias filter, three parameters, the shared sensor offsets and rod-LVDT gain as nuisances; small so that
+   the finite-difference solver finishes in minutes), solved by
    - ours: Levenberg-Marquardt over the compiled fixed-step simulator with exact (AD) sensitivities, then
      Gauss-Newton corrections on IDAS residuals;
    - `scipy.optimize.least_squares` (trf) over `scipy.integrate.solve_ivp` (LSODA, rtol 1e-8) simulations of
@@ -61,8 +62,8 @@ def _small_problem():
     exps = experiments(dae, runs, ctx, WINDOW_S, filter_outputs=True)
     space = parameter_space(table, SMALL_PARAMS)
     scales = np.array([np.std(e.Y, axis=0) for e in exps]).mean(axis=0) * 0.01
-    prob = MultiExperimentProblem(dae, exps, space, table.values, method="fixed", nuisance="none", scales=scales,
-                                  options=ctx.options, compile=True)
+    prob = MultiExperimentProblem(dae, exps, space, table.values, method="fixed", nuisance="shared",
+                                  scales=scales, options=ctx.options, compile=True)
     return model, table, ctx, dae, exps, space, prob
 
 
@@ -102,10 +103,11 @@ def _scipy(dae, exps, space, prob):
     rhs = ca.Function("rhs", [xm, um, pm], [fode(xm, zm, um, pm)])
     out = ca.Function("out", [xm, um, pm], [fy(xm, zm, um, pm)])
 
-    def residuals(delta: np.ndarray) -> np.ndarray:
-        pv = prob.full_params(delta)
+    def residuals(w: np.ndarray) -> np.ndarray:
+        pv = prob.full_params(w[: prob.n_params])
+        gains, offsets = prob.sensor_model(w)
         parts = []
-        for e in exps:
+        for i, e in enumerate(exps):
             t = e.run.time[: len(e.U)]
             U = e.U
 
@@ -117,13 +119,13 @@ def _scipy(dae, exps, space, prob):
             if not sol.success:
                 raise RuntimeError(sol.message)
             Y = np.column_stack([np.asarray(out(sol.y[:, k], U[k], pv)).ravel() for k in range(len(t))]).T
-            Yf = filter_and_average(e.sos, e.average, Y)[e.skip:]
+            Yf = (1.0 + gains[i]) * filter_and_average(e.sos, e.average, Y)[e.skip:] + offsets[i]
             parts.append(((e.Y - Yf) / prob.scales).T.ravel())
         return np.concatenate(parts)
 
     t0 = time.perf_counter()
-    res = least_squares(residuals, np.zeros(len(space.names)), jac="2-point", method="trf",
-                        bounds=(space.lower, space.upper), x_scale=1.0)
+    lo, hi = prob.bounds()
+    res = least_squares(residuals, prob.initial_guess(), jac="2-point", method="trf", bounds=(lo, hi))
     return time.perf_counter() - t0, res
 
 
@@ -135,7 +137,7 @@ def run() -> str:
     t_ours, ours, acc = _ours(ctx, prob)
     unc = analyse(ours.jacobian, ours.residuals, acc.segments, space, ours.x)
     t_scipy, theirs = _scipy(dae, exps, space, prob)
-    d_ours, d_scipy = ours.x[: len(space.names)], theirs.x
+    d_ours, d_scipy = ours.x[: len(space.names)], theirs.x[: len(space.names)]
     half = 1.96 * unc.std_tolerances
     lines += [
         f"Same problem both ways: closed loop, {len(exps)} reference runs x {WINDOW_S:g} s windows, outputs at "

@@ -89,8 +89,9 @@ def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list
     outs = set(model.output_names)
     w = tuple(windows)
     # the open-loop sub-models only start the fit: the rod position integrates any flow error, so a driven
-    # actuator drifts over a long record; they see the short windows, the closed loop all of them
-    short = tuple(x for x in w if x is not None) or w
+    # actuator drifts over a long record (measured on the reference campaign: a 5 s window sent the actuator
+    # stage to the tolerance box); they see the shortest window only, the closed loop all of them
+    short = (min((x for x in w if x is not None), default=None),)
     stages = []
     if coil and "spool_position" in outs:
         # the open-loop stages only start the closed-loop fit: the tolerance prior keeps directions they cannot
