@@ -296,7 +296,7 @@ class Calibrator:
         if not data:
             return []
         rho, internal = _leak_references(self.model_, self.calibrated_table_, data[0])
-        found = estimate_leakage(data, self.context_, self.theta_, rho, internal)
+        found = estimate_leakage(data, self.context_, self.theta_, rho, internal, self.windows)
         held = {r.name for r in self.held_leakage_}
         for run, est in zip(data, found, strict=True):
             if run.name in held:

@@ -41,11 +41,12 @@ def _orifice_flow(cd_area: float, delta_p: float, rho: float) -> float:
 
 
 def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
-                     internal_flow: float) -> list[LeakageEstimate]:
-    """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held)."""
+                     internal_flow: float, windows: Sequence[float | None] = (2.0, 5.0)) -> list[LeakageEstimate]:
+    """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held), fitted
+    on the calibration's windows."""
     model = ctx.model
     k = list(model.param_names).index(COEFFICIENT)
-    closed = default_stages(model, ctx_windows(ctx))[-1]
+    closed = default_stages(model, tuple(windows))[-1]
     out = []
     for run in runs:
         q_meter = run.extra("leakage_flowmeter_steady")
@@ -74,5 +75,3 @@ def with_unit_restrictor(run: RunData) -> RunData:
     return RunData(run.name, run.time, {**run.channels, "restrictor_area": np.ones_like(run.time)}, run.metadata)
 
 
-def ctx_windows(ctx: StageContext) -> tuple[float | None, ...]:
-    return getattr(ctx, "windows", None) or (2.0, 5.0)

@@ -51,6 +51,7 @@ def levenberg_marquardt(
     xtol: float = 1e-5,
     gtol: float = 1e-9,
     lam0: float = 1e-3,
+    ftol_abs: float = 1e-4,
     log: Callable[[dict], None] | None = None,
     names: tuple[str, ...] = (),
     raise_on_failure: bool = True,
@@ -92,7 +93,8 @@ def levenberg_marquardt(
         if log:
             log(entry)
         if rho > 1e-4 and np.isfinite(new_cost):
-            small_f = (cost - new_cost) <= ftol * cost
+            # residuals are scaled by the noise level, so a cost change of 1e-4 is statistically nothing
+            small_f = (cost - new_cost) <= max(ftol * cost, ftol_abs)
             small_x = np.max(np.abs(step), initial=0.0) <= xtol * (1.0 + np.max(np.abs(x), initial=0.0))
             x = trial
             # the cost stays the one of the residual-only evaluation: a variable-step integrator carrying
@@ -105,7 +107,7 @@ def levenberg_marquardt(
                 status = "converged: " + ("cost change" if small_f else "step size")
                 break
         else:
-            if 0 <= predicted <= ftol * cost:
+            if 0 <= predicted <= max(ftol * cost, ftol_abs):
                 status = "converged: predicted decrease below tolerance"
                 break
             lam *= nu
