@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/workbench bench inspect bench_data/samples/runs/*
+	$(BIN)/workbench demo
 
 # pytest exits 5 when it collects no test; that is not a failure of the suite.
 test: $(STAMP)

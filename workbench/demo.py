@@ -55,13 +55,13 @@ def reference_runs(quick: bool, reference: Path = REFERENCE) -> list[Path]:
 
 
 def fit_settings(quick: bool) -> Any:
-    """Fit settings of the demo: the documented defaults; `quick` keeps only the short first window."""
+    """Fit settings of the demo: the documented defaults on both cores; `quick` fits the short window only."""
     from identification.config import FitConfig
 
     holdout = list(QUICK_HOLDOUT if quick else HOLDOUT)
     if quick:
-        return FitConfig(holdout=holdout, windows_s=[2.0], max_iter=15)
-    return FitConfig(holdout=holdout)
+        return FitConfig(holdout=holdout, windows_s=[2.0], threads=2)
+    return FitConfig(holdout=holdout, threads=2)
 
 
 def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] = lambda _: None) -> DemoResult:
