@@ -106,7 +106,7 @@ class Calibrator:
         rate: float | None = 100.0,
         start: float | str = "auto",
         duration: float | None = None,
-        windows: Sequence[float | None] = (2.0, 5.0),
+        windows: Sequence[float | None] = (2.5,),
         stages: Sequence[str] | None = None,
         threads: int = 1,
         rtol: float = 1e-7,

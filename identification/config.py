@@ -7,7 +7,7 @@
     nuisance = "shared"        # sensor offsets (and the rod LVDT gain) shared by all runs; "per-run"; "none"
     rate_hz = 100.0            # outputs compared as block means at about this rate
     start_s = "auto"           # window start: "auto" = the hold at zero before the test sequence, or seconds
-    windows_s = [2.0, 5.0]     # window lengths fitted in turn (short first); the last one gives the estimate
+    windows_s = [2.5]          # windows fitted in turn (short first, e.g. [2.0, 5.0]); the last gives the estimate
     rtol = 1e-7                # accurate integrator (IDAS)
     threads = 1
 """
@@ -33,7 +33,7 @@ class FitConfig(BaseModel):
     rate_hz: float | None = Field(100.0, gt=0)
     start_s: float | Literal["auto"] = "auto"
     duration_s: float | None = Field(None, gt=0)
-    windows_s: list[float | None] = Field(default_factory=lambda: [2.0, 5.0])
+    windows_s: list[float | None] = Field(default_factory=lambda: [2.5])
     rtol: float = Field(1e-7, gt=0, lt=1e-2)
     threads: int = Field(1, ge=1, le=64)
     box: float = Field(4.0, gt=0)

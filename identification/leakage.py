@@ -41,12 +41,14 @@ def _orifice_flow(cd_area: float, delta_p: float, rho: float) -> float:
 
 
 def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
-                     internal_flow: float, windows: Sequence[float | None] = (2.0, 5.0)) -> list[LeakageEstimate]:
+                     internal_flow: float, windows: Sequence[float | None] = (2.5,)) -> list[LeakageEstimate]:
     """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held), fitted
     on the calibration's windows."""
     model = ctx.model
     k = list(model.param_names).index(COEFFICIENT)
-    closed = default_stages(model, tuple(windows))[-1]
+    # one coefficient per run: a pass that stops on its iteration limit keeps its best iterate (logged) rather
+    # than failing the whole calibration after the unit's parameters were found
+    closed = replace(default_stages(model, tuple(windows))[-1], strict=False)
     out = []
     for run in runs:
         q_meter = run.extra("leakage_flowmeter_steady")

@@ -3,7 +3,7 @@
 The truth file is read here only, to score (never by `identification`). Reduction for the suite's time budget:
 six of the twelve healthy runs fitted + one held out, the closed-loop stage alone on one 2.5 s window per run
 (the first 0.5 s not compared), outputs at 100 Hz, the documented default parameter set; the full default fit
-(all stages, 2 s then 5 s windows, eleven runs) is what `benchmarks/bench_fit.py` times.
+(all stages, one 2.5 s window per run, eleven runs) is what `benchmarks/bench_fit.py` times.
 """
 
 from __future__ import annotations
