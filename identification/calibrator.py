@@ -119,9 +119,10 @@ class Calibrator:
         accurate_steps: int = 2,
         burn_in: float = 0.5,
         consider: bool = True,
+        stagger: bool = True,
         log: Callable[[str], None] | None = None,
     ):
-        self.burn_in, self.consider = burn_in, consider
+        self.burn_in, self.consider, self.stagger = burn_in, consider, stagger
         self.params, self.holdout, self.map_prior = params, tuple(holdout), map_prior
         self.model, self.table, self.nuisance = model, table, nuisance
         self.substeps, self.compile, self.accurate_steps = substeps, compile, accurate_steps
@@ -166,9 +167,23 @@ class Calibrator:
     def _start(self, run: RunData) -> float:
         """Start of the fit window: "auto" = the hold at mechanical zero before the test sequence (the
         procedure's `phase_at_zero` in the run metadata, a steady state to start the simulation from), else 0."""
-        if self.start == "auto":
-            return float(run.extra("phase_at_zero", 0.0) or 0.0)
-        return float(self.start)
+        base = float(run.extra("phase_at_zero", 0.0) or 0.0) if self.start == "auto" else float(self.start)
+        return base + getattr(self, "_stagger", {}).get(run.name, 0.0)
+
+    def _start_of(self, name: str) -> float:
+        return self._stagger.get(name, 0.0)
+
+    def _set_stagger(self, fit_runs: Sequence[RunData]) -> None:
+        """Staggered windows: with `stagger`, the k-th fitted run's window starts k windows later (cyclically,
+        as far as the records allow), so that runs which repeat one test sequence together cover all of it at
+        the cost of one window each. Held-out runs are validated from the common start."""
+        self._stagger: dict[str, float] = {}
+        if not self.stagger or any(w is None for w in self.windows):
+            return
+        w = max(self.windows)
+        room = min(r.duration for r in fit_runs) - max(self._start(r) for r in fit_runs) - w
+        slots = max(1, int(room // w) + 1)
+        self._stagger = {r.name: (k % slots) * w for k, r in enumerate(fit_runs)}
 
     def _say(self, msg: str) -> None:
         self._log_lines.append(msg)
@@ -239,6 +254,8 @@ class Calibrator:
         self.leakage_runs_ = leak
         if not fit_runs:
             raise BadInputError("--holdout", "every run is held out or excluded; nothing left to fit")
+        self._stagger = {}
+        self._set_stagger(fit_runs)
         pnames = tuple(self.params) if self.params else default_parameters(model)
         space = parameter_space(table, pnames, self.box)
         arr = table_arrays(table)
@@ -373,7 +390,8 @@ class Calibrator:
             "rtol": self.rtol, "box_tolerances": self.box,
             "sigma_ratio": self.sigma_ratio, "rel_ci": self.rel_ci, "threads": self.threads,
             "substeps": self.substeps, "accurate_steps": self.accurate_steps, "burn_in_s": self.burn_in,
-            "consider_covariance": self.consider,
+            "consider_covariance": self.consider, "stagger": self.stagger,
+            "window_offsets_s": {name: self._start_of(name) for name in sorted(self._stagger)},
         }
 
 
