@@ -25,23 +25,12 @@ import control as ct
 import numpy as np
 
 from bench_data.errors import ComputationError
+from workbench.model.dae import SymbolicDAE
 
 
 @dataclass(frozen=True)
-class DAE:
-    """The symbolic pieces of a model that the linear analysis uses (an `EHSAModel` or a reduced copy)."""
-
-    x: ca.SX
-    z: ca.SX
-    u: ca.SX
-    p: ca.SX
-    ode: ca.SX
-    alg: ca.SX
-    y: ca.SX
-    state_names: tuple[str, ...]
-    alg_names: tuple[str, ...]
-    input_names: tuple[str, ...]
-    output_names: tuple[str, ...]
+class DAE(SymbolicDAE):
+    """The symbolic pieces of a model that the linear analysis uses (an `EHSAModel` or a reduced copy), SI."""
 
     @classmethod
     def of(cls, model: Any) -> DAE:
