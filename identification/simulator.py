@@ -30,37 +30,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from workbench.model.dae import SymbolicDAE
+
 
 @dataclass(frozen=True)
-class StageDAE:
-    """A DAE `dx/dt = ode(x, z, u, p)`, `0 = alg(x, z, u, p)`, `y = y(x, z, u, p)` cut from the full model."""
+class StageDAE(SymbolicDAE):
+    """A DAE cut from the full model, with the position of each kept state in the full model's x."""
 
-    x: ca.SX
-    z: ca.SX
-    u: ca.SX
-    p: ca.SX
-    ode: ca.SX
-    alg: ca.SX
-    y: ca.SX
-    state_names: tuple[str, ...]
-    alg_names: tuple[str, ...]
-    input_names: tuple[str, ...]
-    output_names: tuple[str, ...]
-    state_index: tuple[int, ...]  # position of each kept state in the full model's x
+    state_index: tuple[int, ...]
     alg_index: tuple[int, ...]
-
-    @property
-    def nx(self) -> int:
-        return self.x.shape[0]
-
-    @property
-    def nz(self) -> int:
-        return self.z.shape[0]
-
-    def used_parameters(self) -> list[int]:
-        """Indices of the model parameters that the stage's equations or outputs depend on."""
-        expr = ca.vertcat(self.ode, self.alg, self.y)
-        return [i for i in range(self.p.shape[0]) if ca.depends_on(expr, self.p[i])]
 
 
 def _split(v: ca.SX) -> list[ca.SX]:
