@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import casadi as ca
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SymbolicDAE:
+    """Identity semantics: comparing CasADi expressions element-wise would be symbolic, not boolean."""
+
     x: ca.SX
     z: ca.SX
     u: ca.SX

@@ -33,6 +33,7 @@ import numpy as np
 
 from bench_data.errors import BadInputError, ComputationError
 from workbench.model import actuator, aero, controller, fluid, leakage, modevalve, servovalve
+from workbench.model.dae import SymbolicDAE
 from workbench.model.parameters import DEFAULT_ESTIMATED, ParameterSet
 
 # ------------------------------------------------------------------------------------------------------------
@@ -223,23 +224,12 @@ def _load_body(config: ModelConfig, s: Mapping, U: Mapping, P, f_links):
 # ------------------------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
-class EHSAModel:
+class EHSAModel(SymbolicDAE):
     """The built model. See the module docstring for the meaning and layout of x, z, u, p, y.
     (Identity semantics: comparing CasADi expressions element-wise would be symbolic, not boolean.)"""
 
     config: ModelConfig
-    x: ca.SX
-    z: ca.SX
-    u: ca.SX
-    p: ca.SX
-    ode: ca.SX
-    alg: ca.SX
-    y: ca.SX
-    state_names: tuple[str, ...]
-    alg_names: tuple[str, ...]
-    input_names: tuple[str, ...]
     param_names: tuple[str, ...]
-    output_names: tuple[str, ...]
     state_units: tuple[str, ...]
     state_scales: np.ndarray
     output_units: dict[str, str]
