@@ -39,8 +39,8 @@ def test_demo_headline_figures_come_from_the_stage_folders(demo):
     inspect = json.loads((out / "inspect" / "summary.json").read_text())
     fit = json.loads((out / "fit" / "summary.json").read_text())
     lin = json.loads((out / "linearize" / "summary.json").read_text())
-    assert headline["runs inspected"] == len(inspect["runs"]) == 7
-    assert headline["runs valid"] == 7
+    assert headline["runs inspected"] == len(inspect["runs"]) == 4
+    assert headline["runs valid"] == 4
     assert headline["parameters estimated"] == len(fit["parameters"])
     assert headline["pressure gain Kp (bar/mm)"] == pytest.approx(lin["Kp"] * 1e-8)
     assert headline["phase margin (deg)"] == lin["margins"]["phase_deg"]

@@ -18,12 +18,9 @@ REFERENCE = Path(__file__).resolve().parents[1] / "bench_data" / "reference"
 #: Runs held out of the fit and used for validation (not fitted on): one per load level plus a leakage run.
 HOLDOUT = ("run_05_s090_l60_q0p00", "run_07_s095_l30_q0p00", "run_13_s100_l30_q2p00")
 
-#: `--quick`: fewer runs (two supplies x three loads, one leakage run) and shorter records.
-QUICK_RUNS = (
-    "run_00_s085_l00_q0p00", "run_01_s085_l30_q0p00", "run_02_s085_l60_q0p00",
-    "run_09_s100_l00_q0p00", "run_10_s100_l30_q0p00", "run_11_s100_l60_q0p00", "run_13_s100_l30_q2p00",
-)
-QUICK_HOLDOUT = ("run_02_s085_l60_q0p00", "run_13_s100_l30_q2p00")
+#: `--quick`: four runs (three supplies and loads fitted, one held out) and 1 s fit windows.
+QUICK_RUNS = ("run_01_s085_l30_q0p00", "run_04_s090_l30_q0p00", "run_11_s100_l60_q0p00", "run_07_s095_l30_q0p00")
+QUICK_HOLDOUT = ("run_07_s095_l30_q0p00",)
 
 #: The linear analysis: the seed's diagnostic condition (30 % of stall load, rod at null), swept over leakage up
 #: to twice the seed's detection level of 3.03 L/min at 270 bar (section 5.3).
@@ -55,12 +52,12 @@ def reference_runs(quick: bool, reference: Path = REFERENCE) -> list[Path]:
 
 
 def fit_settings(quick: bool) -> Any:
-    """Fit settings of the demo: the documented defaults on both cores; `quick` fits the short window only."""
+    """Fit settings of the demo: the documented defaults on both cores; `quick` fits 1 s windows."""
     from identification.config import FitConfig
 
     holdout = list(QUICK_HOLDOUT if quick else HOLDOUT)
     if quick:
-        return FitConfig(holdout=holdout, windows_s=[2.0], threads=2)
+        return FitConfig(holdout=holdout, windows_s=[1.0], threads=2)
     return FitConfig(holdout=holdout, threads=2)
 
 

@@ -1,0 +1,9 @@
+"""Wall time of `workbench demo --quick` (target 90 s), the run the test suite makes."""
+
+from __future__ import annotations
+
+from benchmarks.bench_demo import section
+
+
+def run() -> str:
+    return section("Main job, quick (`bench_demo_quick`)", ("--quick",), 90.0)
