@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from bench_data.errors import BadInputError
 from reports.context import ReportMeta
 from reports.model import DocumentRef, Revision, Signatory
+from reports.tomlfile import read_toml
 
 
 class _Strict(BaseModel):
@@ -104,14 +104,7 @@ def load_meta(path: str | Path, base: ReportMeta | None = None) -> ReportMeta:
     """`base` (default: the built-in defaults) with the document file's keys applied."""
     path = Path(path)
     base = base or ReportMeta()
-    if not path.is_file():
-        raise BadInputError(path, "no such document file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise BadInputError(path, "not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as err:
-        raise BadInputError(path, f"malformed TOML: {err}") from None
+    data = read_toml(path, "document")
     try:
         doc = DocumentFile.model_validate(data)
     except ValidationError as err:

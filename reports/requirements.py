@@ -9,7 +9,6 @@ OPEN: not shown, so not passed. The file format is in `reports/SCHEMAS.md`; the 
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ from reports.folders import Folder
 from reports.model import MISSING, RequirementResult, Verdict
 from reports.paths import MISSING_VALUE, Hit, SummaryPath, parse_path
 from reports.paths import resolve as resolve_path
+from reports.tomlfile import read_toml
 from reports.units import as_number, fmt
 
 DEFAULT_REQUIREMENTS = Path(__file__).with_name("requirements_default.toml")
@@ -121,14 +121,7 @@ def _first_error(err: ValidationError, data: dict[str, Any]) -> str:
 def load_requirements(path: str | Path = DEFAULT_REQUIREMENTS) -> RequirementSet:
     """Read and check a requirements TOML file (`BadInputError` naming the file and requirement if bad)."""
     path = Path(path)
-    if not path.is_file():
-        raise BadInputError(path, "no such requirements file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise BadInputError(path, "not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as err:
-        raise BadInputError(path, f"malformed TOML: {err}") from None
+    data = read_toml(path, "requirements")
     try:
         parsed = RequirementsFile.model_validate(data)
     except ValidationError as err:
