@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.errors import ComputationError
+from workbench.model.dae import SymbolicDAE
 
 #: name, nominal (SI), production sigma (SI), unit, source
 _TABLE = [
@@ -88,22 +89,11 @@ def _signed_sqrt(d: ca.SX, eps: float) -> ca.SX:
     return d / (d * d + eps * eps) ** 0.25
 
 
-@dataclass
-class ToyModel:
+@dataclass(frozen=True, eq=False)
+class ToyModel(SymbolicDAE):
     """Symbolic toy EHSA: same attribute names as `workbench.model.EHSAModel`."""
 
-    x: ca.SX
-    z: ca.SX
-    u: ca.SX
-    p: ca.SX
-    ode: ca.SX
-    alg: ca.SX
-    y: ca.SX
-    state_names: tuple[str, ...]
-    alg_names: tuple[str, ...]
-    input_names: tuple[str, ...]
     param_names: tuple[str, ...]
-    output_names: tuple[str, ...]
 
     #: the estimated set used by the tests and the benchmark
     default_estimated: tuple[str, ...] = (
