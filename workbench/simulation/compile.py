@@ -120,13 +120,24 @@ def evaluate(fn: ca.Function, *args: np.ndarray, **named: np.ndarray) -> list[np
 
 
 CHUNK = 2048  # columns per mapped call: Function.map(n) costs ~20 us per column to build, once per n
+_MAPS: dict[tuple, tuple[ca.Function, ca.Function]] = {}
+
+
+def _mapped(fn: ca.Function, chunk: int, shared: tuple[int, ...]) -> ca.Function:
+    """`fn` mapped over `chunk` columns, the inputs `shared` passed once for all columns (not repeated: copying
+    the 108 parameters into every column cost more than the compiled output Function, measured). Cached."""
+    key = (hash(fn), chunk, shared)
+    if key not in _MAPS:
+        _MAPS[key] = (fn, fn.map(f"{fn.name()}_map{chunk}", "serial", chunk, list(shared), []))
+    return _MAPS[key][1]
 
 
 def evaluate_columns(fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndarray]:
     """`fn` evaluated on n columns (args with one column are broadcast), in chunks of one cached map size."""
     chunk = min(n, CHUNK)
-    mapped = fn.map(chunk)
-    cols = [np.asarray(a, dtype=float).reshape(fn.size1_in(i), -1) for i, a in enumerate(args)]
+    # Column-major once, so that every chunk below is a contiguous block (no copy per chunk).
+    cols = [np.asfortranarray(np.asarray(a, dtype=float).reshape(fn.size1_in(i), -1)) for i, a in enumerate(args)]
+    mapped = _mapped(fn, chunk, tuple(i for i, c in enumerate(cols) if c.shape[1] == 1))
     pieces: list[list[np.ndarray]] = [[] for _ in range(fn.n_out())]
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)

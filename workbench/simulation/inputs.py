@@ -89,6 +89,11 @@ class InputSignals:
         each varying input (constants stay constants), t clipped to the knots' span. Cached per input order."""
         return self._spline(input_names).function
 
+    def expression(self, t: ca.MX, input_names: Sequence[str]) -> ca.MX:
+        """The same u(t) as `function`, as an MX expression of `t` (no nested Function call: inside an
+        integrator's residual that call cost 0.3 us of ~3 us per evaluation, measured on the EHSA)."""
+        return self._spline(input_names).expression(t)
+
     def sample(self, t: np.ndarray, input_names: Sequence[str]) -> np.ndarray:
         """(n_inputs, len(t)) values of `function` at times `t` (the same spline, evaluated by scipy)."""
         return self._spline(input_names).sample(np.asarray(t, dtype=float).reshape(-1))
@@ -123,14 +128,28 @@ class _Spline:
 
     def _casadi(self) -> ca.Function:
         t = ca.MX.sym("t")
-        rows = [ca.MX(float(v)) for v in self.constant]
-        if self.fit is not None:
-            clipped = ca.fmin(ca.fmax(t, self.span[0]), self.span[1])
-            coeffs = ca.DM(self.fit.c.T.ravel(order="F"))
-            out = ca.bspline(clipped, coeffs, [list(self.fit.t)], [3], len(self.varying), {})
-            for k, i in enumerate(self.varying):
-                rows[i] = out[k]
-        return ca.Function("u_of_t", [t], [ca.vertcat(*rows)])
+        return ca.Function("u_of_t", [t], [self.expression(t)])
+
+    def expression(self, t: ca.MX) -> ca.MX:
+        """u(t) with as few MX nodes as possible: one B-spline node for all varying inputs, runs of constants as
+        one DM block each (every node costs time in each evaluation of the residual that contains it)."""
+        if self.fit is None:
+            return ca.MX(ca.DM(self.constant))
+        if not hasattr(self, "_bspline_data"):  # converting 10^5 knots and coefficients takes ~20 ms: once
+            self._bspline_data = (ca.DM(self.fit.c.T.ravel(order="F")), [list(self.fit.t)])
+        coeffs, knots = self._bspline_data
+        clipped = ca.fmin(ca.fmax(t, self.span[0]), self.span[1])
+        spline = ca.bspline(clipped, coeffs, knots, [3], len(self.varying), {})
+        row = {i: k for k, i in enumerate(self.varying)}  # input row -> spline output row (both ascending)
+        runs: list[list] = []  # [varying?, first input row, end input row]
+        for i in range(self.constant.size):
+            if runs and runs[-1][0] == (i in row):
+                runs[-1][2] = i + 1
+            else:
+                runs.append([i in row, i, i + 1])
+        blocks = [spline[row[b]:row[b] + e - b] if varying else ca.MX(ca.DM(self.constant[b:e]))
+                  for varying, b, e in runs]
+        return ca.vertcat(*blocks)
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         out = np.repeat(self.constant.reshape(-1, 1), t.size, axis=1)

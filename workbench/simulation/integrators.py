@@ -164,7 +164,7 @@ def sundials_integrator(model, method: str, signals: InputSignals, t0: float, ti
     t = ca.MX.sym("t")
     x = ca.MX.sym("x", model.x.numel())
     p = ca.MX.sym("p", model.p.numel())
-    u = signals.function(model.input_names)(t)
+    u = signals.expression(t, model.input_names)
     if has_z:
         z = ca.MX.sym("z", model.z.numel())
         ode, alg = fn(x, z, p, u)
@@ -190,20 +190,34 @@ def run_sundials(
     integ, compiled = sundials_integrator(model, method, signals, grid[0], grid[1:], opts, compile_c)
     build = time.perf_counter() - wall
     has_z = integ.size1_in("z0") > 0
-    try:  # a plain call (a buffer call would leave no solver statistics)
-        out = integ(x0=x0, p=pvals, **({"z0": z0} if has_z else {}))
+    try:  # through a buffer: a plain call's DM outputs cost ~0.1 s to convert at 60000 x 34 (measured)
+        xf, zf = evaluate(integ, x0=x0, p=pvals, z0=z0 if has_z else 0.0)[:2]
     except RuntimeError as err:
         line = _error_line(err)
         hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
-    x = np.hstack([np.reshape(x0, (-1, 1)), out["xf"].full()])
+    x = np.hstack([np.reshape(x0, (-1, 1)), xf])
     if has_z:
-        z = np.hstack([np.reshape(z0, (-1, 1)), out["zf"].full()])
+        z = np.hstack([np.reshape(z0, (-1, 1)), zf])
     else:
         z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0)
-    stats = {k: v for k, v in integ.stats().items() if isinstance(v, (int, float, str, bool))}
+    stats = {k: v for k, v in _solver_stats(integ).items() if isinstance(v, (int, float, str, bool))}
     stats.update(build_time_s=build, rtol=rtol, atol=atol, compiled=compiled)
     return Trajectory(grid, x, z, stats)
+
+
+def _solver_stats(integ: ca.Function) -> dict:
+    """Statistics of a freshly built integrator's one evaluation. A buffer evaluation runs in a memory object of
+    its own (not memory 0 of a plain call), so this looks through the memories and keeps the one that ran."""
+    found: dict = {}
+    for mem in range(8):
+        try:
+            stats = integ.stats(mem)
+        except RuntimeError:
+            continue
+        if stats.get("nsteps", 0) >= found.get("nsteps", 0):
+            found = stats
+    return found
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -34,9 +34,20 @@ METHODS = (*SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_MET
 
 
 def _freeze(a: Any) -> np.ndarray:
+    """A read-only float array of `a`: a copy, unless `a` is already one (`read_only_rows` of a private array;
+    copying the ~130 signals of a 60000-sample run cost 0.03 s, a tenth of an IDAS run, measured)."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and not a.flags.writeable:
+        return a
     arr = np.array(a, dtype=float)
     arr.setflags(write=False)
     return arr
+
+
+def read_only_rows(names, values: np.ndarray) -> dict[str, np.ndarray]:
+    """{name: row} as read-only views of `values`, which the caller must not keep or modify."""
+    values = np.asarray(values, dtype=float)
+    values.setflags(write=False)
+    return dict(zip(names, values, strict=True))
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,7 +198,7 @@ def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, sc
 def _states_si(model, x: np.ndarray) -> np.ndarray:
     """States in SI: the model integrates scaled states (x_SI = state_scales * x) when it declares scales."""
     scales = getattr(model, "state_scales", None)
-    return x if scales is None else x * np.asarray(scales, dtype=float).reshape(-1, 1)
+    return np.array(x, dtype=float) if scales is None else x * np.asarray(scales, dtype=float).reshape(-1, 1)
 
 
 def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory, method: str,
@@ -196,9 +207,9 @@ def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory
     n = traj.time.size
     u = signals.sample(traj.time, model.input_names)
     y = evaluate_columns(output_function(model), n, traj.x, traj.z, u, pvals.reshape(-1, 1))[0]
-    outputs = dict(zip(model.output_names, y, strict=True))
-    states = dict(zip(model.state_names, _states_si(model, traj.x), strict=True))
-    algebraic = dict(zip(model.alg_names, traj.z, strict=True))
+    outputs = read_only_rows(model.output_names, y)
+    states = read_only_rows(model.state_names, _states_si(model, traj.x))
+    algebraic = dict(zip(model.alg_names, traj.z, strict=True))  # copied: traj.z belongs to the caller
     units = model.output_units
     if not isinstance(units, Mapping):
         units = dict(zip(model.output_names, units, strict=True))
