@@ -96,10 +96,12 @@ def compile_functions(fns: Sequence[ca.Function], *, opt_level: str = "-O1") -> 
     return [ca.external(fn.name(), str(library)) for fn in fns], True
 
 
-def evaluate(fn: ca.Function, *args: np.ndarray, **named: np.ndarray) -> list[np.ndarray]:
+def evaluate(fn: ca.Function, *args: np.ndarray, out: Sequence[np.ndarray | None] = (), **named: np.ndarray
+             ) -> list[np.ndarray]:
     """Outputs of `fn` (dense) as numpy arrays, through `Function.buffer` (no DM round trip: converting a
     100 x 60000 DM to numpy costs more than evaluating a compiled output Function over it). Inputs by position
-    or by name; missing ones are zero; a single column is repeated for a mapped input."""
+    or by name; missing ones are zero; a single column is repeated for a mapped input. `out[i]`, if given, is a
+    column-major (Fortran-contiguous) array of output i's shape that receives it (no allocation, no copy)."""
     values = dict(zip(fn.name_in(), args, strict=False)) | named
     buf, trigger = fn.buffer()
     keep = []
@@ -112,11 +114,18 @@ def evaluate(fn: ca.Function, *args: np.ndarray, **named: np.ndarray) -> list[np
         arr = np.asfortranarray(arr).reshape(-1, order="F")
         keep.append(arr)  # the buffer holds pointers: keep the arrays alive until the call
         buf.set_arg(i, memoryview(arr))
-    outs = [np.zeros(fn.size1_out(i) * fn.size2_out(i)) for i in range(fn.n_out())]
-    for i, out in enumerate(outs):
-        buf.set_res(i, memoryview(out))
+    given = list(out) + [None] * (fn.n_out() - len(out))
+    outs = []
+    for i, target in enumerate(given):
+        shape = (fn.size1_out(i), fn.size2_out(i))
+        if target is None:
+            target = np.zeros(shape, order="F")
+        elif target.shape != shape or not target.flags.f_contiguous or target.dtype != np.float64:
+            raise ValueError(f"out[{i}] must be a Fortran-contiguous float array of shape {shape}")
+        outs.append(target)
+        buf.set_res(i, memoryview(target.reshape(-1, order="F")))
     trigger()
-    return [out.reshape((fn.size1_out(i), fn.size2_out(i)), order="F") for i, out in enumerate(outs)]
+    return outs
 
 
 CHUNK = 2048  # columns per mapped call: Function.map(n) costs ~20 us per column to build, once per n
@@ -138,20 +147,20 @@ def evaluate_columns(fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndar
     # Column-major once, so that every chunk below is a contiguous block (no copy per chunk).
     cols = [np.asfortranarray(np.asarray(a, dtype=float).reshape(fn.size1_in(i), -1)) for i, a in enumerate(args)]
     mapped = _mapped(fn, chunk, tuple(i for i, c in enumerate(cols) if c.shape[1] == 1))
-    pieces: list[list[np.ndarray]] = [[] for _ in range(fn.n_out())]
+    # Written in place, chunk by chunk (stacking the chunks afterwards cost as much as the evaluation, measured).
+    results = [np.empty((fn.size1_out(k), n), order="F") for k in range(fn.n_out())]
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
-        part = []
-        for c in cols:
-            if c.shape[1] == 1:
-                part.append(c)
-            else:
-                block = c[:, start:stop]
-                pad = chunk - block.shape[1]
-                part.append(np.pad(block, ((0, 0), (0, pad)), mode="edge") if pad else block)
-        for k, out in enumerate(evaluate(mapped, *part)):
-            pieces[k].append(out[:, : stop - start])
-    return [np.hstack(p) for p in pieces]
+        pad = chunk - (stop - start)
+        part = [c if c.shape[1] == 1 else
+                np.pad(c[:, start:stop], ((0, 0), (0, pad)), mode="edge") if pad else c[:, start:stop]
+                for c in cols]
+        if pad:  # the last, short chunk: through temporaries
+            for k, out in enumerate(evaluate(mapped, *part)):
+                results[k][:, start:stop] = out[:, : stop - start]
+        else:
+            evaluate(mapped, *part, out=[r[:, start:stop] for r in results])
+    return results
 
 
 _OUTPUTS: dict[int, tuple] = {}

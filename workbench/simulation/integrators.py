@@ -190,16 +190,18 @@ def run_sundials(
     integ, compiled = sundials_integrator(model, method, signals, grid[0], grid[1:], opts, compile_c)
     build = time.perf_counter() - wall
     has_z = integ.size1_in("z0") > 0
-    try:  # through a buffer: a plain call's DM outputs cost ~0.1 s to convert at 60000 x 34 (measured)
-        xf, zf = evaluate(integ, x0=x0, p=pvals, z0=z0 if has_z else 0.0)[:2]
+    # The solution goes straight into (n, len(grid)) arrays whose first column is the initial state, through a
+    # buffer: a plain call's DM outputs cost ~0.1 s to convert at 60000 x 34, stacking them ~0.05 s (measured).
+    x = np.empty((integ.size1_out("xf"), grid.size), order="F")
+    z = np.empty((integ.size1_out("zf"), grid.size), order="F")
+    x[:, 0], z[:, 0] = np.ravel(x0), np.ravel(z0)[: z.shape[0]]
+    try:
+        evaluate(integ, x0=x0, p=pvals, z0=z0 if has_z else 0.0, out=[x[:, 1:], z[:, 1:]])
     except RuntimeError as err:
         line = _error_line(err)
         hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
-    x = np.hstack([np.reshape(x0, (-1, 1)), xf])
-    if has_z:
-        z = np.hstack([np.reshape(z0, (-1, 1)), zf])
-    else:
+    if not has_z:
         z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0)
     stats = {k: v for k, v in _solver_stats(integ).items() if isinstance(v, (int, float, str, bool))}
     stats.update(build_time_s=build, rtol=rtol, atol=atol, compiled=compiled)
