@@ -10,7 +10,7 @@ from workbench.cli import main
 
 def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_path, capsys):
     out = tmp_path / "sim"
-    rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rate", "500", "--method", "idas",
+    rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rate", "500",  # default method: IDAS
                "--param", "stroke_half=40 mm",
                "--fault", "magnet=0.1", "--out", str(out), "--json"])
     assert rc == 0

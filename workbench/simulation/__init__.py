@@ -2,7 +2,7 @@
 
 Public API:
 
-- `simulate(model, params, scenario_or_inputs, *, method="cvodes", rtol, atol, grid, rate, step) ->
+- `simulate(model, params, scenario_or_inputs, *, method="idas", rtol, atol, grid, rate, step) ->
   SimulationResult` (`workbench.simulation.simulate`)
 - `SimulationResult` (frozen: time, outputs, states, method, stats; `to_bench_run(metadata)`)
 - `InputSignals`, `DEFAULT_INPUTS`, `smooth_step` (`workbench.simulation.inputs`)

@@ -143,7 +143,7 @@ def simulate(
     params,
     scenario_or_inputs: Scenario | InputSignals,
     *,
-    method: str = "cvodes",
+    method: str = "idas",
     rtol: float = 1e-6,
     atol: float | None = None,
     grid: np.ndarray | None = None,
@@ -156,8 +156,9 @@ def simulate(
 ) -> SimulationResult:
     """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
 
-    method: "cvodes" (ODE form), "idas" (DAE; compiled when gcc exists, the fastest: ~50x real time on the
-    bench sequence at rtol 1e-5), "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
+    method: "idas" (the default: the DAE itself, compiled when gcc exists, the fastest: ~70x real time on the
+    bench sequence at rtol 1e-5, ~3x faster than CVODES), "cvodes" (ODE form, z eliminated by a rootfinder),
+    "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
     "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default `default_atol`) apply to the variable-step
     methods. `grid` (s) overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
