@@ -102,6 +102,31 @@ def test_lvdt_short_lowers_secondary_one_and_breaks_the_sum_monitor():
     assert out1["rod_position"] != pytest.approx(out0["rod_position"])  # the loop closes on a biased reading
 
 
+@pytest.mark.parametrize(("lvdt", "position", "zero", "full_scale"), [
+    ("spool_lvdt", "spool_position", 0.0, "spool_stroke"),
+    ("mode_lvdt", "mode_valve_position", 0.5, "mode_valve_stroke"),
+])
+def test_spool_and_mode_valve_lvdts_read_their_spools_and_show_the_winding_short(lvdt, position, zero,
+                                                                                 full_scale):
+    vsum, fs = NOMINAL["lvdt_sum_voltage"], NOMINAL[full_scale]
+    point = _with(POINT, x_mode=0.8 * NOMINAL["mode_valve_stroke"], b_x_mode=0.1 * NOMINAL["mode_valve_stroke"],
+                  b_x_spool=-0.1e-3)
+    _, out0 = _eval(point, NOMINAL)
+    for unit in ("", "b_"):
+        v1, v2 = out0[f"{unit}{lvdt}_v1"], out0[f"{unit}{lvdt}_v2"]
+        x = out0[unit + position] - zero * NOMINAL["mode_valve_stroke"]
+        assert abs(x) > 0.05 * fs  # a reading away from the electrical zero
+        assert v1 + v2 == pytest.approx(vsum, rel=1e-12)  # the sum monitor holds when healthy
+        assert fs * (v1 - v2) / (v1 + v2) == pytest.approx(x, rel=1e-12)  # the ratiometric reading
+        assert v1 == pytest.approx(0.5 * vsum * (1 + x / fs), rel=1e-12)
+    for unit, other in (("", "b_"), ("b_", "")):
+        _, out1 = _eval(point, NOMINAL.replace({unit + "fault_lvdt_short": 0.3}))
+        assert out1[f"{unit}{lvdt}_v1"] == pytest.approx(0.7 * out0[f"{unit}{lvdt}_v1"], rel=1e-12)
+        assert out1[f"{unit}{lvdt}_v2"] == out0[f"{unit}{lvdt}_v2"]
+        assert out1[f"{unit}{lvdt}_v1"] + out1[f"{unit}{lvdt}_v2"] < 0.95 * vsum  # the monitor trips
+        assert out1[f"{other}{lvdt}_v1"] == out0[f"{other}{lvdt}_v1"]  # the other unit's LVDT is untouched
+
+
 def test_winding_short_raises_coil_one_current_by_one_over_one_minus_ws():
     ws = 0.3
     params = NOMINAL.replace(fault_winding_short=ws, h_leak=25e-6)

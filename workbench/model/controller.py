@@ -2,9 +2,14 @@
 saturation, dual electrical lanes (each lane drives one torque-motor coil with the same law); the rod LVDT with
 its two secondary voltages, the spool and mode-valve LVDTs and the differential-pressure sensor.
 
-Rod LVDT (ratiometric): V1 = Vsum/2 (1 + x/x_fs)(1 - short), V2 = Vsum/2 (1 - x/x_fs); the electronics read
-x = x_fs (V1 - V2)/(V1 + V2). A short in secondary 1 lowers V1, breaks the V1 + V2 = const monitor and biases the
-position the loop closes on (seed Table 1, f_LVDT = f(V1, V2)).
+LVDTs (ratiometric, one function for the three of a unit): V1 = Vsum/2 (1 + x/x_fs)(1 - short),
+V2 = Vsum/2 (1 - x/x_fs); the electronics read x = x_fs (V1 - V2)/(V1 + V2). A short in secondary 1 lowers V1,
+breaks the V1 + V2 = const monitor and biases the reading (seed Table 1, f_LVDT = f(V1, V2)). The rod LVDT
+(full scale `lvdt_full_scale`) is the one the position loop closes on; the spool LVDT (full scale
+`spool_stroke`, zero at the spool null) and the mode-valve LVDT (zero at mid-stroke, full scale
+`mode_valve_stroke`, so both spool positions sit inside its linear range) are monitors. All three share the
+excitation (`lvdt_sum_voltage`) and the unit's one winding-short severity `fault_lvdt_short` (the parameter
+table has one LVDT-short fault per unit).
 """
 
 from __future__ import annotations
@@ -12,13 +17,28 @@ from __future__ import annotations
 from workbench.model.smooth import dead_zone, soft_clip, ssat
 
 
-def rod_lvdt(x_rel, P):
-    """(V1, V2, demodulated position)."""
+def lvdt(x, full_scale, P):
+    """(V1, V2, demodulated position) of an LVDT reading x (m from its electrical zero) over +-full_scale."""
     half = 0.5 * P["lvdt_sum_voltage"]
-    r = x_rel / P["lvdt_full_scale"]
+    r = x / full_scale
     v1 = half * (1.0 + r) * (1.0 - P["fault_lvdt_short"])
     v2 = half * (1.0 - r)
-    return v1, v2, P["lvdt_full_scale"] * (v1 - v2) / (v1 + v2)
+    return v1, v2, full_scale * (v1 - v2) / (v1 + v2)
+
+
+def rod_lvdt(x_rel, P):
+    """(V1, V2, demodulated position) of the rod LVDT (x_rel: rod relative to the cylinder)."""
+    return lvdt(x_rel, P["lvdt_full_scale"], P)
+
+
+def spool_lvdt(x_spool, P):
+    """(V1, V2, demodulated position) of the servo-valve spool LVDT."""
+    return lvdt(x_spool, P["spool_stroke"], P)
+
+
+def mode_valve_lvdt(x_mode, P):
+    """(V1, V2, demodulated position from mid-stroke) of the mode-valve spool LVDT."""
+    return lvdt(x_mode - 0.5 * P["mode_valve_stroke"], P["mode_valve_stroke"], P)
 
 
 def pi_controller(command, measured, integral, active, P):

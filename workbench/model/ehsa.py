@@ -86,7 +86,8 @@ UNIT_OUTPUT_UNITS: dict[str, str] = {
     "chamber_volume_2": "m^3", "h_leak": "m", "seal_wear": "m", "wear_rate": "m/s",
     "seal_contact_pressure": "Pa", "jet_pipe_angle": "rad", "nozzle_displacement": "m",
     "control_pressure_difference": "Pa", "torque_motor_torque": "N*m", "flow_force": "N",
-    "cylinder_position": "m", "bulk_modulus_1": "Pa", "bulk_modulus_2": "Pa",
+    "cylinder_position": "m", "bulk_modulus_1": "Pa", "bulk_modulus_2": "Pa", "spool_lvdt_v1": "V",
+    "spool_lvdt_v2": "V", "mode_lvdt_v1": "V", "mode_lvdt_v2": "V",
 }
 GLOBAL_OUTPUT_UNITS: dict[str, str] = {
     "position_command": "m", "supply_pressure": "Pa", "return_pressure": "Pa", "load_force": "N",
@@ -197,6 +198,9 @@ def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: 
         "flow_force": f_flow, "cylinder_position": s["y_cyl"],
         "bulk_modulus_1": fluid.bulk_modulus(p1, T, P), "bulk_modulus_2": fluid.bulk_modulus(p2, T, P),
     }
+    # the monitoring LVDTs' secondaries (internal signals; the bench records only the rod LVDT's)
+    (out["spool_lvdt_v1"], out["spool_lvdt_v2"], _), (out["mode_lvdt_v1"], out["mode_lvdt_v2"], _) = (
+        controller.spool_lvdt(s["x_spool"], P), controller.mode_valve_lvdt(s["x_mode"], P))
     if not restrictor:
         del out["bypass_flow"]
     return deriv, algs, out, f_link
