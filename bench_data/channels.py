@@ -39,3 +39,7 @@ _CHANNELS = [
 
 #: name -> Channel, in the canonical order.
 CHANNELS: dict[str, Channel] = {c.name: c for c in _CHANNELS}
+
+#: channels that do not pass through a sensor and the acquisition's analog anti-alias filter: the controller's
+#: own digital signals. Every other channel is measured (calibration error, noise, filter delay).
+DIGITAL_CHANNELS: frozenset[str] = frozenset({"time", "position_command"})

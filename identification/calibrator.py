@@ -14,7 +14,7 @@ of the identifiable ones are marginal over the others, non-identifiable ones inc
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -23,6 +23,7 @@ import numpy as np
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
 from identification.data import RunData, check_same_unit, require_channels
+from identification.defaults import SENSOR_GAIN_SIGMA
 from identification.params import table_arrays, with_array
 from identification.problem import ParameterSpace, parameter_space
 from identification.simulator import IntegratorOptions, Simulator, StageDAE, consistent_alg, reduce_dae
@@ -119,10 +120,12 @@ class Calibrator:
         accurate_steps: int = 2,
         burn_in: float = 0.5,
         consider: bool = True,
+        sensor_gain_sigma: Mapping[str, float] | None = None,
         stagger: bool = True,
         log: Callable[[str], None] | None = None,
     ):
         self.burn_in, self.consider, self.stagger = burn_in, consider, stagger
+        self.sensor_gain_sigma = SENSOR_GAIN_SIGMA if sensor_gain_sigma is None else dict(sensor_gain_sigma)
         self.params, self.holdout, self.map_prior = params, tuple(holdout), map_prior
         self.model, self.table, self.nuisance = model, table, nuisance
         self.substeps, self.compile, self.accurate_steps = substeps, compile, accurate_steps
@@ -355,9 +358,11 @@ class Calibrator:
         w = cprob.initial_guess(cspace.to_delta(base[list(cspace.index)]))
         w[cprob.n_params:] = result.x[problem.n_params:problem.size]
         _, Jc = cprob.residuals(w, True)
-        self._say(f"consider covariance: {len(names)} toleranced parameters held at their values")
-        self.considered_ = tuple(names)
-        return Jc[: problem.n_data, : cprob.n_params]
+        gains, gain_names = problem.sensor_gain_columns(result.x, dict(self.sensor_gain_sigma))
+        self._say(f"consider covariance: {len(names)} toleranced parameters held at their values, and the "
+                  f"calibration gain errors of {', '.join(gain_names) or 'no channel'}")
+        self.considered_ = tuple(names) + tuple(f"gain:{c}" for c in gain_names)
+        return np.hstack([Jc[: problem.n_data, : cprob.n_params], gains])
 
     def _store(self, space: ParameterSpace, unc: Uncertainty, problem, result) -> None:
         est: list[ParameterEstimate] = []
@@ -390,7 +395,8 @@ class Calibrator:
             "rtol": self.rtol, "box_tolerances": self.box,
             "sigma_ratio": self.sigma_ratio, "rel_ci": self.rel_ci, "threads": self.threads,
             "substeps": self.substeps, "accurate_steps": self.accurate_steps, "burn_in_s": self.burn_in,
-            "consider_covariance": self.consider, "stagger": self.stagger,
+            "consider_covariance": self.consider, "sensor_gain_sigma": dict(self.sensor_gain_sigma),
+            "stagger": self.stagger,
             "window_offsets_s": {name: self._start_of(name) for name in sorted(self._stagger)},
         }
 

@@ -86,15 +86,63 @@ class Experiment:
     skip: int = 0  # leading (averaged) samples simulated but not compared: the start-up transient
 
 
-def acquisition_filter(run: RunData) -> np.ndarray | None:
-    """The bench's anti-alias low-pass as second-order sections at the run's rate (from the run metadata:
-    `anti_alias_order`, `anti_alias_cutoff` in Hz), or None when the metadata does not state one."""
+def _analog_antialias(run: RunData):
+    """Zeros, poles and gain of the bench's analog anti-alias Butterworth (rad/s), from the run metadata
+    (`anti_alias_order`, `anti_alias_cutoff` in Hz), or None when the metadata does not state one."""
     from scipy import signal
 
     order, cutoff = run.extra("anti_alias_order"), run.extra("anti_alias_cutoff")
     if not order or not cutoff or not 0 < float(cutoff) < 0.5 / run.dt:
         return None
-    return signal.butter(int(order), float(cutoff), btype="low", output="sos", fs=1.0 / run.dt)
+    return signal.butter(int(order), 2.0 * np.pi * float(cutoff), btype="low", analog=True, output="zpk")
+
+
+def acquisition_filter(run: RunData) -> np.ndarray | None:
+    """The bench's analog anti-alias low-pass as second-order sections at the run's rate, or None.
+
+    The filter on a rig is analog. It is discretised by the first-order hold, exact for signals linear between
+    samples (as the simulator treats them), so its passband phase is the analog one. A digital Butterworth
+    designed at the run's rate (bilinear with pre-warping) has the right -3 dB point but, at 500 Hz with a
+    125 Hz cutoff, 0.5 ms less delay in the passband; on the bench sequence's 22 Hz pressure ringing that
+    mismatch alone capped the delta_p fit of the true unit's parameters at 89-90 % (96 % with this one).
+    """
+    from scipy import signal
+
+    zpk = _analog_antialias(run)
+    if zpk is None:
+        return None
+    ss = signal.zpk2ss(*zpk)
+    a, b, c, d, _ = signal.cont2discrete(ss, run.dt, method="foh")
+    num, den = signal.ss2tf(a, b, c, d)
+    return signal.tf2sos(np.ravel(num), den)
+
+
+def acquisition_delay(run: RunData) -> float:
+    """Low-frequency group delay (s) of the run's analog anti-alias filter, sum of -1/pole; 0 without one."""
+    zpk = _analog_antialias(run)
+    return 0.0 if zpk is None else float(np.real(np.sum(-1.0 / zpk[1])))
+
+
+def undelayed(run: RunData, channels: Sequence[str]) -> RunData:
+    """`run` with the measured ones among `channels` advanced by the anti-alias filter's delay.
+
+    A measured channel that drives the model (load force, supply pressure, or the coil currents and spool
+    position of the open-loop stages) reached the recorder through the analog filter, 3.3 ms late at 125 Hz
+    (4th order). Fed as it is, the model would respond late while its outputs, filtered like the measurement,
+    come out late a second time. In the filter's passband its delay is nearly constant, so an advance by the
+    low-frequency group delay undoes it; the digital command needs none (`bench_data.channels`).
+    """
+    from dataclasses import replace
+
+    from bench_data.channels import DIGITAL_CHANNELS
+
+    delay = acquisition_delay(run)
+    names = [c for c in channels if run.has(c) and c not in DIGITAL_CHANNELS]
+    if delay == 0.0 or not names:
+        return run
+    t = np.asarray(run.time, dtype=float)
+    moved = {c: np.interp(t + delay, t, np.asarray(run.channels[c], dtype=float)) for c in names}
+    return replace(run, channels={**run.channels, **moved})
 
 
 def filter_and_average(sos: np.ndarray | None, average: int, values: np.ndarray) -> np.ndarray:
@@ -225,6 +273,24 @@ class MultiExperimentProblem:
         if self.nuisance == "per-run":
             return np.zeros((nr, self.ny)), v.reshape(nr, self.ny) * self.scales
         return np.zeros((nr, self.ny)), np.zeros((nr, self.ny))
+
+    def sensor_gain_columns(self, w: np.ndarray, sigma: dict[str, float]) -> tuple[np.ndarray, list[str]]:
+        """Residual sensitivity (data rows) to a calibration gain error of each fitted channel that `sigma`
+        names and the fit does not estimate, one column per 1-sigma gain error, for the consider covariance.
+
+        A gain error scales the measured signal, so its column is `-(y - offset) / scale` on that channel's
+        rows: the measurement stands in for the simulated output it matches (they differ by the residual).
+        """
+        gains, offsets = self.sensor_model(w)
+        names = [c for c in self.dae.output_names if sigma.get(c, 0.0) > 0.0 and c not in self.gain_channels]
+        cols = np.zeros((self.n_data, len(names)))
+        for seg in self.segments:
+            c = self.dae.output_names[seg.channel]
+            if c in names:
+                y = self.experiments[seg.run].Y[:, seg.channel]
+                cols[seg.start:seg.stop, names.index(c)] = (
+                    -sigma[c] * (y - offsets[seg.run, seg.channel]) / self.scales[seg.channel])
+        return cols, names
 
     def nuisance_from(self, gains: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """The nuisance part of w for given gains and SI offsets (inverse of `sensor_model`, e.g. after the

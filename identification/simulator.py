@@ -195,7 +195,11 @@ class Simulator:
                 A[j * self.average:(j + 1) * self.average, j] = 1.0 / self.average
             Y = ca.mtimes(Y, ca.sparsify(ca.DM(A)))
         self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [Y])
-        self._jac = ca.Function("simjac", [X0, Zg0, P, U, D], [Y, ca.jacobian(ca.vec(Y.T), D)])
+        if method == "fixed":
+            self._jac = None
+            self._sens = self._fixed_step_sensitivities(E, max(1, int(substeps)), x_scale)
+        else:
+            self._jac = ca.Function("simjac", [X0, Zg0, P, U, D], [Y, ca.jacobian(ca.vec(Y.T), D)])
 
     def _scaled(self, x_scale):
         """States divided by their typical magnitude, so one absolute tolerance fits them all."""
@@ -255,13 +259,96 @@ class Simulator:
             wk = rf(wk, ca.vertcat(wk, u0, u1, pp))
         step = ca.Function("step", [ca.vertcat(xa, za), ca.vertcat(ua, ub, pp)], [wk])
         if self.compile:
-            step = compiled_step(step, len(self.sens))
+            step = compiled_step(step)
         chain = step.mapaccum("chain", self.n - 1)
         Uab = ca.vertcat(U[:, :-1], U[:, 1:], ca.repmat(P, 1, self.n - 1))
         W = chain(ca.vertcat(X0 / xs, Z0), Uab)
         Xg = ca.horzcat(X0, W[:nx, :] * ca.repmat(xs, 1, self.n - 1))
         Zg = ca.horzcat(Z0, W[nx:, :]) if nz else ca.MX(0, self.n)
         return Xg, Zg
+
+    def _trapezoid(self, h: float, x_scale):
+        """Residual of one implicit trapezoid step from (xa, za, ua) to (xb, zb, ub) in scaled states (SX), and
+        the state scale."""
+        dae = self.dae
+        nx, nz, nu = dae.nx, dae.nz, dae.u.shape[0]
+        xs, xt, ode, alg = self._scaled(x_scale)
+        f = ca.Function("f", [xt, dae.z, dae.u, dae.p], [ode, alg])
+        xa, za, ua, xb, zb, ub = (ca.SX.sym(s, k) for s, k in
+                                  (("xa", nx), ("za", nz), ("ua", nu), ("xb", nx), ("zb", nz), ("ub", nu)))
+        pp = ca.SX.sym("p", dae.p.shape[0])
+        fa, _ = f(xa, za, ua, pp)
+        fb, gb = f(xb, zb, ub, pp)
+        resid = ca.vertcat(xb - xa - 0.5 * h * (fa + fb), gb)
+        return xs, ca.vertcat(xb, zb), ca.vertcat(xa, za), ua, ub, pp, resid
+
+    def _fixed_step_sensitivities(self, E: np.ndarray, substeps: int, x_scale) -> ca.Function:
+        """(x0, z0 guess, p, U) -> (Y, dY): the fixed-step chain carrying its parameter sensitivities as extra
+        states, `dY` holding vec(dy_k / dD) (ny x n_sens, column-major) of every sample k in its columns.
+
+        After the Newton solve of each step, `R(wb; wa, p) = 0` gives `dwb = -R_wb^-1 (R_wa dwa + R_p E)` in the
+        `len(sens)` directions of `E`: one sparse QR solve per step and a few directional derivatives. Letting
+        CasADi differentiate through the rootfinder instead formed each step's Jacobian with respect to all its
+        inputs, ~110 parameters included: 25x the cost of the simulation on the EHSA closed loop. Exact for the
+        discrete scheme, as the automatic derivative was.
+        """
+        dae = self.dae
+        nx, nz, nu, ns = dae.nx, dae.nz, dae.u.shape[0], E.shape[1]
+        nw = nx + nz
+        xs, wb, wa, ua, ub, pp, resid = self._trapezoid(self.dt / substeps, x_scale)
+        G = ca.Function("G", [wb, ca.vertcat(wa, ua, ub, pp)], [resid])
+        rf = ca.rootfinder("rf", "fast_newton", G, {"abstol": 1e-10, "max_iter": 4, "error_on_fail": False})
+        Ed = ca.DM(E)
+        lin = ca.Function("lin", [wb, wa, ua, ub, pp],
+                          [ca.jacobian(resid, wb), ca.jacobian(resid, wa), ca.jtimes(resid, pp, Ed)])
+        w0, S0 = ca.MX.sym("w", nw), ca.MX.sym("S", nw, ns)
+        a0, a1, pm = ca.MX.sym("ua", nu), ca.MX.sym("ub", nu), ca.MX.sym("p", pp.shape[0])
+        w, S = w0, S0
+        for k in range(substeps):
+            u0 = a0 + (a1 - a0) * (k / substeps)
+            u1 = a0 + (a1 - a0) * ((k + 1) / substeps)
+            w1 = rf(w, ca.vertcat(w, u0, u1, pm))
+            Rb, Ra, Rp = lin(w1, w, u0, u1, pm)
+            S = -ca.solve(Rb, ca.mtimes(Ra, S) + Rp, "qr")
+            w = w1
+        step = ca.Function("sstep", [ca.vertcat(w0, ca.vec(S0)), ca.vertcat(a0, a1, pm)],
+                           [ca.vertcat(w, ca.vec(S))])
+        if self.compile:
+            step = compiled_step(step)
+        chain = step.mapaccum("schain", self.n - 1)
+
+        # start: x0 as given (as for the automatic derivative), z0 consistent with it and its sensitivity
+        X0, Zg, P = ca.MX.sym("x0", nx), ca.MX.sym("z0", nz), ca.MX.sym("p", pp.shape[0])
+        U = ca.MX.sym("u", nu, self.n)
+        Sx0 = ca.MX.zeros(nx, ns)
+        if nz:
+            g = ca.Function("g0", [dae.z, ca.vertcat(dae.x, dae.u, dae.p)], [dae.alg])
+            rz = ca.rootfinder("z0", "fast_newton", g, {"abstol": 1e-14, "max_iter": 30, "error_on_fail": False})
+            Z0 = rz(Zg, ca.vertcat(X0, U[:, 0], P))
+            gl = ca.Function("gl", [dae.z, dae.x, dae.u, dae.p],
+                             [ca.jacobian(dae.alg, dae.z), ca.jtimes(dae.alg, dae.p, Ed)])
+            gz, gp = gl(Z0, X0, U[:, 0], P)
+            Sz0 = -ca.solve(gz, gp, "qr")
+        else:
+            Z0, Sz0 = ca.MX(0, 1), ca.MX(0, ns)
+        W0 = ca.vertcat(X0 / xs, Z0)
+        Sinit = ca.vertcat(Sx0, Sz0)
+        Uab = ca.vertcat(U[:, :-1], U[:, 1:], ca.repmat(P, 1, self.n - 1))
+        Wall = chain(ca.vertcat(W0, ca.vec(Sinit)), Uab)
+        W = ca.horzcat(W0, Wall[:nw, :])
+        Sall = ca.horzcat(ca.vec(Sinit), Wall[nw:, :])
+
+        # outputs and their sensitivities, sample by sample: dy = y_x (xs * dxt) + y_z dz + y_p E
+        xk, zk, uk = ca.SX.sym("x", nx), ca.SX.sym("z", nz), ca.SX.sym("u", nu)
+        pk, sk = ca.SX.sym("p", pp.shape[0]), ca.SX.sym("s", nw * ns)
+        Sk = ca.reshape(sk, nw, ns)
+        xphys = xk * xs
+        yk = ca.substitute(dae.y, ca.vertcat(dae.x, dae.z, dae.u, dae.p), ca.vertcat(xphys, zk, uk, pk))
+        dy = (ca.mtimes(ca.jacobian(yk, xk), Sk[:nx, :]) + ca.mtimes(ca.jacobian(yk, zk), Sk[nx:, :])
+              + ca.jtimes(yk, pk, Ed))
+        fys = ca.Function("fys", [xk, zk, uk, pk, sk], [yk, ca.vec(dy)])
+        Y, DY = fys.map(self.n)(W[:nx, :], W[nx:, :], U, ca.repmat(P, 1, self.n), Sall)
+        return ca.Function("simsens", [X0, Zg, P, U], [Y, DY])
 
     def simulate(self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Outputs (n // average, ny) for inputs `U` of shape (n, nu), all SI."""
@@ -273,8 +360,17 @@ class Simulator:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Outputs (m, ny) and d vec(Y)/d p[sens] of shape (ny*m, len(sens)), channel-major rows
         (m = n // average)."""
-        Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
-        return np.asarray(Y).T, np.asarray(J)
+        if self._jac is not None:
+            Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
+            return np.asarray(Y).T, np.asarray(J)
+        Y, DY = (np.asarray(v) for v in self._sens(x0, z0, p, np.asarray(U).T))
+        ny, ns = Y.shape[0], len(self.sens)
+        dY = DY.reshape(ns, ny, self.n)  # vec of (ny x ns) per sample: direction-major blocks of ny
+        m = self.n // self.average
+        if self.average > 1:
+            Y = Y[:, : m * self.average].reshape(ny, m, self.average).mean(axis=2)
+            dY = dY[:, :, : m * self.average].reshape(ns, ny, m, self.average).mean(axis=3)
+        return Y.T, dY.transpose(1, 2, 0).reshape(ny * m, ns)
 
 
 _COMPILED_STEPS: dict[str, ca.Function] = {}
@@ -289,9 +385,9 @@ def cache_dir() -> Path:
     return path
 
 
-def compiled_step(step: ca.Function, nfwd: int) -> ca.Function:
-    """`step` as native code, with its forward derivative in `nfwd` directions, or `step` itself without a C
-    compiler (or if compilation fails).
+def compiled_step(step: ca.Function) -> ca.Function:
+    """`step` as native code, or `step` itself without a C compiler (or if compilation fails). No derivative
+    is compiled: the fixed-step engine carries its sensitivities as states (`Simulator`).
 
     Only the step is compiled, not the chain over the samples (which stays in CasADi's virtual machine), so one
     library serves every record length. Compiling the EHSA step takes a minute or two, so the library is kept in
@@ -301,12 +397,11 @@ def compiled_step(step: ca.Function, nfwd: int) -> ca.Function:
     """
     from workbench.simulation.compile import c_compiler
 
-    # the Jacobian lets CasADi form forward derivatives in any number of directions (jac times seeds)
-    fns = [step, step.jacobian()]
+    fns = [step]
     cc = c_compiler()
     if cc is None:
         return step
-    digest = hashlib.sha256(("|".join([ca.__version__, cc, str(nfwd)] + [f.serialize() for f in fns]))
+    digest = hashlib.sha256(("|".join([ca.__version__, cc] + [f.serialize() for f in fns]))
                             .encode()).hexdigest()[:24]
     if digest in _COMPILED_STEPS:
         return _COMPILED_STEPS[digest]

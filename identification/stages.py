@@ -23,7 +23,13 @@ import numpy as np
 from bench_data.channels import CHANNELS
 from bench_data.errors import ComputationError
 from identification.data import RunData, block_mean, require_channels
-from identification.problem import Experiment, MultiExperimentProblem, ParameterSpace, acquisition_filter
+from identification.problem import (
+    Experiment,
+    MultiExperimentProblem,
+    ParameterSpace,
+    acquisition_filter,
+    undelayed,
+)
 from identification.simulator import IntegratorOptions, StageDAE, reduce_dae
 from identification.solver import SolverResult, levenberg_marquardt
 
@@ -39,9 +45,9 @@ class Stage:
     windows: tuple[float | None, ...] = (None,)
     method: str = "fixed"  # engine of the least-squares passes
     accurate: bool = False  # end with Gauss-Newton corrections on the accurate integrator's residuals
-    filter_outputs: bool = False  # pass the simulated outputs through the acquisition's anti-alias filter
     strict: bool = True  # a pass that does not converge raises (False: keep its best iterate and go on)
     prior: bool = False  # regularise by the tolerances (MAP) whatever the calibration's switch says
+    max_iter: int | None = None  # iterations per pass (None: the calibration's `max_iter`)
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,12 @@ def state_channels(model) -> dict[str, tuple[str, float]]:
     return out
 
 
+#: iterations per pass of the open-loop stages: they only start the closed loop, and on the reference campaign
+#: their later iterations (up to 22 of them, 80 s) drove weakly seen directions to the tolerance box while the
+#: closed loop then moved them back
+OPEN_LOOP_ITERATIONS = 8
+
+
 def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list[Stage]:
     """The three stages for a model whose outputs include the bench channels.
 
@@ -96,12 +108,17 @@ def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list
     if coil and "spool_position" in outs:
         # the open-loop stages only start the closed-loop fit: the tolerance prior keeps directions they cannot
         # see (e.g. the flow gain, seen by the servo-valve stage only through the flow forces) near nominal
-        stages.append(Stage("servo-valve", coil, ("spool_position",), short, strict=False, prior=True))
+        stages.append(Stage("servo-valve", coil, ("spool_position",), short, strict=False, prior=True,
+                            max_iter=OPEN_LOOP_ITERATIONS))
     act = tuple(o for o in ("p1", "p2", "rod_position") if o in outs)
     if spool and act:
-        stages.append(Stage("actuator", spool, act, short, strict=False, prior=True))
-    closed = tuple(o for o in ("rod_position", "delta_p", "spool_position", "coil_current_1") if o in outs)
-    stages.append(Stage("closed-loop", {}, closed, w, accurate=True, filter_outputs=True))
+        stages.append(Stage("actuator", spool, act, short, strict=False, prior=True,
+                            max_iter=OPEN_LOOP_ITERATIONS))
+    # the chamber pressures beside their difference: their mean level is set by the valve's null leakage and
+    # the seal gap, which delta_p alone does not see
+    closed = tuple(o for o in ("rod_position", "delta_p", "p1", "p2", "spool_position", "coil_current_1")
+                   if o in outs)
+    stages.append(Stage("closed-loop", {}, closed, w, accurate=True))
     return stages
 
 
@@ -141,19 +158,22 @@ def window_start(ctx: StageContext, run: RunData) -> float:
     return float(ctx.start(run) if callable(ctx.start) else ctx.start)
 
 
-def experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext, duration: float | None,
-                filter_outputs: bool) -> list[Experiment]:
-    """The runs cut to the window, outputs block-averaged to about `ctx.rate`, inputs at the run's rate."""
+def experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext,
+                duration: float | None) -> list[Experiment]:
+    """The runs cut to the window, outputs block-averaged to about `ctx.rate`, inputs at the run's rate.
+
+    The acquisition is modelled on both sides of the model: measured inputs are advanced by the anti-alias
+    filter's delay (`undelayed`), simulated outputs go through the filter (`Experiment.sos`), as the measured
+    outputs did.
+    """
     exps = []
     for run in runs:
-        part = run.window(window_start(ctx, run), duration)
+        part = undelayed(run, dae.input_names).window(window_start(ctx, run), duration)
         k = part.factor(ctx.rate)
         n = (len(part.time) // k) * k
         U = input_matrix(ctx.model, dae, part)[:n]
         Y = block_mean(part.matrix(dae.output_names)[:n], k)
-        # a stage driven by measured (already filtered) channels sees the filter's delay on its inputs, so its
-        # outputs are compared unfiltered; the closed loop is driven by the digital command and gets the filter
-        sos = acquisition_filter(part) if filter_outputs else None
+        sos = acquisition_filter(part)
         # the run is not at rest where the window starts (the procedure has just ramped back to zero): the
         # first `burn_in` seconds are simulated from the steady state but not compared
         skip = min(len(Y) - 1, int(round(ctx.burn_in / (k * part.dt))))
@@ -245,7 +265,7 @@ def fit_stage(
     result = problem = None
     for k, duration in enumerate(stage.windows):
         last = k == len(stage.windows) - 1
-        exps = experiments(dae, runs, ctx, duration, stage.filter_outputs)
+        exps = experiments(dae, runs, ctx, duration)
         if scales is None:
             # first guess of the residual scale per channel: 2 % of its spread over all runs
             scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
@@ -256,7 +276,7 @@ def fit_stage(
             if sensor is not None:
                 w0[problem.n_params:] = problem.nuisance_from(*sensor)
             lo, hi = problem.bounds()
-            result = levenberg_marquardt(problem.residuals, w0, lo, hi, max_iter=ctx.max_iter,
+            result = levenberg_marquardt(problem.residuals, w0, lo, hi, max_iter=stage.max_iter or ctx.max_iter,
                                          names=sub.names, raise_on_failure=stage.strict)
             d = result.x[: problem.n_params]
             sensor = problem.sensor_model(result.x)

@@ -134,13 +134,17 @@ def analyse(
     cov = cov_d * np.outer(space.sigma, space.sigma)
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_d / np.outer(std_d, std_d)
-    if rank < k:
-        # a direction the runs do not see at all: its variance is infinite, not the pseudo-inverse's zero, so
-        # every parameter that loads on it is undetermined
-        _, _, vt = np.linalg.svd(Jp, full_matrices=False)
-        null_load = np.sum(vt[rank:] ** 2, axis=0)
-        std = np.where(null_load > 1e-6, np.inf, std)
-        std_d = np.where(null_load > 1e-6, np.inf, std_d)
+    # a direction the runs do not see at all has infinite variance, not the pseudo-inverse's zero: every
+    # parameter that loads on one is undetermined. Unseen are the directions below the rank tolerance of the
+    # parameter sensitivities, and those the pseudo-inverse of H dropped (a parameter whose effect is lost in
+    # rounding next to the sensor offsets' columns)
+    _, _, vt = np.linalg.svd(Jp, full_matrices=False) if k else (None, None, np.zeros((0, 0)))
+    null_load = np.sum(vt[rank:] ** 2, axis=0) if k else np.zeros(0)
+    eig, vec = np.linalg.eigh(H)
+    dropped = eig <= 1e-14 * max(float(eig[-1]), 1e-300)
+    null_load = null_load + np.sum(vec[:k, dropped] ** 2, axis=1)
+    std = np.where(null_load > 1e-6, np.inf, std)
+    std_d = np.where(null_load > 1e-6, np.inf, std_d)
     rel = Z95 * std / np.maximum(np.abs(est), 1e-300)
     ident = (std_d <= sigma_ratio) & (rel <= rel_ci)
     return Uncertainty(

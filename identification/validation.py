@@ -79,7 +79,7 @@ def validate(
     gains = {c: mean_of(c, "gain") for c in dae.output_names}
     offs = {c: mean_of(c, "offset") for c in dae.output_names}
     sims = []
-    for e in experiments(dae, runs, full, None, filter_outputs=True):
+    for e in experiments(dae, runs, full, None):
         x0 = e.x0(params)
         z0 = consistent_alg(dae, x0, e.U[0], params, np.zeros(dae.nz))
         opts = ctx.options

@@ -200,6 +200,24 @@ def test_a_parameter_the_runs_cannot_see_is_reported_not_identifiable():
     assert not unc.identifiable[0] and not unc.identifiable[1]
 
 
+def test_a_parameter_lost_next_to_a_large_offset_column_gets_infinite_not_zero_spread():
+    """Hand-built case: a parameter whose column is 1e-12 of an offset column's. The pseudo-inverse of J'J drops
+    its direction (its variance would read zero); it must come out with infinite spread, not identifiable,
+    while a parameter with a clear effect keeps its finite spread."""
+    from identification.problem import Segment
+
+    n = 400
+    t = np.linspace(0.0, 1.0, n)
+    r = 0.01 * np.random.default_rng(3).standard_normal(n)
+    offset = 1e4 * np.ones(n)
+    lost = analyse(np.column_stack([1e-12 * np.cos(2 * np.pi * t), offset]), r, [Segment(0, 0, 0, n)],
+                   parameter_space(NOMINAL, ("coulomb_friction",)), np.zeros(2))
+    assert lost.std[0] == np.inf and not lost.identifiable[0]
+    seen = analyse(np.column_stack([np.sin(2 * np.pi * t), offset]), r, [Segment(0, 0, 0, n)],
+                   parameter_space(NOMINAL, ("mass",)), np.zeros(2))
+    assert np.isfinite(seen.std[0]) and seen.std_tolerances[0] < 0.1
+
+
 # --- the calibration ---------------------------------------------------------------------------------------
 
 def _check_unit(unit: ToyParameters, cal: Calibrator, at_least: int, misses: int = 0) -> None:

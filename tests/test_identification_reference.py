@@ -1,10 +1,13 @@
-"""Calibration of the real EHSA model on the shipped reference campaign, scored against its truth file.
+"""Calibration of the real EHSA model on virtual-bench campaigns, scored against their truth files.
 
-The truth file is read here only, to score (never by `identification`). Reduction for the suite's time budget:
-six of the twelve healthy runs fitted + one held out, the closed-loop stage alone on one 2.5 s window per run
-(the first 0.5 s not compared; windows staggered along the test sequence), outputs at 100 Hz, the documented
-default parameter set (13 names, `workbench.model.parameters.DEFAULT_ESTIMATED`); the full default fit
-(all stages, one 2.5 s window per run, eleven runs) is what `benchmarks/bench_fit.py` times.
+Two units: the shipped reference campaign, and a second unit drawn here with another seed (nothing in the
+estimator or its defaults was chosen with it), on the same bench grid. The truth files are read here only, to
+score (never by `identification`).
+
+Reduction for the suite's time budget: six healthy runs fitted and one held out, the closed-loop stage alone on
+one 2.5 s window per run (the first 0.5 s not compared; windows staggered along the test sequence), outputs at
+100 Hz, the documented default parameter set (`workbench.model.parameters.DEFAULT_ESTIMATED`). The full default
+fit (all stages, all healthy runs) is what `benchmarks/bench_fit.py` times.
 """
 
 from __future__ import annotations
@@ -18,22 +21,43 @@ from identification.calibrator import Calibrator
 from identification.data import read_runs
 
 REFERENCE = Path(__file__).resolve().parent.parent / "bench_data" / "reference"
-FIT = ("run_00_s085_l00_q0p00", "run_02_s085_l60_q0p00", "run_04_s090_l30_q0p00", "run_08_s095_l60_q0p00",
-       "run_09_s100_l00_q0p00", "run_10_s100_l30_q0p00")
-HELD = "run_07_s095_l30_q0p00"
+#: (supply fraction, load fraction) of the fitted runs and of the held-out one
+FIT = ((0.85, 0.0), (0.85, 0.6), (0.90, 0.3), (0.95, 0.6), (1.00, 0.0), (1.00, 0.3))
+HELD = (0.95, 0.3)
+SECOND_UNIT_SEED = 7
 
 
-@pytest.fixture(scope="module")
-def reference_fit():
-    runs = read_runs([str(REFERENCE / f"{n}.parquet") for n in (*FIT, HELD)])
-    truth = json.loads((REFERENCE / "truth.json").read_text())
-    cal = Calibrator(holdout=[HELD], stages=(), windows=(2.5,), rate=100.0, threads=2).fit(runs)
+def _campaign_runs(folder: Path) -> list:
+    by_setting = {}
+    for run in read_runs([str(p) for p in sorted(folder.glob("run_*.parquet"))]):
+        if not float(run.metadata.get("leakage_setting") or 0.0):
+            key = (round(float(run.metadata["supply_fraction"]), 2), round(float(run.metadata["load_fraction"]), 2))
+            by_setting[key] = run
+    return [by_setting[k] for k in (*FIT, HELD)]
+
+
+@pytest.fixture(scope="module", params=["reference", "second unit"])
+def unit_fit(request, tmp_path_factory):
+    if request.param == "reference":
+        folder = REFERENCE
+    else:
+        from bench_data.virtual_bench.campaign import generate_campaign
+        from bench_data.virtual_bench.make_reference import CONFIG, SETTINGS
+        from bench_data.virtual_bench.units import draw_unit
+
+        folder = tmp_path_factory.mktemp("unit2") / "campaign"
+        generate_campaign(draw_unit(SECOND_UNIT_SEED), folder, pressures=(0.85, 0.90, 0.95, 1.00),
+                          loads=(0.0, 0.3, 0.6), leakages=(), duration=SETTINGS["duration"], seed=1, workers=2,
+                          config=CONFIG)
+    runs = _campaign_runs(folder)
+    truth = json.loads((folder / "truth.json").read_text())
+    cal = Calibrator(holdout=[runs[-1].name], stages=(), windows=(2.5,), rate=100.0, threads=2).fit(runs)
     return cal, truth.get("parameters", truth)
 
 
 @pytest.mark.slow
-def test_identifiable_parameters_hold_their_true_values(reference_fit):
-    cal, truth = reference_fit
+def test_identifiable_parameters_hold_their_true_values(unit_fit):
+    cal, truth = unit_fit
     identifiable = [p for p in cal.parameters_ if p.identifiable]
     assert identifiable, "nothing identifiable"
     for p in identifiable:
@@ -44,11 +68,8 @@ def test_identifiable_parameters_hold_their_true_values(reference_fit):
 
 
 @pytest.mark.slow
-def test_held_out_run_is_reproduced(reference_fit):
-    cal, _ = reference_fit
+def test_held_out_run_is_reproduced(unit_fit):
+    cal, _ = unit_fit
     fits = {f.channel: f.fit_percent for f in cal.validation_}
     assert fits["rod_position"] >= 95.0
-    # issue 5 asks for 90 % on the differential pressure; measured here 89.5 % (88.5 % with 3 s windows): the
-    # 56 toleranced parameters outside the estimated set leave a model error in delta p that the default set
-    # cannot absorb. Not met: reported to the lead; this bound only guards against regressions.
-    assert fits["delta_p"] >= 88.0
+    assert fits["delta_p"] >= 90.0
