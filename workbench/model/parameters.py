@@ -543,11 +543,17 @@ _NOMINAL = ParameterSet(tuple(_design() + _health("", "EHSA A") + _health("b_", 
 #: Names of the fault parameters of EHSA A (0 = healthy), in table order.
 FAULT_NAMES: tuple[str, ...] = tuple(n for n in _NOMINAL.group("fault") if not n.startswith("b_"))
 
-#: Parameters worth calibrating against bench runs by default: production-toleranced, unit-to-unit different
-#: and excited by the bench sequence (steps, sines, ramps, loads): servo-valve gain and null (spring, magnet,
-#: anchor, recovery, lap, clearance, Cd), oil stiffness (bulk modulus, air), friction and the seal gap.
+#: Parameters calibrated against bench runs by default: production-toleranced, unit-to-unit different, and each
+#: with an effect on the bench channels that the others do not mimic. Chosen by a forward selection over all 58
+#: toleranced parameters the bench configuration uses, on the closed-loop sensitivities of the reference
+#: campaign, keeping at each step the parameter that most reduced the estimates' spread *including* the spread
+#: that the parameters left at nominal carry in (docs/IDENTIFIABILITY.md): servo-valve gain (magnet, feedback
+#: spring), null and leakage (under-lap, radial clearance), flow gain (Cd), oil stiffness (bulk modulus), the
+#: rod-to-load link, spool friction and the seal gap. The first-stage anchor stiffness, the pressure recovery,
+#: the entrained air and the actuator friction terms were left out: the bench sequence sees them only in
+#: combinations with the chosen ones (spreads of 4-30 tolerances when estimated with them).
 DEFAULT_ESTIMATED: tuple[str, ...] = (
-    "feedback_spring_stiffness", "magnet_flux", "jet_pipe_anchor_stiffness", "jet_pressure_recovery",
-    "spool_underlap", "spool_radial_clearance", "valve_discharge_coefficient", "bulk_modulus_ref", "air_fraction",
-    "seal_coulomb_friction", "seal_friction_pressure_coeff", "actuator_viscous_friction", "h_leak",
+    "magnet_flux", "feedback_spring_stiffness", "spool_underlap", "spool_radial_clearance",
+    "valve_discharge_coefficient", "bulk_modulus_ref", "link_stiffness", "link_damping", "spool_coulomb_friction",
+    "h_leak",
 )
