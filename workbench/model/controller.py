@@ -65,6 +65,14 @@ def pi_controller(command, measured, integral, active, P):
     return active * u_sat, d_int, e
 
 
+def lane_voltages(current_demand, lane_1_health, lane_2_health, P):
+    """(V1, V2): the two lanes' driver voltages, each the same law (`coil_voltage`) times its lane's health
+    (1 = healthy, 0 = failed: no voltage, the coil current decays to zero and the command is ignored). A healthy
+    lane multiplies by exactly 1.0, so healthy signals are bit for bit those of the single-voltage circuit."""
+    v = coil_voltage(current_demand, P)
+    return lane_1_health * v, lane_2_health * v
+
+
 def coil_voltage(current_demand, P):
     """Lane driver: the voltage that gives the demanded current in a healthy coil at steady state, saturated
     at the amplifier limit (the coil dynamics of Eq. 1 follow from it)."""

@@ -6,7 +6,7 @@
   absolute tolerance fits every state; `initial_state` returns scaled values and every output is SI.
 - `z`: algebraic states, SCALED: the implicit leakage flow of Eq. 5 of each unit (`leak_flow`, 1e-5 m^3/s)
   and, with `spool_inertia=False`, the spool velocity (`spool_velocity`, 0.1 m/s); names in `alg_names`.
-- `u`: inputs (SI), always the same 12 in the same order whatever the configuration (unused ones have no effect):
+- `u`: inputs (SI), always the same 14 in the same order whatever the configuration (unused ones have no effect):
   `INPUT_NAMES`.
 - `p`: ALL parameters of `ParameterSet.nominal()` in table order (never baked in).
 - `y`: outputs (SI): the `bench_data.channels` names (minus `time`) for EHSA A, internal signals of A, the same
@@ -54,6 +54,10 @@ INPUTS: tuple[tuple[str, str, float], ...] = (
     ("true_airspeed", "m/s", 100.0),  # load="aero": converts the gust velocity to an angle
     ("angle_of_attack", "rad", 0.0),  # load="aero"
     ("gust_velocity", "m/s", 0.0),  # load="aero": vertical gust, e.g. aero.dryden_vertical_gust
+    # controller lanes: 1 = healthy, 0 = failed (its driver delivers no voltage: the coil it drives in each unit
+    # decays to zero current, the other lane carries on alone with half the torque-motor authority)
+    ("lane_1_health", "dimensionless", 1.0),
+    ("lane_2_health", "dimensionless", 1.0),
 )
 INPUT_NAMES: tuple[str, ...] = tuple(name for name, _, _ in INPUTS)
 
@@ -144,7 +148,8 @@ def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: 
     # controller, lanes and first stage (Eqs. 1-2)
     lvdt_v1, lvdt_v2, x_meas = controller.rod_lvdt(x_rel, P)
     i_dem, d_int, err = controller.pi_controller(U["position_command"], x_meas, s["i_integral"], solenoid, P)
-    di1, di2 = servovalve.coil_derivatives(controller.coil_voltage(i_dem, P), s["i1"], s["i2"], P)
+    v1_coil, v2_coil = controller.lane_voltages(i_dem, U["lane_1_health"], U["lane_2_health"], P)
+    di1, di2 = servovalve.coil_derivatives(v1_coil, v2_coil, s["i1"], s["i2"], P)
     torque = servovalve.torque_motor_torque(s["i1"], s["i2"], s["theta_jp"], P)
     y_n = servovalve.nozzle_displacement(s["theta_jp"], P)
     f_fb = servovalve.feedback_spring_force(s["x_spool"], y_n, P)

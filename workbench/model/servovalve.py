@@ -24,11 +24,12 @@ MU0 = 4.0e-7 * math.pi  # H/m, vacuum permeability
 
 # --- first stage -----------------------------------------------------------------------------------------------
 
-def coil_derivatives(V, i1, i2, P):
-    """Eq. 1: two coils in parallel on the amplifier voltage V; coil 1 shorted by Ws (R1 = Rs(1 - Ws))."""
+def coil_derivatives(V1, V2, i1, i2, P):
+    """Eq. 1: coil k on its lane's driver voltage Vk (healthy lanes: the same voltage on both, the two coils in
+    parallel); coil 1 shorted by Ws (R1 = Rs(1 - Ws))."""
     Ws = P["fault_winding_short"]
     Rs, Ls = P["coil_resistance"], P["coil_inductance"]
-    return (V - Rs * (1.0 - Ws) * i1) / Ls, (V - Rs * i2) / Ls
+    return (V1 - Rs * (1.0 - Ws) * i1) / Ls, (V2 - Rs * i2) / Ls
 
 
 def torque_motor_torque(i1, i2, theta, P):
