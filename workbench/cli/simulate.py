@@ -74,6 +74,9 @@ def simulate_command(
         })
         fig = response_figure(result, f"{scen.name}: {scen.description}")
         rf.save_figure(fig, "response")
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)  # pyplot keeps every figure open otherwise (many simulations in one process)
     summary["out"] = str(out)
     emit(summary, as_json, _render)
 
