@@ -22,7 +22,8 @@ def fit_command(
     runs: Annotated[list[Path], typer.Argument(help="Bench run files, or folders of them (a campaign).")],
     out: Annotated[Path, typer.Option("--out", help="Result folder to write.")],
     params: Annotated[str | None, typer.Option("--params", help="Parameters to estimate, NAME,NAME,... "
-                                               "(default: the documented default set).")] = None,
+                                               "(default: the ten of model.parameters.DEFAULT_ESTIMATED, "
+                                               "chosen in docs/IDENTIFIABILITY.md).")] = None,
     holdout: Annotated[str | None, typer.Option("--holdout", help="Runs kept out of the fit and used for "
                                                 "validation, RUN,RUN,... (test ids or file stems).")] = None,
     config: Annotated[Path | None, typer.Option("--config", help="fit.toml with fit settings "
