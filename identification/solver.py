@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from bench_data.errors import ComputationError
@@ -119,3 +120,152 @@ def levenberg_marquardt(
     if not converged and raise_on_failure:
         raise NotConvergedError(status, x, cost, names)
     return SolverResult(x, cost, len(history), status, converged, r, J, tuple(history))
+
+
+class _Evaluations:
+    """The last evaluation of `fun`, so that IPOPT's residual and Jacobian requests at one point cost one
+    simulation with sensitivities; counts the calls of `fun` by kind."""
+
+    def __init__(self, fun: Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray | None]], m: int):
+        self.fun, self.m = fun, m
+        self.x: np.ndarray | None = None
+        self.r = self.J = None
+        self.calls = {"residuals": 0, "jacobian": 0}
+
+    def get(self, x: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        if self.x is None or not np.array_equal(x, self.x) or (jac and self.J is None):
+            self.calls["jacobian" if jac else "residuals"] += 1
+            try:
+                r, J = self.fun(x, jac)
+            except RuntimeError:
+                # a failed simulation at a trial point: IPOPT sees a non-finite objective and shortens the step
+                r, J = np.full(self.m, np.nan), None
+            self.x, self.r = x.copy(), np.asarray(r, dtype=float)
+            self.J = None if J is None else np.asarray(J, dtype=float)
+        return self.r, self.J
+
+
+class _GaussNewtonJacobian(ca.Callback):
+    """J(x) of the residual callback. Its own derivatives are declared zero, so the Hessian CasADi forms for
+    0.5 ||r(x)||^2 is exactly the Gauss-Newton J'J (the residual-curvature term drops out)."""
+
+    def __init__(self, evals: _Evaluations, n: int):
+        ca.Callback.__init__(self)
+        self.evals, self.n, self.m = evals, n, evals.m
+        self.construct("gauss_newton_jacobian", {})
+
+    def get_n_in(self) -> int:
+        return 2  # x and the nominal output r (CasADi's Jacobian signature)
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.n if i == 0 else self.m, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.m, self.n)
+
+    def eval(self, arg):
+        J = self.evals.get(np.asarray(arg[0], dtype=float).ravel(), True)[1]
+        return [np.full((self.m, self.n), np.nan) if J is None else J]
+
+    def has_jacobian(self) -> bool:
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        ins = [ca.MX.sym(inames[0], self.n), ca.MX.sym(inames[1], self.m), ca.MX.sym(inames[2], self.m, self.n)]
+        zero = [ca.MX(self.m * self.n, self.n), ca.MX(self.m * self.n, self.m)]  # structurally zero
+        return ca.Function(name, ins, zero, inames, onames, opts)
+
+
+class _Residuals(ca.Callback):
+    """r(x) from `fun`, with `_GaussNewtonJacobian` as its Jacobian."""
+
+    def __init__(self, evals: _Evaluations, n: int):
+        ca.Callback.__init__(self)
+        self.evals, self.n, self.m = evals, n, evals.m
+        self.jacobian_callback = _GaussNewtonJacobian(evals, n)
+        self.construct("residuals", {})
+
+    def get_n_in(self) -> int:
+        return 1
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.n, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.m, 1)
+
+    def eval(self, arg):
+        return [self.evals.get(np.asarray(arg[0], dtype=float).ravel(), False)[0]]
+
+    def has_jacobian(self) -> bool:
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        x, r = ca.MX.sym(inames[0], self.n), ca.MX.sym(inames[1], self.m)
+        return ca.Function(name, [x, r], [self.jacobian_callback(x, r)], inames, onames, opts)
+
+
+#: IPOPT's return statuses that are a solution (the "acceptable" one: its looser tolerances held for
+#: `acceptable_iter` iterations in a row)
+IPOPT_SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def ipopt_gauss_newton(
+    fun: Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray | None]],
+    x0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    max_iter: int = 100,
+    tol: float = 1e-8,
+    names: tuple[str, ...] = (),
+    raise_on_failure: bool = True,
+    verbose: bool = False,
+    ipopt_options: dict | None = None,
+) -> SolverResult:
+    """Minimise 0.5*||r(x)||^2 within [lower, upper] by IPOPT with the exact Gauss-Newton Hessian J'J.
+
+    `fun(x, jac)` returns (r, J or None), as for `levenberg_marquardt`. IPOPT is silent unless `verbose`;
+    `ipopt_options` are passed to it as they are (e.g. {"mu_strategy": "adaptive"}). The result's `status` is
+    "converged: <IPOPT return status>"; a run that IPOPT does not report solved raises `NotConvergedError`
+    with IPOPT's status and the last iterate (or is returned with `converged=False`).
+    """
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    x = np.clip(np.asarray(x0, dtype=float), lo, hi)
+    try:
+        r0, J0 = fun(x, True)
+    except RuntimeError as err:
+        raise ComputationError(f"simulation failed at the starting point: {str(err).splitlines()[-1]}") from err
+    evals = _Evaluations(fun, len(np.asarray(r0)))
+    evals.x, evals.r, evals.J = x.copy(), np.asarray(r0, dtype=float), np.asarray(J0, dtype=float)
+    residuals = _Residuals(evals, len(x))
+    sym = ca.MX.sym("x", len(x))
+    # a failed simulation is an expected event at a trial point: CasADi's warning about it only with `verbose`
+    opts = {"print_time": verbose, "show_eval_warnings": verbose,
+            "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "max_iter": int(max_iter),
+                      "tol": float(tol), **(ipopt_options or {})}}
+    solver = ca.nlpsol("gauss_newton", "ipopt", {"x": sym, "f": 0.5 * ca.sumsqr(residuals(sym))}, opts)
+    sol = solver(x0=x, lbx=lo, ubx=hi)
+    stats = solver.stats()
+    ipopt_status = str(stats.get("return_status", "unknown"))
+    # IPOPT may relax the bounds by a relative 1e-8: the estimate stays inside the box
+    x = np.clip(np.asarray(sol["x"], dtype=float).ravel(), lo, hi)
+    r, J = evals.get(x, True)
+    cost = 0.5 * float(r @ r)
+    it = stats.get("iterations", {})
+    history = tuple(
+        {"iteration": k, "cost": float(obj), "inf_du": float(du), "mu": float(mu), "alpha_pr": float(a),
+         "step_inf": float(d)}
+        for k, (obj, du, mu, a, d) in enumerate(zip(it.get("obj", ()), it.get("inf_du", ()), it.get("mu", ()),
+                                                    it.get("alpha_pr", ()), it.get("d_norm", ()), strict=True))
+    )
+    converged = ipopt_status in IPOPT_SOLVED and np.isfinite(cost)
+    if not converged and raise_on_failure:
+        raise NotConvergedError(ipopt_status, x, cost, names)
+    status = f"converged: {ipopt_status}" if converged else ipopt_status
+    return SolverResult(x, cost, int(stats.get("iter_count", len(history))), status, converged, r, J, history)
