@@ -16,10 +16,13 @@ Every path evaluates the inputs as `InputSignals.function` (a cubic B-spline thr
   CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
 
 Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`, CPU time): IDAS
-(compiled, rtol 1e-5) ~50x real time at 6e-5 of the pressure range; CVODES (compiled, rtol 1e-6) ~16x; scipy
-LSODA ~6x on the model's ODE form in the VM, ~17x on the compiled one; the fixed step ~15x at 0.25 ms with
+(compiled, rtol 1e-5) ~80x real time at 6e-5 of the pressure range; CVODES (compiled, rtol 1e-6) ~20x; scipy
+LSODA ~7x on the model's ODE form in the VM, ~20x on the compiled one; the fixed step ~16x at 0.25 ms with
 ~5e-4 (it cannot take the long steps the smooth stretches allow, but its cost is fixed and it has no tolerance
-to tune: for short windows, sweeps and derivatives).
+to tune: for short windows, sweeps and derivatives). Of the IDAS run's ~0.75 s, ~0.62 s is the integration
+(~9 us per step: the residual ~2 us per call, 1.6 calls per step; CasADi's two `clock()` system calls per
+call ~1.5 us; the linear solves and IDAS itself) and ~0.1 s the outputs; IDAS steps across the output times
+(the same ~68000 steps for 600 as for 60000 outputs), the steps crowd at the rod's velocity reversals.
 
 Every runner returns a `Trajectory` (x and z on the grid); `simulate.py` turns it into outputs.
 """
