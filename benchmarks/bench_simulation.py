@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 import platform
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,10 @@ FIXED = (
 RATE = 1000.0
 REFERENCE = ("idas", 1e-9)  # tight-tolerance reference: IDAS on the DAE itself, rtol 1e-9, atol 1e-12
 CALIBRATION_WINDOW = 10.0  # s: the tolerance of each method is chosen on the first seconds of the sequence
+#: Every timed run (each method's, the IDAS profile's) is the best of this many identical calls: single calls
+#: varied by +-20 % with the other jobs on this shared 2-CPU machine (measured), more than the differences the
+#: comparison is about.
+REPEATS = 3
 
 
 @dataclass
@@ -49,6 +53,7 @@ class Row:
     duration: float
     errors: dict
     note: str = ""
+    stats: dict = field(default_factory=dict)
 
     @property
     def worst(self) -> float:
@@ -73,10 +78,16 @@ def _errors(result, ref) -> dict:
     return out
 
 
-def _timed(fn):
-    w0, c0 = time.perf_counter(), time.process_time()
-    res = fn()
-    return res, time.perf_counter() - w0, time.process_time() - c0
+def _timed(fn, repeats: int = 1):
+    """(result, wall s, CPU s) of the call of `fn()` that took the least CPU time of `repeats` identical ones."""
+    best = None
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = fn()
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        if best is None or cpu < best[2]:
+            best = (res, wall, cpu)
+    return best
 
 
 def _setup(duration: float):
@@ -132,27 +143,47 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
         rows: list[Row] = []
         for method, compiled in VARIABLE_STEP:
             tol = tolerances[method, compiled]
-            res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c))
+            res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c),
+                                    REPEATS)
             if max(_errors(res, ref).values()) > TARGET and tol > TOLERANCES[-1]:
                 # the window under-estimated the error on the whole sequence: one step tighter
                 tol = TOLERANCES[TOLERANCES.index(tol) + 1]
-                res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c))
+                res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c),
+                                    REPEATS)
             note = ("compiled C" if res.stats.get("compiled") else "CasADi VM") + (
                 f", {res.stats['nsteps']} steps" if "nsteps" in res.stats else "")
             label = f"{method} (compiled RHS)" if method.startswith("scipy") and compiled else method
-            rows.append(Row(label, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref), note))
+            rows.append(Row(label, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref), note, dict(res.stats)))
+        idas_profile = _idas_profile(sim, signals, rows, duration)
         for label, scheme, h, iters in FIXED:
             # Compile once outside the timing (the compiled step is cached per model, scheme and step size).
             sim(window, "fixed", step=h, scheme=scheme, newton_iterations=iters, grid=np.linspace(0, 0.01, 11))
             res, wall, cpu = _timed(lambda s=scheme, h=h, n=iters: sim(signals, "fixed", step=h, scheme=s,
-                                                                      newton_iterations=n))
+                                                                      newton_iterations=n), REPEATS)
             note = "compiled C" if res.stats.get("compiled") else "CasADi VM (no compiler)"
             rows.append(Row(f"fixed {label}", f"h = {h * 1e3:g} ms, {iters} Newton", wall, cpu, duration,
                             _errors(res, ref), note))
     info = {"ref_wall": ref_wall, "ref_cpu": ref_cpu, "ref_self_error": ref_self_error, "duration": duration,
             "nx": model.x.numel(), "nz": model.z.numel(), "nu": model.u.numel(), "np": model.p.numel(),
-            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")}
+            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"), "idas": idas_profile}
     return rows, info
+
+
+def _idas_profile(sim, signals, rows, duration: float) -> dict:
+    """Where the IDAS run's time goes: its solver statistics, and the same run with 100x fewer output points
+    (does IDAS stop at every output time?)."""
+    row = next((r for r in rows if r.method == "idas"), None)
+    if row is None:
+        return {}
+    tol = float(row.setting.split()[-1])
+    grid = np.linspace(0.0, duration, int(duration * RATE / 100) + 1)
+    coarse, _, cpu = _timed(lambda: sim(signals, "idas", rtol=tol, grid=grid), REPEATS)
+    st = row.stats
+    return {"cpu": row.cpu, "steps": st.get("nsteps"), "residuals": st.get("nfevals"),
+            "jacobians": st.get("n_call_jacF"), "t_residual": st.get("t_proc_daeF", float("nan")),
+            "t_jacobian": st.get("t_proc_jacF", float("nan")), "error_test_failures": st.get("netfails"),
+            "outputs": int(duration * RATE), "coarse_outputs": int(duration * RATE / 100),
+            "coarse_steps": coarse.stats.get("nsteps"), "coarse_cpu": cpu}
 
 
 def _best(rows, prefix) -> Row | None:
@@ -178,8 +209,9 @@ def run() -> str:
         f"range(x_ref); target {TARGET:g} on rod position, p1, p2. Each variable-step method runs at the "
         "loosest tolerance of 1e-4 ... 1e-8 that met "
         f"{TARGET / 2:g} on the first {CALIBRATION_WINDOW:g} s. Real-time factor (RTF) = simulated s per CPU s of "
-        "the call (`time.process_time`, which the other jobs on this shared machine do not inflate as they do "
-        "wall time). C code generation (IDAS and CVODES residuals and Jacobians, each fixed step) happens once "
+        f"the call (`time.process_time`, which the other jobs on this shared machine inflate less than wall "
+        f"time), the best of {REPEATS} identical calls for every method. C code generation (IDAS and CVODES "
+        "residuals and Jacobians, each fixed step) happens once "
         "per process, in the calibration runs, and is not timed; scipy calls, through `Function.buffer`, either "
         "the model's own ODE form in CasADi's virtual machine or the compiled one CVODES uses.",
         "",
@@ -205,10 +237,28 @@ def run() -> str:
         if casadi_best and other:
             ratio = casadi_best.rtf / other.rtf
             verdict = "met" if ratio >= 4 else "missed"
+            inside = other.stats.get("integration_time_s")
+            split = (f" (of its {other.wall:.2f} s wall, {inside:.2f} s in solve_ivp; the rest recovers the leak "
+                     "flows z on the output grid and evaluates the outputs)") if inside else ""
             lines.append(f"- Best scipy path on {label}: {other.method} ({other.setting}) {other.rtf:.1f}x real "
-                         f"time; CasADi/scipy **{ratio:.1f}x** (target >= 4x: {verdict}).")
+                         f"time{split}; CasADi/scipy **{ratio:.1f}x** (target >= 4x: {verdict}).")
     if not casadi_best or not (scipy_vm or scipy_c):
         lines.append("No CasADi or no scipy path met the accuracy target; see the table.")
+    prof = info.get("idas") or {}
+    if prof.get("steps"):
+        lines.append(
+            f"- Where the IDAS run's {prof['cpu']:.2f} s go: {prof['steps']} steps for {prof['outputs']} output "
+            f"points, and {prof['coarse_steps']} steps ({prof['coarse_cpu']:.2f} s CPU) for "
+            f"{prof['coarse_outputs']}: IDAS steps across the output times and interpolates, it does not stop at "
+            "each. "
+            f"{prof['residuals']} residual evaluations ({prof['t_residual']:.2f} s) and {prof['jacobians']} "
+            f"Jacobians ({prof['t_jacobian']:.2f} s) by CasADi's per-call timers, {prof['error_test_failures']} "
+            "error-test failures; the rest is IDAS itself, the sparse linear solves and the outputs. "
+            "Measured separately (2026-12-14, perf and per-window step counts): the steps crowd at the rod's "
+            "velocity reversals (~250-300 each), not at the 0.5 ms input knots (the same count with 0.25-2 ms "
+            "knots); CasADi times every residual call with two `clock()` system calls, ~20 % of the "
+            "integration on this VM; compiling the input spline into the residual, a dense or sparse LU instead "
+            "of QR, max_order, suppress_algebraic and nonlin_conv_coeff changed nothing measurable.")
     return "\n".join(lines) + "\n"
 
 
