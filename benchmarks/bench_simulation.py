@@ -21,6 +21,7 @@ import os
 import platform
 import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -54,6 +55,7 @@ class Row:
     errors: dict
     note: str = ""
     stats: dict = field(default_factory=dict)
+    cpus: tuple = ()  # CPU s of every timed call (the row's `cpu` is the least)
 
     @property
     def worst(self) -> float:
@@ -79,15 +81,17 @@ def _errors(result, ref) -> dict:
 
 
 def _timed(fn, repeats: int = 1):
-    """(result, wall s, CPU s) of the call of `fn()` that took the least CPU time of `repeats` identical ones."""
-    best = None
+    """(result, wall s, CPU s, every call's CPU s) of the call of `fn()` that took the least CPU time of
+    `repeats` identical ones (the spread of the others is stated in the section)."""
+    best, cpus = None, []
     for _ in range(repeats):
         w0, c0 = time.perf_counter(), time.process_time()
         res = fn()
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        cpus.append(cpu)
         if best is None or cpu < best[2]:
             best = (res, wall, cpu)
-    return best
+    return (*best, tuple(cpus))
 
 
 def _setup(duration: float):
@@ -138,27 +142,26 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
         window = scenario.with_duration(min(CALIBRATION_WINDOW, duration)).inputs()
         tolerances, ref_self_error = _calibrate(sim, window)
         signals = scenario.inputs()
-        ref, ref_wall, ref_cpu = _timed(lambda: sim(signals, REFERENCE[0], rtol=REFERENCE[1],
+        ref, ref_wall, ref_cpu, _ = _timed(lambda: sim(signals, REFERENCE[0], rtol=REFERENCE[1],
                                                     atol=REFERENCE[1] * 1e-3))
         rows: list[Row] = []
         for method, compiled in VARIABLE_STEP:
             tol = tolerances[method, compiled]
-            res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c),
-                                    REPEATS)
+            res, wall, cpu, cpus = _timed(partial(sim, signals, method, rtol=tol, compile_c=compiled), REPEATS)
             if max(_errors(res, ref).values()) > TARGET and tol > TOLERANCES[-1]:
                 # the window under-estimated the error on the whole sequence: one step tighter
                 tol = TOLERANCES[TOLERANCES.index(tol) + 1]
-                res, wall, cpu = _timed(lambda m=method, t=tol, c=compiled: sim(signals, m, rtol=t, compile_c=c),
-                                    REPEATS)
+                res, wall, cpu, cpus = _timed(partial(sim, signals, method, rtol=tol, compile_c=compiled), REPEATS)
             note = ("compiled C" if res.stats.get("compiled") else "CasADi VM") + (
                 f", {res.stats['nsteps']} steps" if "nsteps" in res.stats else "")
             label = f"{method} (compiled RHS)" if method.startswith("scipy") and compiled else method
-            rows.append(Row(label, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref), note, dict(res.stats)))
+            rows.append(Row(label, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref), note, dict(res.stats),
+                            cpus))
         idas_profile = _idas_profile(sim, signals, rows, duration)
         for label, scheme, h, iters in FIXED:
             # Compile once outside the timing (the compiled step is cached per model, scheme and step size).
             sim(window, "fixed", step=h, scheme=scheme, newton_iterations=iters, grid=np.linspace(0, 0.01, 11))
-            res, wall, cpu = _timed(lambda s=scheme, h=h, n=iters: sim(signals, "fixed", step=h, scheme=s,
+            res, wall, cpu, _ = _timed(lambda s=scheme, h=h, n=iters: sim(signals, "fixed", step=h, scheme=s,
                                                                       newton_iterations=n), REPEATS)
             note = "compiled C" if res.stats.get("compiled") else "CasADi VM (no compiler)"
             rows.append(Row(f"fixed {label}", f"h = {h * 1e3:g} ms, {iters} Newton", wall, cpu, duration,
@@ -177,7 +180,7 @@ def _idas_profile(sim, signals, rows, duration: float) -> dict:
         return {}
     tol = float(row.setting.split()[-1])
     grid = np.linspace(0.0, duration, int(duration * RATE / 100) + 1)
-    coarse, _, cpu = _timed(lambda: sim(signals, "idas", rtol=tol, grid=grid), REPEATS)
+    coarse, _, cpu, _ = _timed(lambda: sim(signals, "idas", rtol=tol, grid=grid), REPEATS)
     st = row.stats
     return {"cpu": row.cpu, "steps": st.get("nsteps"), "residuals": st.get("nfevals"),
             "jacobians": st.get("n_call_jacF"), "t_residual": st.get("t_proc_daeF", float("nan")),
@@ -240,8 +243,12 @@ def run() -> str:
             inside = other.stats.get("integration_time_s")
             split = (f" (of its {other.wall:.2f} s wall, {inside:.2f} s in solve_ivp; the rest recovers the leak "
                      "flows z on the output grid and evaluates the outputs)") if inside else ""
+            spread = ""
+            if casadi_best.cpus and other.cpus:  # worst and best pairing of the repeated calls
+                low, high = min(other.cpus) / max(casadi_best.cpus), max(other.cpus) / min(casadi_best.cpus)
+                spread = f"; {low:.1f}x-{high:.1f}x over all pairs of the {len(other.cpus)} timed calls"
             lines.append(f"- Best scipy path on {label}: {other.method} ({other.setting}) {other.rtf:.1f}x real "
-                         f"time{split}; CasADi/scipy **{ratio:.1f}x** (target >= 4x: {verdict}).")
+                         f"time{split}; CasADi/scipy **{ratio:.1f}x** (target >= 4x: {verdict}{spread}).")
     if not casadi_best or not (scipy_vm or scipy_c):
         lines.append("No CasADi or no scipy path met the accuracy target; see the table.")
     prof = info.get("idas") or {}
