@@ -327,6 +327,9 @@ def _comparison_lines(c: _Both, names: tuple[str, ...] = SMALL_RUNS, window: flo
     j, steps = _step_errors(fun, c.acc, c.prob.initial_guess())
     compiled = ", compiled to C" if fun.rhs.compiled else " (CasADi VM: no C compiler)"
     per_param = ", ".join(f"{n} {a:.3g} / {b:.3g}" for n, a, b in zip(c.space.names, c.diff, c.half, strict=True))
+    # a cost lower by more than the integrators' noise at scipy's point: ours did not reach its own minimum
+    below = ": ours stopped short of the least-squares minimum of its own residuals" \
+        if cross < ours.cost * (1.0 - 1e-4) else ""
     return [
         f"Same problem both ways: closed loop, {len(c.exps)} reference runs ({', '.join(names)}) x "
         f"{window:g} s windows (first {ctx.burn_in:g} s not compared), outputs "
@@ -349,7 +352,7 @@ def _comparison_lines(c: _Both, names: tuple[str, ...] = SMALL_RUNS, window: flo
         f"- Agreement: the optima differ by at most {np.max(c.diff):.3g} tolerances = "
         f"{np.max(c.diff / c.half):.3g} of our 95 % half-width (per parameter, difference / half-width in "
         f"tolerances: {per_param}); scipy's optimum costs {cross:.6g} on our IDAS residuals (ours "
-        f"{ours.cost:.6g}).",
+        f"{ours.cost:.6g}{below}).",
         f"- Integration accuracy at nominal, largest residual deviation from Radau rtol {REFERENCE_RTOL:g} "
         f"(residual units): ours (IDAS rtol {ctx.options.rtol:g}) {errors['ours']:.2g}, scipy "
         f"({SCIPY_METHOD} rtol {SCIPY_RTOL:g}) {errors['scipy']:.2g}.",
