@@ -90,3 +90,20 @@ def test_params_file_values_are_used_and_recorded(tmp_path, capsys):
     assert values["h_leak"] == pytest.approx(20e-6)  # from the file
     assert values["stroke_half"] == pytest.approx(0.038)  # --param applies on top of the file
     assert str(calibrated) in manifest["inputs"]
+
+
+def test_a_scenario_file_can_fail_a_controller_lane(tmp_path, capsys):
+    scen = tmp_path / "lane.toml"
+    scen.write_text('lane_2_health = 0.0\n[[segment]]\ntype = "step"\namplitude_mm = 1.0\nduration_s = 0.05\n')
+    out = tmp_path / "sim"
+    assert main(["simulate", "--scenario", str(scen), "--out", str(out)]) == 0
+    table = pq.read_table(out / "signals.parquet")
+    assert max(abs(v) for v in table.column("coil_current_2").to_pylist()) < 1e-12
+    assert max(abs(v) for v in table.column("coil_current_1").to_pylist()) > 1e-3  # lane 1 drives the step
+    capsys.readouterr()
+    bad = tmp_path / "bad.toml"
+    bad.write_text('lane_1_health = 2\n[[segment]]\ntype = "hold"\nduration_s = 0.05\n')
+    assert main(["simulate", "--scenario", str(bad), "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {bad}: key lane_1_health: Input should be less than or equal to 1"
+    assert not (tmp_path / "never").exists()

@@ -13,6 +13,8 @@ A scenario file (TOML) has this schema; every key is optional except the segment
     load_force_kN = 0.0                # positive resists extension
     oil_temperature_degC = 40.0
     restrictor_area_mm2 = 0.0          # bench by-pass restrictor (leakage injection), 0 = closed
+    lane_1_health = 1.0                # controller lane 1: 1 = healthy, 0 = failed (for the whole run)
+    lane_2_health = 1.0
 
     [[segment]]
     type = "ramp"                      # hold | step | ramp | sine
@@ -82,6 +84,8 @@ class ScenarioSpec(BaseModel):
         default=DEFAULT_INPUTS["oil_temperature"] - 273.15, gt=-60, lt=200
     )
     restrictor_area_mm2: float = Field(default=0.0, ge=0)
+    lane_1_health: float = Field(default=1.0, ge=0, le=1)  # controller lanes: 1 healthy, 0 failed (whole run)
+    lane_2_health: float = Field(default=1.0, ge=0, le=1)
     segment: list[SegmentSpec] = Field(min_length=1)
 
 
@@ -292,6 +296,8 @@ def scenario_from_spec(spec: ScenarioSpec, default_name: str = "scenario") -> Sc
         spec.name or default_name, segs, supply_pressure=spec.supply_pressure_bar * 1e5,
         return_pressure=spec.return_pressure_bar * 1e5, load_force=spec.load_force_kN * 1e3,
         oil_temperature=spec.oil_temperature_degC + 273.15, restrictor_area=spec.restrictor_area_mm2 * 1e-6,
+        extra_inputs={name: value for name in ("lane_1_health", "lane_2_health")
+                      if (value := getattr(spec, name)) != DEFAULT_INPUTS[name]},
     )
     return scen.with_duration(spec.duration_s) if spec.duration_s else scen
 
