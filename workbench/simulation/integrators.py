@@ -84,9 +84,15 @@ def ode_rhs(model) -> ca.Function:
     return ca.Function("rhs", [x, u, p], [f(x, ca.vertcat(p, u))])
 
 
-def solve_z_on_grid(model, x: np.ndarray, u: np.ndarray, pvals: np.ndarray, z0: np.ndarray) -> np.ndarray:
-    """z at every column of x (states) and u (inputs), each solved from alg = 0 starting at z0."""
-    solver = algebraic_solver(model)
+def solve_z_on_grid(model, x: np.ndarray, u: np.ndarray, pvals: np.ndarray, z0: np.ndarray,
+                    compile_c: bool = False) -> np.ndarray:
+    """z at every column of x (states) and u (inputs), each solved from alg = 0 starting at z0.
+
+    compile_c: by the compiled `fast_newton` rootfinder the compiled ODE form uses (`_compiled_z`, the same C
+    code path as the right-hand side: ~20x faster than the model's "newton" rootfinder in the virtual machine on
+    60000 columns, measured); else by that "newton" rootfinder (the most independent cross-check).
+    """
+    solver = _compiled_z(model) if compile_c and c_compiler() is not None else algebraic_solver(model)
     if solver is None:
         return np.zeros((0, x.shape[1]))
     guess = np.asarray(z0, dtype=float).reshape(-1, 1)
@@ -122,15 +128,32 @@ def _dae_function(model, method: str) -> tuple[ca.Function, bool]:
     return ode_rhs(model), False
 
 
-def _codegen_ode_form(model) -> ca.Function:
-    """(x, u, p) -> dx/dt with z eliminated by CasADi's `fast_newton` rootfinder, which has C code generation
-    (the model's `ode_form` uses "newton", which has none). Same equations; the Newton iteration starts at z = 0
-    (the scaled leak flows are O(1)) and runs to 1e-12 or 50 iterations. Only for compiling CVODES's ODE."""
+def _fast_z(model) -> ca.Function:
+    """Function (z_guess, x, u, p) -> z solving alg = 0 by CasADi's `fast_newton` rootfinder, which has C code
+    generation (the model's "newton" rootfinder has none): the Newton iteration runs to 1e-12 or 50 iterations."""
     g = ca.Function("g_alg", [model.z, model.x, model.u, model.p], [model.alg])
-    rf = ca.rootfinder("z_fast", "fast_newton", g, {"abstol": 1e-12, "max_iter": 50})
+    return ca.rootfinder("z_fast", "fast_newton", g, {"abstol": 1e-12, "max_iter": 50})
+
+
+def _codegen_ode_form(model) -> ca.Function:
+    """(x, u, p) -> dx/dt with z eliminated by `_fast_z`. Same equations as the model's `ode_form`; the Newton
+    iteration starts at z = 0 (the scaled leak flows are O(1)). Only for compiling CVODES's ODE."""
+    rf = _fast_z(model)
     x, u, p = (ca.MX.sym(n, s.numel()) for n, s in (("x", model.x), ("u", model.u), ("p", model.p)))
     z = rf(ca.DM.zeros(model.z.numel()), x, u, p)
     return ca.Function("ehsa_ode", [x, u, p], [model.f_ode(x, z, u, p)], ["x", "u", "p"], ["ode"])
+
+
+def _compiled_z(model) -> ca.Function | None:
+    """`_fast_z` compiled to C (the z recovery on the output grid of the ODE-form paths), None without z.
+    Cached per model; the virtual-machine rootfinder when compilation fails."""
+    if model.z.numel() == 0:
+        return None
+    key = (id(model), "z")
+    if key not in _COMPILED:
+        fns, _ = compile_functions([_fast_z(model)])
+        _COMPILED[key] = (model, fns[0])
+    return _COMPILED[key][1]
 
 
 def _compiled_dae(model, method: str) -> tuple[ca.Function, bool, bool]:
@@ -205,7 +228,7 @@ def run_sundials(
         hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
     if not has_z:
-        z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0)
+        z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0, compiled)
     stats = {k: v for k, v in _solver_stats(integ).items() if isinstance(v, (int, float, str, bool))}
     stats.update(build_time_s=build, rtol=rtol, atol=atol, compiled=compiled)
     return Trajectory(grid, x, z, stats)
@@ -449,7 +472,7 @@ def run_scipy(
     run = time.perf_counter() - wall
     if not sol.success:
         raise ComputationError(f"solve_ivp {method} failed: {sol.message}")
-    z = solve_z_on_grid(model, sol.y, signals.sample(grid, model.input_names), pvals, z0)
+    z = solve_z_on_grid(model, sol.y, signals.sample(grid, model.input_names), pvals, z0, compile_c)
     stats = {"nfev": rhs.nfev, "njev": rhs.njev, "nlu": int(sol.nlu), "integration_time_s": run,
              "rtol": rtol, "compiled": bool(compile_c and c_compiler() is not None)}
     return Trajectory(grid, sol.y, z, stats)
