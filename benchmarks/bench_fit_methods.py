@@ -83,7 +83,7 @@ def build_problem(n_runs: int = len(FIT)):
     from identification.problem import parameter_space
     from identification.simulator import IntegratorOptions, reduce_dae
     from identification.solver import levenberg_marquardt
-    from identification.stages import StageContext, _problem, experiments
+    from identification.stages import StageContext, experiments
 
     runs = _runs(n_runs)
     cal = Calibrator(stages=(), windows=(WINDOW_S,), rate=RATE_HZ, threads=1)
@@ -102,14 +102,16 @@ def build_problem(n_runs: int = len(FIT)):
     exps = experiments(dae, runs, ctx, WINDOW_S)
     scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
                        for c in range(len(dae.output_names))])
-    first = _problem(dae, exps, sub, ctx.base_params, ctx, stage.method, scales, stage.prior)
+    first = _stage_problem(dae, exps, sub, ctx, stage, scales, ctx.base_params)
     lo, hi = first.bounds()
     t0 = _clock()
     res0 = levenberg_marquardt(first.residuals, first.initial_guess(), lo, hi, max_iter=ctx.max_iter,
                                names=sub.names)
     t_first = _clock() - t0
     scales = np.maximum(first.channel_rms(res0.residuals[: first.n_data]), 1e-300)
-    problem = _problem(dae, exps, sub, ctx.base_params, ctx, stage.method, scales, stage.prior)
+    # fit_stage starts the reweighted pass where the first one ended (and, where it holds the runs' start,
+    # holds it there); the solvers below start it from nominal
+    problem = _stage_problem(dae, exps, sub, ctx, stage, scales, first.full_params(res0.x[: first.n_params]))
     return problem, res0, t_first, [r.name for r in runs]
 
 
@@ -124,6 +126,17 @@ def jacobian_check(problem, w: np.ndarray, step: float = 1e-4) -> list[tuple[str
         fd = (problem.residuals(w + e)[0] - problem.residuals(w - e)[0]) / (2 * step)
         out.append((name, float(np.linalg.norm(J[:, i] - fd) / max(np.linalg.norm(fd), 1e-300))))
     return out
+
+
+def _stage_problem(dae, exps, sub, ctx, stage, scales, start: np.ndarray):
+    """`identification.stages._problem` as `fit_stage` calls it; with `start` (the pass's starting parameters,
+    SI) where that helper takes the parameters the runs' steady start is held at (`start_at`)."""
+    import inspect
+
+    from identification.stages import _problem
+
+    args = (dae, exps, sub, ctx.base_params, ctx, stage.method, scales, stage.prior)
+    return _problem(*args, start) if "start_at" in inspect.signature(_problem).parameters else _problem(*args)
 
 
 def frozen_start(problem):
@@ -206,6 +219,19 @@ def _verdict(lm: dict, ip: dict, problem, best, half) -> str:
             f"({a.cost:.9g} LM, {b.cost:.9g} IPOPT-GN).")
 
 
+def _start_text(problem) -> list[str]:
+    if getattr(problem, "start_at", None) is None:
+        return ["Each run's initial state is the model's steady state for the current parameters (`Calibrator."
+                "_initial_state`), but the simulator's sensitivities start from a given state (zero initial "
+                "sensitivity): the Jacobian misses the initial state's dependence on the parameters. With the "
+                "initial state frozen at its nominal value ('frozen start', `frozen_start`), the same Jacobian is "
+                "the derivative of the residuals:"]
+    return ["`fit_stage` holds each run's initial state at the model's steady state for the pass's starting "
+            "parameters (`start_at`; here the first pass's result), so that the simulator's sensitivities, which "
+            "start from a given state, are the derivative of the residuals; 'frozen start' (`frozen_start`) holds "
+            "it at the steady state for nominal parameters instead:"]
+
+
 def run() -> str:
     from threadpoolctl import threadpool_limits
 
@@ -247,11 +273,7 @@ def run() -> str:
         "",
         "### Jacobian against central differences of the residuals (at nominal, step 1e-4 tolerances)",
         "",
-        "Each run's initial state is the model's steady state for the current parameters (`Calibrator."
-        "_initial_state`), but the simulator's sensitivities start from a given state (zero initial "
-        "sensitivity): the Jacobian misses the initial state's dependence on the parameters. With the initial "
-        "state frozen at its nominal value ('frozen start', `frozen_start`), the same Jacobian is the derivative "
-        "of the residuals:",
+        *_start_text(problem),
         "",
         "| parameter | relative error of the Jacobian column, as built | with a frozen start |",
         "|---|---:|---:|",

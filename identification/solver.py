@@ -145,70 +145,60 @@ class _Evaluations:
         return self.r, self.J
 
 
-class _GaussNewtonJacobian(ca.Callback):
-    """J(x) of the residual callback. Its own derivatives are declared zero, so the Hessian CasADi forms for
-    0.5 ||r(x)||^2 is exactly the Gauss-Newton J'J (the residual-curvature term drops out)."""
+class _Callback(ca.Callback):
+    """A dense function of x (n) with extra inputs that CasADi's Jacobian signature adds (nominal outputs),
+    evaluated by `value(x)`; `jacobian(*symbols)` gives the blocks of its Jacobian, or it has none."""
 
-    def __init__(self, evals: _Evaluations, n: int):
+    def __init__(self, name: str, shapes_in: list[tuple[int, int]], shape_out: tuple[int, int],
+                 value: Callable[[np.ndarray], np.ndarray], jacobian: Callable | None = None):
         ca.Callback.__init__(self)
-        self.evals, self.n, self.m = evals, n, evals.m
-        self.construct("gauss_newton_jacobian", {})
+        self.shapes_in, self.shape_out, self.value, self.jacobian = shapes_in, shape_out, value, jacobian
+        self.construct(name, {})
 
     def get_n_in(self) -> int:
-        return 2  # x and the nominal output r (CasADi's Jacobian signature)
+        return len(self.shapes_in)
 
     def get_n_out(self) -> int:
         return 1
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.n if i == 0 else self.m, 1)
+        return ca.Sparsity.dense(*self.shapes_in[i])
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.m, self.n)
+        return ca.Sparsity.dense(*self.shape_out)
 
     def eval(self, arg):
-        J = self.evals.get(np.asarray(arg[0], dtype=float).ravel(), True)[1]
-        return [np.full((self.m, self.n), np.nan) if J is None else J]
+        return [self.value(np.asarray(arg[0], dtype=float).ravel())]
 
     def has_jacobian(self) -> bool:
-        return True
+        return self.jacobian is not None
 
     def get_jacobian(self, name, inames, onames, opts):
-        ins = [ca.MX.sym(inames[0], self.n), ca.MX.sym(inames[1], self.m), ca.MX.sym(inames[2], self.m, self.n)]
-        zero = [ca.MX(self.m * self.n, self.n), ca.MX(self.m * self.n, self.m)]  # structurally zero
-        return ca.Function(name, ins, zero, inames, onames, opts)
+        syms = [ca.MX.sym(n, *shape) for n, shape in zip(inames, [*self.shapes_in, self.shape_out], strict=True)]
+        return ca.Function(name, syms, self.jacobian(*syms), inames, onames, opts)
 
 
-class _Residuals(ca.Callback):
-    """r(x) from `fun`, with `_GaussNewtonJacobian` as its Jacobian."""
+def _gauss_newton_cost(evals: _Evaluations, n: int) -> list[_Callback]:
+    """Callbacks for f = 0.5 ||r||^2: its value, its gradient J'r as f's Jacobian, and J'J as the gradient's
+    Jacobian, so the Hessian CasADi gives IPOPT is exactly the Gauss-Newton one (the residual-curvature term
+    dropped). All of size n: no residual-sized object enters CasADi's graph. The cost callback is the last."""
 
-    def __init__(self, evals: _Evaluations, n: int):
-        ca.Callback.__init__(self)
-        self.evals, self.n, self.m = evals, n, evals.m
-        self.jacobian_callback = _GaussNewtonJacobian(evals, n)
-        self.construct("residuals", {})
+    def cost(x):
+        r = evals.get(x, False)[0]
+        return 0.5 * float(r @ r)
 
-    def get_n_in(self) -> int:
-        return 1
+    def gradient(x):
+        r, J = evals.get(x, True)
+        return np.full((1, n), np.nan) if J is None else (J.T @ r).reshape(1, n)
 
-    def get_n_out(self) -> int:
-        return 1
+    def hessian(x):
+        J = evals.get(x, True)[1]
+        return np.full((n, n), np.nan) if J is None else J.T @ J
 
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.n, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.m, 1)
-
-    def eval(self, arg):
-        return [self.evals.get(np.asarray(arg[0], dtype=float).ravel(), False)[0]]
-
-    def has_jacobian(self) -> bool:
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        x, r = ca.MX.sym(inames[0], self.n), ca.MX.sym(inames[1], self.m)
-        return ca.Function(name, [x, r], [self.jacobian_callback(x, r)], inames, onames, opts)
+    hess = _Callback("gauss_newton_hessian", [(n, 1), (1, 1)], (n, n), hessian)
+    grad = _Callback("gradient", [(n, 1), (1, 1)], (1, n), gradient,
+                     lambda x, f, g: [hess(x, f), ca.MX(n, 1)])  # d grad/dx = J'J, d grad/d f = 0
+    return [hess, grad, _Callback("cost", [(n, 1)], (1, 1), cost, lambda x, f: [grad(x, f)])]
 
 
 #: IPOPT's return statuses that are a solution (the "acceptable" one: its looser tolerances held for
@@ -243,13 +233,13 @@ def ipopt_gauss_newton(
         raise ComputationError(f"simulation failed at the starting point: {str(err).splitlines()[-1]}") from err
     evals = _Evaluations(fun, len(np.asarray(r0)))
     evals.x, evals.r, evals.J = x.copy(), np.asarray(r0, dtype=float), np.asarray(J0, dtype=float)
-    residuals = _Residuals(evals, len(x))
+    callbacks = _gauss_newton_cost(evals, len(x))  # kept referenced while IPOPT runs
     sym = ca.MX.sym("x", len(x))
     # a failed simulation is an expected event at a trial point: CasADi's warning about it only with `verbose`
     opts = {"print_time": verbose, "show_eval_warnings": verbose,
             "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "max_iter": int(max_iter),
                       "tol": float(tol), **(ipopt_options or {})}}
-    solver = ca.nlpsol("gauss_newton", "ipopt", {"x": sym, "f": 0.5 * ca.sumsqr(residuals(sym))}, opts)
+    solver = ca.nlpsol("gauss_newton", "ipopt", {"x": sym, "f": callbacks[-1](sym)}, opts)
     sol = solver(x0=x, lbx=lo, ubx=hi)
     stats = solver.stats()
     ipopt_status = str(stats.get("return_status", "unknown"))

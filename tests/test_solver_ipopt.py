@@ -121,3 +121,27 @@ def test_one_iteration_is_not_convergence():
     kept = ipopt_gauss_newton(fun, x0, lo, hi, max_iter=1, raise_on_failure=False)
     assert not kept.converged and kept.status == "Maximum_Iterations_Exceeded"
     assert np.array_equal(kept.x, e.x) and kept.iterations == 1
+
+
+def test_the_hessian_ipopt_is_given_is_gauss_newton():
+    """At a point away from the optimum of the decay fit the true Hessian of 0.5||r||^2 differs from J'J by the
+    residual-curvature term; the Lagrangian Hessian CasADi hands IPOPT is J'J exactly, the gradient J'r."""
+    import casadi as ca
+
+    from identification.solver import _Evaluations, _gauss_newton_cost
+
+    fun, _ = _decay()
+    callbacks = _gauss_newton_cost(_Evaluations(fun, 60), 2)
+    x = ca.MX.sym("x", 2)
+    nlp = ca.nlpsol("s", "ipopt", {"x": x, "f": callbacks[-1](x)}, {"ipopt": {"print_level": 0, "sb": "yes"},
+                                                                     "print_time": False})
+    xv = np.array([1.7, 0.9])
+    r, J = fun(xv, True)
+    hess = np.triu(np.array(nlp.get_function("nlp_hess_l")(xv, [], 1.0, [])))
+    t = np.linspace(0.0, 3.0, 60)
+    curvature = np.array([[0.0, -t @ (r * np.exp(-0.9 * t))], [0.0, 1.7 * (t**2) @ (r * np.exp(-0.9 * t))]])
+    assert np.abs(curvature[:, 1]).max() > 0.1 * np.abs(J.T @ J).max()  # the dropped term is not small here
+    assert np.allclose(hess, np.triu(J.T @ J), rtol=1e-12, atol=0)
+    f, g = nlp.get_function("nlp_grad_f")(xv, [])
+    assert float(f) == pytest.approx(0.5 * r @ r, rel=1e-14)
+    assert np.allclose(np.array(g).ravel(), J.T @ r, rtol=1e-12)
