@@ -354,6 +354,7 @@ class Calibrator:
         cprob = MultiExperimentProblem(
             problem.dae, problem.experiments, cspace, base, method="fixed", nuisance=problem.nuisance,
             scales=problem.scales, threads=self.threads, substeps=self.substeps, compile=self.compile,
+            start_at=problem.start_at,
         )
         w = cprob.initial_guess(cspace.to_delta(base[list(cspace.index)]))
         w[cprob.n_params:] = result.x[problem.n_params:problem.size]

@@ -204,6 +204,7 @@ class MultiExperimentProblem:
         substeps: int = 4,
         compile: bool = False,
         gain_channels: Sequence[str] = GAIN_CHANNELS,
+        start_at: np.ndarray | None = None,
     ):
         if nuisance not in NUISANCE_MODES:
             raise BadInputError("nuisance", f"must be one of {', '.join(NUISANCE_MODES)}, got {nuisance!r}")
@@ -230,6 +231,12 @@ class MultiExperimentProblem:
                 self.segments.append(Segment(r, c, row, row + n))
                 row += n
         self.n_data = row
+        # each run starts from the model's steady state for the parameters `start_at` (SI, the whole vector), or
+        # for the parameters being evaluated when None. Held fixed during a solver pass, the start does not move
+        # with the parameters, so the simulator's sensitivities (which start from a given state) are the exact
+        # derivative of the residuals; recomputed at each pass's starting point, the start stays at equilibrium
+        # (measured: Jacobian columns 13-16 % off for the under-lap and the seal gap with a moving start)
+        self.start_at = None if start_at is None else np.asarray(start_at, dtype=float).copy()
 
     # --- layout of w -----------------------------------------------------------------------------------
     @property
@@ -312,7 +319,7 @@ class MultiExperimentProblem:
         return self._sims[n]
 
     def _start(self, e: Experiment, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x0 = e.x0(p)
+        x0 = e.x0(p if self.start_at is None else self.start_at)
         return x0, consistent_alg(self.dae, x0, e.U[0], p, np.zeros(self.dae.nz))
 
     def _one(self, e: Experiment, p: np.ndarray, start: tuple[np.ndarray, np.ndarray], jac: bool):

@@ -182,12 +182,13 @@ def experiments(dae: StageDAE, runs: Sequence[RunData], ctx: StageContext,
     return exps
 
 
-def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales, prior: bool) -> MultiExperimentProblem:
+def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales, prior: bool,
+             start_at: np.ndarray) -> MultiExperimentProblem:
     return MultiExperimentProblem(
         dae, exps, sub, base, method=method, nuisance=ctx.nuisance, map_prior=ctx.map_prior or prior,
         scales=scales,
         threads=ctx.threads, options=ctx.options, x_scale=ctx.x_scale(dae) if ctx.x_scale else None,
-        substeps=ctx.substeps, compile=ctx.compile,
+        substeps=ctx.substeps, compile=ctx.compile, start_at=start_at,
     )
 
 
@@ -205,7 +206,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
         acc = MultiExperimentProblem(
             problem.dae, problem.experiments, problem.space, problem.base, method=method,
             nuisance=problem.nuisance, map_prior=problem.map_prior, scales=problem.scales, threads=problem.threads,
-            options=opts, x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None,
+            options=opts, x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None, start_at=problem.start_at,
         )
         try:
             acc.residuals(result.x)
@@ -271,7 +272,9 @@ def fit_stage(
             scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
                                for c in range(len(dae.output_names))])
         for reweight in range(2 if last else 1):
-            problem = _problem(dae, exps, sub, base, ctx, stage.method, scales, stage.prior)
+            start_at = base.copy()
+            start_at[list(sub.index)] = sub.to_si(d)  # the runs start at equilibrium for the pass's start
+            problem = _problem(dae, exps, sub, base, ctx, stage.method, scales, stage.prior, start_at)
             w0 = problem.initial_guess(d)
             if sensor is not None:
                 w0[problem.n_params:] = problem.nuisance_from(*sensor)

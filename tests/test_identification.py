@@ -97,6 +97,31 @@ def test_parameter_jacobian_matches_central_differences(method, tol):
         assert np.max(np.abs(J[:, j] - fd)) <= tol * np.max(np.abs(fd))
 
 
+def test_residual_jacobian_is_the_derivative_of_the_residuals_with_the_start_held():
+    """The problem's Jacobian (fixed-step sensitivities, filter, block means, offsets) against central
+    differences of its own residuals, each run started from the model's steady state for the pass's parameters
+    (`start_at`), at a point away from them, with a load so that the start depends on the parameters."""
+    runs = toy_campaign(toy_unit(11), seed=2, duration=0.6)[:2]
+    dae = full_dae(MODEL, ("rod_position", "delta_p"))
+    space = parameter_space(NOMINAL, ("valve_gain", "bulk_modulus", "leak_gap"))
+    exps = []
+    for run in runs:
+        U = run.matrix(dae.input_names)
+        exps.append(Experiment(run, U, run.matrix(dae.output_names), lambda p, U=U: MODEL.initial_state(
+            NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0]), 1))
+    prob = MultiExperimentProblem(dae, exps, space, NOMINAL.values, method="fixed", nuisance="shared",
+                                  scales=np.array([2e-6, 2e4]), start_at=NOMINAL.values)
+    w = prob.initial_guess(np.array([0.8, -0.5, 1.2]))
+    _, J = prob.residuals(w, True)
+    for j in range(prob.size):
+        e = np.zeros(prob.size)
+        e[j] = 1e-3
+        fd = (prob.residuals(w + e)[0] - prob.residuals(w - e)[0]) / 2e-3
+        # the Newton iterations of each step are capped (fixed cost), so the implicit-function derivative holds
+        # to about 1e-4 here; a start moving with the parameters was 13-16 % off on the EHSA
+        assert np.linalg.norm(J[:, j] - fd) <= 1e-3 * np.linalg.norm(fd)
+
+
 def test_fixed_step_approaches_the_accurate_integrator_at_second_order():
     dae = full_dae(MODEL, ("rod_position", "delta_p"))
     st = bench_stimulus(0.5, 500.0, 330e5, 2e4)
