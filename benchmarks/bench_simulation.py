@@ -3,13 +3,18 @@
 The full two-actuator model on the 60 s bench sequence sampled at 1 kHz, integrated by CasADi CVODES (ODE form),
 CasADi IDAS (DAE), the compiled fixed-step SDIRK2, and `scipy.integrate.solve_ivp` LSODA and BDF calling the
 same model's right-hand side and Jacobian through CasADi Functions (`Function.buffer`). Every run is compared
-with a tight-tolerance reference (CVODES, rtol 1e-10): the error is the maximum absolute deviation over the run
+with a tight-tolerance reference (IDAS, rtol 1e-9): the error is the maximum absolute deviation over the run
 divided by the signal's range, on rod position and on the chamber pressures p1 and p2.
 
-For each variable-step method the tolerance is tightened from 1e-4 until the error on the first 10 s is below
-half the accuracy target (`TARGET`); its speed on the whole sequence at that tolerance is the one compared
-("matched accuracy"). The fixed-step method has no tolerance: its accuracy at each step size is stated next to
-its speed.
+For each variable-step method and absolute-tolerance rule (`ATOL_RULES`: the default scalar one, and one per
+state from the state's range, for IDAS and the scipy methods alike) rtol is tightened along a 1-2-5 ladder from
+1e-4 until the error on the first 10 s is below half the accuracy target (`TARGET`); of the rules the one whose
+calibration run took fewer steps is kept (tightened further while the whole sequence misses the target), and
+its speed on the whole sequence is the one compared ("matched accuracy"). Every timed call produces the same
+thing: x, z and the outputs on the 1 kHz grid (the ODE-form paths recover z there with the compiled rootfinder
+their right-hand side contains; all evaluate the same compiled output function), and the section splits each
+compared call's time into those parts. The fixed-step method has no tolerance: its accuracy at each step size is
+stated next to its speed.
 
 `run()` returns a Markdown section (collected by `benchmarks/run.py`); `python -m benchmarks.bench_simulation`
 prints it. Set `EHSA_BENCH_DURATION` (s) for a shorter trial run.
@@ -27,7 +32,16 @@ import numpy as np
 
 TARGET = 1e-4  # max error / range on rod position, p1, p2 that counts as "the same accuracy"
 SIGNALS = ("rod_position", "p1", "p2")
-TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+#: The rtol ladder of every variable-step method, loosest first (1-2-5 steps: a decade ladder can leave a method
+#: up to 10x tighter than it needs).
+TOLERANCES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 1e-7, 1e-8)
+#: Absolute-tolerance rules, each calibrated for every method that supports it: "scalar" is the simulator's default
+#: (rtol / 10 on the O(1)-scaled states); "per state" gives each state (and algebraic variable) rtol x its range
+#: over the reference on the calibration window, at least 0.1 of the largest range (the states at rest), which is
+#: how the error is measured (max |x - x_ref| / range). CasADi's CVODES interface has no per-state atol.
+ATOL_RULES = ("scalar", "per state")
+PER_STATE = ("idas", "scipy-bdf", "scipy-lsoda")
+RANGE_FLOOR = 0.1
 #: (method, compiled?): scipy both on the model's own ODE form in CasADi's VM and on the compiled one CVODES uses.
 VARIABLE_STEP = (("idas", True), ("cvodes", True), ("scipy-bdf", False), ("scipy-lsoda", False),
                  ("scipy-bdf", True), ("scipy-lsoda", True))
@@ -113,22 +127,39 @@ def _simulator(model, params):
     return sim
 
 
-def _calibrate(sim, window) -> tuple[dict, float]:
-    """Loosest tolerance of each variable-step method meeting TARGET / 2 on the window; the reference's own
-    error (IDAS vs CVODES, both at the reference tolerance) on the window."""
+def _ranges(model, ref) -> np.ndarray:
+    """Range of every integrated (scaled) state and algebraic variable over `ref`, floored at RANGE_FLOOR of the
+    largest (states that stay at rest)."""
+    scales = np.asarray(model.state_scales, dtype=float).ravel()
+    r = np.array([np.ptp(ref.states[n]) for n in model.state_names]) / scales
+    r = np.concatenate([r, [np.ptp(ref.algebraic[n]) for n in model.alg_names]])
+    return np.maximum(r, RANGE_FLOOR * r.max())
+
+
+def _atol(rule: str, tol: float, ranges: np.ndarray):
+    return None if rule == "scalar" else tol * ranges
+
+
+def _calibrate(sim, window, ranges) -> tuple[dict, float]:
+    """For each variable-step method and atol rule, the loosest rtol meeting TARGET / 2 on the window; of a
+    method's rules the one that took fewer steps there (IDAS's step count, scipy's right-hand-side calls: counts,
+    not the CPU time of one call, which the other jobs on this machine make vary by +-20 %). Also the reference's
+    own error (IDAS vs CVODES, both at the reference tolerance) on the window."""
     ref = sim(window, REFERENCE[0], rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3)
     check = sim(window, "cvodes", rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3)
     chosen = {}
     for method, compiled in VARIABLE_STEP:
-        chosen[method, compiled] = TOLERANCES[-1]
-        for tol in TOLERANCES:
-            try:
-                res = sim(window, method, rtol=tol, compile_c=compiled)
-            except Exception:  # a failed loose run: tighten
-                continue
-            if max(_errors(res, ref).values()) <= TARGET / 2:
-                chosen[method, compiled] = tol
-                break
+        found = []  # (steps on the window, rtol, rule)
+        for rule in ATOL_RULES if method in PER_STATE else ATOL_RULES[:1]:
+            for tol in TOLERANCES:
+                try:
+                    res = sim(window, method, rtol=tol, atol=_atol(rule, tol, ranges), compile_c=compiled)
+                except Exception:  # a failed loose run: tighten
+                    continue
+                if max(_errors(res, ref).values()) <= TARGET / 2:
+                    found.append((res.stats.get("nsteps", res.stats.get("nfev", 0)), tol, rule))
+                    break
+        chosen[method, compiled] = min(found)[1:] if found else (TOLERANCES[-1], ATOL_RULES[0])
     return chosen, max(_errors(check, ref).values())
 
 
@@ -136,28 +167,38 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
     from threadpoolctl import threadpool_limits
 
     duration = float(os.environ.get("EHSA_BENCH_DURATION", "60")) if duration is None else duration
+    # scipy (and its own OpenBLAS) loaded before the limit: threadpoolctl limits only the libraries loaded when
+    # the context is entered (a lazily imported scipy kept 2 BLAS threads, measured).
+    import scipy.integrate  # noqa: F401
+    import scipy.linalg  # noqa: F401
+
     with threadpool_limits(1):
         model, params, scenario = _setup(duration)
         sim = _simulator(model, params)
         window = scenario.with_duration(min(CALIBRATION_WINDOW, duration)).inputs()
-        tolerances, ref_self_error = _calibrate(sim, window)
+        ranges = _ranges(model, sim(window, REFERENCE[0], rtol=REFERENCE[1], atol=REFERENCE[1] * 1e-3))
+        tolerances, ref_self_error = _calibrate(sim, window, ranges)
         signals = scenario.inputs()
         ref, ref_wall, ref_cpu, _ = _timed(lambda: sim(signals, REFERENCE[0], rtol=REFERENCE[1],
                                                     atol=REFERENCE[1] * 1e-3))
         rows: list[Row] = []
         for method, compiled in VARIABLE_STEP:
-            tol = tolerances[method, compiled]
-            res, wall, cpu, cpus = _timed(partial(sim, signals, method, rtol=tol, compile_c=compiled), REPEATS)
-            if max(_errors(res, ref).values()) > TARGET and tol > TOLERANCES[-1]:
-                # the window under-estimated the error on the whole sequence: one step tighter
+            tol, rule = tolerances[method, compiled]
+
+            def run(tol=tol, rule=rule, method=method, compiled=compiled):
+                return sim(signals, method, rtol=tol, atol=_atol(rule, tol, ranges), compile_c=compiled)
+
+            res, wall, cpu, cpus = _timed(run, REPEATS)
+            while max(_errors(res, ref).values()) > TARGET and tol > TOLERANCES[-1]:
+                # the window under-estimated the error on the whole sequence: tighter, one step at a time
                 tol = TOLERANCES[TOLERANCES.index(tol) + 1]
-                res, wall, cpu, cpus = _timed(partial(sim, signals, method, rtol=tol, compile_c=compiled), REPEATS)
+                res, wall, cpu, cpus = _timed(partial(run, tol), REPEATS)
             note = ("compiled C" if res.stats.get("compiled") else "CasADi VM") + (
                 f", {res.stats['nsteps']} steps" if "nsteps" in res.stats else "")
             label = f"{method} (compiled RHS)" if method.startswith("scipy") and compiled else method
-            rows.append(Row(label, f"rtol {tol:g}", wall, cpu, duration, _errors(res, ref), note, dict(res.stats),
-                            cpus))
-        idas_profile = _idas_profile(sim, signals, rows, duration)
+            rows.append(Row(label, f"rtol {tol:g}, atol {rule}", wall, cpu, duration, _errors(res, ref), note,
+                            dict(res.stats), cpus))
+        idas_profile = _idas_profile(sim, signals, rows, duration, ranges)
         for label, scheme, h, iters in FIXED:
             # Compile once outside the timing (the compiled step is cached per model, scheme and step size).
             sim(window, "fixed", step=h, scheme=scheme, newton_iterations=iters, grid=np.linspace(0, 0.01, 11))
@@ -172,15 +213,16 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
     return rows, info
 
 
-def _idas_profile(sim, signals, rows, duration: float) -> dict:
+def _idas_profile(sim, signals, rows, duration: float, ranges: np.ndarray) -> dict:
     """Where the IDAS run's time goes: its solver statistics, and the same run with 100x fewer output points
     (does IDAS stop at every output time?)."""
     row = next((r for r in rows if r.method == "idas"), None)
     if row is None:
         return {}
-    tol = float(row.setting.split()[-1])
+    tol = row.stats["rtol"]
+    atol = _atol("per state" if row.stats.get("atol_per_state") else "scalar", tol, ranges)
     grid = np.linspace(0.0, duration, int(duration * RATE / 100) + 1)
-    coarse, _, cpu, _ = _timed(lambda: sim(signals, "idas", rtol=tol, grid=grid), REPEATS)
+    coarse, _, cpu, _ = _timed(lambda: sim(signals, "idas", rtol=tol, atol=atol, grid=grid), REPEATS)
     st = row.stats
     return {"cpu": row.cpu, "steps": st.get("nsteps"), "residuals": st.get("nfevals"),
             "jacobians": st.get("n_call_jacF"), "t_residual": st.get("t_proc_daeF", float("nan")),
@@ -192,6 +234,15 @@ def _idas_profile(sim, signals, rows, duration: float) -> dict:
 def _best(rows, prefix) -> Row | None:
     ok = [r for r in rows if r.method.startswith(prefix) and r.worst <= TARGET]
     return max(ok, key=lambda r: r.rtf) if ok else None
+
+
+def _split(row: Row) -> str:
+    """The call's wall time in parts: build (integrator construction), integration, z recovery, outputs."""
+    st = row.stats
+    parts = {"build": st.get("build_time_s", 0.0), "integration": st.get("integration_time_s", float("nan")),
+             "z on the grid": st.get("z_time_s", 0.0), "outputs": st.get("output_time_s", float("nan"))}
+    rest = row.wall - sum(v for v in parts.values() if v == v)
+    return ", ".join(f"{k} {v:.2f}" for k, v in parts.items()) + f", the rest {rest:.2f} (of {row.wall:.2f})"
 
 
 def run() -> str:
@@ -210,13 +261,20 @@ def run() -> str:
         f"({info['ref_cpu']:.0f} s CPU; it differs from CVODES at the same tolerance by "
         f"{info['ref_self_error']:.1e} on the first {CALIBRATION_WINDOW:g} s). Error = max |x - x_ref| / "
         f"range(x_ref); target {TARGET:g} on rod position, p1, p2. Each variable-step method runs at the "
-        "loosest tolerance of 1e-4 ... 1e-8 that met "
-        f"{TARGET / 2:g} on the first {CALIBRATION_WINDOW:g} s. Real-time factor (RTF) = simulated s per CPU s of "
-        f"the call (`time.process_time`, which the other jobs on this shared machine inflate less than wall "
-        f"time), the best of {REPEATS} identical calls for every method. C code generation (IDAS and CVODES "
-        "residuals and Jacobians, each fixed step) happens once "
+        f"loosest rtol of {TOLERANCES[0]:g}, {TOLERANCES[1]:g} ... {TOLERANCES[-1]:g} that met {TARGET / 2:g} on "
+        f"the first {CALIBRATION_WINDOW:g} s, for each atol rule (scalar: rtol / 10 on the O(1)-scaled states; "
+        "per state: rtol x the state's range on that window in the reference, at least "
+        f"{RANGE_FLOOR:g} of the largest; IDAS and the scipy methods, the same rule for both; CVODES scalar "
+        "only), the rule that took fewer steps there (tightened further while the whole sequence missed the "
+        "target). Real-time factor (RTF) = simulated s per CPU s of "
+        "the whole call (`time.process_time`, which the other jobs on this shared machine inflate less than wall "
+        f"time): integration, recovering z on the output grid where the method does not integrate it, and the "
+        f"outputs on the grid, the best of {REPEATS} identical calls for every method. C code generation (IDAS "
+        "and CVODES residuals and Jacobians, the z recovery, the outputs, each fixed step) happens once "
         "per process, in the calibration runs, and is not timed; scipy calls, through `Function.buffer`, either "
-        "the model's own ODE form in CasADi's virtual machine or the compiled one CVODES uses.",
+        "the model's own ODE form in CasADi's virtual machine or the compiled one CVODES uses, and then recovers "
+        "z by the same compiled rootfinder that ODE form contains (the VM rows: the model's own rootfinder in the "
+        "VM); every path evaluates the outputs by the same compiled output function.",
         "",
         "| method | setting | CPU [s] | RTF (CPU) | RTF (wall) | err rod | err p1 | err p2 | note |",
         "|---|---|---:|---:|---:|---:|---:|---:|---|",
@@ -239,16 +297,16 @@ def run() -> str:
                          ("the compiled ODE form (same C code as CVODES)", scipy_c)):
         if casadi_best and other:
             ratio = casadi_best.rtf / other.rtf
-            verdict = "met" if ratio >= 4 else "missed"
-            inside = other.stats.get("integration_time_s")
-            split = (f" (of its {other.wall:.2f} s wall, {inside:.2f} s in solve_ivp; the rest recovers the leak "
-                     "flows z on the output grid and evaluates the outputs)") if inside else ""
             spread = ""
             if casadi_best.cpus and other.cpus:  # worst and best pairing of the repeated calls
                 low, high = min(other.cpus) / max(casadi_best.cpus), max(other.cpus) / min(casadi_best.cpus)
                 spread = f"; {low:.1f}x-{high:.1f}x over all pairs of the {len(other.cpus)} timed calls"
             lines.append(f"- Best scipy path on {label}: {other.method} ({other.setting}) {other.rtf:.1f}x real "
-                         f"time{split}; CasADi/scipy **{ratio:.1f}x** (target >= 4x: {verdict}{spread}).")
+                         f"time; CasADi/scipy **{ratio:.1f}x** (target >= 4x: "
+                         f"{'met' if ratio >= 4 else 'missed'}{spread}).")
+    if casadi_best and scipy_c:
+        lines.append("- Where the wall time of the two compared calls goes (s; the same parts for both): "
+                     + "; ".join(f"{r.method}: {_split(r)}" for r in (casadi_best, scipy_c)) + ".")
     if not casadi_best or not (scipy_vm or scipy_c):
         lines.append("No CasADi or no scipy path met the accuracy target; see the table.")
     prof = info.get("idas") or {}
@@ -264,8 +322,13 @@ def run() -> str:
             "Measured separately (2026-12-14, perf and per-window step counts): the steps crowd at the rod's "
             "velocity reversals (~250-300 each), not at the 0.5 ms input knots (the same count with 0.25-2 ms "
             "knots); CasADi times every residual call with two `clock()` system calls, ~20 % of the "
-            "integration on this VM; compiling the input spline into the residual, a dense or sparse LU instead "
-            "of QR, max_order, suppress_algebraic and nonlin_conv_coeff changed nothing measurable.")
+            "integration on this VM, unconditionally (`OracleFunction::calc_function` in CasADi 3.8: no option "
+            "turns it off); compiling the input spline into the residual, a dense or sparse LU instead "
+            "of QR, max_order, suppress_algebraic, nonlin_conv_coeff, step0 and max_step_size changed nothing "
+            "measurable, GMRES took 1.8x longer, and loosening the absolute tolerance of any one group of "
+            "states saved at most ~10 % of the steps; per-state absolute tolerances (the 'per state' rule "
+            "above, offered to IDAS and scipy alike) cut IDAS's steps by 13 % at rtol 1e-5 on a 20 s trial "
+            "(21075 -> 18294); which rule each method runs with is in the table.")
     return "\n".join(lines) + "\n"
 
 

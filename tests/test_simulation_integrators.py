@@ -130,3 +130,54 @@ def test_result_converts_to_a_bench_run_with_the_bench_channels_only(setup):
     assert "leak_flow" not in run and "b_p1" not in run  # internal signals and EHSA B stay in the result
     np.testing.assert_array_equal(run["p1"], res["p1"])
     assert run.metadata.test_id == "sim-1" and len(run) == 11
+
+
+def test_compiled_leak_flow_recovery_matches_the_virtual_machine_rootfinder(setup):
+    """The ODE-form paths recover z (the leak flows) on the output grid by the compiled fast_newton rootfinder;
+    the model's own "newton" rootfinder in the virtual machine must give the same z, and both must solve
+    alg = 0 (checked on the model's residual)."""
+    import casadi as ca
+
+    from workbench.simulation.integrators import solve_z_on_grid
+
+    model, params = setup
+    scen = builtin_scenario("sine", 0.1, half_stroke=half_stroke(params))
+    res = simulate(model, params, scen, method="cvodes", rtol=1e-7, rate=1000.0)
+    x = np.vstack([res.states[n] for n in model.state_names]) / np.asarray(model.state_scales).reshape(-1, 1)
+    u = scen.inputs().sample(res.time, model.input_names)
+    z0 = model.initial_state(params, u[:, 0])[1]
+    fast = solve_z_on_grid(model, x, u, params.values, z0, compile_c=True)
+    plain = solve_z_on_grid(model, x, u, params.values, z0, compile_c=False)
+    assert np.ptp(fast[0]) > 0  # the leak flow of EHSA A varies over the run
+    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-12)
+    alg = ca.Function("alg", [model.x, model.z, model.u, model.p], [model.alg]).map(x.shape[1])
+    assert np.max(np.abs(np.asarray(alg(x, fast, u, params.values)))) < 1e-10
+
+
+@pytest.mark.parametrize("method", ["idas", "scipy-lsoda"])
+def test_per_state_absolute_tolerances_reach_the_integrator(setup, method):
+    """One atol per state: the same value everywhere gives exactly the scalar run; loosening only the jet-pipe
+    angle's entry changes the step sequence (the integrator really uses the vector)."""
+    model, params = setup
+    scen = builtin_scenario("sine", 0.05, half_stroke=half_stroke(params))
+    n = model.x.numel() + model.z.numel()
+    scalar = simulate(model, params, scen, method=method, rtol=1e-6, atol=1e-7)
+    same = simulate(model, params, scen, method=method, rtol=1e-6, atol=np.full(n, 1e-7))
+    loose = np.full(n, 1e-7)
+    loose[model.state_names.index("theta_jp")] = 1e-2
+    looser = simulate(model, params, scen, method=method, rtol=1e-6, atol=loose)
+    np.testing.assert_array_equal(same["p1"], scalar["p1"])
+    count = "nsteps" if method == "idas" else "nfev"
+    assert same.stats[count] == scalar.stats[count] and looser.stats[count] != scalar.stats[count]
+
+
+@pytest.mark.parametrize(("method", "size", "message"), [
+    ("cvodes", 34, "atol: per-state absolute tolerances need idas or a scipy method, not cvodes"),
+    ("idas", 5, "atol: expected one positive value or 32 (states) or 34 (states and algebraic variables), "
+                "got 5"),
+])
+def test_bad_per_state_absolute_tolerances_are_bad_input(setup, method, size, message):
+    model, params = setup
+    with pytest.raises(BadInputError) as err:
+        simulate(model, params, builtin_scenario("step", 0.01), method=method, atol=np.full(size, 1e-7))
+    assert f"{err.value.where}: {err.value.what}" == message

@@ -15,14 +15,16 @@ Every path evaluates the inputs as `InputSignals.function` (a cubic B-spline thr
 - `run_scipy`: `scipy.integrate.solve_ivp` on the ODE form, right-hand side and Jacobian evaluated through
   CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
 
-Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`, CPU time): IDAS
-(compiled, rtol 1e-5) ~80x real time at 6e-5 of the pressure range; CVODES (compiled, rtol 1e-6) ~20x; scipy
-LSODA ~7x on the model's ODE form in the VM, ~20x on the compiled one; the fixed step ~16x at 0.25 ms with
-~5e-4 (it cannot take the long steps the smooth stretches allow, but its cost is fixed and it has no tolerance
-to tune: for short windows, sweeps and derivatives). Of the IDAS run's ~0.75 s, ~0.62 s is the integration
-(~9 us per step: the residual ~2 us per call, 1.6 calls per step; CasADi's two `clock()` system calls per
-call ~1.5 us; the linear solves and IDAS itself) and ~0.1 s the outputs; IDAS steps across the output times
-(the same ~68000 steps for 600 as for 60000 outputs), the steps crowd at the rod's velocity reversals.
+Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`, CPU time of the whole
+call: integration, z on the grid, outputs): IDAS (compiled, rtol 1e-5) ~65-85x real time at 6e-5 of the pressure
+range; CVODES (compiled, rtol 5e-6) ~40x; scipy LSODA ~8x on the model's ODE form in the VM, ~20-27x on the
+compiled one (z then recovered on the grid by the compiled `fast_newton`, ~0.1 s; the VM "newton" took ~0.8 s);
+the fixed step ~16x at 0.25 ms with ~5e-4 (it cannot take the long steps the smooth stretches allow, but its cost
+is fixed and it has no tolerance to tune: for short windows, sweeps and derivatives). Of the IDAS run's ~0.8 s,
+~0.63 s is the integration (~9 us per step: the residual ~2 us per call, 1.6 calls per step; CasADi's two
+`clock()` system calls per call ~1.5 us, unconditional in CasADi 3.8; the linear solves and IDAS itself) and
+~0.1-0.17 s the outputs; IDAS steps across the output times (the same ~68000 steps for 600 as for 60000
+outputs), the steps crowd at the rod's velocity reversals.
 
 Every runner returns a `Trajectory` (x and z on the grid); `simulate.py` turns it into outputs.
 """
@@ -203,11 +205,17 @@ def sundials_integrator(model, method: str, signals: InputSignals, t0: float, ti
 
 def run_sundials(
     model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
-    *, method: str = "cvodes", rtol: float = 1e-6, atol: float = 1e-9, max_num_steps: int = 100_000,
+    *, method: str = "cvodes", rtol: float = 1e-6, atol: float | np.ndarray = 1e-9, max_num_steps: int = 100_000,
     max_step: float | None = None, compile_c: bool = True,
 ) -> Trajectory:
-    """Integrate with CVODES (ODE form) or IDAS (DAE) and return x, z on `grid`."""
+    """Integrate with CVODES (ODE form) or IDAS (DAE) and return x, z on `grid`.
+
+    atol: one absolute tolerance, or (IDAS only) one per state and algebraic variable (`per_state_atol`)."""
     opts: dict[str, Any] = {"reltol": rtol, "abstol": atol, "max_num_steps": max_num_steps}
+    if np.ndim(atol):
+        if method != "idas":
+            raise BadInputError("atol", f"per-state absolute tolerances need idas or a scipy method, not {method}")
+        opts["abstol"], opts["abstolv"] = float(np.min(atol)), per_state_atol(model, atol).tolist()
     if max_step:
         opts["max_step_size"] = max_step
     if method == "idas":
@@ -227,11 +235,29 @@ def run_sundials(
         line = _error_line(err)
         hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
+    solved = time.perf_counter()
     if not has_z:
         z = solve_z_on_grid(model, x, signals.sample(grid, model.input_names), pvals, z0, compiled)
     stats = {k: v for k, v in _solver_stats(integ).items() if isinstance(v, (int, float, str, bool))}
-    stats.update(build_time_s=build, rtol=rtol, atol=atol, compiled=compiled)
+    stats.update(build_time_s=build, integration_time_s=solved - wall - build,
+                 z_time_s=time.perf_counter() - solved, rtol=rtol, atol=float(np.min(atol)),
+                 atol_per_state=bool(np.ndim(atol)), compiled=compiled)
     return Trajectory(grid, x, z, stats)
+
+
+def per_state_atol(model, atol: float | np.ndarray) -> np.ndarray:
+    """Absolute tolerances of the nx states and then the nz algebraic variables: `atol` itself (nx + nz values),
+    the nx given and the smallest of them for z (nx values), or one value for all."""
+    nx, nz = model.x.numel(), model.z.numel()
+    v = np.ravel(np.asarray(atol, dtype=float))
+    if v.size == 1:
+        v = np.full(nx + nz, v[0])
+    elif v.size == nx:
+        v = np.concatenate([v, np.full(nz, v.min())])
+    if v.size != nx + nz or not np.all(v > 0):
+        raise BadInputError("atol", f"expected one positive value or {nx} (states) or {nx + nz} (states and "
+                            f"algebraic variables), got {v.size}")
+    return v
 
 
 def _solver_stats(integ: ca.Function) -> dict:
@@ -466,13 +492,18 @@ def run_scipy(
     if method not in SCIPY_METHODS:
         raise BadInputError("--method", f"unknown scipy method {method!r}")
     rhs = ScipyRHS(model, pvals, signals, compile_c)
+    if np.ndim(atol):  # per state: the states' values (solve_ivp has no algebraic variables)
+        atol = per_state_atol(model, atol)[: model.x.numel()]
     wall = time.perf_counter()
     sol = solve_ivp(rhs.fun, (grid[0], grid[-1]), x0, method=method, t_eval=grid, rtol=rtol, atol=atol,
                     jac=rhs.jac, max_step=np.inf)
     run = time.perf_counter() - wall
     if not sol.success:
         raise ComputationError(f"solve_ivp {method} failed: {sol.message}")
+    solved = time.perf_counter()
     z = solve_z_on_grid(model, sol.y, signals.sample(grid, model.input_names), pvals, z0, compile_c)
     stats = {"nfev": rhs.nfev, "njev": rhs.njev, "nlu": int(sol.nlu), "integration_time_s": run,
-             "rtol": rtol, "compiled": bool(compile_c and c_compiler() is not None)}
+             "z_time_s": time.perf_counter() - solved,
+             "rtol": rtol, "atol": float(np.min(atol)), "atol_per_state": bool(np.ndim(atol)),
+             "compiled": bool(compile_c and c_compiler() is not None)}
     return Trajectory(grid, sol.y, z, stats)

@@ -145,7 +145,7 @@ def simulate(
     *,
     method: str = "idas",
     rtol: float = 1e-6,
-    atol: float | None = None,
+    atol: float | np.ndarray | None = None,
     grid: np.ndarray | None = None,
     rate: float = 1000.0,
     step: float = 2.5e-4,
@@ -160,7 +160,8 @@ def simulate(
     bench sequence at rtol 1e-5, ~3x faster than CVODES), "cvodes" (ODE form, z eliminated by a rootfinder),
     "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
     "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default `default_atol`) apply to the variable-step
-    methods. `grid` (s) overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
+    methods; `atol` may be one value per state (and per algebraic variable; idas and scipy only). `grid` (s)
+    overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
     if method not in METHODS:
@@ -206,8 +207,10 @@ def result_from_trajectory(model, pvals, signals: InputSignals, traj: Trajectory
                            extra_stats: Mapping[str, Any]) -> SimulationResult:
     """Evaluate the model outputs along a trajectory and wrap everything in a `SimulationResult`."""
     n = traj.time.size
+    start = time.perf_counter()
     u = signals.sample(traj.time, model.input_names)
     y = evaluate_columns(output_function(model), n, traj.x, traj.z, u, pvals.reshape(-1, 1))[0]
+    extra_stats = {**extra_stats, "output_time_s": time.perf_counter() - start}
     outputs = read_only_rows(model.output_names, y)
     states = read_only_rows(model.state_names, _states_si(model, traj.x))
     algebraic = dict(zip(model.alg_names, traj.z, strict=True))  # copied: traj.z belongs to the caller
