@@ -172,6 +172,7 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
     import scipy.integrate  # noqa: F401
     import scipy.linalg  # noqa: F401
 
+    load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     with threadpool_limits(1):
         model, params, scenario = _setup(duration)
         sim = _simulator(model, params)
@@ -209,7 +210,8 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
                             _errors(res, ref), note))
     info = {"ref_wall": ref_wall, "ref_cpu": ref_cpu, "ref_self_error": ref_self_error, "duration": duration,
             "nx": model.x.numel(), "nz": model.z.numel(), "nu": model.u.numel(), "np": model.p.numel(),
-            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"), "idas": idas_profile}
+            "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"), "load_start": load_start,
+            "idas": idas_profile}
     return rows, info
 
 
@@ -257,7 +259,8 @@ def run() -> str:
         f"Full two-actuator EHSA model ({info['nx']} states, {info['nz']} algebraic, {info['nu']} inputs, "
         f"{info['np']} parameters), `bench-sequence` of {info['duration']:g} s, output at {RATE:g} Hz, one thread "
         f"(threadpoolctl), {platform.machine()}, CasADi {casadi.__version__}, scipy {scipy.__version__}, "
-        f"load average {info['load']:.1f} at the end. Reference: {REFERENCE[0].upper()} rtol {REFERENCE[1]:g} "
+        f"load average {info['load_start']:.1f} at the start and {info['load']:.1f} at the end (2 CPUs, shared "
+        f"with other jobs). Reference: {REFERENCE[0].upper()} rtol {REFERENCE[1]:g} "
         f"({info['ref_cpu']:.0f} s CPU; it differs from CVODES at the same tolerance by "
         f"{info['ref_self_error']:.1e} on the first {CALIBRATION_WINDOW:g} s). Error = max |x - x_ref| / "
         f"range(x_ref); target {TARGET:g} on rod position, p1, p2. Each variable-step method runs at the "
@@ -304,6 +307,13 @@ def run() -> str:
             lines.append(f"- Best scipy path on {label}: {other.method} ({other.setting}) {other.rtf:.1f}x real "
                          f"time; CasADi/scipy **{ratio:.1f}x** (target >= 4x: "
                          f"{'met' if ratio >= 4 else 'missed'}{spread}).")
+    scipy_best = max(filter(None, [scipy_vm, scipy_c]), key=lambda r: r.rtf, default=None)
+    if casadi_best and scipy_best:
+        ratio = casadi_best.rtf / scipy_best.rtf
+        verdict = "met" if ratio >= 4 and casadi_best.rtf >= 20 else "missed"
+        lines.append(f"- **Issue 3 speed target: {verdict}.** Best CasADi path / best scipy path at matched "
+                     f"accuracy = {ratio:.1f}x (needs >= 4x), best CasADi path {casadi_best.rtf:.1f}x real time "
+                     "(needs >= 20x).")
     if casadi_best and scipy_c:
         lines.append("- Where the wall time of the two compared calls goes (s; the same parts for both): "
                      + "; ".join(f"{r.method}: {_split(r)}" for r in (casadi_best, scipy_c)) + ".")
