@@ -92,8 +92,9 @@ def _small_problem(names: tuple[str, ...] = SMALL_RUNS, window: float = WINDOW_S
     exps = experiments(dae, runs, ctx, window)
     space = parameter_space(table, params)
     scales = np.array([np.std(e.Y, axis=0) for e in exps]).mean(axis=0) * 0.01
+    # as in a pass of `fit_stage`: the runs start from the equilibrium of the pass's starting point (nominal)
     prob = MultiExperimentProblem(dae, exps, space, table.values, method="fixed", nuisance="shared",
-                                  scales=scales, options=ctx.options, compile=True)
+                                  scales=scales, options=ctx.options, compile=True, start_at=table.values)
     return model, table, ctx, dae, exps, space, prob
 
 
@@ -196,7 +197,8 @@ class _ScipyResiduals:
         n, dt = len(e.U), self.prob.dt
         t = dt * np.arange(n)
         self.rhs.bind(e.U, dt, pv)
-        sol = solve_ivp(self.rhs.fun, (t[0], t[-1]), e.x0(pv), method=self.method, t_eval=t, rtol=self.rtol,
+        x0 = e.x0(pv if self.prob.start_at is None else self.prob.start_at)  # the start ours uses
+        sol = solve_ivp(self.rhs.fun, (t[0], t[-1]), x0, method=self.method, t_eval=t, rtol=self.rtol,
                         atol=self.atol, jac=self.rhs.jac)
         if not sol.success:
             raise RuntimeError(f"solve_ivp {self.method}: {sol.message}")
