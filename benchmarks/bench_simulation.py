@@ -335,7 +335,9 @@ def run() -> str:
             "integration on this VM, unconditionally (`OracleFunction::calc_function` in CasADi 3.8: no option "
             "turns it off); compiling the input spline into the residual, a dense or sparse LU instead "
             "of QR, max_order, suppress_algebraic, nonlin_conv_coeff, step0 and max_step_size changed nothing "
-            "measurable, GMRES took 1.8x longer, and loosening the absolute tolerance of any one group of "
+            "measurable, the Krylov Newton schemes (GMRES, BiCGStab, TFQMR, preconditioned by the direct "
+            "factorisation) took fewer steps but 1.5-2.7x more CPU at every rtol of 1e-4 ... 1e-5, cj_scaling "
+            "off changed nothing, and loosening the absolute tolerance of any one group of "
             "states saved at most ~10 % of the steps; per-state absolute tolerances (the 'per state' rule "
             "above, offered to IDAS and scipy alike) cut IDAS's steps by 13 % at rtol 1e-5 on a 20 s trial "
             "(21075 -> 18294); which rule each method runs with is in the table.")
