@@ -44,7 +44,8 @@ SPREAD = 2.0  # production tolerances: the half-width of the Latin hypercube of 
 SEED = 20261214
 TARGET = 9
 IPOPT_MAX_ITER = 100
-IPOPT_WALL_S = 240.0  # IPOPT stalls in line searches of ~50 residual evaluations each: cap its time
+IPOPT_LOOSE = 1e-3  # tolerance on IPOPT's scaled NLP error: near the optimum its default 1e-8 is below the noise
+IPOPT_WALL_S = 120.0  # IPOPT stalls in line searches of ~50 residual evaluations each: cap its time
 
 
 def _clock() -> np.ndarray:
@@ -249,16 +250,18 @@ def run() -> str:
         for label, prob in (("as built", problem), ("frozen start", frozen)):
             compared[label] = (
                 _solve("Levenberg-Marquardt", levenberg_marquardt, prob, w0, max_iter=40),
-                _solve("IPOPT-GN", ipopt_gauss_newton, prob, w0, max_iter=IPOPT_MAX_ITER,
+                _solve(f"IPOPT-GN, tol {IPOPT_LOOSE:g}", ipopt_gauss_newton, prob, w0, max_iter=IPOPT_MAX_ITER,
+                       tol=IPOPT_LOOSE, ipopt_options={"max_wall_time": IPOPT_WALL_S}),
+                _solve("IPOPT-GN, tol 1e-8 (default)", ipopt_gauss_newton, prob, w0, max_iter=IPOPT_MAX_ITER,
                        ipopt_options={"max_wall_time": IPOPT_WALL_S}))
-        lm, ip = compared["as built"]
+        lm, ip, ip_default = compared["as built"]
         ends = [_solve(f"start {k + 1}", levenberg_marquardt, problem, s, max_iter=40)
                 for k, s in enumerate(starts(problem, n_starts))]
-    solved = [row["result"] for row in [lm, ip, *ends] if row["result"].converged] or [lm["result"]]
+    solved = [row["result"] for row in [lm, ip, ip_default, *ends] if row["result"].converged] or [lm["result"]]
     best = min(solved, key=lambda r: r.cost)
     half = half_widths(problem, best)
-    f_lm, f_ip = compared["frozen start"]
-    f_solved = [row["result"] for row in (f_lm, f_ip) if row["result"].converged] or [f_lm["result"]]
+    f_lm, f_ip, f_ip_default = compared["frozen start"]
+    f_solved = [row["result"] for row in (f_lm, f_ip, f_ip_default) if row["result"].converged] or [f_lm["result"]]
     f_best = min(f_solved, key=lambda r: r.cost)
     f_half = half_widths(frozen, f_best)
     k = problem.n_params
@@ -281,18 +284,20 @@ def run() -> str:
         "",
         "### From nominal, the problem as `fit_stage` builds it",
         "",
-        *_solver_table([lm, ip], problem, best, half),
+        *_solver_table([lm, ip, ip_default], problem, best, half),
         "",
         _verdict(lm, ip, problem, best, half),
         "",
         "### From nominal, frozen start (Jacobian consistent with the residuals)",
         "",
-        *_solver_table([f_lm, f_ip], frozen, f_best, f_half),
+        *_solver_table([f_lm, f_ip, f_ip_default], frozen, f_best, f_half),
         "",
         _verdict(f_lm, f_ip, frozen, f_best, f_half),
         "",
-        f"IPOPT-GN: `ipopt_gauss_newton` with IPOPT's defaults (tol 1e-8), capped at {IPOPT_MAX_ITER} iterations "
-        f"and {IPOPT_WALL_S:g} s; LM with the Calibrator's settings (40 iterations). The best optimum is the "
+        f"IPOPT-GN: `ipopt_gauss_newton`, IPOPT's defaults but its tolerance on the scaled NLP error (1e-8 by "
+        f"default; and a looser {IPOPT_LOOSE:g}), capped at "
+        f"{IPOPT_MAX_ITER} iterations and {IPOPT_WALL_S:g} s; the verdict compares LM with the tol "
+        f"{IPOPT_LOOSE:g} run. LM with the Calibrator's settings (40 iterations). The best optimum is the "
         "lowest-cost converged point of the solves of that problem (for the problem as built, the ten starts' "
         "included); the half-widths are those at it.",
         "",
