@@ -31,8 +31,8 @@ def _campaign_runs(folder: Path) -> list:
     by_setting = {}
     for run in read_runs([str(p) for p in sorted(folder.glob("run_*.parquet"))]):
         if not float(run.metadata.get("leakage_setting") or 0.0):
-            key = (round(float(run.metadata["supply_fraction"]), 2), round(float(run.metadata["load_fraction"]), 2))
-            by_setting[key] = run
+            md = run.metadata
+            by_setting[(round(float(md["supply_fraction"]), 2), round(float(md["load_fraction"]), 2))] = run
     return [by_setting[k] for k in (*FIT, HELD)]
 
 
