@@ -55,6 +55,7 @@ FTOL = 1e-8  # relative: ~1e-4 of the cost here, ours' absolute cost tolerance
 XTOL = 1e-5  # as ours
 GAIN_SCALE = 1e-2  # typical sensor gain error (dimensionless), for x_scale
 REFERENCE_RTOL = 1e-10  # Radau, for the accuracy of both integrators
+LOG: list[str] = []  # messages of our stage functions during the comparisons
 FD_STEPS = (np.sqrt(np.finfo(float).eps), 1e-4, 1e-3, 1e-2)  # scipy's default relative step first
 
 
@@ -102,9 +103,10 @@ def _context(cal, model, table):
     from identification.simulator import IntegratorOptions
     from identification.stages import StageContext
 
+    # the log keeps what the accurate refinement reports (e.g. an IDAS retry at a looser tolerance)
     return StageContext(model=model, base_params=table.values.copy(),
                         initial_state=cal._initial_state(model, table), rate=RATE_HZ, start=cal._start,
-                        options=IntegratorOptions(rtol=1e-7, atol=1e-8))
+                        options=IntegratorOptions(rtol=1e-7, atol=1e-8), log=LOG.append)
 
 
 def _ours(ctx, prob):
@@ -286,6 +288,7 @@ class _Both:
     t_scipy: np.ndarray
     half: np.ndarray  # our 95 % half-widths (tolerances)
     load: tuple[float, float]  # load average before and after
+    log: list[str]  # what our accurate refinement reported
 
     @property
     def diff(self) -> np.ndarray:
@@ -304,12 +307,12 @@ def _solve_both(names: tuple[str, ...] = SMALL_RUNS, window: float = WINDOW_S,
     from identification.uncertainty import analyse
 
     model, _, ctx, dae, exps, space, prob = _small_problem(names, window, params)
-    load0 = os.getloadavg()[0]
+    load0, seen = os.getloadavg()[0], len(LOG)
     t_ours, ours, acc = _ours(ctx, prob)
     unc = analyse(ours.jacobian, ours.residuals, acc.segments, space, ours.x)
     t_scipy, theirs, fun = _scipy(model, dae, exps, prob)
     return _Both(model, ctx, dae, exps, space, prob, acc, ours, theirs, fun, t_ours, t_scipy,
-                 1.96 * unc.std_tolerances, (load0, os.getloadavg()[0]))
+                 1.96 * unc.std_tolerances, (load0, os.getloadavg()[0]), LOG[seen:])
 
 
 def _row(label: str, t: np.ndarray, cost: float, evaluations: str, estimate: np.ndarray, stop: str) -> str:
@@ -325,13 +328,15 @@ def _comparison_lines(c: _Both, names: tuple[str, ...] = SMALL_RUNS, window: flo
     """The full report of the stated problem: table, ratio, agreement, and the checks behind the settings."""
     k, ctx, ours, theirs, fun = c.prob.n_params, c.ctx, c.ours, c.theirs, c.fun
     cross = 0.5 * float(np.sum(c.acc.residuals(theirs.x)[0] ** 2))  # scipy's optimum on our IDAS residuals
+    cross_scipy = 0.5 * float(np.sum(fun(ours.x) ** 2))  # ours on scipy's LSODA residuals
     errors = _integration_errors(c.model, c.dae, c.exps, c.prob, c.acc)
     j, steps = _step_errors(fun, c.acc, c.prob.initial_guess())
     compiled = ", compiled to C" if fun.rhs.compiled else " (CasADi VM: no C compiler)"
     per_param = ", ".join(f"{n} {a:.3g} / {b:.3g}" for n, a, b in zip(c.space.names, c.diff, c.half, strict=True))
-    # a cost lower by more than the integrators' noise at scipy's point: ours did not reach its own minimum
-    below = ": ours stopped short of the least-squares minimum of its own residuals" \
-        if cross < ours.cost * (1.0 - 1e-4) else ""
+    # the two integrators' cost at one point differ by their errors: a cost difference of the optima within
+    # that is no evidence that either solver stopped short
+    noise = abs(cross_scipy - ours.cost)
+    verdict = "beyond" if abs(cross - ours.cost) > noise else "within"
     return [
         f"Same problem both ways: closed loop, {len(c.exps)} reference runs ({', '.join(names)}) x "
         f"{window:g} s windows (first {ctx.burn_in:g} s not compared), outputs "
@@ -353,8 +358,10 @@ def _comparison_lines(c: _Both, names: tuple[str, ...] = SMALL_RUNS, window: flo
         f"{'met' if c.ratio[0] >= TARGET_RATIO else 'missed'}); of CPU times {c.ratio[1]:.1f}x.",
         f"- Agreement: the optima differ by at most {np.max(c.diff):.3g} tolerances = "
         f"{np.max(c.diff / c.half):.3g} of our 95 % half-width (per parameter, difference / half-width in "
-        f"tolerances: {per_param}); scipy's optimum costs {cross:.6g} on our IDAS residuals (ours "
-        f"{ours.cost:.6g}{below}).",
+        f"tolerances: {per_param}). Costs of both optima on both residuals: ours {ours.cost:.6g} (IDAS) / "
+        f"{cross_scipy:.6g} (LSODA), scipy's {cross:.6g} (IDAS) / {theirs.cost:.6g} (LSODA): on our residuals "
+        f"the optima differ by {abs(cross - ours.cost):.3g}, {verdict} the {noise:.3g} by which the two "
+        "integrators' costs differ at one point.",
         f"- Integration accuracy at nominal, largest residual deviation from Radau rtol {REFERENCE_RTOL:g} "
         f"(residual units): ours (IDAS rtol {ctx.options.rtol:g}) {errors['ours']:.2g}, scipy "
         f"({SCIPY_METHOD} rtol {SCIPY_RTOL:g}) {errors['scipy']:.2g}.",
@@ -368,6 +375,7 @@ def _comparison_lines(c: _Both, names: tuple[str, ...] = SMALL_RUNS, window: flo
         "Jacobian for the stiff integrator, called through `Function.buffer`; inputs first-order hold as in ours; "
         "simulations memoised by the physical parameters, so FD columns of the nuisances cost no simulation.",
         _where_time_goes(c),
+        "- Ours' log: " + "; ".join(c.log) + ".",
         "",
     ]
 
