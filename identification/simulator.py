@@ -238,26 +238,15 @@ class Simulator:
 
     def _fixed_step(self, X0, Z0, P, U, substeps: int, x_scale):
         dae = self.dae
-        nx, nz, nu = dae.nx, dae.nz, dae.u.shape[0]
-        h = self.dt / substeps
-        xs, xt, ode, alg = self._scaled(x_scale)
-        f = ca.Function("f", [xt, dae.z, dae.u, dae.p], [ode, alg])
-        xa, za, ua, xb, zb, ub = (ca.SX.sym(s, k) for s, k in
-                                  (("xa", nx), ("za", nz), ("ua", nu), ("xb", nx), ("zb", nz), ("ub", nu)))
-        pp = ca.SX.sym("p", dae.p.shape[0])
-        fa, _ = f(xa, za, ua, pp)
-        fb, gb = f(xb, zb, ub, pp)
-        w = ca.vertcat(xb, zb)
-        resid = ca.vertcat(xb - xa - 0.5 * h * (fa + fb), gb)
-        G = ca.Function("G", [w, ca.vertcat(xa, za, ua, ub, pp)], [resid])
-        # a fixed number of Newton iterations from the previous point: a fixed-cost approximation by design
-        rf = ca.rootfinder("rf", "fast_newton", G, {"abstol": 1e-10, "max_iter": 4, "error_on_fail": False})
-        wk = ca.vertcat(xa, za)
+        nx, nz = dae.nx, dae.nz
+        xs, wb, wa, ua, ub, pp, resid = self._trapezoid(self.dt / substeps, x_scale)
+        rf = _newton(wb, wa, ua, ub, pp, resid)
+        wk = wa
         for s in range(substeps):
             u0 = ua + (ub - ua) * (s / substeps)
             u1 = ua + (ub - ua) * ((s + 1) / substeps)
             wk = rf(wk, ca.vertcat(wk, u0, u1, pp))
-        step = ca.Function("step", [ca.vertcat(xa, za), ca.vertcat(ua, ub, pp)], [wk])
+        step = ca.Function("step", [wa, ca.vertcat(ua, ub, pp)], [wk])
         if self.compile:
             step = compiled_step(step)
         chain = step.mapaccum("chain", self.n - 1)
@@ -296,8 +285,7 @@ class Simulator:
         nx, nz, nu, ns = dae.nx, dae.nz, dae.u.shape[0], E.shape[1]
         nw = nx + nz
         xs, wb, wa, ua, ub, pp, resid = self._trapezoid(self.dt / substeps, x_scale)
-        G = ca.Function("G", [wb, ca.vertcat(wa, ua, ub, pp)], [resid])
-        rf = ca.rootfinder("rf", "fast_newton", G, {"abstol": 1e-10, "max_iter": 4, "error_on_fail": False})
+        rf = _newton(wb, wa, ua, ub, pp, resid)
         Ed = ca.DM(E)
         lin = ca.Function("lin", [wb, wa, ua, ub, pp],
                           [ca.jacobian(resid, wb), ca.jacobian(resid, wa), ca.jtimes(resid, pp, Ed)])
@@ -371,6 +359,13 @@ class Simulator:
             Y = Y[:, : m * self.average].reshape(ny, m, self.average).mean(axis=2)
             dY = dY[:, :, : m * self.average].reshape(ns, ny, m, self.average).mean(axis=3)
         return Y.T, dY.transpose(1, 2, 0).reshape(ny * m, ns)
+
+
+def _newton(wb, wa, ua, ub, pp, resid) -> ca.Function:
+    """The Newton solve of one implicit step for wb: a fixed number of iterations from the previous point, a
+    fixed-cost approximation by design."""
+    G = ca.Function("G", [wb, ca.vertcat(wa, ua, ub, pp)], [resid])
+    return ca.rootfinder("rf", "fast_newton", G, {"abstol": 1e-10, "max_iter": 4, "error_on_fail": False})
 
 
 _COMPILED_STEPS: dict[str, ca.Function] = {}
