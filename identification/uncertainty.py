@@ -125,7 +125,7 @@ def analyse(
     if Jn.shape[1]:
         coef, *_ = np.linalg.lstsq(Jn, Jp, rcond=None)
         Jp = Jp - Jn @ coef
-    sv = np.linalg.svd(Jp, compute_uv=False) if k else np.zeros(0)
+    _, sv, vt = np.linalg.svd(Jp, full_matrices=False) if k else (None, np.zeros(0), np.zeros((0, 0)))
     rank = int(np.sum(sv > rank_tol * sv[0])) if k and sv[0] > 0 else 0
     cond = float(sv[0] / sv[-1]) if k and sv[-1] > 0 else float("inf")
 
@@ -138,7 +138,6 @@ def analyse(
     # parameter that loads on one is undetermined. Unseen are the directions below the rank tolerance of the
     # parameter sensitivities, and those the pseudo-inverse of H dropped (a parameter whose effect is lost in
     # rounding next to the sensor offsets' columns)
-    _, _, vt = np.linalg.svd(Jp, full_matrices=False) if k else (None, None, np.zeros((0, 0)))
     null_load = np.sum(vt[rank:] ** 2, axis=0) if k else np.zeros(0)
     eig, vec = np.linalg.eigh(H)
     dropped = eig <= 1e-14 * max(float(eig[-1]), 1e-300)
