@@ -7,7 +7,7 @@
    anti-alias filter, three parameters, the shared sensor offsets and rod-LVDT gain as nuisances; small so that
    the finite-difference solver finishes in minutes), solved by
    - ours: Levenberg-Marquardt over the compiled fixed-step simulator with exact (AD) sensitivities, then
-     Gauss-Newton corrections on IDAS residuals;
+     one Gauss-Newton correction on IDAS residuals (`identification.stages.solve_pass`, `accurate_refinement`);
    - `scipy.optimize.least_squares` (trf) over `scipy.integrate.solve_ivp` simulations of the same model with
      finite-difference Jacobians ("2-point"), the textbook way done competently: LSODA at rtol 1e-6 (its error
      against a Radau rtol 1e-10 reference is measured in the run next to our IDAS's at rtol 1e-7), the
@@ -23,6 +23,10 @@
 3. **How the ratio scales**: the same runs and windows with the model's default parameter set (each
    finite-difference Jacobian costs one simulation per parameter and run; ours propagates its forward
    sensitivities along one simulation).
+4. **The reference fit's own problem**: the baseline solves the least-squares problem of the reference fit's
+   final estimate (`Calibrator.problem_`: all fitted runs and windows, the default parameters, its residual
+   scales and starts) from nominal, and its wall time is compared with the whole reference fit of item 1
+   (~20 minutes of the baseline).
 
 `run()` returns a Markdown section; `python -m benchmarks.bench_fit` prints it.
 """
@@ -110,12 +114,10 @@ def _context(cal, model, table):
 
 
 def _ours(ctx, prob):
-    from identification.solver import levenberg_marquardt
-    from identification.stages import accurate_refinement
+    from identification.stages import accurate_refinement, solve_pass
 
     t0 = _clock()
-    lo, hi = prob.bounds()
-    res = levenberg_marquardt(prob.residuals, prob.initial_guess(), lo, hi)
+    res = solve_pass(prob, prob.initial_guess())
     acc, res = accurate_refinement(prob, res, ctx)
     return _clock() - t0, res, acc
 
@@ -410,19 +412,56 @@ def _default_parameters() -> tuple[str, ...]:
     return default_parameters(build_model(ModelConfig(standby=False, load="bench")))
 
 
-def _reference_lines() -> list[str]:
+def _reference_lines() -> tuple[list[str], np.ndarray, object]:
     import os
 
     t_ref, cal = _reference_fit()
     ident = sum(p.identifiable for p in cal.parameters_)
     fits = {(f.run, f.channel): f.fit_percent for f in cal.validation_}
-    return [
+    lines = [
         f"Reference fit (defaults: {len(cal.parameters_)} parameters, {len(cal.result_.fit_runs)} runs, held out "
         f"{', '.join(cal.result_.holdout_runs)}), one thread: **{t_ref[0]:.0f} s** wall (target <= "
         f"{TARGET_S:g} s: {'met' if t_ref[0] <= TARGET_S else 'missed'}), {t_ref[1]:.0f} s CPU, load average "
         f"{os.getloadavg()[0]:.1f} at the end; {ident} of {len(cal.parameters_)} parameters identifiable; "
         "held-out fit: "
         + ", ".join(f"{c} {v:.1f} %" for (_, c), v in fits.items()) + ".",
+        "",
+    ]
+    return lines, t_ref, cal
+
+
+def _reference_problem_lines(t_ref: np.ndarray, cal) -> list[str]:
+    """scipy on the reference fit's own problem: the least-squares problem of its final estimate (closed loop,
+    all fitted runs and windows, the default parameters, the shared sensor nuisances, its residual scales and
+    starts), from nominal as ours started; against the whole `Calibrator.fit` (stages, covariance, validation)."""
+    import os
+
+    from workbench.model import ModelConfig, build_model
+
+    prob = cal.problem_
+    model = build_model(ModelConfig(standby=False, load="bench"))
+    load0 = os.getloadavg()[0]
+    t_scipy, theirs, fun = _scipy(model, prob.dae, prob.experiments, prob)
+    load1 = os.getloadavg()[0]
+    k, ours = prob.n_params, cal.solver_result_
+    half = 1.96 * cal.uncertainty_.std_tolerances
+    diff = np.abs(ours.x[:k] - theirs.x[:k])
+    cross = 0.5 * float(np.sum(prob.residuals(theirs.x)[0] ** 2))  # scipy's optimum on our IDAS residuals
+    ratio = t_scipy / t_ref
+    worst = int(np.argmax(diff / half))
+    return [
+        f"The reference fit's own problem solved by the baseline (the least-squares problem of the final "
+        f"estimate: closed loop, {len(prob.experiments)} runs x {cal.windows[-1]:g} s windows, {k} parameters and "
+        f"{prob.n_nuisance} shared sensor nuisances, {prob.n_data} residuals, the reference fit's residual "
+        f"scales and starts), from nominal, against the whole reference fit above (its stages, covariance and "
+        f"validation included): scipy {t_scipy[0]:.0f} s wall / {t_scipy[1]:.0f} s CPU (nfev {theirs.nfev}, njev "
+        f"{theirs.njev}, {fun.simulations} simulations of one run, {t_scipy[1] / fun.simulations:.2f} s CPU each; "
+        f"stop: {'max_nfev cap' if theirs.status == 0 else theirs.message}); ratio **{ratio[0]:.1f}x** wall, "
+        f"{ratio[1]:.1f}x CPU (target >= {TARGET_RATIO:g}x: {'met' if ratio[0] >= TARGET_RATIO else 'missed'}); "
+        f"optima within {np.max(diff / half):.3g} of our 95 % half-width (largest difference "
+        f"{np.max(diff):.3g} tolerances, {prob.space.names[worst]}); cost on our IDAS residuals: ours "
+        f"{ours.cost:.6g}, scipy's optimum {cross:.6g} ({theirs.cost:.6g} on its own LSODA residuals); load "
+        f"average {load0:.1f} / {load1:.1f}.",
         "",
     ]
 
@@ -434,7 +473,8 @@ def run() -> str:
     with threadpool_limits(1):
         lines += _comparison_lines(_solve_both())
         lines += _scaling_lines(_solve_both(params=_default_parameters()))
-        lines += _reference_lines()
+        ref_lines, t_ref, cal = _reference_lines()
+        lines += ref_lines + _reference_problem_lines(t_ref, cal)
     lines += [
         "Command: `python -m benchmarks.run fit` (a first run also compiles ours' fixed-step functions and the "
         "baseline's right-hand side, cached afterwards in `~/.cache/ehsa-workbench/`).",

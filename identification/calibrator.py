@@ -117,7 +117,7 @@ class Calibrator:
         max_iter: int = 40,
         substeps: int = 4,
         compile: bool = True,
-        accurate_steps: int = 2,
+        accurate_steps: int = 1,
         burn_in: float = 0.5,
         consider: bool = True,
         sensor_gain_sigma: Mapping[str, float] | None = None,
@@ -388,6 +388,7 @@ class Calibrator:
             for exp, gr, orow in zip(problem.experiments, gains, offsets, strict=True)
         }
         self.solver_result_ = result
+        self.problem_ = problem  # the least-squares problem of the final estimate (accurate integrator)
 
     def _settings(self, pnames) -> dict[str, Any]:
         return {

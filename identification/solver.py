@@ -67,12 +67,20 @@ def levenberg_marquardt(
     log: Callable[[dict], None] | None = None,
     names: tuple[str, ...] = (),
     raise_on_failure: bool = True,
+    jacobian_at_trial: bool = False,
 ) -> SolverResult:
-    """Minimise 0.5*||r(x)||^2 within [lower, upper]; `fun(x, jac)` returns (r, J or None)."""
+    """Minimise 0.5*||r(x)||^2 within [lower, upper]; `fun(x, jac)` returns (r, J or None).
+
+    `jacobian_at_trial`: `fun(x, True)` returns the very residuals of `fun(x, False)` with J (a fixed-step
+    simulator), so every trial point is evaluated with its Jacobian and an accepted step needs no second
+    simulation. Otherwise (a variable-step integrator carrying sensitivities takes other steps than one
+    without) the costs compared are always those of residual-only evaluations and J is taken separately.
+    """
     x = np.clip(np.asarray(x0, dtype=float), lower, upper)
     try:
-        _, J = fun(x, True)
-        r, _ = fun(x, False)
+        r, J = fun(x, True)
+        if not jacobian_at_trial:
+            r, _ = fun(x, False)
     except RuntimeError as err:
         raise ComputationError(f"simulation failed at the starting point: {str(err).splitlines()[-1]}") from err
     cost = 0.5 * float(r @ r)
@@ -94,7 +102,7 @@ def levenberg_marquardt(
         step = trial - x
         predicted = -(g @ step + 0.5 * step @ H @ step)
         try:
-            r_new, _ = fun(trial, False)
+            r_new, J_new = fun(trial, jacobian_at_trial)
             new_cost = 0.5 * float(r_new @ r_new)
         except RuntimeError:
             new_cost = np.inf
@@ -111,7 +119,7 @@ def levenberg_marquardt(
             x = trial
             # the cost stays the one of the residual-only evaluation: a variable-step integrator carrying
             # sensitivities takes other steps, and comparing costs of the two paths would compare their noise
-            _, J = fun(x, True)
+            J = J_new if jacobian_at_trial else fun(x, True)[1]
             r, cost = r_new, new_cost
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
             nu = 2.0

@@ -86,6 +86,13 @@ def state_channels(model) -> dict[str, tuple[str, float]]:
 #: closed loop then moved them back
 OPEN_LOOP_ITERATIONS = 8
 
+#: the cost change (0.5 * sum of squared residuals scaled by each channel's residual RMS) below which a
+#: fixed-step pass has converged: at the optimum the cost is ~half the number of residuals, and a decrease of
+#: 0.01 is a move of ~0.14 standard errors, which the Gauss-Newton correction on the accurate integrator's
+#: residuals makes anyway. Finer than that, the fixed-step cost is not smooth (trial steps of 0.002
+#: tolerances were rejected six times in a row on the reference campaign, 11 s of Jacobians)
+COST_RESOLUTION = 1e-2
+
 
 def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list[Stage]:
     """The three stages for a model whose outputs include the bench channels.
@@ -139,7 +146,10 @@ class StageContext:
     max_iter: int = 40
     substeps: int = 4  # fixed-step engine: implicit trapezoid steps per input sample interval
     compile: bool = True  # fixed-step engine: compile its step to C when a compiler is present
-    accurate_steps: int = 3  # Gauss-Newton corrections with the accurate integrator's residuals at the end
+    # Gauss-Newton corrections with the accurate integrator's residuals at the end. One: on the reference
+    # campaign a second one was always rejected (its predicted decrease is below the ~3-unit cost difference
+    # between two IDAS step sequences at rtol 1e-7) and cost a 9 s simulation of all runs
+    accurate_steps: int = 1
     burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None
 
@@ -192,6 +202,16 @@ def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales, prior
     )
 
 
+def solve_pass(problem: MultiExperimentProblem, w0: np.ndarray, max_iter: int = 40, names: tuple[str, ...] = (),
+               strict: bool = True) -> SolverResult:
+    """One least-squares pass of a stage: Levenberg-Marquardt on the problem's residuals within its bounds, to
+    the cost resolution of the fixed-step engine."""
+    lo, hi = problem.bounds()
+    return levenberg_marquardt(problem.residuals, w0, lo, hi, max_iter=max_iter, names=names,
+                               raise_on_failure=strict, jacobian_at_trial=problem.method == "fixed",
+                               ftol_abs=COST_RESOLUTION)
+
+
 def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, ctx: StageContext,
                         method: str = "idas") -> tuple[MultiExperimentProblem, SolverResult]:
     """Gauss-Newton corrections with the residuals of the accurate integrator and the fixed-step Jacobian.
@@ -202,6 +222,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
     hence the estimate and its covariance, are the accurate integrator's.
     """
     opts = ctx.options
+    start = None  # the residuals at the fixed-step optimum, which the solver's first request asks for again
     for attempt in range(3):
         acc = MultiExperimentProblem(
             problem.dae, problem.experiments, problem.space, problem.base, method=method,
@@ -209,7 +230,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
             options=opts, x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None, start_at=problem.start_at,
         )
         try:
-            acc.residuals(result.x)
+            start = acc.residuals(result.x)[0]
             break
         except RuntimeError as err:
             # IDAS can fail its error test repeatedly at very tight tolerances on a stiff transient: relax
@@ -225,7 +246,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
     def fun(x: np.ndarray, jac: bool):
         if jac:  # the solver takes only the Jacobian from this call: no simulation needed
             return np.zeros(0), J
-        r, _ = acc.residuals(x)
+        r = start if np.array_equal(x, result.x) else acc.residuals(x)[0]
         evaluations.append(0.5 * float(r @ r))
         return r, None
 
@@ -235,8 +256,9 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
     res = levenberg_marquardt(fun, result.x, lo, hi, max_iter=ctx.accurate_steps, raise_on_failure=False,
                               lam0=1e-2)
     if ctx.log:
-        ctx.log(f"accurate integrator ({method}): cost {evaluations[0]:.6g} -> {res.cost:.6g} in "
-                f"{res.iterations} Gauss-Newton corrections, largest parameter change "
+        accepted = sum(1 for h in res.history if h["rho"] > 1e-4 and np.isfinite(h["trial_cost"]))
+        ctx.log(f"accurate integrator ({method}): cost {evaluations[0]:.6g} -> {res.cost:.6g}, "
+                f"{accepted} of {res.iterations} Gauss-Newton corrections accepted, largest parameter change "
                 f"{np.max(np.abs(res.x - result.x)[: acc.n_params], initial=0.0):.3g} tolerances")
     history = list(result.history) + [dict(h, iteration=f"accurate-{h['iteration']}") for h in res.history]
     status = result.status + f"; refined with the accurate integrator ({method})"
@@ -278,9 +300,8 @@ def fit_stage(
             w0 = problem.initial_guess(d)
             if sensor is not None:
                 w0[problem.n_params:] = problem.nuisance_from(*sensor)
-            lo, hi = problem.bounds()
-            result = levenberg_marquardt(problem.residuals, w0, lo, hi, max_iter=stage.max_iter or ctx.max_iter,
-                                         names=sub.names, raise_on_failure=stage.strict)
+            result = solve_pass(problem, w0, max_iter=stage.max_iter or ctx.max_iter, names=sub.names,
+                                strict=stage.strict)
             d = result.x[: problem.n_params]
             sensor = problem.sensor_model(result.x)
             rms = problem.channel_rms(result.residuals[: problem.n_data])
