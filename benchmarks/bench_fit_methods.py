@@ -83,8 +83,7 @@ def build_problem(n_runs: int = len(FIT)):
     from identification.params import table_arrays
     from identification.problem import parameter_space
     from identification.simulator import IntegratorOptions, reduce_dae
-    from identification.solver import levenberg_marquardt
-    from identification.stages import StageContext, experiments
+    from identification.stages import StageContext, experiments, solve_pass
 
     runs = _runs(n_runs)
     cal = Calibrator(stages=(), windows=(WINDOW_S,), rate=RATE_HZ, threads=1)
@@ -104,10 +103,8 @@ def build_problem(n_runs: int = len(FIT)):
     scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
                        for c in range(len(dae.output_names))])
     first = _stage_problem(dae, exps, sub, ctx, stage, scales, ctx.base_params)
-    lo, hi = first.bounds()
     t0 = _clock()
-    res0 = levenberg_marquardt(first.residuals, first.initial_guess(), lo, hi, max_iter=ctx.max_iter,
-                               names=sub.names)
+    res0 = solve_pass(first, first.initial_guess(), max_iter=ctx.max_iter, names=sub.names)
     t_first = _clock() - t0
     scales = np.maximum(first.channel_rms(res0.residuals[: first.n_data]), 1e-300)
     # fit_stage starts the reweighted pass where the first one ended (and, where it holds the runs' start,
@@ -237,6 +234,7 @@ def run() -> str:
     from threadpoolctl import threadpool_limits
 
     from identification.solver import ipopt_gauss_newton, levenberg_marquardt
+    from identification.stages import pass_options
 
     n_runs = int(os.environ.get("EHSA_BENCH_RUNS", len(FIT)))
     n_starts = int(os.environ.get("EHSA_BENCH_STARTS", STARTS))
@@ -249,13 +247,13 @@ def run() -> str:
         compared = {}
         for label, prob in (("as built", problem), ("frozen start", frozen)):
             compared[label] = (
-                _solve("Levenberg-Marquardt", levenberg_marquardt, prob, w0, max_iter=40),
+                _solve("Levenberg-Marquardt", levenberg_marquardt, prob, w0, max_iter=40, **pass_options(prob)),
                 _solve(f"IPOPT-GN, tol {IPOPT_LOOSE:g}", ipopt_gauss_newton, prob, w0, max_iter=IPOPT_MAX_ITER,
                        tol=IPOPT_LOOSE, ipopt_options={"max_wall_time": IPOPT_WALL_S}),
                 _solve("IPOPT-GN, tol 1e-8 (default)", ipopt_gauss_newton, prob, w0, max_iter=IPOPT_MAX_ITER,
                        ipopt_options={"max_wall_time": IPOPT_WALL_S}))
         lm, ip, ip_default = compared["as built"]
-        ends = [_solve(f"start {k + 1}", levenberg_marquardt, problem, s, max_iter=40)
+        ends = [_solve(f"start {k + 1}", levenberg_marquardt, problem, s, max_iter=40, **pass_options(problem))
                 for k, s in enumerate(starts(problem, n_starts))]
     solved = [row["result"] for row in [lm, ip, ip_default, *ends] if row["result"].converged] or [lm["result"]]
     best = min(solved, key=lambda r: r.cost)

@@ -202,14 +202,18 @@ def _problem(dae, exps, sub, base, ctx: StageContext, method: str, scales, prior
     )
 
 
+def pass_options(problem: MultiExperimentProblem) -> dict:
+    """The `levenberg_marquardt` settings of a stage's pass on `problem`: to the cost resolution of the
+    fixed-step engine, whose trial points carry their Jacobian (bit-identical residuals either way)."""
+    return {"jacobian_at_trial": problem.method == "fixed", "ftol_abs": COST_RESOLUTION}
+
+
 def solve_pass(problem: MultiExperimentProblem, w0: np.ndarray, max_iter: int = 40, names: tuple[str, ...] = (),
                strict: bool = True) -> SolverResult:
-    """One least-squares pass of a stage: Levenberg-Marquardt on the problem's residuals within its bounds, to
-    the cost resolution of the fixed-step engine."""
+    """One least-squares pass of a stage: Levenberg-Marquardt on the problem's residuals within its bounds."""
     lo, hi = problem.bounds()
     return levenberg_marquardt(problem.residuals, w0, lo, hi, max_iter=max_iter, names=names,
-                               raise_on_failure=strict, jacobian_at_trial=problem.method == "fixed",
-                               ftol_abs=COST_RESOLUTION)
+                               raise_on_failure=strict, **pass_options(problem))
 
 
 def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, ctx: StageContext,

@@ -16,7 +16,7 @@ from identification.data import RunData
 from identification.problem import Experiment, MultiExperimentProblem, parameter_space
 from identification.simulator import IntegratorOptions, Simulator, full_dae, reduce_dae
 from identification.solver import levenberg_marquardt
-from identification.stages import default_stages, state_channels
+from identification.stages import default_stages, solve_pass, state_channels
 from identification.toy import ToyParameters, bench_stimulus, build_toy_model
 from identification.uncertainty import analyse, hac_meat
 from identification.validation import nrmse_fit
@@ -167,6 +167,29 @@ def test_levenberg_marquardt_reaches_the_linear_least_squares_solution_and_respe
     assert capped.x[3] == pytest.approx(2.0)
 
 
+
+def test_levenberg_marquardt_with_the_jacobian_at_each_trial_takes_the_same_steps_with_fewer_calls():
+    """Rosenbrock's residuals (10 (x2 - x1^2), 1 - x1) from (-1.2, 1): the optimum (1, 1) either way, the same
+    iterates, and with `jacobian_at_trial` one call per trial point instead of one more per accepted step."""
+    calls = {True: 0, False: 0}
+
+    def fun(x, jac):
+        calls[jac] += 1
+        r = np.array([10.0 * (x[1] - x[0] ** 2), 1.0 - x[0]])
+        return r, (np.array([[-20.0 * x[0], 10.0], [-1.0, 0.0]]) if jac else None)
+
+    inf = np.full(2, np.inf)
+    plain = levenberg_marquardt(fun, np.array([-1.2, 1.0]), -inf, inf, max_iter=100, ftol_abs=0.0)
+    n_plain = dict(calls)
+    calls.update({True: 0, False: 0})
+    trial = levenberg_marquardt(fun, np.array([-1.2, 1.0]), -inf, inf, max_iter=100, ftol_abs=0.0,
+                                jacobian_at_trial=True)
+    assert np.allclose(trial.x, [1.0, 1.0], atol=1e-6) and np.array_equal(trial.x, plain.x)
+    assert [h["cost"] for h in trial.history] == [h["cost"] for h in plain.history]
+    assert calls == {True: trial.iterations + 1, False: 0}
+    accepted = sum(h["rho"] > 1e-4 for h in plain.history)
+    assert n_plain == {True: accepted + 1, False: plain.iterations + 1}
+
 def test_hac_intervals_cover_the_truth_with_coloured_noise_where_white_intervals_do_not():
     """Linear regression with AR(1) noise (phi 0.9): the Newey-West standard deviation matches the Monte-Carlo
     spread of the estimate, the white-noise formula is ~4x too small."""
@@ -304,7 +327,7 @@ def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
     lo, hi = prob.bounds()
     starts = qmc.scale(qmc.LatinHypercube(d=len(names), seed=np.random.default_rng(4)).random(10),
                        -2.5 * np.ones(len(names)), 2.5 * np.ones(len(names)))
-    ends = [levenberg_marquardt(prob.residuals, s, lo, hi, raise_on_failure=False).x for s in starts]
+    ends = [solve_pass(prob, s, strict=False).x for s in starts]  # as each pass of the Calibrator
     best = min(ends, key=lambda x: float(np.sum(prob.residuals(x)[0] ** 2)))
     r, J = prob.residuals(best, True)
     half = 1.96 * analyse(J, r, prob.segments, space, best).std_tolerances
