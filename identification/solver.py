@@ -108,18 +108,20 @@ def levenberg_marquardt(
         except RuntimeError:
             new_cost = np.inf
         rho = (cost - new_cost) / predicted if predicted > 0 else -1.0
+        accepted = bool(rho > 1e-4 and np.isfinite(new_cost))
         entry = {"iteration": it, "cost": cost, "trial_cost": new_cost, "lambda": lam, "rho": rho,
-                 "step_inf": float(np.max(np.abs(step), initial=0.0))}
+                 "step_inf": float(np.max(np.abs(step), initial=0.0)), "accepted": accepted}
         history.append(entry)
         if log:
             log(entry)
-        if rho > 1e-4 and np.isfinite(new_cost):
+        if accepted:
             # residuals are scaled by the noise level, so a cost change of 1e-4 is statistically nothing
             small_f = (cost - new_cost) <= max(ftol * cost, ftol_abs)
             small_x = np.max(np.abs(step), initial=0.0) <= xtol * (1.0 + np.max(np.abs(x), initial=0.0))
             x = trial
-            # the cost stays the one of the residual-only evaluation: a variable-step integrator carrying
-            # sensitivities takes other steps, and comparing costs of the two paths would compare their noise
+            # without `jacobian_at_trial` the cost stays the one of the residual-only evaluation: a variable-step
+            # integrator carrying sensitivities takes other steps, and comparing the costs of the two paths would
+            # compare their noise
             J = J_new if jacobian_at_trial else fun(x, True)[1]
             r, cost = r_new, new_cost
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)

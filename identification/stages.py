@@ -147,8 +147,8 @@ class StageContext:
     substeps: int = 4  # fixed-step engine: implicit trapezoid steps per input sample interval
     compile: bool = True  # fixed-step engine: compile its step to C when a compiler is present
     # Gauss-Newton corrections with the accurate integrator's residuals at the end. One: on the reference
-    # campaign a second one was always rejected (its predicted decrease is below the ~3-unit cost difference
-    # between two IDAS step sequences at rtol 1e-7) and cost a 9 s simulation of all runs
+    # campaign the second one was rejected (its predicted decrease is below the ~3-unit cost difference between
+    # two IDAS step sequences at rtol 1e-7), the estimates identical, and it cost a 9 s simulation of all runs
     accurate_steps: int = 1
     burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None
@@ -260,7 +260,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
     res = levenberg_marquardt(fun, result.x, lo, hi, max_iter=ctx.accurate_steps, raise_on_failure=False,
                               lam0=1e-2)
     if ctx.log:
-        accepted = sum(1 for h in res.history if h["rho"] > 1e-4 and np.isfinite(h["trial_cost"]))
+        accepted = sum(h["accepted"] for h in res.history)
         ctx.log(f"accurate integrator ({method}): cost {evaluations[0]:.6g} -> {res.cost:.6g}, "
                 f"{accepted} of {res.iterations} Gauss-Newton corrections accepted, largest parameter change "
                 f"{np.max(np.abs(res.x - result.x)[: acc.n_params], initial=0.0):.3g} tolerances")

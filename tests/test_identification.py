@@ -187,7 +187,7 @@ def test_levenberg_marquardt_with_the_jacobian_at_each_trial_takes_the_same_step
     assert np.allclose(trial.x, [1.0, 1.0], atol=1e-6) and np.array_equal(trial.x, plain.x)
     assert [h["cost"] for h in trial.history] == [h["cost"] for h in plain.history]
     assert calls == {True: trial.iterations + 1, False: 0}
-    accepted = sum(h["rho"] > 1e-4 for h in plain.history)
+    accepted = sum(h["accepted"] for h in plain.history)
     assert n_plain == {True: accepted + 1, False: plain.iterations + 1}
 
 def test_hac_intervals_cover_the_truth_with_coloured_noise_where_white_intervals_do_not():
