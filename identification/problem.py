@@ -314,7 +314,7 @@ class MultiExperimentProblem:
             self._sims[n] = Simulator(
                 self.dae, n, self.dt, self.space.index, method=self.method, options=self._opts,
                 x_scale=self._x_scale, substeps=self._substeps, sens_scale=self.space.sigma,
-                compile=self._compile and self.method == "fixed",
+                compile=self._compile,
             )
         return self._sims[n]
 

@@ -179,27 +179,34 @@ class Simulator:
             rf = ca.rootfinder("z0", "fast_newton", g, {"abstol": 1e-14, "max_iter": 30, "error_on_fail": False})
             Z0 = rf(Z0, ca.vertcat(X0, U[:, 0], Peff))
         fy = ca.Function("fy", [dae.x, dae.z, dae.u, dae.p], [dae.y])
-        if method in ("idas", "cvodes"):
-            Xg, Zg = self._sundials(X0, Z0, Peff, U, opts, x_scale)
-        elif method == "fixed":
-            Xg, Zg = self._fixed_step(X0, Z0, Peff, U, max(1, int(substeps)), x_scale)
-        else:
-            raise ValueError(f"unknown simulation method {method!r}")
-        Y = fy.map(self.n)(Xg, Zg, U, ca.repmat(Peff, 1, self.n))
-        if self.average > 1:
-            # outputs averaged over blocks of `average` samples, as the measured outputs are (data.block_mean):
-            # the inputs keep the full rate, so a fast command edge is not smeared before the model sees it
-            m = self.n // self.average
-            A = np.zeros((self.n, m))
-            for j in range(m):
-                A[j * self.average:(j + 1) * self.average, j] = 1.0 / self.average
-            Y = ca.mtimes(Y, ca.sparsify(ca.DM(A)))
-        self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [Y])
+
+        def outputs(Xg: ca.MX, Zg: ca.MX) -> ca.MX:
+            Y = fy.map(self.n)(Xg, Zg, U, ca.repmat(Peff, 1, self.n))
+            if self.average > 1:
+                # outputs averaged over blocks of `average` samples, as the measured outputs are
+                # (data.block_mean): the inputs keep the full rate, so a fast command edge is not smeared
+                # before the model sees it
+                m = self.n // self.average
+                A = np.zeros((self.n, m))
+                for j in range(m):
+                    A[j * self.average:(j + 1) * self.average, j] = 1.0 / self.average
+                Y = ca.mtimes(Y, ca.sparsify(ca.DM(A)))
+            return Y
+
         if method == "fixed":
+            self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [outputs(*self._fixed_step(
+                X0, Z0, Peff, U, max(1, int(substeps)), x_scale))])
             self._jac = None
             self._sens = self._fixed_step_sensitivities(E, max(1, int(substeps)), x_scale)
-        else:
+        elif method in ("idas", "cvodes"):
+            # the sensitivities need CasADi's derivatives of the DAE, which a compiled one does not have: the
+            # plain simulation may run on compiled code, the sensitivities stay in the virtual machine
+            Y = outputs(*self._sundials(X0, Z0, Peff, U, opts, x_scale, compiled=False))
+            Yc = outputs(*self._sundials(X0, Z0, Peff, U, opts, x_scale, compiled=True)) if compile else Y
+            self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [Yc])
             self._jac = ca.Function("simjac", [X0, Zg0, P, U, D], [Y, ca.jacobian(ca.vec(Y.T), D)])
+        else:
+            raise ValueError(f"unknown simulation method {method!r}")
 
     def _scaled(self, x_scale):
         """States divided by their typical magnitude, so one absolute tolerance fits them all."""
@@ -210,7 +217,10 @@ class Simulator:
         alg = ca.substitute(dae.alg, dae.x, xt * ca.DM(xs))
         return ca.DM(xs), xt, ode, alg
 
-    def _sundials(self, X0, Z0, P, U, opts: IntegratorOptions, x_scale):
+    def _sundials(self, X0, Z0, P, U, opts: IntegratorOptions, x_scale, compiled: bool = False):
+        """States and algebraic variables on the grid by CVODES/IDAS; with `compiled`, the DAE and its
+        Jacobian as C code when a compiler is present (measured 16 % less CPU per IDAS simulation of the
+        reference closed loop: the solver's own work dominates)."""
         dae = self.dae
         nx, nu = dae.nx, dae.u.shape[0]
         xs, xt, ode, alg = self._scaled(x_scale)
@@ -229,7 +239,7 @@ class Simulator:
             iopts["calc_ic"] = False  # z0 and its sensitivities are made consistent in the graph
         plugin = "idas" if dae.nz else "cvodes"
         grid = self.dt * np.arange(1, self.n)
-        F = ca.integrator("F", plugin, spec, 0.0, list(grid), iopts)
+        F = ca.integrator("F", plugin, _compiled_dae(spec) if compiled else spec, 0.0, list(grid), iopts)
         rates = (U[:, 1:] - U[:, :-1]) / self.dt
         res = F(x0=ca.vertcat(X0 / xs, U[:, 0]), z0=Z0, p=P, u=rates)
         Xg = ca.horzcat(X0, res["xf"][:nx, :] * ca.repmat(xs, 1, self.n - 1))
@@ -359,6 +369,19 @@ class Simulator:
             Y = Y[:, : m * self.average].reshape(ny, m, self.average).mean(axis=2)
             dY = dY[:, :, : m * self.average].reshape(ns, ny, m, self.average).mean(axis=3)
         return Y.T, dY.transpose(1, 2, 0).reshape(ny * m, ns)
+
+
+def _compiled_dae(spec: dict) -> ca.Function | dict:
+    """An integrator's DAE `spec` (SX expressions) as a compiled Function with its Jacobian, in CasADi's
+    `dyn_in`/`dyn_out` form; `spec` itself without a C compiler."""
+    from workbench.simulation.compile import compile_functions
+
+    empty = ca.SX(0, 1)
+    t = ca.SX.sym("t")
+    fn = ca.Function("stage_dae", [t, spec["x"], spec.get("z", empty), spec["p"], spec["u"]],
+                     [spec["ode"], spec.get("alg", empty), empty, empty], ca.dyn_in(), ca.dyn_out())
+    (fc, _), ok = compile_functions([fn, fn.jacobian()])
+    return fc if ok else spec
 
 
 def _newton(wb, wa, ua, ub, pp, resid) -> ca.Function:

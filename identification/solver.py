@@ -73,9 +73,10 @@ def levenberg_marquardt(
     """Minimise 0.5*||r(x)||^2 within [lower, upper]; `fun(x, jac)` returns (r, J or None).
 
     `jacobian_at_trial`: `fun(x, True)` returns the very residuals of `fun(x, False)` with J (a fixed-step
-    simulator), so every trial point is evaluated with its Jacobian and an accepted step needs no second
-    simulation. Otherwise (a variable-step integrator carrying sensitivities takes other steps than one
-    without) the costs compared are always those of residual-only evaluations and J is taken separately.
+    simulator), so a trial point is evaluated with its Jacobian and, accepted, needs no second simulation;
+    after a rejected step (the next trial, closer in, is often rejected too) by its residuals only. Otherwise
+    (a variable-step integrator carrying sensitivities takes other steps than one without) the costs compared
+    are always those of residual-only evaluations and J is taken separately.
     """
     x = np.clip(np.asarray(x0, dtype=float), lower, upper)
     try:
@@ -102,8 +103,9 @@ def levenberg_marquardt(
         trial = np.clip(x + step, lower, upper)
         step = trial - x
         predicted = -(g @ step + 0.5 * step @ H @ step)
+        with_jac = jacobian_at_trial and (not history or history[-1]["accepted"])
         try:
-            r_new, J_new = fun(trial, jacobian_at_trial)
+            r_new, J_new = fun(trial, with_jac)
             new_cost = 0.5 * float(r_new @ r_new)
         except RuntimeError:
             new_cost = np.inf
@@ -122,7 +124,7 @@ def levenberg_marquardt(
             # without `jacobian_at_trial` the cost stays the one of the residual-only evaluation: a variable-step
             # integrator carrying sensitivities takes other steps, and comparing the costs of the two paths would
             # compare their noise
-            J = J_new if jacobian_at_trial else fun(x, True)[1]
+            J = J_new if with_jac else fun(x, True)[1]
             r, cost = r_new, new_cost
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
             nu = 2.0

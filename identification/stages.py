@@ -232,6 +232,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
             problem.dae, problem.experiments, problem.space, problem.base, method=method,
             nuisance=problem.nuisance, map_prior=problem.map_prior, scales=problem.scales, threads=problem.threads,
             options=opts, x_scale=ctx.x_scale(problem.dae) if ctx.x_scale else None, start_at=problem.start_at,
+            compile=ctx.compile,
         )
         try:
             start = acc.residuals(result.x)[0]

@@ -85,7 +85,7 @@ def validate(
         opts = ctx.options
         for attempt in range(3):
             sim = Simulator(dae, len(e.U), e.run.dt, [], method="idas", options=opts,
-                            x_scale=ctx.x_scale(dae) if ctx.x_scale else None)
+                            x_scale=ctx.x_scale(dae) if ctx.x_scale else None, compile=ctx.compile)
             try:
                 Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))[e.skip:]
                 break

@@ -168,9 +168,10 @@ def test_levenberg_marquardt_reaches_the_linear_least_squares_solution_and_respe
 
 
 
-def test_levenberg_marquardt_with_the_jacobian_at_each_trial_takes_the_same_steps_with_fewer_calls():
-    """Rosenbrock's residuals (10 (x2 - x1^2), 1 - x1) from (-1.2, 1): the optimum (1, 1) either way, the same
-    iterates, and with `jacobian_at_trial` one call per trial point instead of one more per accepted step."""
+def test_levenberg_marquardt_with_the_jacobian_at_trial_takes_the_same_steps_with_fewer_calls():
+    """Rosenbrock's residuals (10 (x2 - x1^2), 1 - x1) from (-1.2, 1): the optimum (1, 1) either way and the same
+    iterates; with `jacobian_at_trial` a trial after an accepted step is one call with the Jacobian (none more
+    if accepted), after a rejected one a residual call (and a Jacobian call if accepted)."""
     calls = {True: 0, False: 0}
 
     def fun(x, jac):
@@ -186,9 +187,13 @@ def test_levenberg_marquardt_with_the_jacobian_at_each_trial_takes_the_same_step
                                 jacobian_at_trial=True)
     assert np.allclose(trial.x, [1.0, 1.0], atol=1e-6) and np.array_equal(trial.x, plain.x)
     assert [h["cost"] for h in trial.history] == [h["cost"] for h in plain.history]
-    assert calls == {True: trial.iterations + 1, False: 0}
+    after = [True] + [h["accepted"] for h in trial.history[:-1]]  # was the previous step accepted?
+    rejected_then_accepted = sum(h["accepted"] and not a for h, a in zip(trial.history, after, strict=True))
+    assert sum(not h["accepted"] for h in trial.history) > 0  # the case has rejections to test
+    assert calls == {True: 1 + sum(after) + rejected_then_accepted, False: len(after) - sum(after)}
     accepted = sum(h["accepted"] for h in plain.history)
     assert n_plain == {True: accepted + 1, False: plain.iterations + 1}
+
 
 def test_hac_intervals_cover_the_truth_with_coloured_noise_where_white_intervals_do_not():
     """Linear regression with AR(1) noise (phi 0.9): the Newey-West standard deviation matches the Monte-Carlo
