@@ -4,7 +4,8 @@ Two engines share one signature, `Simulator.simulate(x0, z0, p, U)` and `Simulat
 
 * `"idas"` / `"cvodes"`: the SUNDIALS integrator with outputs on the grid; derivatives with respect to the
   estimated parameters are forward sensitivities created by CasADi (exact, no finite differences). This is the
-  accurate engine: the final estimate and its covariance always come from it.
+  accurate engine: the final estimate and its covariance always come from it. With `compile`, plain simulations
+  run on the DAE compiled to C; the sensitivities need CasADi's own derivatives and stay in its virtual machine.
 * `"fixed"`: an implicit trapezoidal step (Newton rootfinder, derivatives by the implicit-function theorem)
   chained with `mapaccum`; a cheaper approximation for the early iterations of a fit.
 

@@ -145,7 +145,7 @@ class StageContext:
     x_scale: Callable[[StageDAE], np.ndarray] | None = None
     max_iter: int = 40
     substeps: int = 4  # fixed-step engine: implicit trapezoid steps per input sample interval
-    compile: bool = True  # fixed-step engine: compile its step to C when a compiler is present
+    compile: bool = True  # C code (when a compiler is present) for the fixed step and the plain IDAS DAE
     # Gauss-Newton corrections with the accurate integrator's residuals at the end. One: on the reference
     # campaign the second one was rejected (its predicted decrease is below the ~3-unit cost difference between
     # two IDAS step sequences at rtol 1e-7), the estimates identical, and it cost a 9 s simulation of all runs
