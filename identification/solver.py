@@ -4,12 +4,12 @@ Calibrator uses) and IPOPT with the exact Gauss-Newton Hessian (`ipopt_gauss_new
 Both minimise 0.5*||r(x)||^2 in a box with the Gauss-Newton Hessian J'J. Measured by `python -m benchmarks.run
 fit_methods` (benchmarks/RESULTS.md, section bench_fit_methods) on the reduced reference closed-loop problem (six
 runs, 2.5 s windows at 100 Hz, 10 parameters and 7 sensor nuisances, 7200 residuals, one core), from nominal:
-LM converged in 9.0 s (13 iterations, 14 simulations, each with its Jacobian); IPOPT-GN reached the same optimum
+LM converged in 9.8 s (13 iterations: 17 simulations, 9 with the Jacobian); IPOPT-GN reached the same optimum
 (within 0.02 of its 95 % half-widths) in about 10 iterations but then stalled in line searches (LM's ten ends
 below differ by up to 0.25 in cost within 0.04 half-widths of each other: the fixed-step cost is not smooth at
 that scale, which IPOPT's line search cannot get past) and stopped at its 120 s cap after 279-329 residual
 evaluations, at its default tolerance (1e-8) and at 1e-3 alike; on the same problem with a frozen start LM took
-4.4 s (6 simulations), IPOPT-GN again hit the cap. Ten LM starts over +-2 tolerances all reached the best
+4.3 s (6 simulations), IPOPT-GN again hit the cap. Ten LM starts over +-2 tolerances all reached the best
 optimum within its 95 % intervals (10 of 10). LM is therefore the Calibrator's solver.
 
 The cost is all in the simulations: LM spends one simulation per trial step, with its Jacobian when the
