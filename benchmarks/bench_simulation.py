@@ -1,10 +1,11 @@
 """Benchmark: real-time factor of the EHSA simulation paths at matched accuracy, one core.
 
-The full two-actuator model on the 60 s bench sequence sampled at 1 kHz, integrated by CasADi CVODES (ODE form),
-CasADi IDAS (DAE), the compiled fixed-step SDIRK2, and `scipy.integrate.solve_ivp` LSODA and BDF calling the
-same model's right-hand side and Jacobian through CasADi Functions (`Function.buffer`). Every run is compared
-with a tight-tolerance reference (IDAS, rtol 1e-9): the error is the maximum absolute deviation over the run
-divided by the signal's range, on rod position and on the chamber pressures p1 and p2.
+The full two-actuator model on the 60 s bench sequence sampled at 1 kHz, integrated by SUNDIALS IDA driven from C
+on CasADi's generated residual and Jacobian (`workbench/simulation/ida.py`, method "ida"), CasADi CVODES (ODE
+form) and IDAS (DAE) through `casadi.integrator`, the compiled fixed-step SDIRK2, and `scipy.integrate.solve_ivp`
+LSODA and BDF calling the same model's right-hand side and Jacobian through CasADi Functions (`Function.buffer`).
+Every run is compared with a tight-tolerance reference (IDAS, rtol 1e-9): the error is the maximum absolute
+deviation over the run divided by the signal's range, on rod position and on the chamber pressures p1 and p2.
 
 For each variable-step method and absolute-tolerance rule (`ATOL_RULES`: the default scalar one, and one per
 state from the state's range, for IDAS and the scipy methods alike) rtol is tightened along a 1-2-5 ladder from
@@ -40,10 +41,12 @@ TOLERANCES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 1e-7, 1e-8)
 #: over the reference on the calibration window, at least 0.1 of the largest range (the states at rest), which is
 #: how the error is measured (max |x - x_ref| / range). CasADi's CVODES interface has no per-state atol.
 ATOL_RULES = ("scalar", "per state")
-PER_STATE = ("idas", "scipy-bdf", "scipy-lsoda")
+PER_STATE = ("ida", "idas", "scipy-bdf", "scipy-lsoda")
+#: The CasADi-model paths (the model's CasADi code integrated by SUNDIALS or the fixed step); the rest is scipy.
+CASADI_PATHS = ("ida", "idas", "cvodes", "fixed")
 RANGE_FLOOR = 0.1
 #: (method, compiled?): scipy both on the model's own ODE form in CasADi's VM and on the compiled one CVODES uses.
-VARIABLE_STEP = (("idas", True), ("cvodes", True), ("scipy-bdf", False), ("scipy-lsoda", False),
+VARIABLE_STEP = (("ida", True), ("idas", True), ("cvodes", True), ("scipy-bdf", False), ("scipy-lsoda", False),
                  ("scipy-bdf", True), ("scipy-lsoda", True))
 #: Fixed-step variants: (label, scheme, step s, Newton iterations).
 FIXED = (
@@ -196,6 +199,8 @@ def measure(duration: float | None = None) -> tuple[list[Row], dict]:
                 res, wall, cpu, cpus = _timed(partial(run, tol), REPEATS)
             note = ("compiled C" if res.stats.get("compiled") else "CasADi VM") + (
                 f", {res.stats['nsteps']} steps" if "nsteps" in res.stats else "")
+            if res.stats.get("engine") == "sundials-ida":
+                note = f"SUNDIALS IDA from C on CasADi's C code, {res.stats['nsteps']} steps"
             label = f"{method} (compiled RHS)" if method.startswith("scipy") and compiled else method
             rows.append(Row(label, f"rtol {tol:g}, atol {rule}", wall, cpu, duration, _errors(res, ref), note,
                             dict(res.stats), cpus))
@@ -233,8 +238,9 @@ def _idas_profile(sim, signals, rows, duration: float, ranges: np.ndarray) -> di
             "coarse_steps": coarse.stats.get("nsteps"), "coarse_cpu": cpu}
 
 
-def _best(rows, prefix) -> Row | None:
-    ok = [r for r in rows if r.method.startswith(prefix) and r.worst <= TARGET]
+def _best(rows, methods) -> Row | None:
+    """The fastest row on target among those whose method's first word is one of `methods`."""
+    ok = [r for r in rows if r.method.split()[0] in methods and r.worst <= TARGET]
     return max(ok, key=lambda r: r.rtf) if ok else None
 
 
@@ -287,15 +293,20 @@ def run() -> str:
         flag = "" if r.worst <= TARGET else " (above target)"
         lines.append(f"| {r.method} | {r.setting} | {r.cpu:.1f} | {r.rtf:.1f} | {r.rtf_wall:.1f} | "
                      f"{' | '.join(e)} | {r.note}{flag} |")
-    casadi_best = max(filter(None, [_best(rows, "cvodes"), _best(rows, "idas"), _best(rows, "fixed")]),
-                      key=lambda r: r.rtf, default=None)
-    scipy_vm = _best([r for r in rows if "compiled" not in r.method], "scipy")
-    scipy_c = _best([r for r in rows if "compiled" in r.method], "scipy")
+    casadi_best = _best(rows, CASADI_PATHS)
+    wrapper_best = _best(rows, ("idas", "cvodes"))  # through casadi.integrator
+    scipies = ("scipy-bdf", "scipy-lsoda")
+    scipy_vm = _best([r for r in rows if "compiled" not in r.method], scipies)
+    scipy_c = _best([r for r in rows if "compiled" in r.method], scipies)
     lines.append("")
     if casadi_best:
-        lines.append(f"- Best CasADi path at matched accuracy: **{casadi_best.method} ({casadi_best.setting}) "
-                     f"{casadi_best.rtf:.1f}x real time** (target >= 20x: "
+        lines.append(f"- Best CasADi-model path at matched accuracy: **{casadi_best.method} "
+                     f"({casadi_best.setting}) {casadi_best.rtf:.1f}x real time** (target >= 20x: "
                      f"{'met' if casadi_best.rtf >= 20 else 'missed'}).")
+    if wrapper_best and scipy_c and wrapper_best is not casadi_best:
+        lines.append(f"- Through `casadi.integrator` alone the best is {wrapper_best.method} "
+                     f"({wrapper_best.setting}) {wrapper_best.rtf:.1f}x real time, "
+                     f"{wrapper_best.rtf / scipy_c.rtf:.1f}x the best compiled scipy path.")
     for label, other in (("the model's ODE form in CasADi's VM", scipy_vm),
                          ("the compiled ODE form (same C code as CVODES)", scipy_c)):
         if casadi_best and other:
@@ -311,7 +322,7 @@ def run() -> str:
     if casadi_best and scipy_best:
         ratio = casadi_best.rtf / scipy_best.rtf
         verdict = "met" if ratio >= 4 and casadi_best.rtf >= 20 else "missed"
-        lines.append(f"- **Issue 3 speed target: {verdict}.** Best CasADi path / best scipy path at matched "
+        lines.append(f"- **Issue 3 speed target: {verdict}.** Best CasADi-model path / best scipy path at matched "
                      f"accuracy = {ratio:.1f}x (needs >= 4x), best CasADi path {casadi_best.rtf:.1f}x real time "
                      "(needs >= 20x).")
     if casadi_best and scipy_c:

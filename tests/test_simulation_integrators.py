@@ -41,11 +41,13 @@ def sine_runs(setup):
     return scen, grid, radau
 
 
-@pytest.mark.parametrize("method", ["cvodes", "idas"])
+@pytest.mark.parametrize("method", ["cvodes", "idas", "ida"])
 def test_sundials_agrees_with_scipy_radau_to_1e_4_on_positions_and_pressures(setup, sine_runs, method):
     model, params = setup
     scen, grid, radau = sine_runs
     res = simulate(model, params, scen, method=method, rtol=1e-8, grid=grid)
+    if method == "ida":  # the direct driver really ran (the test environment has gcc and scikit-sundae)
+        assert res.stats["engine"] == "sundials-ida"
     assert np.ptp(radau["rod_position"]) > 1e-4  # the rod really moved (> 0.1 mm)
     for name in SIGNALS:
         assert _rel_error(res, radau, name) < 1e-4, name
@@ -69,11 +71,12 @@ def test_fixed_step_converges_at_second_order_and_is_within_1e_4_at_0_25_ms(setu
     assert 3.0 < errs[0] / errs[1] < 6.0
 
 
-@pytest.mark.parametrize(("method", "rtol"), [("fixed", 1e-9), ("idas", 1e-6), ("cvodes", 1e-6)])
+@pytest.mark.parametrize(("method", "rtol"), [("fixed", 1e-9), ("idas", 1e-6), ("cvodes", 1e-6), ("ida", 1e-6)])
 def test_without_a_compiler_the_same_numbers_come_out(setup, monkeypatch, method, rtol):
     """Compiled C and CasADi's virtual machine evaluate the same equations: the fixed step agrees to rounding,
     IDAS and CVODES (whose step sequences rounding can change; compiled CVODES eliminates z with another Newton
-    rootfinder) to well within their tolerance (run at 1e-9)."""
+    rootfinder) to well within their tolerance (run at 1e-9). Without a compiler "ida" falls back to CasADi's
+    IDAS: another implementation of the same method, also within the tolerance."""
     model, params = setup
     scen = builtin_scenario("step", 0.15, half_stroke=half_stroke(params))
     grid = np.linspace(0.0, 0.15, 151)
@@ -111,6 +114,55 @@ def test_integrator_failure_is_a_computation_error_with_the_solver_message(setup
         run_sundials(model, params.values, sig, grid, x0, z0, method=method, max_num_steps=3)
     assert str(err.value) == message + " (max_num_steps reached within one output interval: raise it or " \
                                        "loosen the tolerance)"
+
+
+def test_direct_ida_failure_names_the_flag_the_time_and_what_to_do(setup):
+    from workbench.simulation.ida import run_ida
+
+    model, params = setup
+    sig = builtin_scenario("step", 0.2, half_stroke=half_stroke(params)).inputs()
+    grid = np.linspace(0.0, 0.2, 201)
+    x0, z0 = model.initial_state(params, sig.sample(grid[:1], model.input_names)[:, 0])
+    with pytest.raises(ComputationError) as err:
+        run_ida(model, params.values, sig, grid, x0, z0, max_num_steps=3)
+    assert str(err.value) == ("ida failed at t = 0 s: IDA_TOO_MUCH_WORK (max_num_steps reached within one output "
+                              "interval: raise it or loosen the tolerance)")
+
+
+def test_direct_ida_agrees_with_casadi_idas_with_several_inputs_moving(setup):
+    """The direct driver evaluates the inputs' spline in C (`InputSignals.piecewise_cubic`), CasADi's IDAS by
+    its B-spline node: with the command, the load force and the supply pressure all varying, both integrate the
+    same DAE to within their tolerance (rtol 1e-9) on every signal, the leak flow (z) included."""
+    model, params = setup
+    t = np.linspace(0.0, 0.3, 601)
+    sig = InputSignals(t, {"position_command": 0.004 * np.sin(2 * np.pi * 3 * t),
+                           "load_force": 2.0e4 * t / 0.3,
+                           "supply_pressure": 300e5 + 40e5 * np.cos(2 * np.pi * 2 * t)})
+    grid = np.linspace(0.0, 0.3, 301)
+    direct = simulate(model, params, sig, method="ida", rtol=1e-9, atol=1e-11, grid=grid)
+    casadi = simulate(model, params, sig, method="idas", rtol=1e-9, atol=1e-11, grid=grid)
+    assert direct.stats["engine"] == "sundials-ida" and direct.stats["nsteps"] > 0
+    for name in (*SIGNALS, "leak_flow", "b_p1"):
+        span = np.ptp(casadi[name]) or 1.0
+        assert np.max(np.abs(direct[name] - casadi[name])) <= 1e-6 * span, name
+
+
+def test_the_piecewise_cubic_is_the_input_spline():
+    """The polynomial form the C driver evaluates reproduces `InputSignals.sample` (the scipy B-spline) between
+    and at the knots, holds the end values outside them, and keeps constant inputs constant."""
+    t = np.linspace(0.0, 1.0, 41)
+    sig = InputSignals(t, {"load_force": np.sin(7 * t) * 1e3, "supply_pressure": 2e7 + 1e6 * t ** 2,
+                           "oil_temperature": np.full(t.size, 330.0)})
+    names = ("load_force", "oil_temperature", "supply_pressure")
+    pp = sig.piecewise_cubic(names)
+    assert list(pp.varying) == [0, 2] and pp.constant[1] == 330.0
+    tq = np.concatenate([np.random.default_rng(1).uniform(-0.2, 1.2, 500), t])
+    clamped = np.clip(tq, pp.breaks[0], pp.breaks[-1])
+    i = np.clip(np.searchsorted(pp.breaks, clamped, side="right") - 1, 0, pp.breaks.size - 2)
+    s = clamped - pp.breaks[i]
+    poly = sum(pp.coef[j, i, :] * s[:, None] ** (3 - j) for j in range(4))
+    expected = sig.sample(tq, names)
+    np.testing.assert_allclose(poly.T, expected[[0, 2]], rtol=1e-12, atol=1e-9)
 
 
 def test_unknown_method_is_bad_input(setup):
@@ -154,7 +206,7 @@ def test_compiled_leak_flow_recovery_matches_the_virtual_machine_rootfinder(setu
     assert np.max(np.abs(np.asarray(alg(x, fast, u, params.values)))) < 1e-10
 
 
-@pytest.mark.parametrize("method", ["idas", "scipy-lsoda"])
+@pytest.mark.parametrize("method", ["idas", "ida", "scipy-lsoda"])
 def test_per_state_absolute_tolerances_reach_the_integrator(setup, method):
     """One atol per state: the same value everywhere gives exactly the scalar run; loosening only the jet-pipe
     angle's entry changes the step sequence (the integrator really uses the vector)."""
@@ -167,7 +219,7 @@ def test_per_state_absolute_tolerances_reach_the_integrator(setup, method):
     loose[model.state_names.index("theta_jp")] = 1e-2
     looser = simulate(model, params, scen, method=method, rtol=1e-6, atol=loose)
     np.testing.assert_array_equal(same["p1"], scalar["p1"])
-    count = "nsteps" if method == "idas" else "nfev"
+    count = "nsteps" if method in ("idas", "ida") else "nfev"
     assert same.stats[count] == scalar.stats[count] and looser.stats[count] != scalar.stats[count]
 
 
@@ -175,6 +227,8 @@ def test_per_state_absolute_tolerances_reach_the_integrator(setup, method):
     ("cvodes", 34, "atol: per-state absolute tolerances need idas or a scipy method, not cvodes"),
     ("idas", 5, "atol: expected one positive value or 32 (states) or 34 (states and algebraic variables), "
                 "got 5"),
+    ("ida", 5, "atol: expected one positive value or 32 (states) or 34 (states and algebraic variables), "
+               "got 5"),
 ])
 def test_bad_per_state_absolute_tolerances_are_bad_input(setup, method, size, message):
     model, params = setup

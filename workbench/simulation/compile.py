@@ -65,35 +65,46 @@ def compile_functions(fns: Sequence[ca.Function], *, opt_level: str = "-O1") -> 
     -O1: on the EHSA step (~10^4 instructions) -O2 compiles ~3x longer and ran no faster here.
     """
     fns = list(fns)
+    library = build_library(fns, flags=(opt_level,))
+    if library is None:
+        return fns, False
+    return [ca.external(fn.name(), str(library)) for fn in fns], True
+
+
+def build_library(fns: Sequence[ca.Function], sources: Sequence[Path] = (), flags: Sequence[str] = ("-O1",)
+                  ) -> Path | None:
+    """Path of a shared library of `fns`' generated C code and the C files `sources` (compiled together), from
+    the cache when it holds one of the same code and flags; None without a compiler or when compilation fails."""
     cc = c_compiler()
     if cc is None:
-        return fns, False
+        return None
     stem = fns[0].name()
     folder = Path(tempfile.mkdtemp(prefix=f"{stem}-", dir=_scratch()))
     gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
     for fn in fns:
         gen.add(fn)
-    source = Path(gen.generate(str(folder) + os.sep))
-    flags = [opt_level, "-fPIC", "-shared"]
-    key = hashlib.sha256(source.read_bytes() + " ".join([cc, *flags]).encode()).hexdigest()[:24]
+    files = [Path(gen.generate(str(folder) + os.sep)), *map(Path, sources)]
+    flags = [*flags, "-fPIC", "-shared"]
+    code = b"".join(f.read_bytes() for f in files)
+    key = hashlib.sha256(code + " ".join([cc, *flags]).encode()).hexdigest()[:24]
     cache = _cache_dir()
     library = cache / f"{stem}-{key}.so" if cache else folder / f"{stem}.so"
-    if not library.exists():
-        built = folder / f"{stem}.so"
-        try:
-            done = subprocess.run([cc, *flags, "-o", str(built), str(source), "-lm"], capture_output=True,
-                                  text=True, timeout=600)
-        except (OSError, subprocess.SubprocessError):
-            return fns, False
-        if done.returncode != 0 or not built.exists():
-            return fns, False
-        if cache:  # atomic: a concurrent process either sees the whole library or none
-            tmp = cache / f".{library.name}.{os.getpid()}.tmp"
-            shutil.copyfile(built, tmp)
-            os.replace(tmp, library)
-        else:
-            library = built
-    return [ca.external(fn.name(), str(library)) for fn in fns], True
+    if library.exists():
+        return library
+    built = folder / f"{stem}.so"
+    try:
+        done = subprocess.run([cc, *flags, "-o", str(built), *map(str, files), "-lm"], capture_output=True,
+                              text=True, timeout=600)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if done.returncode != 0 or not built.exists():
+        return None
+    if not cache:
+        return built
+    tmp = cache / f".{library.name}.{os.getpid()}.tmp"  # atomic: a concurrent process sees all or nothing
+    shutil.copyfile(built, tmp)
+    os.replace(tmp, library)
+    return library
 
 
 def evaluate(fn: ca.Function, *args: np.ndarray, out: Sequence[np.ndarray | None] = (), **named: np.ndarray

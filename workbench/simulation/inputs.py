@@ -105,8 +105,23 @@ class InputSignals:
             cache[key] = _Spline(self.time, self.matrix(input_names))
         return cache[key]
 
+    def piecewise_cubic(self, input_names: Sequence[str]) -> PiecewiseCubic:
+        """The same spline as a piecewise cubic polynomial, for integrators written in C (`ida.py`)."""
+        return self._spline(input_names).piecewise_cubic()
+
     def initial(self, input_names: Sequence[str]) -> np.ndarray:
         return self.matrix(input_names)[:, 0]
+
+
+@dataclass(frozen=True)
+class PiecewiseCubic:
+    """u(t) as polynomials: u[varying[k]] = sum_j coef[j, i, k] (t - breaks[i])^(3 - j) on interval i, the time
+    clamped to [breaks[0], breaks[-1]]; the other inputs are `constant`. scipy's `PPoly` layout."""
+
+    constant: np.ndarray
+    varying: np.ndarray
+    breaks: np.ndarray
+    coef: np.ndarray
 
 
 class _Spline:
@@ -150,6 +165,19 @@ class _Spline:
         blocks = [spline[row[b]:row[b] + e - b] if varying else ca.MX(ca.DM(self.constant[b:e]))
                   for varying, b, e in runs]
         return ca.vertcat(*blocks)
+
+    def piecewise_cubic(self) -> PiecewiseCubic:
+        if "_ppoly" not in self.__dict__:  # ~10 ms on 10^5 knots: once
+            self._ppoly = self._piecewise_cubic()
+        return self._ppoly
+
+    def _piecewise_cubic(self) -> PiecewiseCubic:
+        if self.fit is None:
+            return PiecewiseCubic(self.constant, np.zeros(0, np.int32), np.array(self.span), np.zeros((4, 1, 0)))
+        breaks = np.unique(self.fit.t[3:-3])
+        left = breaks[:-1]  # a B-spline evaluated at a knot takes the polynomial on its right
+        coef = np.stack([self.fit(left, 3) / 6.0, self.fit(left, 2) / 2.0, self.fit(left, 1), self.fit(left)])
+        return PiecewiseCubic(self.constant, np.array(self.varying, np.int32), breaks, coef)
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         out = np.repeat(self.constant.reshape(-1, 1), t.size, axis=1)

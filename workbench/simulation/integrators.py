@@ -1,6 +1,8 @@
 """Integrators of the EHSA DAE on a user time grid, all driven by the same smooth input functions.
 
 Every path evaluates the inputs as `InputSignals.function` (a cubic B-spline through the knots, `inputs.py`).
+The fastest path, SUNDIALS IDA driven from C on the generated residual (`simulate`'s default "ida"), lives in
+`ida.py`; the ones here go through CasADi's integrator and function interfaces or scipy.
 
 - `run_sundials(..., method="idas")`: IDAS on the DAE (x, z) directly.
 - `run_sundials(..., method="cvodes")`: CVODES on the model's ODE form (z eliminated by a rootfinder).

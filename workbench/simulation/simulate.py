@@ -16,6 +16,7 @@ import numpy as np
 
 from bench_data.errors import BadInputError
 from workbench.simulation.compile import evaluate_columns, output_function
+from workbench.simulation.ida import ida_available, run_ida
 from workbench.simulation.inputs import InputSignals
 from workbench.simulation.integrators import (
     FIXED_SCHEMES,
@@ -28,9 +29,9 @@ from workbench.simulation.integrators import (
 )
 from workbench.simulation.scenarios import Scenario
 
-#: Integration methods `simulate` accepts: CasADi SUNDIALS, the fixed-step implicit scheme, and scipy's stiff
-#: solvers (scipy-radau, scipy-bdf, scipy-lsoda) for cross-checks.
-METHODS = (*SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_METHODS))
+#: Integration methods `simulate` accepts: SUNDIALS IDA driven from C, CasADi SUNDIALS, the fixed-step
+#: implicit scheme, and scipy's stiff solvers (scipy-radau, scipy-bdf, scipy-lsoda) for cross-checks.
+METHODS = ("ida", *SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_METHODS))
 
 
 def _freeze(a: Any) -> np.ndarray:
@@ -143,7 +144,7 @@ def simulate(
     params,
     scenario_or_inputs: Scenario | InputSignals,
     *,
-    method: str = "idas",
+    method: str = "ida",
     rtol: float = 1e-6,
     atol: float | np.ndarray | None = None,
     grid: np.ndarray | None = None,
@@ -156,8 +157,10 @@ def simulate(
 ) -> SimulationResult:
     """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
 
-    method: "idas" (the default: the DAE itself, compiled when gcc exists, the fastest: ~70x real time on the
-    bench sequence at rtol 1e-5, ~3x faster than CVODES), "cvodes" (ODE form, z eliminated by a rootfinder),
+    method: "ida" (the default: SUNDIALS IDA on the DAE driven from C with the generated residual, `ida.py`, the
+    fastest: ~150x real time on the bench sequence at rtol 1e-5; CasADi's "idas" when no C compiler or no
+    scikit-sundae, `stats["engine"]` says which ran), "idas" (the DAE through `casadi.integrator`, ~70x real
+    time), "cvodes" (ODE form, z eliminated by a rootfinder),
     "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
     "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default `default_atol`) apply to the variable-step
     methods; `atol` may be one value per state (and per algebraic variable; idas and scipy only). `grid` (s)
@@ -186,6 +189,12 @@ def simulate(
 
 def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton, compile_c
                ) -> Trajectory:
+    if method == "ida":
+        if compile_c and ida_available():
+            return run_ida(model, pvals, signals, grid, x0, z0, rtol=rtol, atol=atol)
+        traj = run_sundials(model, pvals, signals, grid, x0, z0, method="idas", rtol=rtol, atol=atol,
+                            compile_c=compile_c)
+        return Trajectory(traj.time, traj.x, traj.z, {**traj.stats, "engine": "casadi-idas (no direct IDA)"})
     if method in SUNDIALS_METHODS:
         return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=rtol, atol=atol,
                             compile_c=compile_c)

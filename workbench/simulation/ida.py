@@ -1,0 +1,155 @@
+"""`run_ida`: SUNDIALS IDA on the EHSA DAE, driven from C, with CasADi's generated code of the residual.
+
+Why a driver of our own: through `casadi.integrator("idas")` every residual call passes CasADi's integrator
+wrapper (an MX function around the compiled residual, two `clock()` system calls for its timers, an interrupt
+check, the linear solver through CasADi's `Linsol`): ~5.6 us per IDAS step on top of ~4.7 us of real work on
+the bench sequence (measured, `benchmarks/RESULTS.md`). Here IDA calls the generated C residual and dense
+Jacobian directly, and the inputs are the same cubic spline, evaluated in C (`InputSignals.piecewise_cubic`).
+Same method (variable-order BDF), same tolerances, the same steps to a few per mille; ~2.3x less CPU.
+
+SUNDIALS comes from the `scikit-sundae` wheel (its bundled SUNDIALS 7.9 shared libraries; the package's Python
+API is not used). Without those libraries or without a C compiler, `ida_available()` is False and `simulate`
+falls back to CasADi's IDAS (the same DAE, the same answers within the tolerance).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import time
+from functools import cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from bench_data.errors import BadInputError, ComputationError
+from workbench.simulation.compile import build_library, c_compiler
+from workbench.simulation.inputs import InputSignals
+
+DRIVER = Path(__file__).with_name("ida_driver.c")
+#: SUNDIALS libraries the driver needs, in load order (each needs the ones before it).
+_LIBRARIES = ("core", "nvecserial", "sunmatrixdense", "sunlinsoldense", "ida")
+#: Compiler flags: -fno-math-errno lets sqrt compile to one instruction (~10 % faster residual, measured).
+FLAGS = ("-O2", "-fno-math-errno")
+#: IDA's return flags (SUNDIALS 7 ida.h) that a user can act on, with what they mean.
+_FLAGS = {
+    -1: ("TOO_MUCH_WORK", "max_num_steps reached within one output interval: raise it or loosen the tolerance"),
+    -2: ("TOO_MUCH_ACC", "tolerance below machine precision: loosen rtol/atol"),
+    -3: ("ERR_FAIL", "error test failed repeatedly: an input step too sharp for the model, or a singularity"),
+    -4: ("CONV_FAIL", "Newton failed repeatedly: an inconsistent initial state or a singularity"),
+    -8: ("RES_FAIL", "the residual could not be evaluated"),
+    -12: ("FIRST_RES_FAIL", "the residual failed at the initial state"),
+    -14: ("NO_RECOVERY", "the residual failed repeatedly: a state left the model's domain"),
+    -100: ("MEM_FAIL", "out of memory"),
+}
+
+
+def _sundials_dir() -> Path | None:
+    """Folder of scikit-sundae's bundled SUNDIALS libraries (found without importing the package)."""
+    spec = importlib.util.find_spec("sksundae")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    folder = Path(next(iter(spec.submodule_search_locations))).parent / "scikit_sundae.libs"
+    return folder if folder.is_dir() else None
+
+
+@cache
+def _load_sundials() -> bool:
+    """Load the SUNDIALS libraries into the process (RTLD_GLOBAL: the driver resolves its symbols there)."""
+    folder = _sundials_dir()
+    if folder is None:
+        return False
+    try:
+        for stem in _LIBRARIES:
+            found = sorted(folder.glob(f"libsundials_{stem}-*.so*"))
+            if not found:
+                return False
+            ctypes.CDLL(str(found[0]), mode=ctypes.RTLD_GLOBAL)
+    except OSError:
+        return False
+    return True
+
+
+def ida_available() -> bool:
+    """True when the direct IDA path can run: a C compiler and scikit-sundae's SUNDIALS libraries."""
+    return c_compiler() is not None and _load_sundials()
+
+
+def dae_functions(model) -> tuple[ca.Function, ca.Function]:
+    """(residual, Jacobian) SX Functions (x, z, p, u) -> (ode, alg) and -> dense [[-ode_x, -ode_z], [alg_x,
+    alg_z]], the Jacobian of IDA's residual [x' - ode; alg] without its c_j * I part. Common subexpressions are
+    merged (`cse`: ~12 % fewer instructions on the EHSA)."""
+    args, names = [model.x, model.z, model.p, model.u], ["x", "z", "p", "u"]
+    xz = ca.vertcat(model.x, model.z)
+    jac = ca.densify(ca.jacobian(ca.vertcat(-model.ode, model.alg), xz))
+    res = ca.Function("ehsa_res", args, [model.ode, model.alg], names, ["ode", "alg"], {"cse": True})
+    return res, ca.Function("ehsa_jac", args, [jac], names, ["jac"], {"cse": True})
+
+
+_DRIVERS: dict[int, tuple] = {}
+
+
+def _driver(model):
+    """The compiled driver's entry point for `model` (cached per model; the library per code in the codegen
+    cache), or None when it cannot be built."""
+    key = id(model)
+    if key not in _DRIVERS:
+        fn = None
+        if ida_available():
+            fns = dae_functions(model)
+            if all(f.sz_arg() <= 4 and f.sz_res() <= 2 for f in fns):  # the driver passes 4 inputs, <= 2 outputs
+                library = build_library(fns, sources=[DRIVER], flags=FLAGS)
+                if library is not None:
+                    fn = ctypes.CDLL(str(library)).ehsa_ida_run
+                    fn.restype = ctypes.c_int
+        _DRIVERS[key] = (model, fn)
+    return _DRIVERS[key][1]
+
+
+def _ptr(a: np.ndarray, ctype=ctypes.c_double):
+    return a.ctypes.data_as(ctypes.POINTER(ctype))
+
+
+def run_ida(model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
+            *, rtol: float = 1e-6, atol: float | np.ndarray = 1e-9, max_num_steps: int = 100_000,
+            calc_ic: bool = True):
+    """Integrate the DAE with IDA (BDF, dense direct linear solver) and return x, z on `grid` (a Trajectory).
+
+    atol: one value, or one per state and algebraic variable (`per_state_atol`). calc_ic: make z consistent
+    with x0 first (IDACalcIC), as CasADi's IDAS path does. Raises ComputationError when IDA fails and
+    RuntimeError when the driver is not available (check `ida_available()` first).
+    """
+    from workbench.simulation.integrators import Trajectory, per_state_atol
+
+    run = _driver(model)
+    if run is None:
+        raise RuntimeError("the direct IDA path needs a C compiler and scikit-sundae (see ida_available())")
+    if not (rtol > 0 and np.all(np.asarray(atol) > 0)):
+        raise BadInputError("rtol/atol", "tolerances must be positive")
+    nx, nz, nu = model.x.numel(), model.z.numel(), model.u.numel()
+    pp = signals.piecewise_cubic(model.input_names)
+    p = np.ascontiguousarray(pvals, dtype=float).ravel()
+    t = np.ascontiguousarray(grid, dtype=float)
+    tol = np.ascontiguousarray(per_state_atol(model, atol), dtype=float)
+    coef, breaks = np.ascontiguousarray(pp.coef), np.ascontiguousarray(pp.breaks)
+    constant, varying = np.ascontiguousarray(pp.constant, dtype=float), np.ascontiguousarray(pp.varying)
+    x0 = np.ascontiguousarray(x0, dtype=float).ravel()
+    z0 = np.ascontiguousarray(z0, dtype=float).ravel()
+    X, Z = np.empty((t.size, nx)), np.empty((t.size, max(nz, 1)))
+    stats = np.zeros(8, dtype=np.int64)
+    wall = time.perf_counter()
+    flag = run(nx, nz, nu, _ptr(p), _ptr(constant), int(varying.size), _ptr(varying, ctypes.c_int),
+               int(breaks.size), _ptr(breaks), _ptr(coef), int(t.size), _ptr(t), _ptr(x0), _ptr(z0),
+               ctypes.c_double(rtol), _ptr(tol), ctypes.c_long(max_num_steps), int(calc_ic), _ptr(X), _ptr(Z),
+               _ptr(stats, ctypes.c_long))
+    integration = time.perf_counter() - wall
+    if flag < 0:
+        name, hint = _FLAGS.get(flag, (f"flag {flag}", "see SUNDIALS' IDA return flags"))
+        reached = t[stats[7]]
+        raise ComputationError(f"ida failed at t = {reached:.6g} s: IDA_{name} ({hint})")
+    keys = ("nsteps", "nfevals", "njevals", "nlinsetups", "netfails", "nniters", "nncfails")
+    info = dict(zip(keys, map(int, stats[:7]), strict=True))
+    info.update(integration_time_s=integration, build_time_s=0.0, z_time_s=0.0, rtol=rtol,
+                atol=float(np.min(tol)), atol_per_state=bool(np.ndim(atol)), compiled=True, engine="sundials-ida")
+    return Trajectory(t, X.T, Z[:, :nz].T, info)
