@@ -330,6 +330,17 @@ def run() -> str:
                      + "; ".join(f"{r.method}: {_split(r)}" for r in (casadi_best, scipy_c)) + ".")
     if not casadi_best or not (scipy_vm or scipy_c):
         lines.append("No CasADi or no scipy path met the accuracy target; see the table.")
+    direct, wrapped = (next((r for r in rows if r.method == m), None) for m in ("ida", "idas"))
+    if direct and wrapped and direct.stats.get("nsteps") and wrapped.stats.get("nsteps"):
+        d, w = direct.stats, wrapped.stats
+        per_step = [1e6 * r.stats["integration_time_s"] / r.stats["nsteps"] for r in (direct, wrapped)]
+        lines.append(
+            f"- The direct IDA path against CasADi's IDAS, the same method at the same tolerance: {d['nsteps']} "
+            f"vs {w['nsteps']} steps, {d['nfevals']} vs {w['nfevals']} residual evaluations, {d['njevals']} vs "
+            f"{w['n_call_jacF']} Jacobians; integration {per_step[0]:.1f} vs {per_step[1]:.1f} us per step "
+            "(wall). The difference is CasADi's integrator wrapper around each residual call (an MX function, two "
+            "`clock()` system calls, an interrupt check) and its linear-solver interface; the direct path calls "
+            "the same generated residual (with common subexpressions merged) and a dense LU from C.")
     prof = info.get("idas") or {}
     if prof.get("steps"):
         lines.append(

@@ -24,7 +24,7 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "RESULTS.md"
 PACKAGES = (
     "numpy", "scipy", "casadi", "cvxpy", "osqp", "clarabel", "scikit-learn", "pyarrow", "pandas", "h5py", "npTDMS",
-    "asammdf", "pint", "typer", "rich", "dask", "typst",
+    "asammdf", "pint", "typer", "rich", "dask", "typst", "scikit-sundae",
 )
 _SECTION = re.compile(r"<!-- begin (?P<name>\S+) -->\n(?P<body>.*?)<!-- end (?P=name) -->\n", re.S)
 

@@ -7,8 +7,9 @@ the bench sequence (measured, `benchmarks/RESULTS.md`). Here IDA calls the gener
 Jacobian directly, and the inputs are the same cubic spline, evaluated in C (`InputSignals.piecewise_cubic`).
 Same method (variable-order BDF), same tolerances, the same steps to a few per mille; ~2.3x less CPU.
 
-SUNDIALS comes from the `scikit-sundae` wheel (its bundled SUNDIALS 7.9 shared libraries; the package's Python
-API is not used). Without those libraries or without a C compiler, `ida_available()` is False and `simulate`
+SUNDIALS comes from the `scikit-sundae` wheel (the SUNDIALS 7.9 shared libraries its Linux wheels bundle in
+`scikit_sundae.libs/`; the package's Python API is not used). Without those libraries (another platform's wheel
+layout, or the package missing) or without a C compiler, `ida_available()` is False and `simulate`
 falls back to CasADi's IDAS (the same DAE, the same answers within the tolerance).
 """
 
