@@ -41,13 +41,15 @@ TOLERANCES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 1e-7, 1e-8)
 #: over the reference on the calibration window, at least 0.1 of the largest range (the states at rest), which is
 #: how the error is measured (max |x - x_ref| / range). CasADi's CVODES interface has no per-state atol.
 ATOL_RULES = ("scalar", "per state")
-PER_STATE = ("ida", "idas", "scipy-bdf", "scipy-lsoda")
+PER_STATE = ("ida", "idas", "scipy-bdf", "scipy-lsoda", "scipy-odeint")
 #: The CasADi-model paths (the model's CasADi code integrated by SUNDIALS or the fixed step); the rest is scipy.
 CASADI_PATHS = ("ida", "idas", "cvodes", "fixed")
 RANGE_FLOOR = 0.1
 #: (method, compiled?): scipy both on the model's own ODE form in CasADi's VM and on the compiled one CVODES uses.
 VARIABLE_STEP = (("ida", True), ("idas", True), ("cvodes", True), ("scipy-bdf", False), ("scipy-lsoda", False),
-                 ("scipy-bdf", True), ("scipy-lsoda", True))
+                 ("scipy-bdf", True), ("scipy-lsoda", True), ("scipy-odeint", True))
+#: The scipy paths the issue's speed target names (solve_ivp LSODA and BDF); odeint is measured alongside.
+ISSUE_SCIPY = ("scipy-bdf", "scipy-lsoda")
 #: Fixed-step variants: (label, scheme, step s, Newton iterations).
 FIXED = (
     ("SDIRK2", "sdirk2", 2.5e-4, 2), ("SDIRK2", "sdirk2", 2.5e-4, 1), ("SDIRK2", "sdirk2", 5e-4, 2),
@@ -295,9 +297,9 @@ def run() -> str:
                      f"{' | '.join(e)} | {r.note}{flag} |")
     casadi_best = _best(rows, CASADI_PATHS)
     wrapper_best = _best(rows, ("idas", "cvodes"))  # through casadi.integrator
-    scipies = ("scipy-bdf", "scipy-lsoda")
-    scipy_vm = _best([r for r in rows if "compiled" not in r.method], scipies)
-    scipy_c = _best([r for r in rows if "compiled" in r.method], scipies)
+    scipy_vm = _best([r for r in rows if "compiled" not in r.method], ISSUE_SCIPY)
+    scipy_c = _best([r for r in rows if "compiled" in r.method], ISSUE_SCIPY)
+    odeint = _best(rows, ("scipy-odeint",))
     lines.append("")
     if casadi_best:
         lines.append(f"- Best CasADi-model path at matched accuracy: **{casadi_best.method} "
@@ -325,6 +327,11 @@ def run() -> str:
         lines.append(f"- **Issue 3 speed target: {verdict}.** Best CasADi-model path / best scipy path at matched "
                      f"accuracy = {ratio:.1f}x (needs >= 4x), best CasADi path {casadi_best.rtf:.1f}x real time "
                      "(needs >= 20x).")
+    if casadi_best and odeint:
+        lines.append(f"- Outside the issue's comparison (which names `solve_ivp` LSODA and BDF): LSODA through "
+                     f"`scipy.integrate.odeint` on the compiled ODE form, {odeint.setting}, {odeint.rtf:.1f}x "
+                     f"real time (less Python per call than `solve_ivp`); {casadi_best.method} is "
+                     f"{casadi_best.rtf / odeint.rtf:.1f}x faster than that.")
     if casadi_best and scipy_c:
         lines.append("- Where the wall time of the two compared calls goes (s; the same parts for both): "
                      + "; ".join(f"{r.method}: {_split(r)}" for r in (casadi_best, scipy_c)) + ".")

@@ -41,8 +41,8 @@ def sine_runs(setup):
     return scen, grid, radau
 
 
-@pytest.mark.parametrize("method", ["cvodes", "idas", "ida"])
-def test_sundials_agrees_with_scipy_radau_to_1e_4_on_positions_and_pressures(setup, sine_runs, method):
+@pytest.mark.parametrize("method", ["cvodes", "idas", "ida", "scipy-odeint"])
+def test_each_integrator_agrees_with_scipy_radau_to_1e_4_on_positions_and_pressures(setup, sine_runs, method):
     model, params = setup
     scen, grid, radau = sine_runs
     res = simulate(model, params, scen, method=method, rtol=1e-8, grid=grid)
@@ -147,6 +147,32 @@ def test_direct_ida_agrees_with_casadi_idas_with_several_inputs_moving(setup):
         assert np.max(np.abs(direct[name] - casadi[name])) <= 1e-6 * span, name
 
 
+def test_direct_ida_runs_in_threads_at_once_give_the_sequential_results(setup):
+    """ctypes releases the GIL during the C call: two threads in the driver at the same time must not share any
+    state there, so each gets exactly its sequential result. (Only the driver: the initial-state solve and the
+    outputs are CasADi calls that are not safe to run in threads at once, measured.)"""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from workbench.simulation.ida import run_ida
+
+    model, params = setup
+    cases = []
+    for name in ("step", "sine"):
+        sig = builtin_scenario(name, 0.1, half_stroke=half_stroke(params)).inputs()
+        grid = np.linspace(0.0, 0.1, 101)
+        cases.append((sig, grid, *model.initial_state(params, sig.sample(grid[:1], model.input_names)[:, 0])))
+
+    def run(case):
+        return run_ida(model, params.values, *case, rtol=1e-7)
+
+    alone = [run(c) for c in cases]
+    with ThreadPoolExecutor(2) as pool:
+        together = list(pool.map(run, cases * 3))
+    for a, b in zip(alone * 3, together, strict=True):
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.z, b.z)
+
+
 def test_the_piecewise_cubic_is_the_input_spline():
     """The polynomial form the C driver evaluates reproduces `InputSignals.sample` (the scipy B-spline) between
     and at the knots, holds the end values outside them, and keeps constant inputs constant."""
@@ -163,6 +189,13 @@ def test_the_piecewise_cubic_is_the_input_spline():
     poly = sum(pp.coef[j, i, :] * s[:, None] ** (3 - j) for j in range(4))
     expected = sig.sample(tq, names)
     np.testing.assert_allclose(poly.T, expected[[0, 2]], rtol=1e-12, atol=1e-9)
+
+
+def test_odeint_failure_is_a_computation_error_with_its_message(setup):
+    model, params = setup
+    with pytest.raises(ComputationError) as err:
+        simulate(model, params, builtin_scenario("step", 0.01), method="scipy-odeint", rtol=1e-30, atol=1e-30)
+    assert str(err.value) == "odeint failed: Illegal input detected (internal error)."
 
 
 def test_unknown_method_is_bad_input(setup):

@@ -30,7 +30,8 @@ def simulate_command(
     method: Annotated[str, typer.Option("--method", help="ida (default: SUNDIALS IDA on the DAE driven from C, "
                                         "~2x faster than idas; idas without a C compiler), idas (the DAE "
                                         "through casadi.integrator), cvodes (ODE form), fixed (SDIRK2 at "
-                                        "--step), scipy-radau, scipy-bdf, scipy-lsoda (cross-checks).")] = "ida",
+                                        "--step), scipy-radau, scipy-bdf, scipy-lsoda, scipy-odeint "
+                                        "(cross-checks).")] = "ida",
     rate: Annotated[float, typer.Option("--rate", help="Output sample rate, Hz.")] = 1000.0,
     rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance (variable-step methods).")] = 1e-6,
     step: Annotated[str, typer.Option("--step", help="Step of the fixed-step method.")] = "0.25 ms",

@@ -27,6 +27,7 @@ import numpy as np
 from bench_data.errors import BadInputError, ComputationError
 from workbench.simulation.compile import build_library, c_compiler
 from workbench.simulation.inputs import InputSignals
+from workbench.simulation.integrators import Trajectory, per_state_atol
 
 DRIVER = Path(__file__).with_name("ida_driver.c")
 #: SUNDIALS libraries the driver needs, in load order (each needs the ones before it).
@@ -43,6 +44,7 @@ _FLAGS = {
     -12: ("FIRST_RES_FAIL", "the residual failed at the initial state"),
     -14: ("NO_RECOVERY", "the residual failed repeatedly: a state left the model's domain"),
     -100: ("MEM_FAIL", "out of memory"),
+    -101: ("CONTEXT_FAIL", "SUNDIALS could not create its context"),
 }
 
 
@@ -114,16 +116,16 @@ def _ptr(a: np.ndarray, ctype=ctypes.c_double):
 
 def run_ida(model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
             *, rtol: float = 1e-6, atol: float | np.ndarray = 1e-9, max_num_steps: int = 100_000,
-            calc_ic: bool = True):
+            calc_ic: bool = True) -> Trajectory:
     """Integrate the DAE with IDA (BDF, dense direct linear solver) and return x, z on `grid` (a Trajectory).
 
     atol: one value, or one per state and algebraic variable (`per_state_atol`). calc_ic: make z consistent
     with x0 first (IDACalcIC), as CasADi's IDAS path does. Raises ComputationError when IDA fails and
     RuntimeError when the driver is not available (check `ida_available()` first).
     """
-    from workbench.simulation.integrators import Trajectory, per_state_atol
-
-    run = _driver(model)
+    wall = time.perf_counter()
+    run = _driver(model)  # code generation and compilation the first time for a model (~s), then cached
+    build = time.perf_counter() - wall
     if run is None:
         raise RuntimeError("the direct IDA path needs a C compiler and scikit-sundae (see ida_available())")
     if not (rtol > 0 and np.all(np.asarray(atol) > 0)):
@@ -151,6 +153,6 @@ def run_ida(model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x
         raise ComputationError(f"ida failed at t = {reached:.6g} s: IDA_{name} ({hint})")
     keys = ("nsteps", "nfevals", "njevals", "nlinsetups", "netfails", "nniters", "nncfails")
     info = dict(zip(keys, map(int, stats[:7]), strict=True))
-    info.update(integration_time_s=integration, build_time_s=0.0, z_time_s=0.0, rtol=rtol,
+    info.update(integration_time_s=integration, build_time_s=build, z_time_s=0.0, rtol=rtol,
                 atol=float(np.min(tol)), atol_per_state=bool(np.ndim(atol)), compiled=True, engine="sundials-ida")
     return Trajectory(t, X.T, Z[:, :nz].T, info)

@@ -133,7 +133,8 @@ static casadi_int larger(casadi_int a, casadi_int b) { return a > b ? a : b; }
 /* Integrate from t_out[0] (x0, z0) and write x and z at every t_out into X (n_out x nx) and Z (n_out x nz),
  * row-major. stats: steps, residual evaluations, Jacobians, linear-solver setups, error-test failures, Newton
  * iterations, Newton convergence failures, and the index of the last output written. Returns 0, IDA's negative
- * flag, or -100 (out of memory). Reentrant: all state is allocated per call (ctypes releases the GIL). */
+ * flag, -100 (out of memory) or -101 (no SUNDIALS context). Reentrant: all state is allocated per call
+ * (ctypes releases the GIL, so threads may run it at the same time). */
 int ehsa_ida_run(int nx, int nz, int nu, const double *p, const double *u_const, int n_vary, const int *vary,
                  int n_break, const double *breaks, const double *coef, int n_out, const double *t_out,
                  const double *x0, const double *z0, double rtol, const double *atol, long max_steps,
@@ -152,7 +153,10 @@ int ehsa_ida_run(int nx, int nz, int nu, const double *p, const double *u_const,
   }
 
   SUNContext ctx = NULL;
-  SUNContext_Create(0, &ctx);
+  if (SUNContext_Create(0, &ctx) || !ctx) {
+    free(m.u); free(m.w); free(m.iw);
+    return -101;
+  }
   SUNContext_ClearErrHandlers(ctx); /* no printing: the flag goes back to Python, which words the error */
   N_Vector yy = N_VNew_Serial(n, ctx), yp = N_VNew_Serial(n, ctx), av = N_VNew_Serial(n, ctx),
            id = N_VNew_Serial(n, ctx);

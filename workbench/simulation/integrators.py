@@ -14,8 +14,8 @@ The fastest path, SUNDIALS IDA driven from C on the generated residual (`simulat
 - `run_fixed_step`: an L-stable SDIRK2 (or trapezoid / implicit Euler) step of the DAE with a fixed number of
   simplified-Newton iterations, written in SX, compiled to C when a compiler is present (`compile.py`), chained
   over the grid with `mapaccum`.
-- `run_scipy`: `scipy.integrate.solve_ivp` on the ODE form, right-hand side and Jacobian evaluated through
-  CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
+- `run_scipy`: `scipy.integrate.solve_ivp` (or `odeint`) on the ODE form, right-hand side and Jacobian
+  evaluated through CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
 
 Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`, CPU time of the whole
 call: integration, z on the grid, outputs): IDAS (compiled, rtol 1e-5) ~65-85x real time at 6e-5 of the pressure
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import re
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,7 +51,7 @@ SUNDIALS_METHODS = ("cvodes", "idas")
 #: Compiled Functions per (model id, ...): code generation costs seconds, so it is done once per process.
 _COMPILED: dict[tuple, tuple] = {}
 FIXED_SCHEMES = ("sdirk2", "trapezoid", "euler")
-SCIPY_METHODS = ("Radau", "BDF", "LSODA")
+SCIPY_METHODS = ("Radau", "BDF", "LSODA", "odeint")
 
 
 @dataclass(frozen=True)
@@ -488,24 +489,40 @@ def run_scipy(
     model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x0: np.ndarray, z0: np.ndarray,
     *, method: str = "Radau", rtol: float = 1e-6, atol: float | np.ndarray = 1e-9, compile_c: bool = False,
 ) -> Trajectory:
-    """`scipy.integrate.solve_ivp` with the model's right-hand side and Jacobian through CasADi."""
-    from scipy.integrate import solve_ivp
-
+    """`scipy.integrate.solve_ivp` (method Radau, BDF or LSODA) or `odeint` (LSODA through scipy's older
+    interface, less Python per call) with the model's right-hand side and Jacobian through CasADi."""
     if method not in SCIPY_METHODS:
         raise BadInputError("--method", f"unknown scipy method {method!r}")
     rhs = ScipyRHS(model, pvals, signals, compile_c)
     if np.ndim(atol):  # per state: the states' values (solve_ivp has no algebraic variables)
         atol = per_state_atol(model, atol)[: model.x.numel()]
     wall = time.perf_counter()
-    sol = solve_ivp(rhs.fun, (grid[0], grid[-1]), x0, method=method, t_eval=grid, rtol=rtol, atol=atol,
-                    jac=rhs.jac, max_step=np.inf)
+    y, extra = _scipy_integrate(rhs, grid, x0, method, rtol, atol)
     run = time.perf_counter() - wall
-    if not sol.success:
-        raise ComputationError(f"solve_ivp {method} failed: {sol.message}")
     solved = time.perf_counter()
-    z = solve_z_on_grid(model, sol.y, signals.sample(grid, model.input_names), pvals, z0, compile_c)
-    stats = {"nfev": rhs.nfev, "njev": rhs.njev, "nlu": int(sol.nlu), "integration_time_s": run,
+    z = solve_z_on_grid(model, y, signals.sample(grid, model.input_names), pvals, z0, compile_c)
+    stats = {"nfev": rhs.nfev, "njev": rhs.njev, **extra, "integration_time_s": run,
              "z_time_s": time.perf_counter() - solved,
              "rtol": rtol, "atol": float(np.min(atol)), "atol_per_state": bool(np.ndim(atol)),
              "compiled": bool(compile_c and c_compiler() is not None)}
-    return Trajectory(grid, sol.y, z, stats)
+    return Trajectory(grid, y, z, stats)
+
+
+def _scipy_integrate(rhs: ScipyRHS, grid: np.ndarray, x0: np.ndarray, method: str, rtol: float, atol
+                     ) -> tuple[np.ndarray, dict]:
+    """(states (nx, len(grid)), solver statistics) from solve_ivp or odeint; ComputationError on failure."""
+    from scipy.integrate import ODEintWarning, odeint, solve_ivp
+
+    if method == "odeint":
+        with warnings.catch_warnings():  # its failure warning says what the ComputationError below says
+            warnings.simplefilter("ignore", ODEintWarning)
+            y, info = odeint(rhs.fun, x0, grid, Dfun=rhs.jac, rtol=rtol, atol=atol, tfirst=True,
+                             mxstep=100_000, full_output=True)
+        if info["message"] != "Integration successful.":
+            raise ComputationError(f"odeint failed: {info['message']}")
+        return y.T, {"nsteps": int(info["nst"][-1]), "nlu": int(info["nje"][-1])}
+    sol = solve_ivp(rhs.fun, (grid[0], grid[-1]), x0, method=method, t_eval=grid, rtol=rtol, atol=atol,
+                    jac=rhs.jac, max_step=np.inf)
+    if not sol.success:
+        raise ComputationError(f"solve_ivp {method} failed: {sol.message}")
+    return sol.y, {"nlu": int(sol.nlu)}

@@ -161,9 +161,9 @@ def simulate(
     fastest: ~150x real time on the bench sequence at rtol 1e-5; CasADi's "idas" when no C compiler or no
     scikit-sundae, `stats["engine"]` says which ran), "idas" (the DAE through `casadi.integrator`, ~70x real
     time), "cvodes" (ODE form, z eliminated by a rootfinder),
-    "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or
-    "scipy-radau"/"scipy-bdf"/"scipy-lsoda". `rtol`/`atol` (default `default_atol`) apply to the variable-step
-    methods; `atol` may be one value per state (and per algebraic variable; idas and scipy only). `grid` (s)
+    "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or "scipy-radau"/"scipy-bdf"/"scipy-lsoda"/
+    "scipy-odeint". `rtol`/`atol` (default `default_atol`) apply to the variable-step methods; `atol` may be
+    one value per state (and per algebraic variable; ida, idas and scipy only). `grid` (s)
     overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
