@@ -10,7 +10,7 @@ from workbench.cli import main
 
 def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_path, capsys):
     out = tmp_path / "sim"
-    rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rate", "500",  # default method: IDAS
+    rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rate", "500",  # default method: ida
                "--param", "stroke_half=40 mm",
                "--fault", "magnet=0.1", "--out", str(out), "--json"])
     assert rc == 0
@@ -23,7 +23,8 @@ def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_pat
     for channel in ("time", "position_command", "rod_position", "spool_position", "p1", "p2", "leak_flow"):
         assert channel in table.column_names
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["kind"] == "simulate" and summary["method"]["integrator"] == summary["integrator"] == "idas"
+    assert summary["kind"] == "simulate" and summary["method"]["integrator"] == summary["integrator"] == "ida"
+    assert summary["solver_stats"]["engine"] == "sundials-ida"  # the direct driver ran, not the fallback
     assert summary["duration_s"] == pytest.approx(0.05)
     assert summary["max_p1_bar"] == pytest.approx(printed["max_p1_bar"])
     assert summary["units"]["p1"] == "Pa"
