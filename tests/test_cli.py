@@ -19,7 +19,8 @@ def test_help_lists_the_program_and_exits_zero():
 def test_version_prints_the_numerical_dependencies(capsys):
     assert main(["--version"]) == 0
     printed = capsys.readouterr().out
-    for name in ("workbench", "casadi", "numpy", "scipy", "cvxpy", "osqp", "scikit-learn", "control"):
+    for name in ("workbench", "casadi", "scikit-sundae", "numpy", "scipy", "cvxpy", "osqp", "scikit-learn",
+                 "control"):
         assert name in printed
 
 

@@ -30,7 +30,7 @@ from bench_data.checksums import sha256_file
 #: Distributions whose versions go into every manifest (and `workbench --version`).
 TRACKED_DISTRIBUTIONS = (
     "ehsa-workbench", "casadi", "numpy", "scipy", "cvxpy", "osqp", "clarabel", "scikit-learn",
-    "control", "matplotlib", "pyarrow", "pandas", "typst", "dask", "pint", "pydantic", "typer",
+    "control", "matplotlib", "pyarrow", "pandas", "typst", "dask", "pint", "pydantic", "typer", "scikit-sundae",
 )
 
 MANIFEST = "manifest.json"

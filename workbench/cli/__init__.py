@@ -37,7 +37,7 @@ def _version_callback(value: bool) -> None:
 
         typer.echo(f"workbench {__version__}")
         for name, version in dependency_versions(
-            ["casadi", "numpy", "scipy", "cvxpy", "osqp", "scikit-learn", "control"]
+            ["casadi", "scikit-sundae", "numpy", "scipy", "cvxpy", "osqp", "scikit-learn", "control"]
         ).items():
             typer.echo(f"  {name} {version}")
         raise typer.Exit(0)
