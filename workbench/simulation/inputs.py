@@ -126,7 +126,8 @@ class PiecewiseCubic:
 
 class _Spline:
     """The inputs' cubic B-splines: coefficients by scipy (a banded solve, 20x faster than casadi.interpolant's
-    on 10^5 knots), evaluated by a CasADi `bspline` node inside the integrators and by scipy for sampling."""
+    on 10^5 knots), evaluated by a CasADi `bspline` node inside CasADi's integrators, as a piecewise cubic in
+    the C driver of IDA (`ida.py`) and by scipy for sampling."""
 
     def __init__(self, time: np.ndarray, values: np.ndarray):
         self.span = (float(time[0]), float(time[-1]))
