@@ -29,24 +29,24 @@ import numpy as np
 from bench_data.errors import BadInputError, ComputationError
 from workbench.simulation.compile import build_library, c_compiler
 from workbench.simulation.inputs import InputSignals
-from workbench.simulation.integrators import Trajectory, per_state_atol
+from workbench.simulation.integrators import SUNDIALS_HINTS, Trajectory, per_state_atol
 
 DRIVER = Path(__file__).with_name("ida_driver.c")
 #: SUNDIALS libraries the driver needs, in load order (each needs the ones before it).
 _LIBRARIES = ("core", "nvecserial", "sunmatrixdense", "sunlinsoldense", "ida")
 #: Compiler flags: -fno-math-errno lets sqrt compile to one instruction (~10 % faster residual, measured).
-FLAGS = ("-O2", "-fno-math-errno")
-#: IDA's return flags (SUNDIALS 7 ida.h) that a user can act on, with what they mean.
-_FLAGS = {
-    -1: ("TOO_MUCH_WORK", "max_num_steps reached within one output interval: raise it or loosen the tolerance"),
-    -2: ("TOO_MUCH_ACC", "tolerance below machine precision: loosen rtol/atol"),
-    -3: ("ERR_FAIL", "error test failed repeatedly: an input step too sharp for the model, or a singularity"),
-    -4: ("CONV_FAIL", "Newton failed repeatedly: an inconsistent initial state or a singularity"),
-    -8: ("RES_FAIL", "the residual could not be evaluated"),
-    -12: ("FIRST_RES_FAIL", "the residual failed at the initial state"),
-    -14: ("NO_RECOVERY", "the residual failed repeatedly: a state left the model's domain"),
-    -100: ("MEM_FAIL", "out of memory"),
-    -101: ("CONTEXT_FAIL", "SUNDIALS could not create its context"),
+COMPILER_FLAGS = ("-O2", "-fno-math-errno")
+#: Names of IDA's return flags (SUNDIALS 7 ida.h) a user can act on, and the driver's own (-100, -101).
+_IDA_FLAGS = {-1: "TOO_MUCH_WORK", -2: "TOO_MUCH_ACC", -3: "ERR_FAIL", -4: "CONV_FAIL", -8: "RES_FAIL",
+              -12: "FIRST_RES_FAIL", -14: "NO_RECOVERY", -100: "MEM_FAIL", -101: "CONTEXT_FAIL"}
+#: What they mean: the SUNDIALS table shared with CasADi's integrators, and the ones only this driver reports.
+_HINTS = {
+    **SUNDIALS_HINTS,
+    "RES_FAIL": "the residual could not be evaluated",
+    "FIRST_RES_FAIL": "the residual failed at the initial state",
+    "NO_RECOVERY": "the residual failed repeatedly: a state left the model's domain",
+    "MEM_FAIL": "out of memory",
+    "CONTEXT_FAIL": "SUNDIALS could not create its context",
 }
 
 
@@ -104,7 +104,7 @@ def _driver(model):
         if ida_available():
             fns = dae_functions(model)
             if all(f.sz_arg() <= 4 and f.sz_res() <= 2 for f in fns):  # the driver passes 4 inputs, <= 2 outputs
-                library = build_library(fns, sources=[DRIVER], flags=FLAGS)
+                library = build_library(fns, sources=[DRIVER], flags=COMPILER_FLAGS)
                 if library is not None:
                     fn = ctypes.CDLL(str(library)).ehsa_ida_run
                     fn.restype = ctypes.c_int
@@ -150,7 +150,8 @@ def run_ida(model, pvals: np.ndarray, signals: InputSignals, grid: np.ndarray, x
                _ptr(stats, ctypes.c_long))
     integration = time.perf_counter() - wall
     if flag < 0:
-        name, hint = _FLAGS.get(flag, (f"flag {flag}", "see SUNDIALS' IDA return flags"))
+        name = _IDA_FLAGS.get(flag, f"flag {flag}")
+        hint = _HINTS.get(name, "see SUNDIALS' IDA return flags")
         reached = t[stats[7]]
         raise ComputationError(f"ida failed at t = {reached:.6g} s: IDA_{name} ({hint})")
     keys = ("nsteps", "nfevals", "njevals", "nlinsetups", "netfails", "nniters", "nncfails")

@@ -116,11 +116,13 @@ def _error_line(err: Exception) -> str:
 
 
 #: What a SUNDIALS return flag means for the user (appended to the error line).
-_SUNDIALS_HINTS = {
-    "TOO_MUCH_WORK": " (max_num_steps reached within one output interval: raise it or loosen the tolerance)",
-    "TOO_MUCH_ACC": " (tolerance below machine precision: loosen rtol/atol)",
-    "ERR_FAILURE": " (error test failed repeatedly: an input step too sharp for the model, or a singularity)",
-    "CONV_FAILURE": " (Newton failed repeatedly: an inconsistent initial state or a singularity)",
+#: Keyed by the flag name without its CV_/IDA_ prefix (ERR_FAIL also matches CVODES's ERR_FAILURE); the direct
+#: IDA driver (`ida.py`) words its flags with the same table.
+SUNDIALS_HINTS = {
+    "TOO_MUCH_WORK": "max_num_steps reached within one output interval: raise it or loosen the tolerance",
+    "TOO_MUCH_ACC": "tolerance below machine precision: loosen rtol/atol",
+    "ERR_FAIL": "error test failed repeatedly: an input step too sharp for the model, or a singularity",
+    "CONV_FAIL": "Newton failed repeatedly: an inconsistent initial state or a singularity",
 }
 
 
@@ -236,7 +238,7 @@ def run_sundials(
         evaluate(integ, x0=x0, p=pvals, z0=z0 if has_z else 0.0, out=[x[:, 1:], z[:, 1:]])
     except RuntimeError as err:
         line = _error_line(err)
-        hint = next((h for flag, h in _SUNDIALS_HINTS.items() if flag in line), "")
+        hint = next((f" ({h})" for flag, h in SUNDIALS_HINTS.items() if flag in line), "")
         raise ComputationError(f"{method} failed: {line}{hint}") from None
     solved = time.perf_counter()
     if not has_z:

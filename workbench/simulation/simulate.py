@@ -30,7 +30,7 @@ from workbench.simulation.integrators import (
 from workbench.simulation.scenarios import Scenario
 
 #: Integration methods `simulate` accepts: SUNDIALS IDA driven from C, CasADi SUNDIALS, the fixed-step
-#: implicit scheme, and scipy's stiff solvers (scipy-radau, scipy-bdf, scipy-lsoda) for cross-checks.
+#: implicit scheme, and scipy's solvers (scipy-radau, scipy-bdf, scipy-lsoda, scipy-odeint) for cross-checks.
 METHODS = ("ida", *SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_METHODS))
 
 
