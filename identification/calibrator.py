@@ -1,35 +1,74 @@
-"""`Calibrator`: the scikit-learn-shaped front of the identification.
+"""`Calibrator`: the identification as a scikit-learn estimator.
 
->>> cal = Calibrator(params=["bulk_modulus", "leak_gap"], holdout=["run_100_60"]).fit(runs)
->>> cal.estimates_["bulk_modulus"], cal.confidence_intervals_["bulk_modulus"], cal.result_.to_dict()
+>>> cal = Calibrator(params=["bulk_modulus_ref", "h_leak"], holdout=["s095_l30_q0p00"]).fit(runs)
+>>> cal.estimates_["h_leak"], cal.confidence_intervals_["h_leak"], cal.result_.to_dict()
 
-`fit` runs the stages of `identification.stages` (servo-valve, actuator, closed loop), then the covariance and
-identifiability analysis on the final closed-loop fit. A parameter that the runs cannot determine (its standard
-deviation exceeds `sigma_ratio` production tolerances, or its 95 % interval is wider than `rel_ci` of its value,
-or it lies in a direction the runs do not see at all) is reported non-identifiable: no value is reported for it
-(the calibrated table keeps the fitted value, which only matters in combination with the others). The intervals
-of the identifiable ones are marginal over the others, non-identifiable ones included, so they stay honest.
+The constructor only stores its keyword hyper-parameters (so `get_params`, `set_params` and `sklearn.base.clone`
+work); `fit` checks them and the runs, then runs the stages of `identification.stages` (servo-valve, actuator,
+closed loop), the covariance and identifiability analysis on the final closed-loop fit, the validation on the
+held-out runs and the leakage step on the injected-leakage runs, and sets the learned attributes (ending in `_`).
+
+A parameter that the runs cannot determine (its standard deviation exceeds `sigma_ratio` production tolerances,
+or its 95 % interval is wider than `rel_ci` of its value, or it lies in a direction the runs do not see at all) is
+reported non-identifiable: no value is reported for it (the calibrated table keeps the fitted value, which only
+matters in combination with the others). The intervals of the identifiable ones are marginal over the others,
+non-identifiable ones included, so they stay honest.
 """
 
 from __future__ import annotations
 
 import json
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
 from identification.data import RunData, check_same_unit, require_channels
-from identification.defaults import SENSOR_GAIN_SIGMA
-from identification.params import table_arrays, with_array
-from identification.problem import ParameterSpace, parameter_space
-from identification.simulator import IntegratorOptions, Simulator, StageDAE, consistent_alg, reduce_dae
+from identification.defaults import SENSOR_GAIN_SIGMA, default_parameters
+from identification.leakage import LeakageEstimate
+from identification.params import CalibratableModel, ParameterTable, table_arrays, with_array
+from identification.problem import NUISANCE_MODES, ParameterSpace, parameter_space
+from identification.simulator import IntegratorOptions, StageDAE, reduce_dae
 from identification.stages import Stage, StageContext, StageReport, default_stages, fit_stage, state_channels
 from identification.uncertainty import Uncertainty, analyse
-from identification.validation import ChannelFit, RunSimulation, validate
+from identification.validation import ChannelFit, validate
+
+
+@dataclass(frozen=True)
+class WindowSpec:
+    """Which part of each run is fitted, and at what rate its outputs are compared.
+
+    Parameters
+    ----------
+    lengths_s : tuple of float or None
+        Window durations (s) fitted in turn, short first (e.g. ``(2.0, 5.0)``): a cold start on a long record
+        falls into wrong minima; the last one gives the estimate. None stands for the rest of the run.
+    start_s : float or "auto"
+        Start of the windows (s from the run's start); "auto" is the hold at mechanical zero before the test
+        sequence (the procedure's ``phase_at_zero`` in the run metadata, a steady state to start from).
+    rate_hz : float or None
+        Outputs are compared as block means at about this rate (None: at the run's own rate).
+    duration_s : float or None
+        Each run is first cut to its first ``start + duration_s`` seconds (None: whole runs).
+    burn_in_s : float
+        Seconds at the start of each window simulated but left out of the residuals.
+    stagger : bool
+        The k-th fitted run's window starts k windows later (cyclically, as far as the records allow), so that
+        runs repeating one test sequence together cover all of it at the cost of one window each. Held-out runs
+        are validated from the common start.
+    """
+
+    lengths_s: tuple[float | None, ...] = (2.5,)
+    start_s: float | str = "auto"
+    rate_hz: float | None = 100.0
+    duration_s: float | None = None
+    burn_in_s: float = 0.5
+    stagger: bool = True
 
 
 @dataclass(frozen=True)
@@ -61,6 +100,8 @@ class CalibrationResult:
     stages: tuple[StageReport, ...]
     validation: tuple[ChannelFit, ...]
     settings: dict[str, Any] = field(default_factory=dict)
+    leakage: tuple[LeakageEstimate, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         from workbench.results import to_jsonable
@@ -71,141 +112,252 @@ class CalibrationResult:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
 
-def _model_and_table(model, table):
-    if model is None:
-        from workbench.model import ModelConfig, build_model
+#: hyper-parameters that are Python objects, not settings: not in the fit config file (identification.config)
+NOT_SETTINGS = ("model", "table", "log")
 
-        # the bench configuration: EHSA A alone on the bench's equivalent mass, external load force
-        model = build_model(ModelConfig(standby=False, load="bench"))
-    if table is None:
-        table = getattr(model, "parameters", None)
+
+# --- checks of the hyper-parameters (in `fit`, never in `__init__`) ---------------------------------------------
+
+def _real(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
+def _check_positive(where: str, v: Any, *, none: bool = False, below: float | None = None) -> None:
+    ok = (v is None and none) or (_real(v) and v > 0 and (below is None or v < below))
+    if not ok:
+        what = f"a positive number{f' below {below:g}' if below is not None else ''}{' or None' if none else ''}"
+        raise BadInputError(where, f"must be {what}, got {v!r}")
+
+
+def _check_count(where: str, v: Any, low: int, high: int | None = None) -> None:
+    if not (isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= low
+            and (high is None or v <= high)):
+        span = f"from {low} to {high}" if high is not None else f"{low} or more"
+        raise BadInputError(where, f"must be an integer {span}, got {v!r}")
+
+
+def _check_bool(where: str, v: Any) -> None:
+    if not isinstance(v, bool | np.bool_):
+        raise BadInputError(where, f"must be True or False, got {v!r}")
+
+
+def _check_names(where: str, v: Any, *, none: bool) -> None:
+    if v is None and none:
+        return
+    if isinstance(v, str) or not isinstance(v, Sequence) or not all(isinstance(n, str) for n in v):
+        alt = " or None" if none else ""
+        raise BadInputError(where, f"must be a sequence of names (strings){alt}, got {v!r}")
+
+
+def _check_window(w: Any) -> None:
+    if not isinstance(w, WindowSpec):
+        raise BadInputError("window", f"must be an identification.WindowSpec, got {type(w).__name__}")
+    lengths = w.lengths_s
+    if isinstance(lengths, str) or not isinstance(lengths, Sequence) or not lengths:
+        raise BadInputError("window.lengths_s", f"must be a non-empty sequence of durations (s), got {lengths!r}")
+    for v in lengths:
+        _check_positive("window.lengths_s", v, none=True)
+    if not (w.start_s == "auto" or (_real(w.start_s) and w.start_s >= 0)):
+        raise BadInputError("window.start_s", f"must be \"auto\" or a time >= 0 (s), got {w.start_s!r}")
+    _check_positive("window.rate_hz", w.rate_hz, none=True)
+    _check_positive("window.duration_s", w.duration_s, none=True)
+    if not (_real(w.burn_in_s) and w.burn_in_s >= 0):
+        raise BadInputError("window.burn_in_s", f"must be a time >= 0 (s), got {w.burn_in_s!r}")
+    _check_bool("window.stagger", w.stagger)
+
+
+def _check_integrator(o: Any) -> None:
+    if not isinstance(o, IntegratorOptions):
+        raise BadInputError("integrator", f"must be an identification.IntegratorOptions, got {type(o).__name__}")
+    _check_positive("integrator.rtol", o.rtol, below=1e-2)
+    _check_positive("integrator.atol", o.atol)
+    _check_count("integrator.max_num_steps", o.max_num_steps, 1)
+
+
+class Calibrator(BaseEstimator):
+    """Multi-experiment grey-box calibration of a unit's parameters against its bench runs.
+
+    Parameters
+    ----------
+    params : sequence of str or None
+        Parameters to estimate (names of the table); None: the model's documented default set
+        (``model.default_estimated``).
+    holdout : sequence of str
+        Runs kept out of the fit and used for validation, by test id or file name (with or without extension).
+    model : CalibratableModel or None
+        The model (`identification.params.CalibratableModel`); None: the bench configuration of the EHSA
+        model, unit A alone on the bench's equivalent mass with an external load force.
+    table : ParameterTable or None
+        The parameter table the fit starts from and reports tolerances against; None: the nominal
+        `workbench.model.ParameterSet` (which only fits the EHSA model).
+    stages : sequence of str or None
+        Open-loop stages to run before the closed loop ("servo-valve", "actuator"); None: all the model
+        offers; ``()``: the closed loop alone.
+    nuisance : {"shared", "per-run", "none"}
+        Sensor offsets (and the rod LVDT gain) shared by all runs, one offset per channel and run, or none.
+    map_prior : bool
+        Tolerances as a Gaussian prior (maximum a-posteriori) instead of plain least squares.
+    window : WindowSpec
+        The fitted windows and the comparison rate.
+    integrator : IntegratorOptions
+        Tolerances of the accurate integrator (IDAS/CVODES), which gives the final estimate and its covariance.
+    substeps : int
+        Fixed-step engine (early passes): implicit trapezoid steps per input sample interval.
+    compile : bool
+        Generate C code (when a compiler is present) for the fixed step and the plain IDAS DAE.
+    accurate_steps : int
+        Gauss-Newton corrections with the accurate integrator's residuals at the end of the closed loop.
+    max_iter : int
+        Levenberg-Marquardt iterations per pass.
+    box : float
+        Estimates are bounded to nominal +- `box` production tolerances (within the table's bounds).
+    sigma_ratio : float
+        A parameter whose standard deviation exceeds `sigma_ratio` tolerances is not identifiable.
+    rel_ci : float
+        A parameter whose 95 % interval is wider than `rel_ci` of its value is not identifiable.
+    consider : bool
+        Widen the intervals by the consider covariance of the toleranced parameters held at their values and of
+        the sensor calibration gain errors.
+    sensor_gain_sigma : mapping of str to float, or None
+        1-sigma relative calibration gain error per channel for the consider covariance; None:
+        `identification.defaults.SENSOR_GAIN_SIGMA`.
+    threads : int
+        Runs simulated in parallel.
+    log : callable or None
+        Called with each progress line (they are also kept in `log_`).
+
+    Attributes
+    ----------
+    result_ : CalibrationResult
+        Everything `fit` found, frozen (estimates, correlation, stages, validation, leakage, settings, warnings).
+    parameters_, estimates_, confidence_intervals_, identifiable_ : the estimates in several shapes.
+    covariance_, uncertainty_ : the covariance analysis of the final closed-loop fit.
+    calibrated_table_ : ParameterTable
+        The start table with the fitted values.
+    validation_, simulations_ : held-out channel fits and simulations (healthy and injected-leakage runs).
+    leakage_ : list of LeakageEstimate
+        By-pass coefficient and 270 bar flow of every injected-leakage run.
+    excluded_ : dict
+        Run name -> why it was left out of the unit's fit.
+    warnings_ : list of str
+        Values defaulted or relaxed during the fit and parameters not identifiable (also in `result_`).
+    log_ : list of str
+        The progress lines.
+    window_offsets_ : dict
+        Run name -> staggered window offset (s).
+    """
+
+    def __init__(
+        self,
+        *,
+        params: Sequence[str] | None = None,
+        holdout: Sequence[str] = (),
+        model: Any = None,
+        table: Any = None,
+        stages: Sequence[str] | None = None,
+        nuisance: str = "shared",
+        map_prior: bool = False,
+        window: WindowSpec = WindowSpec(),  # noqa: B008 (frozen)
+        integrator: IntegratorOptions = IntegratorOptions(),  # noqa: B008 (frozen)
+        substeps: int = 4,
+        compile: bool = True,
+        accurate_steps: int = 1,
+        max_iter: int = 40,
+        box: float = 4.0,
+        sigma_ratio: float = 0.5,
+        rel_ci: float = 0.02,
+        consider: bool = True,
+        sensor_gain_sigma: Mapping[str, float] | None = None,
+        threads: int = 1,
+        log: Callable[[str], None] | None = None,
+    ):
+        self.params = params
+        self.holdout = holdout
+        self.model = model
+        self.table = table
+        self.stages = stages
+        self.nuisance = nuisance
+        self.map_prior = map_prior
+        self.window = window
+        self.integrator = integrator
+        self.substeps = substeps
+        self.compile = compile
+        self.accurate_steps = accurate_steps
+        self.max_iter = max_iter
+        self.box = box
+        self.sigma_ratio = sigma_ratio
+        self.rel_ci = rel_ci
+        self.consider = consider
+        self.sensor_gain_sigma = sensor_gain_sigma
+        self.threads = threads
+        self.log = log
+
+    # --- checks ----------------------------------------------------------------------------------------
+    def _check_hyperparameters(self) -> None:
+        """Every hyper-parameter's type and range; `BadInputError` naming the argument."""
+        _check_names("params", self.params, none=True)
+        _check_names("holdout", self.holdout, none=False)
+        _check_names("stages", self.stages, none=True)
+        if self.nuisance not in NUISANCE_MODES:
+            raise BadInputError("nuisance", f"must be one of {', '.join(NUISANCE_MODES)}, got {self.nuisance!r}")
+        for name in ("map_prior", "compile", "consider"):
+            _check_bool(name, getattr(self, name))
+        _check_window(self.window)
+        _check_integrator(self.integrator)
+        _check_count("substeps", self.substeps, 1, 64)
+        _check_count("accurate_steps", self.accurate_steps, 0)
+        _check_count("max_iter", self.max_iter, 1)
+        _check_count("threads", self.threads, 1, 64)
+        for name in ("box", "sigma_ratio", "rel_ci"):
+            _check_positive(name, getattr(self, name))
+        sg = self.sensor_gain_sigma
+        if sg is not None and not (isinstance(sg, Mapping) and all(
+                isinstance(k, str) and _real(v) and v >= 0 for k, v in sg.items())):
+            raise BadInputError("sensor_gain_sigma", f"must map channel names to relative errors >= 0 or be "
+                                f"None, got {sg!r}")
+        if self.log is not None and not callable(self.log):
+            raise BadInputError("log", f"must be callable or None, got {self.log!r}")
+
+    def _model_and_table(self) -> tuple[CalibratableModel, ParameterTable]:
+        model, table = self.model, self.table
+        if model is None:
+            from workbench.model import ModelConfig, build_model
+
+            # the bench configuration: EHSA A alone on the bench's equivalent mass, external load force
+            model = build_model(ModelConfig(standby=False, load="bench"))
         if table is None:
             from workbench.model import ParameterSet
 
             table = ParameterSet.nominal()
-    return model, table
+        if not isinstance(model, CalibratableModel):
+            raise BadInputError("model", "does not offer what the calibration needs "
+                                "(identification.params.CalibratableModel)")
+        if not isinstance(table, ParameterTable):
+            raise BadInputError("table", "is not a parameter table (identification.params.ParameterTable)")
+        names = tuple(p.name for p in table.parameters)
+        if names != tuple(model.param_names):
+            raise BadInputError("table", "its parameters are not the model's param_names, in the model's order")
+        return model, table
 
-
-def default_parameters(model) -> tuple[str, ...]:
-    """The documented default estimated set of a model (`identification.defaults`)."""
-    from identification.defaults import default_parameters as dp
-
-    return dp(model)
-
-
-class Calibrator:
-    """Multi-experiment grey-box calibration of the model's unit parameters against bench runs."""
-
-    def __init__(
-        self,
-        params: Sequence[str] | None = None,
-        holdout: Sequence[str] = (),
-        map_prior: bool = False,
-        model: Any = None,
-        table: Any = None,
-        nuisance: str = "shared",
-        rate: float | None = 100.0,
-        start: float | str = "auto",
-        duration: float | None = None,
-        windows: Sequence[float | None] = (2.5,),
-        stages: Sequence[str] | None = None,
-        threads: int = 1,
-        rtol: float = 1e-7,
-        box: float = 4.0,
-        sigma_ratio: float = 0.5,
-        rel_ci: float = 0.02,
-        max_iter: int = 40,
-        substeps: int = 4,
-        compile: bool = True,
-        accurate_steps: int = 1,
-        burn_in: float = 0.5,
-        consider: bool = True,
-        sensor_gain_sigma: Mapping[str, float] | None = None,
-        stagger: bool = True,
-        log: Callable[[str], None] | None = None,
-    ):
-        self.burn_in, self.consider, self.stagger = burn_in, consider, stagger
-        self.sensor_gain_sigma = SENSOR_GAIN_SIGMA if sensor_gain_sigma is None else dict(sensor_gain_sigma)
-        self.params, self.holdout, self.map_prior = params, tuple(holdout), map_prior
-        self.model, self.table, self.nuisance = model, table, nuisance
-        self.substeps, self.compile, self.accurate_steps = substeps, compile, accurate_steps
-        self.rate, self.start, self.duration, self.windows = rate, start, duration, tuple(windows)
-        self.stages, self.threads, self.rtol, self.box = stages, threads, rtol, box
-        self.sigma_ratio, self.rel_ci = sigma_ratio, rel_ci
-        self.max_iter, self.log = max_iter, log
-
-    # --- helpers ---------------------------------------------------------------------------------------
-    def _initial_state(self, model, table) -> Callable[[np.ndarray, RunData, StageDAE], np.ndarray]:
-        reads = state_channels(model)
-
-        cache: dict[tuple, np.ndarray] = {}
-
-        def x0(p: np.ndarray, run: RunData, dae: StageDAE) -> np.ndarray:
-            key = (p.tobytes(), run.name, float(run.time[-1]), dae.state_index)
-            if key not in cache:
-                u0 = model_inputs(model, run, 0)
-                state = model.initial_state(with_array(table, p), u0)
-                full = np.asarray(state[0] if isinstance(state, tuple) else state, dtype=float).ravel()
-                out = full[list(dae.state_index)]
-                for k, s in enumerate(dae.state_names):
-                    ch, gain = reads.get(s, (None, 1.0))
-                    if ch is not None and ch in dae.output_names and run.has(ch):
-                        out[k] = float(run.channels[ch][0]) / gain  # a measured state starts where measured
-                cache[key] = out
-            return cache[key]
-
-        return x0
-
-    def _x_scale(self, model) -> Callable[[StageDAE], np.ndarray]:
-        scale = getattr(model, "state_scale", None)
-        scale = scale() if callable(scale) else scale
-
-        def f(dae: StageDAE) -> np.ndarray:
-            if not scale:
-                return np.ones(dae.nx)
-            return np.array([float(scale.get(n, 1.0)) for n in dae.state_names])
-
-        return f
-
-    def _start(self, run: RunData) -> float:
-        """Start of the fit window: "auto" = the hold at mechanical zero before the test sequence (the
-        procedure's `phase_at_zero` in the run metadata, a steady state to start the simulation from), else 0."""
-        base = float(run.extra("phase_at_zero", 0.0) or 0.0) if self.start == "auto" else float(self.start)
-        return base + getattr(self, "_stagger", {}).get(run.name, 0.0)
-
-    def _start_of(self, name: str) -> float:
-        return self._stagger.get(name, 0.0)
-
-    def _set_stagger(self, fit_runs: Sequence[RunData]) -> None:
-        """Staggered windows: with `stagger`, the k-th fitted run's window starts k windows later (cyclically,
-        as far as the records allow), so that runs which repeat one test sequence together cover all of it at
-        the cost of one window each. Held-out runs are validated from the common start."""
-        self._stagger: dict[str, float] = {}
-        if not self.stagger or any(w is None for w in self.windows):
-            return
-        w = max(self.windows)
-        room = min(r.duration for r in fit_runs) - max(self._start(r) for r in fit_runs) - w
-        slots = max(1, int(room // w) + 1)
-        self._stagger = {r.name: (k % slots) * w for k, r in enumerate(fit_runs)}
-
-    def _say(self, msg: str) -> None:
-        self._log_lines.append(msg)
-        if self.log:
-            self.log(msg)
-
-    # --- checks ----------------------------------------------------------------------------------------
     def check(self, runs: Sequence[Any]) -> None:
-        """Every input error (no runs, mixed units, unknown parameter or held-out run, missing channel), raised
-        as `BadInputError` before anything is computed."""
-        model, table = _model_and_table(self.model, self.table)
+        """Every input error (a bad hyper-parameter, no runs, mixed units, unknown parameter or held-out run,
+        missing channel), raised as `BadInputError` before anything is computed."""
+        self._prepare(runs)
+
+    def _prepare(self, runs: Sequence[Any]):
+        self._check_hyperparameters()
+        model, table = self._model_and_table()
         data = self._data(runs)
-        self._held_names(data)
-        check_same_unit(data)
-        parameter_space(table, tuple(self.params) if self.params else default_parameters(model), self.box)
-        for stage in self._stages(model):
+        held = self._held_names(data)
+        unit = check_same_unit(data)
+        pnames = tuple(self.params) if self.params else default_parameters(model)
+        space = parameter_space(table, pnames, self.box)
+        stages = self._stages(model)
+        for stage in stages:
             dae = reduce_dae(model, stage.forced, stage.outputs)
             require_channels(data, [n for n in dae.input_names if n in CHANNELS] + list(dae.output_names),
                              stage.name)
+        return model, table, data, held, unit, pnames, space, stages
 
     def _held_names(self, data: Sequence[RunData]) -> set[str]:
         """Names of the held-out runs; a run may be named by its test id or its file name (with or without
@@ -219,17 +371,18 @@ class Calibrator:
         unknown = [h for h in self.holdout if h not in aliases]
         if unknown:
             known = ", ".join(r.name for r in data)
-            raise BadInputError("--holdout", f"no run named {unknown[0]!r} among {known}")
+            raise BadInputError("holdout", f"no run named {unknown[0]!r} among {known}")
         return {aliases[h] for h in self.holdout}
 
-    def _data(self, runs: Sequence[Any]) -> list[RunData]:
+    @staticmethod
+    def _data(runs: Sequence[Any]) -> list[RunData]:
         data = [r if isinstance(r, RunData) else RunData.from_bench_run(r) for r in runs]
         if not data:
             raise BadInputError("runs", "no runs given")
         return data
 
     def _stages(self, model) -> list[Stage]:
-        stages = default_stages(model, self.windows)
+        stages = default_stages(model, tuple(self.window.lengths_s))
         if self.stages is not None:
             known = {s.name for s in stages}
             bad = [s for s in self.stages if s not in known]
@@ -238,40 +391,114 @@ class Calibrator:
             stages = [s for s in stages if s.name in self.stages or s.name == "closed-loop"]
         return stages
 
+    # --- run preparation ---------------------------------------------------------------------------------
+    def _base_start(self, run: RunData) -> float:
+        """Start of the fit window before staggering (see `WindowSpec.start_s`); "auto" without the
+        procedure's hold at zero in the metadata starts at 0 s, with a warning."""
+        if self.window.start_s != "auto":
+            return float(self.window.start_s)
+        at_zero = run.extra("phase_at_zero")
+        if at_zero is None:
+            self._warn(f"{run.name}: no 'phase_at_zero' in the run metadata; its window starts at 0 s")
+            return 0.0
+        return float(at_zero)
+
+    def _start(self, run: RunData) -> float:
+        return self._starts[run.name] + self.window_offsets_.get(run.name, 0.0)
+
+    def _stagger(self, fit_runs: Sequence[RunData]) -> dict[str, float]:
+        """Window offsets of the fitted runs (`WindowSpec.stagger`)."""
+        w = self.window
+        if not w.stagger or any(x is None for x in w.lengths_s):
+            return {}
+        length = max(w.lengths_s)
+        room = min(r.duration for r in fit_runs) - max(self._starts[r.name] for r in fit_runs) - length
+        slots = max(1, int(room // length) + 1)
+        return {r.name: (k % slots) * length for k, r in enumerate(fit_runs)}
+
+    def _initial_state(self, model, table) -> Callable[[np.ndarray, RunData, StageDAE], np.ndarray]:
+        reads = state_channels(model)
+        cache: dict[tuple, np.ndarray] = {}
+
+        def x0(p: np.ndarray, run: RunData, dae: StageDAE) -> np.ndarray:
+            key = (p.tobytes(), run.name, float(run.time[-1]), dae.state_index)
+            if key not in cache:
+                u0 = model_inputs(model, run, 0)
+                full, _ = model.initial_state(with_array(table, p), u0)
+                out = np.asarray(full, dtype=float).ravel()[list(dae.state_index)]
+                for k, s in enumerate(dae.state_names):
+                    ch, gain = reads.get(s, (None, 1.0))
+                    if ch is not None and ch in dae.output_names and run.has(ch):
+                        out[k] = float(run.channels[ch][0]) / gain  # a measured state starts where measured
+                cache[key] = out
+            return cache[key]
+
+        return x0
+
+    @staticmethod
+    def _x_scale(model) -> Callable[[StageDAE], np.ndarray]:
+        scale = model.integrator_state_scale
+        return lambda dae: np.array([float(scale[n]) for n in dae.state_names])
+
+    def _say(self, msg: str) -> None:
+        self._log_lines.append(msg)
+        if self.log:
+            self.log(msg)
+
+    def _warn(self, msg: str) -> None:
+        self._warnings.append(msg)
+        self._say(f"warning: {msg}")
+
+    def context(self, model, table) -> StageContext:
+        """The `StageContext` the stages of this calibration run in (after `fit`, or for studies of one stage
+        with these settings: `docs/studies`, `benchmarks`)."""
+        return StageContext(
+            model=model, base_params=table_arrays(table).values.copy(),
+            initial_state=self._initial_state(model, table), rate=self.window.rate_hz, start=self._start,
+            threads=self.threads, nuisance=self.nuisance, map_prior=self.map_prior, options=self.integrator,
+            x_scale=self._x_scale(model), max_iter=self.max_iter, substeps=self.substeps, compile=self.compile,
+            accurate_steps=self.accurate_steps, burn_in=self.window.burn_in_s, log=self._say, warn=self._warn,
+        )
+
     # --- fit -------------------------------------------------------------------------------------------
     def fit(self, runs: Sequence[Any]) -> Calibrator:
-        model, table = _model_and_table(self.model, self.table)
+        """Calibrate on `runs` (`bench_data.BenchRun` or `identification.data.RunData`); returns self.
+
+        Raises
+        ------
+        BadInputError
+            A bad hyper-parameter (named as the argument, e.g. ``window.rate_hz``), or a bad run set (see
+            `check`), before anything is computed.
+        """
         self._log_lines: list[str] = []
-        self.check(runs)
-        data = self._data(runs)
-        unit = check_same_unit(data)
-        if self.duration is not None:
-            data = [r.window(0.0, self._start(r) + self.duration) for r in data]
+        self._warnings: list[str] = []
+        model, table, data, held_names, unit, pnames, space, stages = self._prepare(runs)
+        if unit is None:
+            self._warn("no run names its unit (metadata serial_number); the result names no unit")
+        self._starts = {r.name: self._base_start(r) for r in data}
+        if self.window.duration_s is not None:
+            data = [r.window(0.0, self._starts[r.name] + self.window.duration_s) for r in data]
         leak = [r for r in data if float(r.metadata.get("leakage_setting") or 0.0) > 0.0]
+        from identification.leakage import COEFFICIENT
+
         self.excluded_ = {r.name: "injected leakage (restrictor opening unknown): analysed by the leakage step"
                           for r in leak}
-        held_names = self._held_names(data)
+        if leak and COEFFICIENT not in model.param_names:
+            self._warn(f"the model has no {COEFFICIENT!r} parameter: the injected-leakage runs "
+                       f"{', '.join(r.name for r in leak)} are not analysed")
+            self.excluded_ = {r.name: f"injected leakage; the model has no {COEFFICIENT!r} to estimate"
+                              for r in leak}
+            leak = []
         fit_runs = [r for r in data if r.name not in held_names and r.name not in self.excluded_]
         held = [r for r in data if r.name in held_names and r.name not in self.excluded_]
-        self.held_leakage_ = [r for r in leak if r.name in held_names]
-        self.leakage_runs_ = leak
         if not fit_runs:
-            raise BadInputError("--holdout", "every run is held out or excluded; nothing left to fit")
-        self._stagger = {}
-        self._set_stagger(fit_runs)
-        pnames = tuple(self.params) if self.params else default_parameters(model)
-        space = parameter_space(table, pnames, self.box)
-        arr = table_arrays(table)
-        base = arr.values.copy()
-        opts = IntegratorOptions(rtol=self.rtol, atol=self.rtol * 0.1)
-        ctx = StageContext(
-            model=model, base_params=base, initial_state=self._initial_state(model, table), rate=self.rate,
-            start=self._start, threads=self.threads, nuisance=self.nuisance, map_prior=self.map_prior,
-            options=opts, x_scale=self._x_scale(model), max_iter=self.max_iter, substeps=self.substeps,
-            compile=self.compile, accurate_steps=self.accurate_steps, burn_in=self.burn_in, log=self._say,
-        )
+            raise BadInputError("holdout", "every run is held out or excluded; nothing left to fit")
+        self.window_offsets_ = {}
+        self.window_offsets_ = self._stagger(fit_runs)
+        self.input_defaults_ = self._input_defaults(model, data, stages)
+        ctx = self.context(model, table)
+        base = ctx.base_params
         self.context_ = ctx
-        stages = self._stages(model)
         delta = np.zeros(len(space.names))
         reports: list[StageReport] = []
         for stage in stages[:-1]:
@@ -281,63 +508,88 @@ class Calibrator:
         final = stages[-1]
         delta, result, problem, rep = fit_stage(final, fit_runs, space, delta, ctx)
         reports.append(rep)
+        self.considered_: tuple[str, ...] = ()
         consider = self._consider_jacobian(problem, result, table, space) if self.consider else None
         unc = analyse(result.jacobian, result.residuals, problem.segments, problem.space, result.x,
                       n_prior_rows=problem.n_params if self.map_prior else 0,
                       sigma_ratio=self.sigma_ratio, rel_ci=self.rel_ci, consider=consider)
         for n, ok, sd in zip(space.names, unc.identifiable, unc.std_tolerances, strict=True):
             if not ok:
-                self._say(f"{n}: not identifiable from these runs (std {sd:.3g} production tolerances)")
+                self._warn(f"{n}: not identifiable from these runs (std {sd:.3g} production tolerances)")
         self._store(space, unc, problem, result)
         theta = base.copy()
         theta[list(space.index)] = space.to_si(delta)
         self.calibrated_table_ = with_array(table, theta)
-        outputs = final.outputs
         fits, sims = ([], [])
         if held:
-            fits, sims = validate(model, held, theta, outputs, ctx, self.sensor_)
+            fits, sims = validate(model, held, theta, final.outputs, ctx, self.sensor_)
+        self.leakage_: list[LeakageEstimate] = []
+        held_leak = [r for r in leak if r.name in held_names]
+        if leak:
+            self.leakage_, lfits, lsims = self._leakage(model, leak, held_leak, theta, final.outputs, ctx)
+            fits, sims = fits + lfits, sims + lsims
         self.validation_, self.simulations_ = fits, sims
         corr = tuple(tuple(float(v) for v in row) for row in unc.correlation)
+        self.model_, self.theta_ = model, theta
+        self.log_ = list(self._log_lines)
+        self.warnings_ = list(self._warnings)
         self.result_ = CalibrationResult(
             unit=unit, parameters=tuple(self.parameters_), correlation=corr, correlation_names=space.names,
             rank=unc.rank, condition=unc.condition, hac_lag=unc.hac_lag,
-            fit_runs=tuple(r.name for r in fit_runs), holdout_runs=tuple(r.name for r in held),
+            fit_runs=tuple(r.name for r in fit_runs),
+            holdout_runs=tuple(r.name for r in held) + tuple(r.name for r in held_leak),
             stages=tuple(reports), validation=tuple(fits), settings=self._settings(pnames),
+            leakage=tuple(self.leakage_), warnings=tuple(self.warnings_),
         )
-        self.log_ = list(self._log_lines)
-        self.model_, self.theta_ = model, theta
         return self
 
-    def leakage(self, runs: Sequence[Any]) -> list:
-        """Leak-path coefficient and 270 bar flow of each injected-leakage run, with the calibrated unit."""
-        from identification.leakage import estimate_leakage
+    def _input_defaults(self, model, data: Sequence[RunData], stages: Sequence[Stage]) -> dict[str, float]:
+        """Model inputs the stages use that no run records (not bench channels: restrictor, mode solenoids,
+        controller lanes, ...), held at the model's defaults (`model.inputs()`); recorded in the settings."""
+        used: set[str] = set()
+        for stage in stages:
+            used.update(reduce_dae(model, stage.forced, stage.outputs).input_names)
+        defaults = dict(zip(model.input_names, np.asarray(model.inputs(), dtype=float).tolist(), strict=True))
+        return {n: defaults[n] for n in model.input_names if n in used and not any(r.has(n) for r in data)}
 
-        data = [r for r in self._data(runs) if float(r.metadata.get("leakage_setting") or 0.0) > 0.0]
-        if not data:
-            return []
-        rho, internal = _leak_references(self.model_, self.calibrated_table_, data[0])
-        found = estimate_leakage(data, self.context_, self.theta_, rho, internal, self.windows)
-        held = {r.name for r in self.held_leakage_}
-        for run, est in zip(data, found, strict=True):
-            if run.name in held:
-                self._validate_leakage_run(run, est.leak_coefficient)
-        return found
+    def _leakage(self, model, leak: Sequence[RunData], held: Sequence[RunData], theta: np.ndarray,
+                 outputs: Sequence[str], ctx: StageContext):
+        """Leak-path coefficient and 270 bar flow of each injected-leakage run, with the calibrated unit; the
+        held-out ones also simulated with their estimated coefficient (validation)."""
+        from identification.leakage import COEFFICIENT, estimate_leakage, with_unit_restrictor
 
-    def _validate_leakage_run(self, run: RunData, cd_area: float) -> None:
-        """A held-out injected-leakage run, simulated with its estimated by-pass coefficient."""
-        from dataclasses import replace
+        rho, internal = self._leak_references(model, self.calibrated_table_, leak[0])
+        found = estimate_leakage(leak, ctx, theta, rho, internal, tuple(self.window.lengths_s))
+        names = {r.name for r in held}
+        fits, sims = [], []
+        for run, est in zip(leak, found, strict=True):
+            if run.name in names:
+                th = theta.copy()
+                th[list(model.param_names).index(COEFFICIENT)] = est.leak_coefficient
+                f, s = validate(model, [with_unit_restrictor(run)], th, outputs, ctx, self.sensor_)
+                fits, sims = fits + f, sims + s
+        return found, fits, sims
 
-        from identification.leakage import COEFFICIENT, with_unit_restrictor
+    def _leak_references(self, model, table, run: RunData) -> tuple[float, float]:
+        """Oil density (kg/m^3) at the run's mean temperature and the unit's own seal leakage at 270 bar
+        (m^3/s), from the model's own Eq. 5 solution (`workbench.model.leakage`)."""
+        from identification.leakage import REFERENCE_DELTA_P
+        from workbench.model import leakage as leak_model
 
-        theta = self.theta_.copy()
-        theta[list(self.model_.param_names).index(COEFFICIENT)] = cd_area
-        outputs = self._stages(self.model_)[-1].outputs
-        fits, sims = validate(self.model_, [with_unit_restrictor(run)], theta, outputs, self.context_,
-                              self.sensor_)
-        self.validation_ = list(self.validation_) + fits
-        self.simulations_ = list(self.simulations_) + sims
-        self.result_ = replace(self.result_, validation=tuple(self.validation_),
-                               holdout_runs=self.result_.holdout_runs + (run.name,))
+        if "oil_density" not in model.output_names or "h_leak" not in model.param_names:
+            raise BadInputError("model", "the leakage step needs an 'oil_density' output and an 'h_leak' "
+                                "parameter (the EHSA model's)")
+        if run.has("oil_temperature"):
+            temp = float(np.mean(run.channels["oil_temperature"]))
+        else:
+            temp = float(model.inputs()[list(model.input_names).index("oil_temperature")])
+            self._warn(f"{run.name}: no oil_temperature channel; the leakage references use the model's "
+                       f"default oil temperature {temp:g} K")
+        u = model.inputs(oil_temperature=temp)
+        x0, z0 = model.initial_state(table, u)
+        rho = float(model.outputs(x0, z0, u, table)["oil_density"])
+        internal = float(leak_model.leak_flow(table["h_leak"], REFERENCE_DELTA_P, table, temperature=temp))
+        return rho, internal
 
     def _consider_jacobian(self, problem, result, table, space: ParameterSpace) -> np.ndarray | None:
         """Residual Jacobian at the optimum with respect to every toleranced parameter the stage depends on but
@@ -359,7 +611,8 @@ class Calibrator:
         w = cprob.initial_guess(cspace.to_delta(base[list(cspace.index)]))
         w[cprob.n_params:] = result.x[problem.n_params:problem.size]
         _, Jc = cprob.residuals(w, True)
-        gains, gain_names = problem.sensor_gain_columns(result.x, dict(self.sensor_gain_sigma))
+        sigma = SENSOR_GAIN_SIGMA if self.sensor_gain_sigma is None else self.sensor_gain_sigma
+        gains, gain_names = problem.sensor_gain_columns(result.x, dict(sigma))
         self._say(f"consider covariance: {len(names)} toleranced parameters held at their values, and the "
                   f"calibration gain errors of {', '.join(gain_names) or 'no channel'}")
         self.considered_ = tuple(names) + tuple(f"gain:{c}" for c in gain_names)
@@ -391,46 +644,26 @@ class Calibrator:
         self.problem_ = problem  # the least-squares problem of the final estimate (accurate integrator)
 
     def _settings(self, pnames) -> dict[str, Any]:
-        return {
-            "params": list(pnames), "map_prior": self.map_prior, "nuisance": self.nuisance, "rate_hz": self.rate,
-            "start_s": self.start, "duration_s": self.duration, "windows_s": list(self.windows),
-            "rtol": self.rtol, "box_tolerances": self.box,
-            "sigma_ratio": self.sigma_ratio, "rel_ci": self.rel_ci, "threads": self.threads,
-            "substeps": self.substeps, "accurate_steps": self.accurate_steps, "burn_in_s": self.burn_in,
-            "consider_covariance": self.consider, "sensor_gain_sigma": dict(self.sensor_gain_sigma),
-            "stagger": self.stagger,
-            "window_offsets_s": {name: self._start_of(name) for name in sorted(self._stagger)},
-        }
+        """The hyper-parameters under their own names (as in the fit config file), the estimated set they
+        resolved to, the window offsets and the defaulted model inputs."""
+        from workbench.results import to_jsonable
 
-
-def _leak_references(model, table, run: RunData) -> tuple[float, float]:
-    """Oil density (kg/m^3) at the run's mean temperature and the unit's own seal leakage at 270 bar (m^3/s)."""
-    from identification.leakage import REFERENCE_DELTA_P
-
-    temp = float(np.mean(run.channels["oil_temperature"])) if run.has("oil_temperature") else None
-    names = list(model.output_names)
-    try:
-        from workbench.model import leakage as leak_model  # the model's own Eq. 5 solution
-
-        P = dict(zip(table.names, table.values, strict=True))
-        T = temp if temp is not None else P.get("oil_temperature_ref", 313.15)
-        u = model.inputs(oil_temperature=T)
-        x0, z0 = model.initial_state(table, u)
-        rho = float(model.outputs(x0, z0, u, table)["oil_density"]) if "oil_density" in names else 845.0
-        internal = float(leak_model.leak_flow(P["h_leak"], REFERENCE_DELTA_P, table, temperature=T))
-    except (AttributeError, KeyError, TypeError):
-        rho, internal = 845.0, float("nan")
-    return rho, internal
+        settings = {k: v for k, v in self.get_params(deep=False).items() if k not in NOT_SETTINGS}
+        settings.update(params=list(pnames), window=asdict(self.window), integrator=asdict(self.integrator),
+                        sensor_gain_sigma=dict(SENSOR_GAIN_SIGMA if self.sensor_gain_sigma is None
+                                               else self.sensor_gain_sigma),
+                        holdout=list(self.holdout), stages=None if self.stages is None else list(self.stages),
+                        window_offsets_s={n: self.window_offsets_[n] for n in sorted(self.window_offsets_)},
+                        input_defaults=dict(self.input_defaults_))
+        return to_jsonable(settings)
 
 
 def model_inputs(model, run: RunData, k: int | slice) -> np.ndarray:
     """The model's input vector(s) at sample(s) `k` of `run`: the run's channels where it has them, the model's
     defaults (`model.inputs()`: solenoid energised, restrictor closed, ...) for the others."""
-    defaults = np.asarray(model.inputs(), dtype=float) if hasattr(model, "inputs") else np.zeros(
-        len(model.input_names))
+    defaults = np.asarray(model.inputs(), dtype=float)
     return np.array([float(run.channels[n][k]) if run.has(n) else d
                      for n, d in zip(model.input_names, defaults, strict=True)])
 
 
-__all__ = ["Calibrator", "CalibrationResult", "ParameterEstimate", "RunSimulation", "Simulator",
-           "consistent_alg", "Stage"]
+__all__ = ["CalibrationResult", "Calibrator", "ParameterEstimate", "WindowSpec"]

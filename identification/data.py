@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -116,11 +117,26 @@ def require_channels(runs: Iterable[RunData], channels: Iterable[str], stage: st
                 raise BadInputError(run.name, f"has no channel {ch!r}, which the {stage} stage needs")
 
 
-def read_runs(paths: Iterable[str]) -> list[RunData]:
+def run_files(paths: Iterable[str | Path]) -> list[Path]:
+    """Files as given; a folder stands for the bench run files in it (a campaign: its `run_*.parquet` files, else
+    every `*.parquet`). A missing path or a folder without runs -> `BadInputError` naming it."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files = sorted(p.glob("run_*.parquet")) or sorted(p.glob("*.parquet"))
+            if not files:
+                raise BadInputError(str(p), "folder holds no bench run files (*.parquet)")
+            found.extend(files)
+        elif p.is_file():
+            found.append(p)
+        else:
+            raise BadInputError(str(p), "no such file or folder")
+    return found
+
+
+def read_runs(paths: Iterable[str | Path]) -> list[RunData]:
     """Bench run files (any format `bench_data.io.read_run` reads) as `RunData`, named by their test id (or the
     file stem when that is empty or repeated)."""
-    from pathlib import Path
-
     from bench_data.io import read_run
 
     runs: list[RunData] = []

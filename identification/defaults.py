@@ -1,17 +1,13 @@
-"""The documented default set of estimated parameters.
+"""Defaults of the calibration that are not hyper-parameter values: the estimated set a model documents and the
+sensor gain errors of the reference bench.
 
-A model may name its own (`model.default_estimated`); otherwise the set below, chosen for the EHSA model: the
-unit-to-unit parameters that production tolerances make differ between units and that the bench sequence excites
-(servo-valve gain and dynamics, metering, oil stiffness, friction and the leak-path gap).
+The EHSA model's default set is `workbench.model.parameters.DEFAULT_ESTIMATED` (its `default_estimated`),
+chosen in docs/IDENTIFIABILITY.md.
 """
 
 from __future__ import annotations
 
 from bench_data.errors import BadInputError
-
-#: the default set for `workbench.model` (names as in its parameter table)
-EHSA_DEFAULT: tuple[str, ...] = ()
-
 
 #: 1-sigma calibration gain error of the bench's transducers (relative), carried into the intervals of the
 #: estimates by the consider covariance for every fitted channel whose gain is not estimated. Values: the sensor
@@ -25,11 +21,8 @@ SENSOR_GAIN_SIGMA: dict[str, float] = {
 
 
 def default_parameters(model) -> tuple[str, ...]:
-    own = getattr(model, "default_estimated", None)
-    if own:
-        return tuple(own)
-    names = set(model.param_names)
-    chosen = tuple(n for n in EHSA_DEFAULT if n in names)
-    if not chosen:
-        raise BadInputError("--params", "this model has no default parameter set; name the parameters to fit")
-    return chosen
+    """The model's documented default estimated set (`model.default_estimated`); `BadInputError` naming
+    `params` when it documents none."""
+    if not model.default_estimated:
+        raise BadInputError("params", "this model has no default parameter set; name the parameters to fit")
+    return tuple(model.default_estimated)

@@ -59,10 +59,10 @@ def parameter_space(table, names: Sequence[str], box: float = 4.0) -> ParameterS
     index = []
     for n in names:
         if n not in arr.names:
-            raise BadInputError("--params", f"unknown parameter {n!r} (see the parameter table)")
+            raise BadInputError("params", f"unknown parameter {n!r} (see the parameter table)")
         i = arr.names.index(n)
         if not arr.sigma[i] > 0:
-            raise BadInputError("--params", f"parameter {n!r} has no production tolerance; it cannot be estimated")
+            raise BadInputError("params", f"parameter {n!r} has no production tolerance; it cannot be estimated")
         index.append(i)
     idx = np.array(index, dtype=int)
     nom, sig = arr.nominal[idx], arr.sigma[idx]

@@ -1,63 +1,69 @@
 """A fit as a result folder: what `workbench fit` (and the demo) write.
 
-`fit_and_write(runs, out, settings)` reads the bench run files, calibrates (`identification.Calibrator`), runs the
-leakage step on injected-leakage runs, and writes the folder of reports/SCHEMAS.md (`fit`): summary.json,
-estimates/validation/correlation tables, overlay plots, solver.log and calibrated.toml.
+`fit_to_folder(runs, calibrator, out)` fits the `Calibrator` to the runs (its leakage step included) and writes
+the folder of reports/SCHEMAS.md (`fit`): summary.json, estimates/validation/correlation tables, overlay plots,
+solver.log and calibrated.toml.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
+
+from identification.calibrator import Calibrator
 
 
-def _run_paths(paths: list[Path]) -> list[Path]:
-    """Files as given; a folder stands for the bench run files in it (a campaign: its `run_*` files)."""
-    from bench_data.errors import BadInputError
+def fit_to_folder(runs: Sequence[Any], calibrator: Calibrator, out: str | Path, *,
+                  inputs: Sequence[str | Path] = (), config: Mapping[str, Any] | None = None,
+                  progress: Callable[[str], None] | None = None) -> dict:
+    """Fit `calibrator` to `runs` and write the result folder `out`; returns the summary (summary.json).
 
-    found: list[Path] = []
-    for p in paths:
-        if p.is_dir():
-            files = sorted(p.glob("run_*.parquet")) or sorted(p.glob("*.parquet"))
-            if not files:
-                raise BadInputError(str(p), "folder holds no bench run files (*.parquet)")
-            found.extend(files)
-        elif p.is_file():
-            found.append(p)
-        else:
-            raise BadInputError(str(p), "no such file or folder")
-    return found
+    Parameters
+    ----------
+    runs : sequence of bench_data.BenchRun or identification.data.RunData
+        The unit's runs (e.g. `identification.data.read_runs(paths)`).
+    calibrator : Calibrator
+        The settings; it is fitted in place (its learned attributes are set) and its `log` hyper-parameter is
+        left as it is (the progress lines go to `progress` and solver.log).
+    out : path
+        The result folder to write (written in one go after the fit: nothing is written on a bad input).
+    inputs : sequence of paths
+        Files to record in the manifest (run files, parameter and config files).
+    config : mapping or None
+        The settings to record in the manifest; None: the calibrator's fitted settings.
+    progress : callable or None
+        Called with each progress line.
 
-
-def fit_and_write(runs: list[Path], out: Path, settings, params_file: Path | None = None,
-                  config_file: Path | None = None, progress=None) -> dict:
-    """Read the runs, calibrate, and write the result folder; returns the summary."""
-    from identification.calibrator import Calibrator
-    from identification.data import read_runs
-    from workbench.model import ParameterSet
+    Returns
+    -------
+    dict
+        The summary written to summary.json.
+    """
     from workbench.results import ResultFolder
 
-    files = _run_paths(runs)
-    data = read_runs([str(f) for f in files])
-    table = ParameterSet.from_toml(params_file) if params_file else ParameterSet.nominal()
-    log_lines: list[str] = []
+    own_log = calibrator.log
 
     def log(line: str) -> None:
-        log_lines.append(line)
+        if own_log:
+            own_log(line)
         if progress:
             progress(line)
 
-    cal = Calibrator(model=None, table=table, log=log, **settings.calibrator_kwargs())  # bench configuration
-    cal.check(data)  # every bad input is reported before anything is computed
-    cal.fit(data)
-    leakage = cal.leakage(data) if cal.leakage_runs_ else []
-    summary = fit_summary(cal, data, leakage)
-    inputs = files + [p for p in (params_file, config_file) if p is not None]
-    with ResultFolder(out, command="fit", config=settings.model_dump(), inputs=inputs) as rf:
-        write_fit_folder(rf, cal, summary, log_lines)
+    calibrator.set_params(log=log)
+    try:
+        calibrator.fit(runs)
+    finally:
+        calibrator.set_params(log=own_log)
+    data = Calibrator._data(runs)
+    summary = fit_summary(calibrator, data)
+    settings = dict(config) if config is not None else calibrator.result_.settings
+    with ResultFolder(out, command="fit", config=settings, inputs=[Path(p) for p in inputs]) as rf:
+        write_fit_folder(rf, calibrator, summary, calibrator.log_)
     return summary
 
 
-def fit_summary(cal, data, leakage) -> dict:
+def fit_summary(cal: Calibrator, data) -> dict:
     """summary.json of a fit (reports/SCHEMAS.md, `fit`)."""
     res = cal.result_
     params = []
@@ -94,21 +100,21 @@ def fit_summary(cal, data, leakage) -> dict:
         "correlation": "correlation.parquet",
         "solver": {"name": "Levenberg-Marquardt (Gauss-Newton Hessian), fixed-step trapezoid then IDAS",
                    "status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
-                   "cost": sol.cost, "warnings": [line for line in cal.log_ if "not identifiable" in line]},
+                   "cost": sol.cost, "warnings": [w for w in cal.warnings_ if "not identifiable" in w]},
         "solver_log": "solver.log",
         "identifiability": {"rank": res.rank, "n_parameters": len(res.parameters),
                             "condition_number": res.condition, "hac_lag_samples": res.hac_lag},
         "leakage": [{"run": e.run, "estimated_flow_270bar": e.estimated_flow_270bar, "flowmeter": e.flowmeter,
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
-                    for e in leakage],
+                    for e in res.leakage],
         "method": res.settings,
         "figures": [{"file": f"overlay_{s.run}", "caption": f"Held-out run {s.run}: measured and calibrated "
                      "model"} for s in cal.simulations_],
-        "warnings": [line for line in cal.log_ if "not identifiable" in line],
+        "warnings": list(res.warnings),
     }
 
 
-def write_fit_folder(rf, cal, summary: dict, log_lines: list[str]) -> None:
+def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str]) -> None:
     """Tables (estimates in engineering units, validation, correlation), plots, log, calibrated.toml."""
     import numpy as np
 

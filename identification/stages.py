@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.channels import CHANNELS
-from bench_data.errors import ComputationError
+from bench_data.errors import BadInputError, ComputationError
 from identification.data import RunData, block_mean, require_channels
 from identification.problem import (
     Experiment,
@@ -152,16 +152,20 @@ class StageContext:
     accurate_steps: int = 1
     burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None
+    warn: Callable[[str], None] | None = None  # a value relaxed or defaulted on the way (recorded in the result)
 
 
 def input_matrix(model, dae: StageDAE, run: RunData) -> np.ndarray:
-    """The stage's inputs over the run: its channels, and the model's default for an input the bench does not
-    record (mode solenoid energised, restrictor closed, ...)."""
-    defaults = dict(zip(model.input_names, np.asarray(model.inputs(), dtype=float), strict=True)) \
-        if hasattr(model, "inputs") else {}
+    """The stage's inputs over the run: its channels, and the model's default (`model.inputs()`) for an input
+    the bench does not record (mode solenoid energised, restrictor closed, ...). An input that is neither (a
+    channel a stage reads in place of a state, missing from the run) is a `BadInputError`."""
+    defaults = dict(zip(model.input_names, np.asarray(model.inputs(), dtype=float), strict=True))
     n = len(run.time)
+    for c in dae.input_names:
+        if not run.has(c) and c not in defaults:
+            raise BadInputError(run.name, f"has no channel {c!r}, which the model needs as an input")
     return np.column_stack([np.asarray(run.channels[c], dtype=float) if run.has(c)
-                            else np.full(n, defaults.get(c, 0.0)) for c in dae.input_names])
+                            else np.full(n, defaults[c]) for c in dae.input_names])
 
 
 def window_start(ctx: StageContext, run: RunData) -> float:
@@ -243,8 +247,11 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
                 raise ComputationError(f"accurate integrator ({method}) failed at the fixed-step optimum: "
                                        f"{str(err).splitlines()[-1]}") from err
             opts = IntegratorOptions(rtol=opts.rtol * 10, atol=opts.atol * 10, max_num_steps=opts.max_num_steps)
-            if ctx.log:
-                ctx.log(f"accurate integrator ({method}) failed; retrying with rtol {opts.rtol:g}")
+            note = f"accurate integrator ({method}) failed; retrying with rtol {opts.rtol:g}"
+            if ctx.warn:
+                ctx.warn(note)
+            elif ctx.log:
+                ctx.log(note)
     J = result.jacobian
     evaluations: list[float] = []
 

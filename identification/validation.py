@@ -93,7 +93,10 @@ def validate(
                 if attempt == 2:
                     raise ComputationError(f"{e.run.name}: validation simulation failed: "
                                            f"{str(err).splitlines()[-1]}") from err
-                opts = IntegratorOptions(rtol=opts.rtol * 10, atol=opts.atol * 10)
+                opts = IntegratorOptions(rtol=opts.rtol * 10, atol=opts.atol * 10,
+                                         max_num_steps=opts.max_num_steps)
+                if ctx.warn:
+                    ctx.warn(f"{e.run.name}: validation simulation failed; retrying with rtol {opts.rtol:g}")
         sims.append(RunSimulation(
             e.run.name, e.run.time[e.skip:e.skip + len(e.Y)],
             {c: e.Y[:, k] for k, c in enumerate(dae.output_names)},

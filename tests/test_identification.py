@@ -1,4 +1,4 @@
-"""Identification machinery on a small stiff servo-valve + cylinder DAE with known parameters (identification.toy).
+"""Identification machinery on a small stiff servo-valve + cylinder DAE with known parameters (tests/toy_model.py).
 
 The estimator, its covariance and the identifiability analysis are the real ones; only the model is small, so
 that a whole staged calibration takes seconds. The reduction: 3 supply/load conditions + 1 held out, 2 s records
@@ -11,15 +11,15 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
-from identification.calibrator import Calibrator
+from identification.calibrator import Calibrator, WindowSpec
 from identification.data import RunData
 from identification.problem import Experiment, MultiExperimentProblem, parameter_space
 from identification.simulator import IntegratorOptions, Simulator, full_dae, reduce_dae
 from identification.solver import levenberg_marquardt
 from identification.stages import default_stages, solve_pass, state_channels
-from identification.toy import ToyParameters, bench_stimulus, build_toy_model
 from identification.uncertainty import analyse, hac_meat
 from identification.validation import nrmse_fit
+from tests.toy_model import ToyParameters, bench_stimulus, build_toy_model
 
 MODEL = build_toy_model()
 NOMINAL = ToyParameters.nominal()
@@ -48,8 +48,8 @@ def toy_campaign(unit: ToyParameters, seed: int, duration: float = 2.0, rate: fl
         st = bench_stimulus(duration, rate, supply, load)
         U = np.column_stack([st[n] for n in MODEL.input_names])
         sim = Simulator(dae, len(U), 1.0 / rate, [], method="idas", x_scale=np.array(list(
-            MODEL.state_scale.values())), options=IntegratorOptions(rtol=1e-9, atol=1e-10))
-        Y = sim.simulate(MODEL.initial_state(unit, U[0]), np.zeros(1), unit.values, U)
+            MODEL.integrator_state_scale.values())), options=IntegratorOptions(rtol=1e-9, atol=1e-10))
+        Y = sim.simulate(MODEL.initial_state(unit, U[0])[0], np.zeros(1), unit.values, U)
         channels = {n: st[n] for n in MODEL.input_names}
         for k, o in enumerate(OUTPUTS):
             channels[o] = Y[:, k] + NOISE[o] * rng.standard_normal(len(Y))
@@ -60,8 +60,9 @@ def toy_campaign(unit: ToyParameters, seed: int, duration: float = 2.0, rate: fl
 
 def calibrate(runs: list[RunData], **kw) -> Calibrator:
     # the toy's data are simulated at rtol 1e-9 and its noise is small: the accurate pass needs rtol 1e-9 too
-    return Calibrator(model=MODEL, table=NOMINAL, holdout=[runs[-1].name], rate=100.0, start=0.0,
-                      windows=(1.0, None), rtol=1e-9, burn_in=0.0, **kw).fit(runs)
+    return Calibrator(model=MODEL, table=NOMINAL, holdout=[runs[-1].name],
+                      window=WindowSpec(rate_hz=100.0, start_s=0.0, lengths_s=(1.0, None), burn_in_s=0.0),
+                      integrator=IntegratorOptions(rtol=1e-9, atol=1e-10), **kw).fit(runs)
 
 
 @pytest.fixture(scope="module")
@@ -85,8 +86,8 @@ def test_parameter_jacobian_matches_central_differences(method, tol):
     sigma = NOMINAL.sigma[sens]
     opts = IntegratorOptions(rtol=1e-9, atol=1e-10)
     sim = Simulator(dae, len(U), 1 / 500.0, sens, method=method, sens_scale=sigma, options=opts,
-                    x_scale=np.array(list(MODEL.state_scale.values())))
-    x0 = MODEL.initial_state(NOMINAL, U[0])
+                    x_scale=np.array(list(MODEL.integrator_state_scale.values())))
+    x0, _ = MODEL.initial_state(NOMINAL, U[0])
     _, J = sim.jacobian(x0, np.zeros(1), NOMINAL.values, U)
     for j, i in enumerate(sens):
         h = 1e-2
@@ -108,7 +109,7 @@ def test_residual_jacobian_is_the_derivative_of_the_residuals_with_the_start_hel
     for run in runs:
         U = run.matrix(dae.input_names)
         exps.append(Experiment(run, U, run.matrix(dae.output_names), lambda p, U=U: MODEL.initial_state(
-            NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0]), 1))
+            NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0])[0], 1))
     prob = MultiExperimentProblem(dae, exps, space, NOMINAL.values, method="fixed", nuisance="shared",
                                   scales=np.array([2e-6, 2e4]), start_at=NOMINAL.values)
     w = prob.initial_guess(np.array([0.8, -0.5, 1.2]))
@@ -126,8 +127,8 @@ def test_fixed_step_approaches_the_accurate_integrator_at_second_order():
     dae = full_dae(MODEL, ("rod_position", "delta_p"))
     st = bench_stimulus(0.5, 500.0, 330e5, 2e4)
     U = np.column_stack([st[n] for n in MODEL.input_names])
-    x0 = MODEL.initial_state(NOMINAL, U[0])
-    scale = np.array(list(MODEL.state_scale.values()))
+    x0, _ = MODEL.initial_state(NOMINAL, U[0])
+    scale = np.array(list(MODEL.integrator_state_scale.values()))
     ref = Simulator(dae, len(U), 1 / 500.0, [], method="idas", x_scale=scale,
                     options=IntegratorOptions(rtol=1e-11, atol=1e-12)).simulate(x0, np.zeros(1), NOMINAL.values, U)
     err = [np.max(np.abs(Simulator(dae, len(U), 1 / 500.0, [], method="fixed", substeps=s, x_scale=scale)
@@ -245,7 +246,7 @@ def test_a_parameter_the_runs_cannot_see_is_reported_not_identifiable():
     space = parameter_space(NOMINAL, ("mass", "coulomb_friction", "leak_gap"))
     U = still.matrix(dae.input_names)
     exp = Experiment(still, U, still.matrix(dae.output_names), lambda p: MODEL.initial_state(
-        NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0]), 1)
+        NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0])[0], 1)
     prob = MultiExperimentProblem(dae, [exp], space, NOMINAL.values, method="fixed", nuisance="none",
                                   scales=np.array([2e-6, 2e4]))
     r, J = prob.residuals(prob.initial_guess(), True)
@@ -326,7 +327,7 @@ def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
     for run in runs:
         U = run.matrix(dae.input_names)
         exps.append(Experiment(run, U, run.matrix(dae.output_names), (lambda p, U=U: MODEL.initial_state(
-            NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0])), 1))
+            NOMINAL.replace(**dict(zip(NOMINAL.names, p, strict=True))), U[0])[0]), 1))
     prob = MultiExperimentProblem(dae, exps, space, NOMINAL.values, method="fixed", nuisance="none",
                                   scales=np.array([2e-6, 2e4, 2e-7]))
     lo, hi = prob.bounds()
@@ -351,7 +352,7 @@ def test_runs_of_two_units_are_refused():
 
 
 def test_an_unknown_parameter_is_refused():
-    with pytest.raises(BadInputError, match=r"^--params: unknown parameter 'leak_gapp'"):
+    with pytest.raises(BadInputError, match=r"^params: unknown parameter 'leak_gapp'"):
         Calibrator(model=MODEL, table=NOMINAL, params=["leak_gapp"]).check(toy_campaign(NOMINAL, 1, 0.2))
 
 

@@ -56,18 +56,18 @@ def test_a_missing_channel_exits_2(tmp_path, capsys):
 
 def test_bad_config_key_exits_2(tmp_path, capsys):
     cfg = tmp_path / "fit.toml"
-    cfg.write_text("windows = [1.0]\n", encoding="utf-8")
+    cfg.write_text("[window]\nlengths = [1.0]\n", encoding="utf-8")
     rc, out = _fit(tmp_path, "--config", str(cfg))
     assert rc == 2
-    assert "fit.toml: windows: Extra inputs are not permitted" in capsys.readouterr().err
+    assert "fit.toml: window.lengths: Extra inputs are not permitted" in capsys.readouterr().err
     assert not out.exists()
 
 
 @pytest.mark.slow
 def test_a_short_fit_writes_the_schema_folder(tmp_path):
     cfg = tmp_path / "fit.toml"
-    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\nwindows_s = [1.0]\nrate_hz = 50.0\n'
-                   'holdout = ["run_07_s095_l30_q0p00"]\n', encoding="utf-8")
+    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\nholdout = ["run_07_s095_l30_q0p00"]\n'
+                   '[window]\nlengths_s = [1.0]\nrate_hz = 50.0\n', encoding="utf-8")
     rc, out = _fit(tmp_path, "--config", str(cfg))
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from identification.calibrator import Calibrator
+from identification.calibrator import Calibrator, WindowSpec
 from identification.data import read_runs
 
 REFERENCE = Path(__file__).resolve().parent.parent / "bench_data" / "reference"
@@ -51,7 +51,8 @@ def unit_fit(request, tmp_path_factory):
                           config=CONFIG)
     runs = _campaign_runs(folder)
     truth = json.loads((folder / "truth.json").read_text())
-    cal = Calibrator(holdout=[runs[-1].name], stages=(), windows=(2.5,), rate=100.0, threads=2).fit(runs)
+    cal = Calibrator(holdout=[runs[-1].name], stages=(), window=WindowSpec(lengths_s=(2.5,), rate_hz=100.0),
+                     threads=2).fit(runs)
     return cal, truth.get("parameters", truth)
 
 

@@ -52,18 +52,18 @@ def reference_runs(quick: bool, reference: Path = REFERENCE) -> list[Path]:
 
 
 def fit_settings(quick: bool) -> Any:
-    """Fit settings of the demo: the documented defaults on both cores; `quick` fits 1 s windows."""
-    from identification.config import FitConfig
+    """The demo's `Calibrator`: the documented defaults on both cores; `quick` fits 1 s windows."""
+    from identification import Calibrator, WindowSpec
 
     holdout = list(QUICK_HOLDOUT if quick else HOLDOUT)
     if quick:
-        return FitConfig(holdout=holdout, windows_s=[1.0], threads=2)
-    return FitConfig(holdout=holdout, threads=2)
+        return Calibrator(holdout=holdout, window=WindowSpec(lengths_s=(1.0,)), threads=2)
+    return Calibrator(holdout=holdout, threads=2)
 
 
 def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] = lambda _: None) -> DemoResult:
     """Run the four stages into `out` and return the headline figures and the path of the PDF."""
-    from identification.report import fit_and_write
+    from identification import fit_to_folder, read_runs
     from reports import build_report
     from workbench.cli.bench import inspect_files
     from workbench.linear.run import linearize_to_folder
@@ -80,7 +80,7 @@ def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] 
         return value
 
     inspected = stage("inspect", lambda: inspect_files(runs, out=out / "inspect"))
-    fit = stage("fit", lambda: fit_and_write(runs, out / "fit", fit_settings(quick), progress=lambda _m: None))
+    fit = stage("fit", lambda: fit_to_folder(read_runs(runs), fit_settings(quick), out / "fit", inputs=runs))
     calibrated = out / "fit" / "calibrated.toml"
     lin = stage("linearize", lambda: linearize_to_folder(
         out / "linearize", at=OPERATING_POINT, sweep=QUICK_LEAK_SWEEP if quick else LEAK_SWEEP,

@@ -1,7 +1,7 @@
 """`workbench fit`: grey-box calibration of the EHSA model against bench runs, into a result folder.
 
-A thin layer over `identification.Calibrator`: inputs are read and checked first (files, unit, parameter names,
-channels), then the staged fit runs, then the folder is written in one go (`ResultFolder`).
+A few lines over `identification.fit_to_folder`: the runs are read, the `Calibrator` is built from the config file
+and the flags, and every bad input is reported (under the flag's name) before anything is computed or written.
 """
 
 from __future__ import annotations
@@ -12,6 +12,9 @@ from typing import Annotated
 import typer
 
 from workbench.cli.common import JSON_OPTION, emit, info, stdout
+
+#: the library's argument names -> this command's flags (library errors name the argument)
+FLAGS = {"params": "--params", "holdout": "--holdout", "table": "--params-file"}
 
 
 def register(app: typer.Typer) -> None:
@@ -34,15 +37,25 @@ def fit_command(
 ) -> None:
     """Calibrate the unit's parameters on bench runs; write estimates with 95 % intervals, validation on the
     held-out runs, plots, the solver log and calibrated.toml (usable with --params-file everywhere)."""
-    from identification.config import load_fit_config
-    from identification.report import fit_and_write
+    from bench_data.errors import BadInputError
+    from identification import Calibrator, fit_to_folder, load_fit_config, read_runs, run_files
+    from workbench.model import ParameterSet
 
-    settings = load_fit_config(config)
+    kwargs = load_fit_config(config)
     if params:
-        settings = settings.model_copy(update={"params": [p.strip() for p in params.split(",") if p.strip()]})
+        kwargs["params"] = [p.strip() for p in params.split(",") if p.strip()]
     if holdout:
-        settings = settings.model_copy(update={"holdout": [h.strip() for h in holdout.split(",") if h.strip()]})
-    summary = fit_and_write(runs, out, settings, params_file=params_file, config_file=config, progress=info)
+        kwargs["holdout"] = [h.strip() for h in holdout.split(",") if h.strip()]
+    files = run_files(runs)
+    table = ParameterSet.from_toml(params_file) if params_file else None
+    cal = Calibrator(table=table, **kwargs)
+    inputs = files + [p for p in (params_file, config) if p is not None]
+    try:
+        data = read_runs(files)
+        cal.check(data)  # every bad input is reported before anything is computed
+        summary = fit_to_folder(data, cal, out, inputs=inputs, progress=info)
+    except BadInputError as err:
+        raise BadInputError(FLAGS.get(err.where, err.where), err.what) from None
     emit(summary, as_json, _render)
 
 

@@ -275,6 +275,12 @@ class EHSAModel(SymbolicDAE):
         x = np.asarray(x, dtype=float)
         return x * (self.state_scales if x.ndim == 1 else self.state_scales[:, None])
 
+    @property
+    def integrator_state_scale(self) -> dict[str, float]:
+        """Typical magnitude of each state as an integrator sees it: 1, the states being scaled already (for
+        `identification.params.CalibratableModel`)."""
+        return dict.fromkeys(self.state_names, 1.0)
+
     def outputs(self, x, z, u, params) -> dict[str, float]:
         """Outputs at one point as {name: SI value} (convenience for tests and tools)."""
         y = np.asarray(self.f_out(x, z, u, _pvec(params))).ravel()

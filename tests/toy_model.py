@@ -1,4 +1,5 @@
-"""A small stiff servo-valve + cylinder DAE with the interface of `workbench.model.EHSAModel`.
+"""A small stiff servo-valve + cylinder DAE offering what the calibration needs of a model and a parameter table
+(`identification.params.CalibratableModel`, `ParameterTable`), as `workbench.model.EHSAModel` does.
 
 It exists so that the estimator, the covariance and the identifiability analysis can be exercised (in tests and in
 the benchmark) on a problem whose true parameters are known exactly and which integrates in milliseconds, while
@@ -46,8 +47,20 @@ I_MAX = 0.012  # A, current saturation of the servo amplifier, plausible estimat
 
 
 @dataclass(frozen=True)
+class ToyRecord:
+    """One row of the toy's table (`identification.params.ParameterRecord`)."""
+
+    name: str
+    value: float
+    unit: str
+    sigma: float
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
 class ToyParameters:
-    """Minimal parameter table (names, nominal, sigma, bounds, units) in the shape of a `ParameterSet`."""
+    """Minimal parameter table (names, nominal, sigma, bounds, units): a `ParameterTable` of `identification`."""
 
     names: tuple[str, ...]
     values: np.ndarray
@@ -65,6 +78,15 @@ class ToyParameters:
             names=tuple(row[0] for row in _TABLE), values=nom.copy(), nominal_values=nom, sigma=sig,
             units=tuple(row[3] for row in _TABLE), lower=nom - 5 * sig, upper=nom + 5 * sig,
         )
+
+    @property
+    def parameters(self) -> tuple[ToyRecord, ...]:
+        return tuple(ToyRecord(*row) for row in zip(self.names, self.values.tolist(), self.units,
+                                                     self.sigma.tolist(), self.lower.tolist(),
+                                                     self.upper.tolist(), strict=True))
+
+    def with_values(self, values) -> ToyParameters:
+        return replace(self, values=np.asarray(values, dtype=float).copy())
 
     def replace(self, **values: float) -> ToyParameters:
         new = self.values.copy()
@@ -102,10 +124,14 @@ class ToyModel(SymbolicDAE):
     )
 
     @property
-    def state_scale(self) -> dict[str, float]:
+    def integrator_state_scale(self) -> dict[str, float]:
         return dict(zip(self.state_names, X_SCALE.tolist(), strict=True))
 
-    def initial_state(self, params: ToyParameters, u0: np.ndarray) -> np.ndarray:
+    def inputs(self) -> np.ndarray:
+        """No defaults to speak of: every toy input is a bench channel."""
+        return np.zeros(len(self.input_names))
+
+    def initial_state(self, params: ToyParameters, u0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Closed-loop steady state holding the commanded position against the load (Newton on ode = alg = 0,
         in variables scaled by `X_SCALE` so the pressures and the micrometre spool travel are both O(1))."""
         scale = np.concatenate([X_SCALE, [1e-5]])
@@ -133,7 +159,8 @@ class ToyModel(SymbolicDAE):
             w = np.asarray(rf(w, arg)).ravel()
         if not np.max(np.abs(np.asarray(g(w, arg)))) < 1e-8:
             raise ComputationError("toy initial_state: no steady state for these parameters and inputs")
-        return (w * scale)[: self.x.shape[0]]
+        nx = self.x.shape[0]
+        return (w * scale)[:nx], (w * scale)[nx:]
 
 
 #: typical magnitude of each toy state (A, m, m/s, m, m/s, Pa, Pa, m*s), for scaling Newton and the integrator
