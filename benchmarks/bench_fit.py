@@ -80,7 +80,6 @@ def _reference_fit() -> tuple[np.ndarray, object]:
 
 def _small_problem(names: tuple[str, ...] = SMALL_RUNS, window: float = WINDOW_S,
                    params: tuple[str, ...] = SMALL_PARAMS):
-    from identification.calibrator import Calibrator
     from identification.data import read_runs
     from identification.problem import MultiExperimentProblem, parameter_space
     from identification.simulator import full_dae
@@ -90,8 +89,7 @@ def _small_problem(names: tuple[str, ...] = SMALL_RUNS, window: float = WINDOW_S
     model = build_model(ModelConfig(standby=False, load="bench"))
     table = ParameterSet.nominal()
     runs = read_runs([str(REFERENCE / f"{name}.parquet") for name in names])
-    cal = Calibrator(model=model, table=table)
-    ctx = _context(cal, model, table)
+    ctx = _context(model, table, runs)
     stage = default_stages(model)[-1]
     dae = full_dae(model, stage.outputs)
     exps = experiments(dae, runs, ctx, window)
@@ -103,14 +101,13 @@ def _small_problem(names: tuple[str, ...] = SMALL_RUNS, window: float = WINDOW_S
     return model, table, ctx, dae, exps, space, prob
 
 
-def _context(cal, model, table):
-    from identification.simulator import IntegratorOptions
-    from identification.stages import StageContext
+def _context(model, table, runs):
+    from identification import Calibrator, WindowSpec
 
-    # the log keeps what the accurate refinement reports (e.g. an IDAS retry at a looser tolerance)
-    return StageContext(model=model, base_params=table.values.copy(),
-                        initial_state=cal._initial_state(model, table), rate=RATE_HZ, start=cal._start,
-                        options=IntegratorOptions(rtol=1e-7, atol=1e-8), log=LOG.append)
+    # the log keeps what the accurate refinement reports (e.g. an IDAS retry at a looser tolerance); every run's
+    # window from the hold at zero (no stagger)
+    cal = Calibrator(model=model, table=table, window=WindowSpec(rate_hz=RATE_HZ, stagger=False), log=LOG.append)
+    return cal.stage_context(runs)[0]
 
 
 def _ours(ctx, prob):
@@ -451,7 +448,8 @@ def _reference_problem_lines(t_ref: np.ndarray, cal) -> list[str]:
     worst = int(np.argmax(diff / half))
     return [
         f"The reference fit's own problem solved by the baseline (the least-squares problem of the final "
-        f"estimate: closed loop, {len(prob.experiments)} runs x {cal.windows[-1]:g} s windows, {k} parameters and "
+        f"estimate: closed loop, {len(prob.experiments)} runs x {cal.window.lengths_s[-1]:g} s windows, {k} "
+        f"parameters and "
         f"{prob.n_nuisance} shared sensor nuisances, {prob.n_data} residuals, the reference fit's residual "
         f"scales and starts), from nominal, against the whole reference fit above (its stages, covariance and "
         f"validation included): scipy {t_scipy[0]:.0f} s wall / {t_scipy[1]:.0f} s CPU (nfev {theirs.nfev}, njev "

@@ -79,23 +79,17 @@ class Counted:
 
 def build_problem(n_runs: int = len(FIT)):
     """The reweighted closed-loop problem (see the module docstring) and the first pass's solver result."""
-    from identification.calibrator import Calibrator, _model_and_table, default_parameters
-    from identification.params import table_arrays
+    from identification import Calibrator, WindowSpec
+    from identification.defaults import default_parameters
     from identification.problem import parameter_space
-    from identification.simulator import IntegratorOptions, reduce_dae
-    from identification.stages import StageContext, experiments, solve_pass
+    from identification.simulator import reduce_dae
+    from identification.stages import default_stages, experiments, solve_pass
 
     runs = _runs(n_runs)
-    cal = Calibrator(stages=(), windows=(WINDOW_S,), rate=RATE_HZ, threads=1)
-    model, table = _model_and_table(None, None)
-    cal._set_stagger(runs)
+    cal = Calibrator(stages=(), window=WindowSpec(lengths_s=(WINDOW_S,), rate_hz=RATE_HZ), threads=1)
+    ctx, model, table = cal.stage_context(runs)
     space = parameter_space(table, default_parameters(model), cal.box)
-    ctx = StageContext(model=model, base_params=table_arrays(table).values.copy(),
-                       initial_state=cal._initial_state(model, table), rate=cal.rate, start=cal._start,
-                       threads=1, options=IntegratorOptions(rtol=cal.rtol, atol=cal.rtol * 0.1),
-                       x_scale=cal._x_scale(model), max_iter=cal.max_iter, substeps=cal.substeps,
-                       compile=cal.compile, burn_in=cal.burn_in)
-    stage = cal._stages(model)[-1]
+    stage = default_stages(model, cal.window.lengths_s)[-1]
     dae = reduce_dae(model, stage.forced, stage.outputs)
     used = set(dae.used_parameters())
     sub = space.subset([n for n, i in zip(space.names, space.index, strict=True) if i in used])

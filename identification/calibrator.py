@@ -392,27 +392,24 @@ class Calibrator(BaseEstimator):
         return stages
 
     # --- run preparation ---------------------------------------------------------------------------------
-    def _base_start(self, run: RunData) -> float:
+    def _base_start(self, run: RunData, warn: Callable[[str], None]) -> float:
         """Start of the fit window before staggering (see `WindowSpec.start_s`); "auto" without the
         procedure's hold at zero in the metadata starts at 0 s, with a warning."""
         if self.window.start_s != "auto":
             return float(self.window.start_s)
         at_zero = run.extra("phase_at_zero")
         if at_zero is None:
-            self._warn(f"{run.name}: no 'phase_at_zero' in the run metadata; its window starts at 0 s")
+            warn(f"{run.name}: no 'phase_at_zero' in the run metadata; its window starts at 0 s")
             return 0.0
         return float(at_zero)
 
-    def _start(self, run: RunData) -> float:
-        return self._starts[run.name] + self.window_offsets_.get(run.name, 0.0)
-
-    def _stagger(self, fit_runs: Sequence[RunData]) -> dict[str, float]:
+    def _stagger(self, fit_runs: Sequence[RunData], starts: Mapping[str, float]) -> dict[str, float]:
         """Window offsets of the fitted runs (`WindowSpec.stagger`)."""
         w = self.window
         if not w.stagger or any(x is None for x in w.lengths_s):
             return {}
         length = max(w.lengths_s)
-        room = min(r.duration for r in fit_runs) - max(self._starts[r.name] for r in fit_runs) - length
+        room = min(r.duration for r in fit_runs) - max(starts[r.name] for r in fit_runs) - length
         slots = max(1, int(room // length) + 1)
         return {r.name: (k % slots) * length for k, r in enumerate(fit_runs)}
 
@@ -449,16 +446,29 @@ class Calibrator(BaseEstimator):
         self._warnings.append(msg)
         self._say(f"warning: {msg}")
 
-    def context(self, model, table) -> StageContext:
-        """The `StageContext` the stages of this calibration run in (after `fit`, or for studies of one stage
-        with these settings: `docs/studies`, `benchmarks`)."""
+    def _context(self, model, table, starts: Mapping[str, float], offsets: Mapping[str, float],
+                 log: Callable[[str], None] | None, warn: Callable[[str], None] | None) -> StageContext:
+        def start(run: RunData) -> float:
+            return starts[run.name] + offsets.get(run.name, 0.0)
+
         return StageContext(
             model=model, base_params=table_arrays(table).values.copy(),
-            initial_state=self._initial_state(model, table), rate=self.window.rate_hz, start=self._start,
+            initial_state=self._initial_state(model, table), rate=self.window.rate_hz, start=start,
             threads=self.threads, nuisance=self.nuisance, map_prior=self.map_prior, options=self.integrator,
             x_scale=self._x_scale(model), max_iter=self.max_iter, substeps=self.substeps, compile=self.compile,
-            accurate_steps=self.accurate_steps, burn_in=self.window.burn_in_s, log=self._say, warn=self._warn,
+            accurate_steps=self.accurate_steps, burn_in=self.window.burn_in_s, log=log, warn=warn,
         )
+
+    def stage_context(self, runs: Sequence[Any]) -> tuple[StageContext, CalibratableModel, ParameterTable]:
+        """The `StageContext` (with the model and table) that `fit` would run its stages in with `runs` as the
+        fitted runs: these settings, the window starts and staggered offsets of `runs`. For studies of one stage
+        (docs/studies, benchmarks); stores nothing on the estimator, its log and warnings go to `log`."""
+        self._check_hyperparameters()
+        model, table = self._model_and_table()
+        data = self._data(runs)
+        starts = {r.name: self._base_start(r, self.log or (lambda _m: None)) for r in data}
+        return (self._context(model, table, starts, self._stagger(data, starts), self.log, self.log),
+                model, table)
 
     # --- fit -------------------------------------------------------------------------------------------
     def fit(self, runs: Sequence[Any]) -> Calibrator:
@@ -475,9 +485,9 @@ class Calibrator(BaseEstimator):
         model, table, data, held_names, unit, pnames, space, stages = self._prepare(runs)
         if unit is None:
             self._warn("no run names its unit (metadata serial_number); the result names no unit")
-        self._starts = {r.name: self._base_start(r) for r in data}
+        starts = {r.name: self._base_start(r, self._warn) for r in data}
         if self.window.duration_s is not None:
-            data = [r.window(0.0, self._starts[r.name] + self.window.duration_s) for r in data]
+            data = [r.window(0.0, starts[r.name] + self.window.duration_s) for r in data]
         leak = [r for r in data if float(r.metadata.get("leakage_setting") or 0.0) > 0.0]
         from identification.leakage import COEFFICIENT
 
@@ -493,10 +503,9 @@ class Calibrator(BaseEstimator):
         held = [r for r in data if r.name in held_names and r.name not in self.excluded_]
         if not fit_runs:
             raise BadInputError("holdout", "every run is held out or excluded; nothing left to fit")
-        self.window_offsets_ = {}
-        self.window_offsets_ = self._stagger(fit_runs)
+        self.window_offsets_ = self._stagger(fit_runs, starts)
         self.input_defaults_ = self._input_defaults(model, data, stages)
-        ctx = self.context(model, table)
+        ctx = self._context(model, table, starts, self.window_offsets_, self._say, self._warn)
         base = ctx.base_params
         self.context_ = ctx
         delta = np.zeros(len(space.names))

@@ -20,18 +20,14 @@ state the chosen outputs do not depend on pruned away.
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from workbench.model.dae import SymbolicDAE
+from workbench.simulation.compile import compile_functions
 
 
 @dataclass(frozen=True)
@@ -273,19 +269,20 @@ class Simulator:
         return Xg, Zg
 
     def _trapezoid(self, h: float, x_scale):
-        """Residual of one implicit trapezoid step from (xa, za, ua) to (xb, zb, ub) in scaled states (SX), and
-        the state scale."""
+        """Residual of one implicit trapezoid step (`workbench.simulation.stepper`) from (xa, za, ua) to
+        (xb, zb, ub) in scaled states (SX), and the state scale."""
+        from workbench.simulation.stepper import step_residual
+
         dae = self.dae
         nx, nz, nu = dae.nx, dae.nz, dae.u.shape[0]
         xs, xt, ode, alg = self._scaled(x_scale)
-        f = ca.Function("f", [xt, dae.z, dae.u, dae.p], [ode, alg])
-        xa, za, ua, xb, zb, ub = (ca.SX.sym(s, k) for s, k in
-                                  (("xa", nx), ("za", nz), ("ua", nu), ("xb", nx), ("zb", nz), ("ub", nu)))
+        f_ode = ca.Function("f_ode", [xt, dae.z, dae.u, dae.p], [ode])
+        f_alg = ca.Function("f_alg", [xt, dae.z, dae.u, dae.p], [alg])
+        wa, wb = ca.SX.sym("wa", nx + nz), ca.SX.sym("wb", nx + nz)
+        ua, ub = ca.SX.sym("ua", nu), ca.SX.sym("ub", nu)
         pp = ca.SX.sym("p", dae.p.shape[0])
-        fa, _ = f(xa, za, ua, pp)
-        fb, gb = f(xb, zb, ub, pp)
-        resid = ca.vertcat(xb - xa - 0.5 * h * (fa + fb), gb)
-        return xs, ca.vertcat(xb, zb), ca.vertcat(xa, za), ua, ub, pp, resid
+        resid = step_residual(f_ode, f_alg, nx, wa, ua, wb, ub, pp, h, "trapezoid")
+        return xs, wb, wa, ua, ub, pp, resid
 
     def _fixed_step_sensitivities(self, E: np.ndarray, substeps: int, x_scale) -> ca.Function:
         """(x0, z0 guess, p, U) -> (Y, dY): the fixed-step chain carrying its parameter sensitivities as extra
@@ -380,8 +377,6 @@ class Simulator:
 def _compiled_dae(spec: dict) -> ca.Function | dict:
     """An integrator's DAE `spec` (SX expressions) as a compiled Function with its Jacobian, in CasADi's
     `dyn_in`/`dyn_out` form; `spec` itself without a C compiler."""
-    from workbench.simulation.compile import compile_functions
-
     empty = ca.SX(0, 1)
     t = ca.SX.sym("t")
     fn = ca.Function("stage_dae", [t, spec["x"], spec.get("z", empty), spec["p"], spec["u"]],
@@ -400,57 +395,21 @@ def _newton(wb, wa, ua, ub, pp, resid) -> ca.Function:
 _COMPILED_STEPS: dict[str, ca.Function] = {}
 
 
-def cache_dir() -> Path:
-    """Where compiled step libraries are kept between processes (EHSA_CACHE_DIR, else ~/.cache)."""
-    root = os.environ.get("EHSA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "ehsa-workbench")
-    path = Path(root) / "identification"
-    path.mkdir(parents=True, exist_ok=True)
-    return path
-
-
 def compiled_step(step: ca.Function) -> ca.Function:
-    """`step` as native code, or `step` itself without a C compiler (or if compilation fails). No derivative
-    is compiled: the fixed-step engine carries its sensitivities as states (`Simulator`).
+    """`step` as native code (`workbench.simulation.compile`: its library cache, its environment variables), or
+    `step` itself without a C compiler (or if compilation fails). No derivative is compiled: the fixed-step engine
+    carries its sensitivities as states (`Simulator`).
 
     Only the step is compiled, not the chain over the samples (which stays in CasADi's virtual machine), so one
-    library serves every record length. Compiling the EHSA step takes a minute or two, so the library is kept in
-    a cache folder keyed by the SHA-256 of the serialised step, the CasADi version and the compiler: the unlike
-    `workbench.simulation.compile` (one temporary library per process), a second fit starts at once. Written
-    under a temporary name and renamed, so concurrent processes never load a half-written library.
+    library serves every record length; the loaded Function is kept per process, keyed by the serialised step.
     """
-    from workbench.simulation.compile import c_compiler
-
-    fns = [step]
-    cc = c_compiler()
-    if cc is None:
-        return step
-    digest = hashlib.sha256(("|".join([ca.__version__, cc] + [f.serialize() for f in fns]))
-                            .encode()).hexdigest()[:24]
-    if digest in _COMPILED_STEPS:
-        return _COMPILED_STEPS[digest]
-    library = cache_dir() / f"step_{digest}.so"
-    if not library.exists():
-        with tempfile.TemporaryDirectory(prefix="ehsa-step-") as tmp:
-            gen = ca.CodeGenerator("step.c", {"with_header": False})
-            for f in fns:
-                gen.add(f)
-            cwd = os.getcwd()
-            try:
-                os.chdir(tmp)  # CodeGenerator writes into the working directory
-                gen.generate()
-            finally:
-                os.chdir(cwd)
-            out = Path(tmp) / "step.so"
-            done = subprocess.run([cc, "-O1", "-fPIC", "-shared", "-o", str(out), str(Path(tmp) / "step.c"),
-                                   "-lm"], capture_output=True, text=True, timeout=1800)
-            if done.returncode != 0 or not out.exists():
-                return step
-            partial = library.with_suffix(f".{os.getpid()}.tmp")
-            shutil.copyfile(out, partial)
-            os.replace(partial, library)
-    _COMPILED_STEPS[digest] = ca.external(step.name(), str(library))
-    return _COMPILED_STEPS[digest]
+    key = hashlib.sha256(step.serialize().encode()).hexdigest()
+    if key not in _COMPILED_STEPS:
+        (fn,), ok = compile_functions([step])
+        if not ok:
+            return step
+        _COMPILED_STEPS[key] = fn
+    return _COMPILED_STEPS[key]
 
 
 def consistent_alg(dae: StageDAE, x0: np.ndarray, u0: np.ndarray, p: np.ndarray, guess: np.ndarray) -> np.ndarray:

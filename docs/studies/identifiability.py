@@ -16,18 +16,18 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from identification.calibrator import Calibrator, _model_and_table
+from identification.calibrator import Calibrator, WindowSpec
 from identification.data import read_runs
 from identification.params import table_arrays
 from identification.problem import MultiExperimentProblem, parameter_space
-from identification.simulator import IntegratorOptions, reduce_dae
-from identification.stages import StageContext, default_stages, experiments
+from identification.simulator import reduce_dae
+from identification.stages import default_stages, experiments
 from identification.uncertainty import analyse
-from workbench.model import ParameterSet
 from workbench.model.parameters import DEFAULT_ESTIMATED
 
 HELD = ("s090_l60_q0p00", "s095_l30_q0p00")
@@ -40,15 +40,11 @@ PREVIOUS = ("feedback_spring_stiffness", "magnet_flux", "jet_pipe_anchor_stiffne
 def sensitivities(folder: Path):
     runs = read_runs([str(p) for p in sorted(folder.glob("run_*.parquet"))])
     fit = [r for r in runs if r.name not in HELD and not float(r.metadata.get("leakage_setting") or 0.0)]
-    cal = Calibrator()
-    model, table = _model_and_table(None, ParameterSet.nominal())
-    cal._set_stagger(fit)
+    ctx, model, table = Calibrator(window=WindowSpec(rate_hz=100.0)).stage_context(fit)
     arr = table_arrays(table)
     truth = json.loads((folder / "truth.json").read_text())
     theta = np.array([truth[n] for n in arr.names])
-    ctx = StageContext(model=model, base_params=theta, initial_state=cal._initial_state(model, table),
-                       rate=100.0, start=cal._start, options=IntegratorOptions(rtol=1e-7, atol=1e-8),
-                       x_scale=cal._x_scale(model))
+    ctx = replace(ctx, base_params=theta)  # the stage at the unit's true parameters
     stage = default_stages(model, (2.5,))[-1]
     dae = reduce_dae(model, stage.forced, stage.outputs)
     used = set(dae.used_parameters())

@@ -11,8 +11,8 @@ The fastest path, SUNDIALS IDA driven from C on the generated residual (`simulat
   SUNDIALS at every output time, which cost more than one step per millisecond, measured). The residual and
   Jacobian are compiled to C when a compiler is present (for CVODES with z eliminated by `fast_newton`, which,
   unlike the model's "newton" rootfinder, has C code generation).
-- `run_fixed_step`: an L-stable SDIRK2 (or trapezoid / implicit Euler) step of the DAE with a fixed number of
-  simplified-Newton iterations, written in SX, compiled to C when a compiler is present (`compile.py`), chained
+- `run_fixed_step`: an L-stable SDIRK2 (or trapezoid / implicit Euler) step of the DAE (`stepper.py`) with a
+  fixed number of simplified-Newton iterations, compiled to C when a compiler is present (`compile.py`), chained
   over the grid with `mapaccum`.
 - `run_scipy`: `scipy.integrate.solve_ivp` (or `odeint`) on the ODE form, right-hand side and Jacobian
   evaluated through CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
@@ -46,11 +46,11 @@ import numpy as np
 from bench_data.errors import BadInputError, ComputationError
 from workbench.simulation.compile import CHUNK, c_compiler, compile_functions, evaluate, evaluate_columns
 from workbench.simulation.inputs import InputSignals
+from workbench.simulation.stepper import FIXED_SCHEMES, dirk_functions  # noqa: F401 (FIXED_SCHEMES re-exported)
 
 SUNDIALS_METHODS = ("cvodes", "idas")
 #: Compiled Functions per (model id, ...): code generation costs seconds, so it is done once per process.
 _COMPILED: dict[tuple, tuple] = {}
-FIXED_SCHEMES = ("sdirk2", "trapezoid", "euler")
 SCIPY_METHODS = ("Radau", "BDF", "LSODA", "odeint")
 
 
@@ -281,84 +281,6 @@ def _solver_stats(integ: ca.Function) -> dict:
 
 # ----------------------------------------------------------------------------------------------------------------
 # Fixed-step implicit Runge-Kutta (diagonally implicit), compiled and chained with mapaccum
-
-_GAMMA = 1.0 - 1.0 / np.sqrt(2.0)
-#: Butcher tableaus (A, c) of stiffly accurate DIRK schemes: the last stage is the step's result.
-_TABLEAUS = {
-    # Alexander's SDIRK2: L-stable, order 2 (Hairer & Wanner, Solving ODEs II, IV.6).
-    "sdirk2": (((_GAMMA, 0.0), (1.0 - _GAMMA, _GAMMA)), (_GAMMA, 1.0)),
-    # Trapezoid as an ESDIRK (first stage explicit): A-stable but not L-stable, order 2.
-    "trapezoid": (((0.0, 0.0), (0.5, 0.5)), (0.0, 1.0)),
-    # Implicit Euler: L-stable, order 1.
-    "euler": (((1.0,),), (1.0,)),
-}
-
-
-def _iteration_factors(M: ca.SX) -> tuple:
-    """(row, col, V, R, beta, prinv, pc): a sparse QR factorisation of the iteration matrix M, equilibrated.
-
-    Rows and columns are scaled to unit max-norm first (the Jacobian mixes very different units and the symbolic
-    factorisation does not pivot); `casadi.qr_sparse` with an AMD ordering keeps the fill small (the EHSA
-    Jacobian has ~5 entries per row).
-    """
-    n = M.size1()
-    row = ca.vertcat(*(ca.mmax(ca.fabs(M[i, :])) for i in range(n)))
-    Mr = M / ca.repmat(row, 1, n)
-    col = ca.vertcat(*(ca.mmax(ca.fabs(Mr[:, j])) for j in range(n)))
-    V, R, beta, prinv, pc = ca.qr_sparse(Mr / ca.repmat(col.T, n, 1), True)
-    return row, col, V, R, beta, prinv, pc  # the permutations depend on the sparsity pattern only
-
-
-def dirk_functions(model, h: float, scheme: str = "sdirk2", newton_iterations: int = 2
-                   ) -> tuple[ca.Function, ca.Function]:
-    """(factor, step) SX Functions of a fixed step of `h` seconds of a singly diagonally implicit scheme.
-
-    factor: (xz, u, p) -> (row, col, V, R, beta), the factorised iteration matrix
-    M = [[I - h g J_xx, -h g J_xz], [J_zx, J_zz]] at (xz, u); simplified Newton reuses it for every iteration
-    and every stage of the step.
-    step: (xz0, u0, u1, p, row, col, V, R, beta) -> (xz1, newton_update). Inputs are linear over the step (u0 at
-    its start, u1 at its end). Each implicit stage solves its stage equations and alg = 0 together by
-    `newton_iterations` iterations from the previous stage's value; newton_update is the largest last correction
-    relative to the (O(1)-scaled) state, a convergence diagnostic.
-    """
-    if scheme not in _TABLEAUS:
-        raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
-    A, c = _TABLEAUS[scheme]
-    nx, nz, nu = model.x.numel(), model.z.numel(), model.u.numel()
-    xz0 = ca.SX.sym("xz0", nx + nz)
-    u0, u1 = ca.SX.sym("u0", nu), ca.SX.sym("u1", nu)
-    p = model.p
-    x0, z0 = xz0[:nx], xz0[nx:]
-    gamma = max(A[i][i] for i in range(len(c)))  # the one implicit diagonal coefficient (SDIRK / ESDIRK)
-    jac = ca.jacobian(ca.vertcat(model.f_ode(x0, z0, u0, p), model.f_alg(x0, z0, u0, p)), xz0)
-    top = ca.horzcat(ca.SX.eye(nx), ca.SX(nx, nz)) - h * gamma * jac[:nx, :]
-    *factors, prinv, pc = _iteration_factors(ca.vertcat(top, jac[nx:, :]))
-    factor = ca.Function("ehsa_factor", [xz0, u0, p], factors)
-    fs = [ca.SX.sym(f"f{k}", f.sparsity()) for k, f in enumerate(factors)]
-
-    def solve(r):
-        row, col, V, R, beta = fs
-        return ca.qr_solve(r / row, V, R, beta, prinv, pc) / col
-
-    w = xz0
-    slopes: list[ca.SX] = []
-    last_update = ca.SX(0)
-    for i, ci in enumerate(c):
-        ui = u0 + ci * (u1 - u0)
-        if A[i][i] == 0.0:  # explicit first stage: the step's start
-            slopes.append(model.f_ode(x0, z0, ui, p))
-            continue
-        known = x0 + h * sum((A[i][j] * slopes[j] for j in range(i)), ca.SX.zeros(nx))
-        for _ in range(newton_iterations):
-            f_w = model.f_ode(w[:nx], w[nx:], ui, p)
-            resid = ca.vertcat(w[:nx] - known - h * A[i][i] * f_w, model.f_alg(w[:nx], w[nx:], ui, p))
-            dw = solve(resid)
-            last_update = ca.mmax(ca.fabs(dw) / (ca.fabs(w) + 1.0))
-            w = w - dw
-        slopes.append(model.f_ode(w[:nx], w[nx:], ui, p))
-    step = ca.Function("ehsa_dirk_step", [xz0, u0, u1, p, *fs], [w, last_update])
-    return factor, step
-
 
 def fixed_step_simulator(
     model, h: float, substeps: int, n_samples: int, scheme: str = "sdirk2", newton_iterations: int = 2,
