@@ -59,11 +59,26 @@ def dirk_step(ode: DAEFunction, alg: DAEFunction, nx: int, xz0: ca.SX, u0: ca.SX
         if A[i][i] == 0.0:  # explicit first stage: the step's start
             slopes.append(ode(x0, z0, ui, p))
             continue
-        known = x0 + h * sum((A[i][j] * slopes[j] for j in range(i)), ca.SX.zeros(nx))
-        gamma_h = h * A[i][i]
+        row = A[i][: i + 1]
+        if i > 0 and all(a == row[0] for a in row):
+            # equal weights (trapezoid): x_i - x0 - h a (f_0 + ... + f_i), the form the identification's
+            # fixed-step engine was written in (its fits are reproduced bit for bit)
+            ha = h * row[0]
+            before = slopes[:i]
 
-        def residual(v: ca.SX, known=known, ui=ui, gamma_h=gamma_h) -> ca.SX:
-            return ca.vertcat(v[:nx] - known - gamma_h * ode(v[:nx], v[nx:], ui, p), alg(v[:nx], v[nx:], ui, p))
+            def residual(v: ca.SX, ui=ui, ha=ha, before=before) -> ca.SX:
+                total = before[0]
+                for f in before[1:]:
+                    total = total + f
+                return ca.vertcat(v[:nx] - x0 - ha * (total + ode(v[:nx], v[nx:], ui, p)),
+                                  alg(v[:nx], v[nx:], ui, p))
+        else:
+            known = x0 + h * sum((A[i][j] * slopes[j] for j in range(i)), ca.SX.zeros(nx))
+            gamma_h = h * A[i][i]
+
+            def residual(v: ca.SX, known=known, ui=ui, gamma_h=gamma_h) -> ca.SX:
+                return ca.vertcat(v[:nx] - known - gamma_h * ode(v[:nx], v[nx:], ui, p),
+                                  alg(v[:nx], v[nx:], ui, p))
 
         w = solve(residual, w, ui)
         slopes.append(ode(w[:nx], w[nx:], ui, p))
