@@ -9,14 +9,15 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bench_data.errors import BadInputError
 
-#: metadata keys that may carry the identity of the unit under test, in order of preference
-UNIT_KEYS = ("serial_number", "unit", "unit_id", "unit_serial", "serial", "unit_seed")
+if TYPE_CHECKING:
+    from bench_data.run import BenchRun
+
 
 
 @dataclass(frozen=True)
@@ -51,16 +52,14 @@ class RunData:
         return np.column_stack([np.asarray(self.channels[n], dtype=float) for n in names])
 
     @classmethod
-    def from_bench_run(cls, run: Any, name: str | None = None) -> RunData:
-        """Adapt a `bench_data.BenchRun` (channels as a mapping or a DataFrame, metadata as a mapping)."""
-        channels = getattr(run, "channels", run)
-        if hasattr(channels, "columns"):  # a DataFrame
-            data = {str(c): np.asarray(channels[c], dtype=float) for c in channels.columns}
-        else:
-            data = {str(k): np.asarray(v, dtype=float) for k, v in dict(channels).items()}
-        meta = getattr(run, "metadata", {}) or {}
-        metadata = dict(meta.to_dict() if hasattr(meta, "to_dict") else meta)
-        label = name or str(metadata.get("test_id") or metadata.get("name") or metadata.get("run") or "run")
+    def from_bench_run(cls, run: BenchRun, name: str | None = None) -> RunData:
+        """Adapt a `bench_data.BenchRun`, named `name` or else by its test id (`BadInputError` without either)."""
+        data = {str(k): np.asarray(v, dtype=float) for k, v in run.channels.items()}
+        metadata = run.metadata.to_dict()
+        label = name or run.metadata.test_id
+        if not label:
+            raise BadInputError("runs", "a run has no test_id in its metadata; name it (or read it from a file: "
+                                "identification.read_runs names it by the file)")
         if "time" not in data:
             raise BadInputError(label, "has no 'time' channel")
         t = data.pop("time")
@@ -87,10 +86,8 @@ def block_mean(values: np.ndarray, k: int) -> np.ndarray:
 
 
 def unit_of(run: RunData) -> str | None:
-    for key in UNIT_KEYS:
-        if key in run.metadata and run.metadata[key] is not None:
-            return str(run.metadata[key])
-    return None
+    """The unit under test of a run: its metadata's `serial_number` (None when empty or absent)."""
+    return str(run.metadata.get("serial_number") or "") or None
 
 
 def check_same_unit(runs: Iterable[RunData]) -> str | None:
@@ -136,15 +133,17 @@ def run_files(paths: Iterable[str | Path]) -> list[Path]:
 
 def read_runs(paths: Iterable[str | Path]) -> list[RunData]:
     """Bench run files (any format `bench_data.io.read_run` reads) as `RunData`, named by their test id (or the
-    file stem when that is empty or repeated)."""
+    file stem when that is empty or repeated); the file name is kept as `source_file` when the reader set none."""
     from bench_data.io import read_run
 
     runs: list[RunData] = []
-    for path in paths:
-        run = RunData.from_bench_run(read_run(path))
+    for path in map(Path, paths):
+        bench = read_run(path)
+        name = bench.metadata.test_id
+        if not name or any(r.name == name for r in runs):
+            name = path.stem
+        run = RunData.from_bench_run(bench, name)
         if not run.metadata.get("source_file"):
-            run = RunData(run.name, run.time, run.channels, {**run.metadata, "source_file": Path(path).name})
-        if run.name in ("", "run") or any(r.name == run.name for r in runs):
-            run = RunData(Path(path).stem, run.time, run.channels, run.metadata)
+            run = RunData(run.name, run.time, run.channels, {**run.metadata, "source_file": path.name})
         runs.append(run)
     return runs

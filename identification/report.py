@@ -40,8 +40,13 @@ def fit_to_folder(runs: Sequence[Any], calibrator: Calibrator, out: str | Path, 
     dict
         The summary written to summary.json.
     """
+    from bench_data.errors import BadInputError
+    from workbench.model import ParameterSet
     from workbench.results import ResultFolder
 
+    if calibrator.table is not None and not isinstance(calibrator.table, ParameterSet):
+        raise BadInputError("calibrator", "its table must be a workbench.model.ParameterSet (the folder holds "
+                            "calibrated.toml and estimates in engineering units)")
     own_log = calibrator.log
 
     def log(line: str) -> None:

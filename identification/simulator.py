@@ -6,8 +6,9 @@ Two engines share one signature, `Simulator.simulate(x0, z0, p, U)` and `Simulat
   estimated parameters are forward sensitivities created by CasADi (exact, no finite differences). This is the
   accurate engine: the final estimate and its covariance always come from it. With `compile`, plain simulations
   run on the DAE compiled to C; the sensitivities need CasADi's own derivatives and stay in its virtual machine.
-* `"fixed"`: an implicit trapezoidal step (Newton rootfinder, derivatives by the implicit-function theorem)
-  chained with `mapaccum`; a cheaper approximation for the early iterations of a fit.
+* `"fixed"`: the implicit trapezoidal step of `workbench.simulation.stepper` (solved by a Newton rootfinder,
+  derivatives by the implicit-function theorem) chained with `mapaccum`; a cheaper approximation for the early
+  iterations of a fit. Compiled to C through `workbench.simulation.compile` (its cache) with `compile`.
 
 Inputs are first-order-hold (piecewise linear) between samples: the integrator carries them as extra states whose
 rate is the piecewise-constant control, so a stiff model never sees a step in its input (CVODES/IDAS stop on
@@ -219,8 +220,8 @@ class Simulator:
                   compiled: Sequence[bool] = (False,)) -> list[tuple[ca.MX, ca.MX]]:
         """States and algebraic variables on the grid by CVODES/IDAS, one (X, Z) per entry of `compiled`
         (one DAE built, integrated by each variant); a True entry runs on the DAE and its Jacobian as C code
-        when a compiler is present (measured 16-31 % less CPU per IDAS simulation of the reference closed
-        loop: the solver's own work dominates)."""
+        when a compiler is present (somewhat less CPU per IDAS simulation of the reference closed loop: the
+        solver's own work dominates)."""
         dae = self.dae
         nx, nu = dae.nx, dae.u.shape[0]
         xs, xt, ode, alg = self._scaled(x_scale)
@@ -291,8 +292,8 @@ class Simulator:
         After the Newton solve of each step, `R(wb; wa, p) = 0` gives `dwb = -R_wb^-1 (R_wa dwa + R_p E)` in the
         `len(sens)` directions of `E`: one sparse QR solve per step and a few directional derivatives. Letting
         CasADi differentiate through the rootfinder instead formed each step's Jacobian with respect to all its
-        inputs, ~110 parameters included: 25x the cost of the simulation on the EHSA closed loop. Exact for the
-        discrete scheme, as the automatic derivative was.
+        inputs, ~110 parameters included: many times the cost of the simulation on the EHSA closed loop. Exact
+        for the discrete scheme, as the automatic derivative was.
         """
         dae = self.dae
         nx, nz, nu, ns = dae.nx, dae.nz, dae.u.shape[0], E.shape[1]

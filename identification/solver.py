@@ -1,16 +1,11 @@
 """Least-squares solvers for small-parameter, many-residual problems: bounded Levenberg-Marquardt (what the
 Calibrator uses) and IPOPT with the exact Gauss-Newton Hessian (`ipopt_gauss_newton`, for comparison).
 
-Both minimise 0.5*||r(x)||^2 in a box with the Gauss-Newton Hessian J'J. Measured by `python -m benchmarks.run
-fit_methods` (benchmarks/RESULTS.md, section bench_fit_methods) on the reduced reference closed-loop problem (six
-runs, 2.5 s windows at 100 Hz, 10 parameters and 7 sensor nuisances, 7200 residuals, one core), from nominal:
-LM converged in 9.8 s (13 iterations: 17 simulations, 9 with the Jacobian); IPOPT-GN reached the same optimum
-(within 0.02 of its 95 % half-widths) in about 10 iterations but then stalled in line searches (LM's ten ends
-below differ by up to 0.25 in cost within 0.04 half-widths of each other: the fixed-step cost is not smooth at
-that scale, which IPOPT's line search cannot get past) and stopped at its 120 s cap after 279-329 residual
-evaluations, at its default tolerance (1e-8) and at 1e-3 alike; on the same problem with a frozen start LM took
-4.3 s (6 simulations), IPOPT-GN again hit the cap. Ten LM starts over +-2 tolerances all reached the best
-optimum within its 95 % intervals (10 of 10). LM is therefore the Calibrator's solver.
+Both minimise 0.5*||r(x)||^2 in a box with the Gauss-Newton Hessian J'J. Compared by `python -m benchmarks.run
+fit_methods` on the reduced reference closed-loop problem (figures in benchmarks/RESULTS.md, section
+bench_fit_methods, not here, so they cannot go stale): IPOPT-GN comes near LM's optimum but then stalls in its
+line searches (the fixed-step cost is not smooth at the scale of the last steps) until its time cap, while LM
+converges, from nominal and from starts over the tolerance box alike. LM is therefore the Calibrator's solver.
 
 The cost is all in the simulations: LM spends one simulation per trial step, with its Jacobian when the
 simulator gives the same residuals either way (fixed step: `jacobian_at_trial`), else one Jacobian more per

@@ -82,7 +82,7 @@ def state_channels(model) -> dict[str, tuple[str, float]]:
 
 
 #: iterations per pass of the open-loop stages: they only start the closed loop, and on the reference campaign
-#: their later iterations (up to 22 of them, 80 s) drove weakly seen directions to the tolerance box while the
+#: their later iterations (up to 22 of them) drove weakly seen directions to the tolerance box while the
 #: closed loop then moved them back
 OPEN_LOOP_ITERATIONS = 8
 
@@ -90,7 +90,7 @@ OPEN_LOOP_ITERATIONS = 8
 #: fixed-step pass has converged: at the optimum the cost is ~half the number of residuals, and a decrease of
 #: 0.01 is a move of ~0.14 standard errors, which the Gauss-Newton correction on the accurate integrator's
 #: residuals makes anyway. Finer than that, the fixed-step cost is not smooth (trial steps of 0.002
-#: tolerances were rejected six times in a row on the reference campaign, 11 s of Jacobians)
+#: tolerances were rejected six times in a row on the reference campaign, each with its Jacobian)
 COST_RESOLUTION = 1e-2
 
 
@@ -148,7 +148,7 @@ class StageContext:
     compile: bool = True  # C code (when a compiler is present) for the fixed step and the plain IDAS DAE
     # Gauss-Newton corrections with the accurate integrator's residuals at the end. One: on the reference
     # campaign the second one was rejected (its predicted decrease is below the ~3-unit cost difference between
-    # two IDAS step sequences at rtol 1e-7), the estimates identical, and it cost a 9 s simulation of all runs
+    # two IDAS step sequences at rtol 1e-7), the estimates identical, and it cost one more simulation of all runs
     accurate_steps: int = 1
     burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None

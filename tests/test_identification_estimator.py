@@ -203,6 +203,8 @@ def test_no_library_error_names_a_command_line_flag():
 
 def test_fit_to_folder_on_a_bad_input_writes_nothing(tmp_path, runs):
     out = tmp_path / "fit"
+    with pytest.raises(BadInputError, match=r"^calibrator: its table must be a workbench.model.ParameterSet"):
+        identification.fit_to_folder(runs, _small(), out)  # the toy's table cannot be written as calibrated.toml
     with pytest.raises(BadInputError, match=r"^params: unknown parameter 'nope'"):
-        identification.fit_to_folder(runs, _small(params=["nope"]), out)
+        identification.fit_to_folder(runs, Calibrator(params=["nope"]), out)
     assert not out.exists()
