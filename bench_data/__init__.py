@@ -1,4 +1,7 @@
-"""Bench runs of an EHSA: the `BenchRun` schema, readers, writers, validation and the virtual test bench.
+"""Bench runs of an EHSA: the `BenchRun` schema, readers, writers, validation, units.
+
+A leaf of the package graph: it imports nothing of `workbench`, `identification`, `phm` or `reports` (the
+virtual test bench that simulates runs lives in `workbench.virtual_bench`).
 
 Public API (imported lazily, so `import bench_data.errors` stays cheap for the CLI's start-up):
 

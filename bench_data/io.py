@@ -28,7 +28,7 @@ import os
 import re
 import secrets
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,38 +37,9 @@ import numpy as np
 from bench_data.channel_map import ChannelMap, MapEntry, load_channel_map, sidecar_path
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
+from bench_data.formats import FORMATS, format_module
+from bench_data.raw import METADATA_LABEL, RawFile, RawGroup, RawSignal
 from bench_data.run import BenchRun, RunMetadata, measured_sample_rate, parse_metadata
-
-FORMATS = {
-    ".parquet": "parquet", ".pq": "parquet", ".csv": "csv", ".mat": "mat", ".h5": "hdf5", ".hdf5": "hdf5",
-    ".hdf": "hdf5", ".tdms": "tdms", ".mf4": "mdf", ".mdf": "mdf",
-}
-
-
-@dataclass
-class RawSignal:
-    """One signal as stored in a file: its name there, its values (any dtype), and its unit if the file says."""
-
-    name: str
-    values: Any
-    unit: str | None = None
-
-
-@dataclass
-class RawGroup:
-    """Signals sharing one time base. `name` is "" for files without groups."""
-
-    name: str
-    signals: list[RawSignal] = field(default_factory=list)
-
-
-@dataclass
-class RawFile:
-    """What a reader found: groups of signals, file attributes and (for files we wrote) the exact metadata."""
-
-    groups: list[RawGroup]
-    attrs: dict[str, Any] = field(default_factory=dict)  # rig attributes: metadata fields, the rest to `extra`
-    stored_metadata: dict[str, Any] | None = None  # RunMetadata.to_dict() as written by this package
 
 
 def file_format(path: str | Path) -> str:
@@ -78,12 +49,6 @@ def file_format(path: str | Path) -> str:
         known = ", ".join(sorted(set(FORMATS)))
         raise BadInputError(str(path), f"unknown file type {suffix or '(no suffix)'!r} (known: {known})")
     return FORMATS[suffix]
-
-
-def _module(fmt: str):
-    import importlib
-
-    return importlib.import_module(f"bench_data.formats.{fmt}")
 
 
 def read_run(
@@ -110,7 +75,7 @@ def read_run(
     if resample is not None and not (math.isfinite(resample) and resample > 0):
         raise BadInputError("--resample", f"must be a positive rate in Hz, got {resample:g}")
     cmap = resolve_channel_map(path, channel_map)
-    raw = _module(fmt).read(p, where)
+    raw = format_module(fmt).read(p, where)
     run = assemble(raw, where, cmap, resample)
     from bench_data.checksums import sha256_file
 
@@ -328,9 +293,6 @@ def _metadata(raw: RawFile, where: str, cmap: ChannelMap | None) -> RunMetadata:
     return RunMetadata(**fields)
 
 
-METADATA_LABEL = "run metadata"
-
-
 # --- writing ---------------------------------------------------------------------------------------------------
 
 
@@ -356,7 +318,7 @@ def write_run(run: BenchRun, path: str | Path, units: str = "si", mat_version: s
         raise BadInputError(where, "is a directory")
     if not target.parent.is_dir():
         raise BadInputError(where, f"folder {str(target.parent)!r} does not exist")
-    module = _module(fmt)
+    module = format_module(fmt)
     with atomic_path(target) as tmp:
         if fmt == "mat":
             module.write(run, tmp, units, mat_version)
@@ -378,43 +340,3 @@ def atomic_path(target: Path) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
-
-
-def export_units(name: str, units: str) -> str:
-    """The unit a writer uses for a channel: its SI unit or its engineering unit."""
-    channel = CHANNELS[name]
-    return channel.si_unit if units == "si" else channel.eng_unit
-
-
-def export_values(run: BenchRun, name: str, units: str) -> np.ndarray:
-    """A channel's values in the unit `export_units` gives."""
-    if units == "si":
-        return np.asarray(run[name])
-    from bench_data.units import from_si
-
-    return from_si(run[name], CHANNELS[name].eng_unit)
-
-
-def metadata_json(run: BenchRun) -> str:
-    """The run metadata as the JSON text every writer stores (`RunMetadata.to_dict`)."""
-    import json
-
-    try:
-        return json.dumps(run.metadata.to_dict(), sort_keys=True, allow_nan=False)
-    except (TypeError, ValueError) as err:
-        raise BadInputError("run metadata: extra", f"cannot be stored as JSON ({err})") from None
-
-
-def load_metadata_json(text: Any, where: str) -> dict[str, Any]:
-    """The inverse of `metadata_json`; a readable error when it is damaged."""
-    import json
-
-    if isinstance(text, bytes):
-        text = text.decode("utf-8", "replace")
-    try:
-        value = json.loads(text)
-    except (TypeError, ValueError):
-        raise BadInputError(f"{where}: {METADATA_LABEL}", "is not valid JSON") from None
-    if not isinstance(value, dict):
-        raise BadInputError(f"{where}: {METADATA_LABEL}", "is not a JSON object")
-    return value

@@ -28,7 +28,7 @@ def _identical(made: Path, shipped: Path) -> tuple[int, list[str]]:
 
 
 def run() -> str:
-    from bench_data.virtual_bench.make_reference import REFERENCE_DIR, SETTINGS, make_reference
+    from workbench.virtual_bench.make_reference import REFERENCE_DIR, SETTINGS, make_reference
 
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:

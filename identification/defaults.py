@@ -16,7 +16,7 @@ EHSA_DEFAULT: tuple[str, ...] = ()
 #: 1-sigma calibration gain error of the bench's transducers (relative), carried into the intervals of the
 #: estimates by the consider covariance for every fitted channel whose gain is not estimated. Values: the sensor
 #: classes of the reference bench (LVDTs 0.5 %, pressure transducers and current shunts 0.1 %; stated with their
-#: sources in bench_data/virtual_bench/acquisition.py:default_sensors); on a real rig, its calibration
+#: sources in workbench/virtual_bench/acquisition.py:default_sensors); on a real rig, its calibration
 #: certificates. A spool-LVDT gain error moves the flow-gain estimate as much as a valve Cd tolerance does.
 SENSOR_GAIN_SIGMA: dict[str, float] = {
     "spool_position": 5e-3, "rod_position": 3e-3, "p1": 1e-3, "p2": 1e-3, "delta_p": 1e-3,

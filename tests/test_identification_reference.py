@@ -41,9 +41,9 @@ def unit_fit(request, tmp_path_factory):
     if request.param == "reference":
         folder = REFERENCE
     else:
-        from bench_data.virtual_bench.campaign import generate_campaign
-        from bench_data.virtual_bench.make_reference import CONFIG, SETTINGS
-        from bench_data.virtual_bench.units import draw_unit
+        from workbench.virtual_bench.campaign import generate_campaign
+        from workbench.virtual_bench.make_reference import CONFIG, SETTINGS
+        from workbench.virtual_bench.units import draw_unit
 
         folder = tmp_path_factory.mktemp("unit2") / "campaign"
         generate_campaign(draw_unit(SECOND_UNIT_SEED), folder, pressures=(0.85, 0.90, 0.95, 1.00),

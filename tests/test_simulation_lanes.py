@@ -92,9 +92,9 @@ def test_a_lane_failing_in_flight_hands_over_to_the_other_lane_without_losing_th
 def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_inputs_bit_for_bit(tmp_path):
     """The first run of the shipped reference campaign, regenerated as `make_reference` does, has the SHA-256
     its manifest recorded (the model then had no lane inputs; a healthy lane multiplies by exactly 1.0)."""
-    from bench_data.virtual_bench import campaign as cmp
-    from bench_data.virtual_bench.make_reference import CONFIG, REFERENCE_DIR, SEED, SETTINGS, UNIT_SEED
-    from bench_data.virtual_bench.units import draw_unit
+    from workbench.virtual_bench import campaign as cmp
+    from workbench.virtual_bench.make_reference import CONFIG, REFERENCE_DIR, SEED, SETTINGS, UNIT_SEED
+    from workbench.virtual_bench.units import draw_unit
 
     unit = draw_unit(UNIT_SEED)
     runs = cmp.plan_for(CONFIG, SETTINGS["pressures"], SETTINGS["loads"], SETTINGS["leakages"],

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
-from bench_data.virtual_bench.acquisition import (
+from workbench.virtual_bench.acquisition import (
     AcquisitionConfig,
     SensorErrors,
     SensorSpec,
@@ -19,8 +19,8 @@ from bench_data.virtual_bench.acquisition import (
     draw_sensor_errors,
     quantise,
 )
-from bench_data.virtual_bench.procedure import steady_flow
-from bench_data.virtual_bench.rig import LPM, DigitalFlowmeter, LoadActuator, PressureReducer, first_order_lag
+from workbench.virtual_bench.procedure import steady_flow
+from workbench.virtual_bench.rig import LPM, DigitalFlowmeter, LoadActuator, PressureReducer, first_order_lag
 
 FINE = AcquisitionConfig(sample_rate=500.0, oversampling=4)
 QUIET = SensorSpec(-10.0, 10.0, 0.0, bits=24)  # no noise, 1.2 uV steps: only the filter acts

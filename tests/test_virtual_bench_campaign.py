@@ -15,17 +15,17 @@ import pytest
 from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
 from bench_data.io import read_run, write_run
-from bench_data.virtual_bench.campaign import (
+from workbench.virtual_bench.campaign import (
     BENCH_TRUTH_FILE,
     MANIFEST_FILE,
     CampaignConfig,
     generate_campaign,
     read_manifest,
 )
-from bench_data.virtual_bench.config import config_from_dict
-from bench_data.virtual_bench.procedure import steady_flow
-from bench_data.virtual_bench.rig import LPM
-from bench_data.virtual_bench.units import TRUTH_FILE, draw_unit, parameter_values, read_truth
+from workbench.virtual_bench.config import config_from_dict
+from workbench.virtual_bench.procedure import steady_flow
+from workbench.virtual_bench.rig import LPM
+from workbench.virtual_bench.units import TRUTH_FILE, draw_unit, parameter_values, read_truth
 from workbench.cli import main
 
 #: A quicker bench for tests: 1 s pressurisation, 2.5 s steady slow ramp, a 0.4 s flowmeter (also given to the

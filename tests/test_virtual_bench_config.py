@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from bench_data.errors import BadInputError
-from bench_data.virtual_bench.campaign import CampaignConfig
-from bench_data.virtual_bench.config import load_campaign_config
-from bench_data.virtual_bench.rig import LPM
+from workbench.virtual_bench.campaign import CampaignConfig
+from workbench.virtual_bench.config import load_campaign_config
+from workbench.virtual_bench.rig import LPM
 
 TOML = """
 leakage_load = 0.6

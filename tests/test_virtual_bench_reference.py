@@ -11,10 +11,10 @@ from test_virtual_bench_campaign import check_leakage_reading, check_load_held, 
 
 from bench_data.checksums import sha256_file
 from bench_data.io import read_run
-from bench_data.virtual_bench.campaign import BENCH_TRUTH_FILE, MANIFEST_FILE, read_manifest
-from bench_data.virtual_bench.make_reference import REFERENCE_DIR, SETTINGS, SIZE_LIMIT, UNIT_SEED, readme_text
-from bench_data.virtual_bench.rig import LPM
-from bench_data.virtual_bench.units import TRUTH_FILE, draw_unit, parameter_values, read_truth
+from workbench.virtual_bench.campaign import BENCH_TRUTH_FILE, MANIFEST_FILE, read_manifest
+from workbench.virtual_bench.make_reference import REFERENCE_DIR, SETTINGS, SIZE_LIMIT, UNIT_SEED, readme_text
+from workbench.virtual_bench.rig import LPM
+from workbench.virtual_bench.units import TRUTH_FILE, draw_unit, parameter_values, read_truth
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_reference_runs_are_physically_sound(runs):
 
 
 def test_reference_readme_is_the_generated_one(manifest):
-    from bench_data.virtual_bench.campaign import Campaign, RunRecord
+    from workbench.virtual_bench.campaign import Campaign, RunRecord
 
     records = tuple(RunRecord(**entry) for entry in manifest["runs"])
     campaign = Campaign(REFERENCE_DIR, manifest["unit"], manifest["seed"], records, 0.0)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
-from bench_data.virtual_bench.campaign import plan_campaign
-from bench_data.virtual_bench.rig import LPM
-from bench_data.virtual_bench.units import (
+from workbench.virtual_bench.campaign import plan_campaign
+from workbench.virtual_bench.rig import LPM
+from workbench.virtual_bench.units import (
     TRUTH_FILE,
     draw_unit,
     load_unit,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bench_data.errors import BadInputError
-from bench_data.io import (
+from bench_data.raw import (
     RawFile,
     RawGroup,
     RawSignal,

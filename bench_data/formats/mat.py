@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.errors import BadInputError
-from bench_data.io import (
+from bench_data.raw import (
     RawFile,
     RawGroup,
     RawSignal,

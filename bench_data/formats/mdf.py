@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from bench_data.errors import BadInputError
-from bench_data.io import (
+from bench_data.raw import (
     RawFile,
     RawGroup,
     RawSignal,

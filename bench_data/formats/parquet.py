@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from bench_data.errors import BadInputError
-from bench_data.io import (
+from bench_data.raw import (
     RawFile,
     RawGroup,
     RawSignal,

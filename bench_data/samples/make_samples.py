@@ -10,7 +10,7 @@ The signals are synthetic but plausible for the seed's bench (5000 psi = 345 bar
 the rod following it through a first-order lag, a spool opening proportional to the error, chamber pressures
 that move apart with the error, two coil-current lanes in mA, a mode valve held open, oil at about 40 degC and a
 by-pass flow equal to the leakage setting. They are for I/O and display, not for identification (the virtual
-bench, `bench_data.virtual_bench`, simulates the physics).
+bench, `workbench.virtual_bench`, simulates the physics).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """`workbench bench generate`: a campaign of bench runs of one unit under test on the virtual bench.
 
-A thin layer over `bench_data.virtual_bench.campaign.generate_campaign`: parses the engineering-unit flags,
+A thin layer over `workbench.virtual_bench.campaign.generate_campaign`: parses the engineering-unit flags,
 shows a progress bar, prints what was written.
 """
 
@@ -82,16 +82,16 @@ def generate_command(
     rate: Annotated[float | None, typer.Option(help="Sample rate, Hz (default: the config's, else 1000).")] = None,
     config_file: Annotated[Path | None, typer.Option("--config", help="Bench configuration TOML (acquisition, "
                                                      "sensors, load actuator, reducer, oil, flowmeter, "
-                                                     "procedure); see bench_data.virtual_bench.config.")] = None,
+                                                     "procedure); see workbench.virtual_bench.config.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed of the bench (sensor errors, noise, oil temperature).")] = 0,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing campaign folder.")] = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
-    from bench_data.virtual_bench.campaign import CampaignConfig, check_output, generate_campaign, plan_for
-    from bench_data.virtual_bench.config import load_campaign_config
-    from bench_data.virtual_bench.units import resolve_unit
+    from workbench.virtual_bench.campaign import CampaignConfig, check_output, generate_campaign, plan_for
+    from workbench.virtual_bench.config import load_campaign_config
+    from workbench.virtual_bench.units import resolve_unit
     from workbench.cli.common import progress
 
     config = load_campaign_config(config_file) if config_file is not None else CampaignConfig()

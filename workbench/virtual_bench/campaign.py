@@ -36,16 +36,16 @@ import numpy as np
 
 from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError, ComputationError
-from bench_data.virtual_bench.acquisition import AcquisitionConfig
-from bench_data.virtual_bench.procedure import (
+from workbench.virtual_bench.acquisition import AcquisitionConfig
+from workbench.virtual_bench.procedure import (
     ProcedureConfig,
     RunSettings,
     draw_bench_state,
     run_test,
     schedule,
 )
-from bench_data.virtual_bench.rig import LPM, Bench
-from bench_data.virtual_bench.units import TRUTH_FILE, UnitUnderTest, truth_text
+from workbench.virtual_bench.rig import LPM, Bench
+from workbench.virtual_bench.units import TRUTH_FILE, UnitUnderTest, truth_text
 
 MANIFEST_FILE = "campaign.json"
 BENCH_TRUTH_FILE = "truth_bench.json"
@@ -189,7 +189,7 @@ _WORKER: dict[str, Any] = {}
 
 def _init_worker(params: Any, method: str | None) -> None:
     """Build the unit's simulator once per worker process."""
-    from bench_data.virtual_bench.simulator import EHSASimulator
+    from workbench.virtual_bench.simulator import EHSASimulator
 
     _WORKER["unit"] = EHSASimulator(params, method=method)
 

@@ -1,6 +1,6 @@
 """Regenerate the shipped reference campaign in `bench_data/reference/`, bit for bit.
 
-    python -m bench_data.virtual_bench.make_reference [--out DIR] [--workers N]
+    python -m workbench.virtual_bench.make_reference [--out DIR] [--workers N]
 
 One unit (drawn with `UNIT_SEED`), the seed's bench grid: 4 supply pressures x 3 load levels without injected
 leakage, plus 1, 2 and 3 L/min of injected leakage at 30 % load and full supply. Durations and rate are chosen so
@@ -15,12 +15,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from bench_data.virtual_bench.acquisition import AcquisitionConfig
-from bench_data.virtual_bench.campaign import Campaign, CampaignConfig, generate_campaign
-from bench_data.virtual_bench.rig import LPM
-from bench_data.virtual_bench.units import draw_unit
+from workbench.virtual_bench.acquisition import AcquisitionConfig
+from workbench.virtual_bench.campaign import Campaign, CampaignConfig, generate_campaign
+from workbench.virtual_bench.rig import LPM
+from workbench.virtual_bench.units import draw_unit
 
-REFERENCE_DIR = Path(__file__).resolve().parent.parent / "reference"
+REFERENCE_DIR = Path(__file__).resolve().parents[2] / "bench_data" / "reference"
 UNIT_SEED = 2021  # the seed paper's year
 SEED = 0
 SETTINGS: dict[str, Any] = {
@@ -32,7 +32,7 @@ SETTINGS: dict[str, Any] = {
 }
 CONFIG = CampaignConfig(acquisition=AcquisitionConfig(sample_rate=500.0, oversampling=2))
 SIZE_LIMIT = 5_000_000  # bytes in the repository
-COMMAND = "python -m bench_data.virtual_bench.make_reference"
+COMMAND = "python -m workbench.virtual_bench.make_reference"
 
 
 def make_reference(out: str | Path = REFERENCE_DIR, workers: int = 2, progress=None) -> Campaign:
@@ -54,7 +54,7 @@ def readme_text(campaign: Campaign) -> str:
     return f"""# Reference campaign of the virtual bench
 
 Bench runs of one virtual unit under test, `{campaign.unit["serial_number"]}` ({campaign.unit["source"]}),
-on the virtual test bench of `bench_data.virtual_bench` (the seed's modified production bench, section 3.2).
+on the virtual test bench of `workbench.virtual_bench` (the seed's modified production bench, section 3.2).
 
 - {len(campaign.runs)} runs of {SETTINGS["duration"]:g} s at {acq.sample_rate:g} Hz, bench seed {campaign.seed};
 - anti-alias filter: Butterworth of order {acq.anti_alias_order} at {acq.anti_alias_cutoff * acq.sample_rate:g} Hz;

@@ -39,7 +39,7 @@ from typing import Any
 
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
-from bench_data.virtual_bench.campaign import CampaignConfig
+from workbench.virtual_bench.campaign import CampaignConfig
 
 #: SI unit of each dimensional field (the others are plain numbers). Sensor fields take their channel's unit.
 FIELD_UNITS: dict[str, str] = {

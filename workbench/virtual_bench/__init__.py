@@ -11,7 +11,7 @@
 - `config`: the bench configuration TOML (`workbench bench generate --config`), engineering units in;
 - `make_reference`: regenerates the shipped reference campaign in `bench_data/reference/`.
 
-Only this package (inside `bench_data`) imports `workbench.model`; it does so lazily.
+It drives `workbench.model` and `workbench.simulation`; the data it writes lives under `bench_data/`.
 """
 
 from __future__ import annotations
@@ -20,21 +20,21 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "AcquisitionConfig": "bench_data.virtual_bench.acquisition",
-    "SensorSpec": "bench_data.virtual_bench.acquisition",
-    "Bench": "bench_data.virtual_bench.rig",
-    "ProcedureConfig": "bench_data.virtual_bench.procedure",
-    "RunSettings": "bench_data.virtual_bench.procedure",
-    "UnitUnderTest": "bench_data.virtual_bench.units",
-    "draw_unit": "bench_data.virtual_bench.units",
-    "load_unit": "bench_data.virtual_bench.units",
-    "resolve_unit": "bench_data.virtual_bench.units",
-    "read_truth": "bench_data.virtual_bench.units",
-    "CampaignConfig": "bench_data.virtual_bench.campaign",
-    "generate_campaign": "bench_data.virtual_bench.campaign",
-    "plan_campaign": "bench_data.virtual_bench.campaign",
-    "read_manifest": "bench_data.virtual_bench.campaign",
-    "load_campaign_config": "bench_data.virtual_bench.config",
+    "AcquisitionConfig": "workbench.virtual_bench.acquisition",
+    "SensorSpec": "workbench.virtual_bench.acquisition",
+    "Bench": "workbench.virtual_bench.rig",
+    "ProcedureConfig": "workbench.virtual_bench.procedure",
+    "RunSettings": "workbench.virtual_bench.procedure",
+    "UnitUnderTest": "workbench.virtual_bench.units",
+    "draw_unit": "workbench.virtual_bench.units",
+    "load_unit": "workbench.virtual_bench.units",
+    "resolve_unit": "workbench.virtual_bench.units",
+    "read_truth": "workbench.virtual_bench.units",
+    "CampaignConfig": "workbench.virtual_bench.campaign",
+    "generate_campaign": "workbench.virtual_bench.campaign",
+    "plan_campaign": "workbench.virtual_bench.campaign",
+    "read_manifest": "workbench.virtual_bench.campaign",
+    "load_campaign_config": "workbench.virtual_bench.config",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -43,4 +43,4 @@ __all__ = sorted(_EXPORTS)
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
         return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'bench_data.virtual_bench' has no attribute {name!r}")
+    raise AttributeError(f"module 'workbench.virtual_bench' has no attribute {name!r}")
