@@ -26,8 +26,6 @@ map (a "sidecar") unless another map is given.
 
 from __future__ import annotations
 
-import re
-import tomllib
 import types
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -36,6 +34,7 @@ from typing import Any
 
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml
 
 
 @dataclass(frozen=True)
@@ -69,21 +68,7 @@ _ENTRY_KEYS = {"name", "unit", "scale", "offset"}
 
 def load_channel_map(path: str | Path) -> ChannelMap:
     """Read and check a channel-map TOML file; every problem is a `BadInputError` naming the file and key."""
-    where = str(path)
-    try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise BadInputError(where, "no such file") from None
-    except IsADirectoryError:
-        raise BadInputError(where, "is a directory, not a channel map") from None
-    except UnicodeDecodeError:
-        raise BadInputError(where, "not a text file (channel maps are UTF-8 TOML)") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        line = re.search(r"line (\d+)", str(err))
-        raise BadInputError(where, f"not valid TOML{f' (line {line.group(1)})' if line else ''}") from None
-    return channel_map_from_dict(doc, where)
+    return channel_map_from_dict(read_toml(path, what="channel map"), str(path))
 
 
 def channel_map_from_dict(doc: Mapping[str, Any], where: str = "channel map") -> ChannelMap:

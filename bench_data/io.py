@@ -22,18 +22,15 @@ in the same folder, then a rename; on any error the temporary file is removed an
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import re
-import secrets
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bench_data.atomic import atomic_path
 from bench_data.channel_map import ChannelMap, MapEntry, load_channel_map, sidecar_path
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
@@ -325,18 +322,3 @@ def write_run(run: BenchRun, path: str | Path, units: str = "si", mat_version: s
         else:
             module.write(run, tmp, units)
     return target
-
-
-@contextlib.contextmanager
-def atomic_path(target: Path) -> Iterator[Path]:
-    """A temporary path next to `target` (same suffix, so libraries that look at it behave); renamed onto
-    `target` when the block succeeds, removed when it fails."""
-    # Not mkstemp: the writer creates the file, with the usual permissions (mkstemp's are 0600).
-    tmp = target.with_name(f".{target.stem}.{secrets.token_hex(6)}.tmp{target.suffix}")
-    try:
-        yield tmp
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise

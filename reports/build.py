@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from bench_data.atomic import write_bytes_atomic
 from bench_data.errors import BadInputError
 from reports.context import Context, ReportMeta
 from reports.folders import MANIFEST, Folder, load_folders
@@ -95,18 +94,6 @@ def build_document(result_dirs: Sequence[str | Path], requirements: str | Path |
     return _assemble(result_dirs, requirements, meta)[1]
 
 
-def _write_atomically(out: Path, data: bytes) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def build_report(result_dirs: Sequence[str | Path], out: str | Path, requirements: str | Path | None = None,
                  meta: ReportMeta | None = None) -> ReportSummary:
     """Render the report on `result_dirs` to `out` (PDF/A-3b, written atomically).
@@ -120,7 +107,8 @@ def build_report(result_dirs: Sequence[str | Path], out: str | Path, requirement
         raise BadInputError(out, "is a directory (give the PDF file to write)")
     ctx, document = _assemble(result_dirs, requirements, meta)
     pdf = render_pdf(document)
-    _write_atomically(out, pdf)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(out, pdf)
     counts = ctx.counts()
     return ReportSummary(
         out=out, doc_number=document.doc_number, revision=document.revision, date=document.date.isoformat(),

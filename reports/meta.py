@@ -29,9 +29,9 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml, validation_message
 from reports.context import ReportMeta
 from reports.model import DocumentRef, Revision, Signatory
-from reports.tomlfile import read_toml
 
 
 class _Strict(BaseModel):
@@ -104,11 +104,9 @@ def load_meta(path: str | Path, base: ReportMeta | None = None) -> ReportMeta:
     """`base` (default: the built-in defaults) with the document file's keys applied."""
     path = Path(path)
     base = base or ReportMeta()
-    data = read_toml(path, "document")
+    data = read_toml(path, what="document")
     try:
         doc = DocumentFile.model_validate(data)
     except ValidationError as err:
-        first = err.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        raise BadInputError(path, f"key '{where}': {first['msg']}") from None
+        raise BadInputError(path, validation_message(err)) from None
     return dataclasses.replace(base, **_changes(doc, base))

@@ -18,11 +18,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import error_location, read_toml
 from reports.folders import Folder
 from reports.model import MISSING, RequirementResult, Verdict
 from reports.paths import MISSING_VALUE, Hit, SummaryPath, parse_path
 from reports.paths import resolve as resolve_path
-from reports.tomlfile import read_toml
 from reports.units import as_number, fmt
 
 DEFAULT_REQUIREMENTS = Path(__file__).with_name("requirements_default.toml")
@@ -105,7 +105,7 @@ def _first_error(err: ValidationError, data: dict[str, Any]) -> str:
     """One line from pydantic's first error, naming the requirement by its id where possible."""
     first = err.errors()[0]
     loc = list(first["loc"])
-    where = ".".join(str(p) for p in loc)
+    where = error_location(loc)
     if len(loc) >= 2 and loc[0] == "requirement" and isinstance(loc[1], int):
         try:
             ident = data["requirement"][loc[1]].get("id")
@@ -121,7 +121,7 @@ def _first_error(err: ValidationError, data: dict[str, Any]) -> str:
 def load_requirements(path: str | Path = DEFAULT_REQUIREMENTS) -> RequirementSet:
     """Read and check a requirements TOML file (`BadInputError` naming the file and requirement if bad)."""
     path = Path(path)
-    data = read_toml(path, "requirements")
+    data = read_toml(path, what="requirements")
     try:
         parsed = RequirementsFile.model_validate(data)
     except ValidationError as err:

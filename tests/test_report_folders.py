@@ -161,7 +161,7 @@ def test_missing_values_settle_only_what_they_cannot_change(tmp_path):
 
 
 @pytest.mark.parametrize("toml, message", [
-    ("[[requirement]\n", "malformed TOML: "),
+    ("[[requirement]\n", "not valid TOML (line "),
     ("", "no [[requirement]] defined"),
     ('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = "=>"\nlimit = 1\n',
      "requirement 'X' key 'compare': Input should be '>=', '>', '<=', '<', '==' or 'within'"),

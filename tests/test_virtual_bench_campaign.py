@@ -15,6 +15,7 @@ import pytest
 from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
 from bench_data.io import read_run, write_run
+from workbench.cli import main
 from workbench.virtual_bench.campaign import (
     BENCH_TRUTH_FILE,
     MANIFEST_FILE,
@@ -26,7 +27,6 @@ from workbench.virtual_bench.config import config_from_dict
 from workbench.virtual_bench.procedure import steady_flow
 from workbench.virtual_bench.rig import LPM
 from workbench.virtual_bench.units import TRUTH_FILE, draw_unit, parameter_values, read_truth
-from workbench.cli import main
 
 #: A quicker bench for tests: 1 s pressurisation, 2.5 s steady slow ramp, a 0.4 s flowmeter (also given to the
 #: CLI as a --config file).

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
+from workbench.model.parameters import ParameterSet
 from workbench.virtual_bench.campaign import plan_campaign
 from workbench.virtual_bench.rig import LPM
 from workbench.virtual_bench.units import (
@@ -19,7 +20,6 @@ from workbench.virtual_bench.units import (
     resolve_unit,
     write_truth,
 )
-from workbench.model.parameters import ParameterSet
 
 N_DRAWS = 400
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from bench_data.atomic import write_text_atomic
 from bench_data.checksums import sha256_file
 
 #: Distributions whose versions go into every manifest (and `workbench --version`).
@@ -91,7 +92,7 @@ def to_jsonable(obj: Any) -> Any:
 
 def write_json(path: str | Path, obj: Any) -> None:
     """Write `obj` as sorted, indented JSON (deterministic bytes)."""
-    Path(path).write_text(json.dumps(to_jsonable(obj), indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    write_text_atomic(path, json.dumps(to_jsonable(obj), indent=2, sort_keys=True) + "\n")
 
 
 def read_json(path: str | Path) -> Any:

@@ -89,10 +89,10 @@ def generate_command(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
+    from workbench.cli.common import progress
     from workbench.virtual_bench.campaign import CampaignConfig, check_output, generate_campaign, plan_for
     from workbench.virtual_bench.config import load_campaign_config
     from workbench.virtual_bench.units import resolve_unit
-    from workbench.cli.common import progress
 
     config = load_campaign_config(config_file) if config_file is not None else CampaignConfig()
     if rate is not None:

@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import functools
 import math
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from bench_data.atomic import write_text_atomic
 from bench_data.errors import BadInputError
 
 
@@ -509,20 +509,15 @@ class ParameterSet:
             unit = "" if par.eng_unit == "dimensionless" else f" {par.eng_unit}"
             lines.append(f'{par.name} = "{eng:.15g}{unit}"  # {par.description}')
         path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        tmp.replace(path)
+        write_text_atomic(path, "\n".join(lines) + "\n")
 
     @classmethod
     def from_toml(cls, path: str | Path, base: ParameterSet | None = None) -> ParameterSet:
         """Read `[parameters]` (values with units, e.g. "345 bar"); names not given keep `base` (nominal)."""
+        from bench_data.tomlfile import read_toml
+
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise BadInputError(str(path), "file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise BadInputError(str(path), f"not valid TOML ({exc})") from None
+        data = read_toml(path, what="parameter")
         table = data.get("parameters", data)
         if not isinstance(table, dict):
             raise BadInputError(f"{path}: parameters", "expected a table of name = \"value unit\"")

@@ -23,6 +23,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from bench_data.atomic import copy_atomic
+
 _SCRATCH: Path | None = None
 #: Set WORKBENCH_NO_JIT=1 to force the pure-CasADi path (tests of the fallback, debugging).
 _DISABLE_ENV = "WORKBENCH_NO_JIT"
@@ -101,10 +103,7 @@ def build_library(fns: Sequence[ca.Function], sources: Sequence[Path] = (), flag
         return None
     if not cache:
         return built
-    tmp = cache / f".{library.name}.{os.getpid()}.tmp"  # atomic: a concurrent process sees all or nothing
-    shutil.copyfile(built, tmp)
-    os.replace(tmp, library)
-    return library
+    return copy_atomic(built, library)
 
 
 def evaluate(fn: ca.Function, *args: np.ndarray, out: Sequence[np.ndarray | None] = (), **named: np.ndarray

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +45,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml, validation_message
 from workbench.simulation.inputs import DEFAULT_INPUTS, InputSignals, knot_grid, smooth_step
 
 BUILTIN_SCENARIOS = ("step", "sine", "ramp", "bench-sequence")
@@ -259,27 +259,12 @@ _DESCRIPTIONS = {
 def load_scenario_file(path: str | Path) -> Scenario:
     """Read a scenario TOML file (schema in the module docstring). Bad content -> `BadInputError`."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInputError(str(path), "file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise BadInputError(str(path), f"not valid TOML ({err})") from None
+    data = read_toml(path, what="scenario")
     try:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as err:
-        raise BadInputError(str(path), _first_error(err)) from None
+        raise BadInputError(str(path), validation_message(err)) from None
     return scenario_from_spec(spec, default_name=path.stem)
-
-
-def _first_error(err: ValidationError) -> str:
-    """One line for the first validation error: 'key segment[1].amplitud: unknown key'."""
-    e = err.errors()[0]
-    loc = ""
-    for part in e["loc"]:
-        loc += f"[{part}]" if isinstance(part, int) else (f".{part}" if loc else str(part))
-    msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"]
-    return f"key {loc}: {msg}" if loc else msg
 
 
 def scenario_from_spec(spec: ScenarioSpec, default_name: str = "scenario") -> Scenario:
