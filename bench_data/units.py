@@ -8,12 +8,21 @@ calls are plain NumPy. SI spellings are those of `bench_data.channels` ("Pa", "m
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from bench_data.errors import BadInputError
+
+#: Named constants of the unit layer: one of each in the workbench.
+BAR = 1.0e5  # Pa per bar
+LPM = 1.0e-3 / 60.0  # m^3/s per L/min
+MM = 1.0e-3  # m per mm
+#: The pressure drop at which leakage flows are quoted (seed, section 5: detection "at an average 3.03 L/min
+#: under a 270 bar pressure drop"); every table of leakage in L/min names it.
+LEAK_REFERENCE_DELTA_P = 270.0 * BAR  # Pa
 
 # Spellings seen on rigs that pint does not know, or knows differently.
 _ALIASES = {
@@ -117,31 +126,60 @@ def quantity_name(si_unit: str) -> str:
     return si_unit
 
 
-def parse_quantity(text: str, si_unit: str, where: str) -> float:
-    """A scalar written with its unit ("345 bar", "40 degC") in `si_unit`; a bare number is taken as SI."""
+_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+_PINT_ERRORS = ("UndefinedUnitError", "DefinitionSyntaxError")
+
+
+def _pint_spelling(unit: str) -> str:
+    text = normalise_unit(unit)
+    return _PINT_SPELLING.get(text, text.replace("^", "**")) if text not in ("", "1") else "dimensionless"
+
+
+@functools.cache
+def _affine(src: str, dst: str) -> tuple[float, float]:
+    """(factor, offset) with dst_value = factor * src_value + offset; pint's errors on an unknown unit or a
+    dimension clash."""
+    q = registry().Quantity
+    y0 = q(0.0, _pint_spelling(src)).to(_pint_spelling(dst)).magnitude
+    y1 = q(1.0, _pint_spelling(src)).to(_pint_spelling(dst)).magnitude
+    return float(y1 - y0), float(y0)
+
+
+def convert(value: float, src: str, dst: str) -> float:
+    """A value converted between two units ('^' allowed), offset units such as degC included."""
+    factor, offset = _affine(src, dst)
+    return factor * float(value) + offset
+
+
+def convert_difference(value: float, src: str, dst: str) -> float:
+    """A difference (a tolerance, a span) converted between two units: no offset."""
+    return _affine(src, dst)[0] * float(value)
+
+
+def parse_quantity(text: Any, si_unit: str, where: str) -> float:
+    """A scalar written with its unit ("345 bar", "0.3mm", "40 degC") in `si_unit`; a bare number is taken as
+    SI. Every problem is one `BadInputError` naming `where`: the workbench's one parser of quantities."""
     import pint
 
+    if isinstance(text, bool):
+        raise BadInputError(where, f"expected a number with a unit, got {text!r}")
+    if isinstance(text, int | float):
+        return float(text)
     raw = str(text).strip()
+    match = _NUMBER_UNIT.match(raw)
+    if not match:
+        raise BadInputError(where, f"{raw!r} is not a number with a unit")
+    number, unit = match.groups()
+    if not unit:
+        return float(number)
     try:
-        return float(raw)
-    except ValueError:
-        pass
-    reg = registry()
-    number, _, unit = raw.partition(" ")
-    try:
-        magnitude = float(number)
-    except ValueError:
+        return convert(float(number), unit, si_unit)
+    except pint.errors.DimensionalityError:
         try:
-            quantity = reg.Quantity(raw)
-        except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError, TypeError,
-                ValueError, AssertionError, SyntaxError):
-            raise BadInputError(where, f"{raw!r} is not a number with a unit") from None
-        magnitude, unit = float(quantity.magnitude), f"{quantity.units}"
-    try:
-        conv = conversion(unit.strip())
-    except BadInputError:
-        raise BadInputError(where, f"{raw!r}: unit {unit.strip()!r} is not a known unit") from None
-    if conv.si_unit != si_unit:
+            quantity = conversion(unit).quantity
+        except BadInputError:
+            quantity = "other quantity"
         expected = f"{quantity_name(si_unit)} ({si_unit})"
-        raise BadInputError(where, f"{raw!r} is a {conv.quantity}, expected a {expected}")
-    return float(conv.to_si(magnitude))
+        raise BadInputError(where, f"{raw!r} is a {quantity}, expected a {expected}") from None
+    except Exception:  # pint raises several error types for an unknown or malformed unit
+        raise BadInputError(where, f"{raw!r}: unit {unit!r} is not a known unit") from None

@@ -112,8 +112,8 @@ def write_fit_folder(rf, cal, summary: dict, log_lines: list[str]) -> None:
     """Tables (estimates in engineering units, validation, correlation), plots, log, calibrated.toml."""
     import numpy as np
 
+    from bench_data.units import convert
     from identification.validation import overlay_figure
-    from workbench.model.parameters import convert
 
     res = cal.result_
     eng = {p.name: cal.calibrated_table_.spec(p.name).eng_unit for p in res.parameters}

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
-from workbench.model.parameters import FAULT_NAMES, ParameterSet, convert, parse_quantity
+from bench_data.units import convert, parse_quantity
+from workbench.model.parameters import FAULT_NAMES, ParameterSet
 
 NOMINAL = ParameterSet.nominal()
 
@@ -69,15 +70,15 @@ def test_bad_values_give_one_line_errors(tmp_path):
     assert str(err.value) == "fault_magnet: value 1.5 dimensionless outside its bounds [0, 0.9] dimensionless"
     with pytest.raises(BadInputError) as err:
         parse_quantity("345 kg", "Pa", "supply")
-    assert str(err.value) == "supply: unit 'kg' cannot be converted to 'Pa' (DimensionalityError)"
+    assert str(err.value) == "supply: '345 kg' is a mass, expected a pressure (Pa)"
     with pytest.raises(BadInputError) as err:
         parse_quantity("bar 345", "Pa", "supply")
-    assert str(err.value) == "supply: expected '<number> <unit>', got 'bar 345'"
+    assert str(err.value) == "supply: 'bar 345' is not a number with a unit"
     path = tmp_path / "bad.toml"
     path.write_text('[parameters]\nh_leak = "3 bar"\n')
     with pytest.raises(BadInputError) as err:
         ParameterSet.from_toml(path)
-    assert str(err.value) == f"{path}: h_leak: unit 'bar' cannot be converted to 'm' (DimensionalityError)"
+    assert str(err.value) == f"{path}: h_leak: '3 bar' is a pressure, expected a length (m)"
 
 
 def test_engineering_units_convert_with_offsets():

@@ -50,7 +50,7 @@ def test_bad_scenario_file_is_one_line_exit_2_and_no_folder(tmp_path, capsys):
         (["--param", "no_such=3"], "error: --param no_such: unknown parameter"),
         (["--param", "stroke_half"], "error: --param: expected NAME=VALUE, got 'stroke_half'"),
         (["--fault", "gremlins=0.5"], "error: --fault gremlins: unknown fault (known: "),
-        (["--duration", "ten"], "error: --duration: expected '<number> <unit>', got 'ten'"),
+        (["--duration", "ten"], "error: --duration: 'ten' is not a number with a unit"),
         (["--method", "euler"], "error: --method: unknown method 'euler'"),
     ],
 )

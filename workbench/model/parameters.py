@@ -24,7 +24,6 @@ ASTM D341 (Walther viscosity-temperature chart); MIL-PRF-83282D (fluid). "plausi
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -34,6 +33,7 @@ import numpy as np
 
 from bench_data.atomic import write_text_atomic
 from bench_data.errors import BadInputError
+from bench_data.units import convert, convert_difference, parse_quantity
 
 
 @dataclass(frozen=True)
@@ -54,60 +54,6 @@ class Parameter:
     def with_value(self, value: float) -> Parameter:
         return Parameter(self.name, float(value), self.unit, self.eng_unit, self.sigma, self.lower, self.upper,
                          self.group, self.source, self.description)
-
-
-# ----------------------------------------------------------------------------------------------------------
-# Unit conversion at the edges (pint, imported lazily; each unit pair is an affine map cached once).
-# ----------------------------------------------------------------------------------------------------------
-
-@functools.cache
-def _ureg():
-    import pint
-
-    return pint.UnitRegistry()
-
-
-def _pint(unit: str) -> str:
-    return unit.replace("^", "**") if unit not in ("", "1") else "dimensionless"
-
-
-@functools.cache
-def _affine(src: str, dst: str) -> tuple[float, float]:
-    """(factor, offset) with dst_value = factor*src_value + offset; raises pint's errors on a dimension clash."""
-    q = _ureg().Quantity
-    y0 = q(0.0, _pint(src)).to(_pint(dst)).magnitude
-    y1 = q(1.0, _pint(src)).to(_pint(dst)).magnitude
-    return float(y1 - y0), float(y0)
-
-
-def convert(value: float, src: str, dst: str) -> float:
-    """Convert a value between two units (pint spellings, '^' allowed), affine units such as degC included."""
-    factor, offset = _affine(src, dst)
-    return factor * float(value) + offset
-
-
-def _scale(value: float, src: str, dst: str) -> float:
-    """Convert a difference (a tolerance): no offset."""
-    return _affine(src, dst)[0] * float(value)
-
-
-def parse_quantity(text: str, si_unit: str, where: str) -> float:
-    """'345 bar' -> 3.45e7 (in `si_unit`). A bare number is taken as already in SI. Bad text -> BadInputError."""
-    if isinstance(text, bool):
-        raise BadInputError(where, f"expected a number with a unit, got {text!r}")
-    if isinstance(text, int | float):
-        return float(text)
-    parts = str(text).strip().split(None, 1)
-    try:
-        number = float(parts[0])
-    except (ValueError, IndexError):
-        raise BadInputError(where, f"expected '<number> <unit>', got {text!r}") from None
-    unit = parts[1].strip() if len(parts) > 1 else si_unit
-    try:
-        return convert(number, unit, si_unit)
-    except Exception as exc:  # pint raises several error types for unknown or incompatible units
-        raise BadInputError(where, f"unit {unit!r} cannot be converted to {si_unit!r} ({type(exc).__name__})") \
-            from None
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -484,7 +430,7 @@ class ParameterSet:
         for par in self.parameters:
             rows.append({
                 "name": par.name, "group": par.group, "value": convert(par.value, par.unit, par.eng_unit),
-                "sigma": _scale(par.sigma, par.unit, par.eng_unit), "unit": par.eng_unit,
+                "sigma": convert_difference(par.sigma, par.unit, par.eng_unit), "unit": par.eng_unit,
                 "lower": convert(par.lower, par.unit, par.eng_unit) if math.isfinite(par.lower) else par.lower,
                 "upper": convert(par.upper, par.unit, par.eng_unit) if math.isfinite(par.upper) else par.upper,
                 "source": par.source, "description": par.description,

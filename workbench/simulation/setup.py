@@ -7,24 +7,15 @@ values raise `BadInputError` naming the flag and the key.
 from __future__ import annotations
 
 import functools
-import re
 from collections.abc import Iterable
 from pathlib import Path
 
 from bench_data.errors import BadInputError
 
-_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
-
 
 def parse_value(text: str, si_unit: str, where: str) -> float:
     """'345 bar' / '0.3mm' / '10s' / '2e-3' -> float in `si_unit` (a bare number is already SI)."""
-    from workbench.model.parameters import parse_quantity
-
-    m = _NUMBER_UNIT.match(str(text))
-    if not m:
-        raise BadInputError(where, f"expected '<number> <unit>', got {text!r}")
-    number, unit = m.groups()
-    return parse_quantity(f"{number} {unit}" if unit else number, si_unit, where)
+    return parse_quantity(text, si_unit, where)
 
 
 @functools.cache
