@@ -4,7 +4,7 @@ duration, metadata and validation verdict, as a frozen, JSON-serialisable `FileR
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -93,3 +93,28 @@ def expand(paths: Iterable[str | Path]) -> tuple[list[Path], list[Path]]:
         else:
             files.append(p)
     return files, skipped
+
+
+def inspect_files(paths: Sequence[str | Path], *, channel_map: Any = None,
+                  resample: float | None = None) -> list[FileReport]:
+    """A `FileReport` of each bench file (an unreadable or invalid file gives a report with problems)."""
+    return [inspect_file(p, channel_map=channel_map, resample=resample) for p in paths]
+
+
+def inspect_to_folder(paths: Sequence[str | Path], out: str | Path, *, channel_map: Any = None,
+                      resample: float | None = None, overwrite: bool = False) -> list[FileReport]:
+    """Inspect bench files and, if every one is valid, write a `bench-inspect` result folder `out`.
+
+    The layout is the one reports/SCHEMAS.md documents. `out` is checked (see `bench_data.results.check_output`)
+    before any file is read; with an invalid file nothing is written (a bad file is bad input).
+    """
+    from bench_data.results import ResultFolder
+
+    config = {"files": [str(p) for p in paths], "resample_hz": resample}
+    folder = ResultFolder(out, command="bench inspect", kind="bench-inspect", config=config, inputs=paths,
+                          overwrite=overwrite)
+    reports = inspect_files(paths, channel_map=channel_map, resample=resample)
+    if all(r.valid for r in reports):
+        with folder as rf:
+            rf.write_summary({"runs": [r.to_dict() for r in reports], "valid": True})
+    return reports

@@ -70,7 +70,7 @@ def read_run(
     if p.stat().st_size == 0:
         raise BadInputError(where, "empty file")
     if resample is not None and not (math.isfinite(resample) and resample > 0):
-        raise BadInputError("--resample", f"must be a positive rate in Hz, got {resample:g}")
+        raise BadInputError("resample", f"must be a positive rate in Hz, got {resample:g}")
     cmap = resolve_channel_map(path, channel_map)
     raw = format_module(fmt).read(p, where)
     run = assemble(raw, where, cmap, resample)
@@ -244,7 +244,7 @@ def _one_time_base(
         if not same:
             listing = ", ".join(f"{name} at {rate:.6g} Hz" for name, rate in rates.items())
             raise BadInputError(
-                where, f"channels are on {len(bases)} time bases ({listing}); pass --resample HZ to interpolate"
+                where, f"channels are on {len(bases)} time bases ({listing}); resample them (a rate in Hz)"
             )
         merged = {"time": times[0]}
         for _, chs in bases:

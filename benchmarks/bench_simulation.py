@@ -114,9 +114,9 @@ def _timed(fn, repeats: int = 1):
 
 
 def _setup(duration: float):
+    from workbench.model.ehsa import default_model
     from workbench.model.parameters import ParameterSet
-    from workbench.simulation.scenarios import builtin_scenario
-    from workbench.simulation.setup import default_model, half_stroke
+    from workbench.simulation.scenarios import builtin_scenario, half_stroke
 
     params = ParameterSet.nominal()
     scenario = builtin_scenario("bench-sequence", duration, half_stroke=half_stroke(params))

@@ -63,7 +63,7 @@ class CalibrationResult:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        from workbench.results import to_jsonable
+        from bench_data.results import to_jsonable
 
         return to_jsonable(asdict(self))
 

@@ -31,10 +31,10 @@ def _run_paths(paths: list[Path]) -> list[Path]:
 def fit_and_write(runs: list[Path], out: Path, settings, params_file: Path | None = None,
                   config_file: Path | None = None, progress=None) -> dict:
     """Read the runs, calibrate, and write the result folder; returns the summary."""
+    from bench_data.results import ResultFolder
     from identification.calibrator import Calibrator
     from identification.data import read_runs
     from workbench.model import ParameterSet
-    from workbench.results import ResultFolder
 
     files = _run_paths(runs)
     data = read_runs([str(f) for f in files])

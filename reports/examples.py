@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.results import ResultFolder
+from bench_data.results import ResultFolder
 
 CREATED = "1767225600"  # SOURCE_DATE_EPOCH of 2026-01-01T00:00:00Z: manifests get a fixed `created`
 

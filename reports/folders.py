@@ -1,6 +1,6 @@
 """Reading result folders from disk: the only input of a report.
 
-A result folder (see `workbench.results`) must hold a `manifest.json` with at least `kind`, `command` and
+A result folder (see `bench_data.results`) must hold a `manifest.json` with at least `kind`, `command` and
 `software`, and a `summary.json` whose `kind` matches. Everything else (Parquet tables, figures, logs) is
 optional and looked up by name. A folder that breaks these rules is a `BadInputError` naming the file and key.
 """

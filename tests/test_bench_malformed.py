@@ -294,7 +294,7 @@ def two_time_bases_without_resample(d):
             fast.create_dataset(name, data=values).attrs["unit"] = SI_UNITS[name]
         slow.create_dataset("time", data=np.arange(2) / 10).attrs["unit"] = "s"
         slow.create_dataset("oil_temperature", data=[40.0, 40.1]).attrs["unit"] = "degC"
-    expected = "channels are on 2 time bases (fast at 100 Hz, slow at 10 Hz); pass --resample HZ to interpolate"
+    expected = "channels are on 2 time bases (fast at 100 Hz, slow at 10 Hz); resample them (a rate in Hz)"
     return [str(p)], f"{p}: {expected}"
 
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError, ComputationError
+from workbench.model.ehsa import default_model
 from workbench.simulation.inputs import InputSignals
-from workbench.simulation.scenarios import builtin_scenario
-from workbench.simulation.setup import default_model, half_stroke
+from workbench.simulation.scenarios import builtin_scenario, half_stroke
 from workbench.simulation.simulate import simulate
 
 SIGNALS = ("rod_position", "spool_position", "p1", "p2")

@@ -10,8 +10,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench.simulation.scenarios import Scenario, Segment, builtin_scenario
-from workbench.simulation.setup import default_model, half_stroke
+from workbench.model.ehsa import default_model
+from workbench.simulation.scenarios import Scenario, Segment, builtin_scenario, half_stroke
 from workbench.simulation.simulate import simulate
 
 

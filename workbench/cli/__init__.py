@@ -16,7 +16,7 @@ import typer
 from rich.text import Text
 
 from bench_data.errors import WorkbenchError
-from workbench.cli.common import Verbosity, stderr
+from workbench.cli.common import Verbosity, error_line, stderr
 
 #: Modules of this package that register commands, in the order they appear in `--help`.
 COMMAND_MODULES: list[str] = ["demo", "bench", "bench_generate", "simulate", "fit", "linearize", "report"]
@@ -32,8 +32,8 @@ app = typer.Typer(
 
 def _version_callback(value: bool) -> None:
     if value:
+        from bench_data.results import dependency_versions
         from workbench import __version__
-        from workbench.results import dependency_versions
 
         typer.echo(f"workbench {__version__}")
         for name, version in dependency_versions(
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rc = app(args=argv, standalone_mode=False)
     except WorkbenchError as err:
-        stderr.print(Text.assemble(("error: ", "red"), str(err)), highlight=False)
+        stderr.print(Text.assemble(("error: ", "red"), error_line(err)), highlight=False)
         return err.exit_code
     except typer.Exit as stop:
         return stop.exit_code

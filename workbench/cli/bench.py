@@ -14,7 +14,7 @@ import typer
 from rich.text import Text
 
 from bench_data.errors import BadInputError
-from workbench.cli.common import JSON_OPTION, emit, info, stderr, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stderr, stdout
 
 bench_app = typer.Typer(
     name="bench", help="Bench files: inspect, validate and convert them.", no_args_is_help=True,
@@ -51,6 +51,7 @@ def inspect_command(
     out: Annotated[
         Path | None, typer.Option("--out", help="Also write a bench-inspect result folder here (for reports).")
     ] = None,
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Show each run's channels, units, rate, duration, min/max, metadata and validation verdict.
@@ -65,34 +66,20 @@ def inspect_command(
         info(f"skipping {sidecar} (sidecar of a bench file)")
     if not paths:
         raise BadInputError(" ".join(map(str, files)), "no bench files to inspect")
-    reports = inspect_files(paths, channel_map=cmap, resample=resample, out=out)
+    from bench_data.inspection import inspect_files, inspect_to_folder
+
+    if out is None:
+        reports = inspect_files(paths, channel_map=cmap, resample=resample)
+    else:
+        reports = inspect_to_folder(paths, out, channel_map=cmap, resample=resample, overwrite=overwrite)
+        if all(r.valid for r in reports):
+            info(f"wrote {out}")
     emit([r.to_dict() for r in reports], as_json, lambda _: [_render(r) for r in reports])
     bad = [r for r in reports if not r.valid]
     for report in bad:
         stderr.print(Text.assemble(("error: ", "red"), report.problems[0]), highlight=False)
     if bad:
         raise typer.Exit(2)
-
-
-def inspect_files(
-    paths: list[Path], *, channel_map: Any = None, resample: float | None = None, out: Path | None = None
-) -> list[Any]:
-    """Inspect bench files; with `out` and every file valid, write a `bench-inspect` result folder.
-
-    The folder layout is the one reports/SCHEMAS.md documents.
-    """
-    from bench_data.inspection import inspect_file
-
-    reports = [inspect_file(p, channel_map=channel_map, resample=resample) for p in paths]
-    # A bad file is bad input: the command exits 2 and, as every command then, leaves no folder behind.
-    if out is not None and all(r.valid for r in reports):
-        from workbench.results import ResultFolder
-
-        config = {"files": [str(p) for p in paths], "resample_hz": resample}
-        with ResultFolder(out, command="bench inspect", kind="bench-inspect", config=config, inputs=paths) as rf:
-            rf.write_summary({"runs": [r.to_dict() for r in reports], "valid": all(r.valid for r in reports)})
-        info(f"wrote {out}")
-    return reports
 
 
 def _render(report: Any) -> None:

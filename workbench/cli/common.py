@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -24,6 +24,9 @@ class Verbosity:
 
 
 JSON_OPTION = typer.Option(False, "--json", help="Print the result as JSON on stdout.")
+OverwriteOption = Annotated[bool, typer.Option(
+    "--overwrite", help="Replace an earlier result folder of the workbench at --out (nothing else is replaced)."
+)]
 
 
 def info(message: str) -> None:
@@ -41,7 +44,7 @@ def debug(message: str) -> None:
 def emit(result: Any, as_json: bool, render: Callable[[Any], None]) -> None:
     """Print `result` as JSON, or through `render` as rich text."""
     if as_json:
-        from workbench.results import to_jsonable
+        from bench_data.results import to_jsonable
 
         typer.echo(json.dumps(to_jsonable(result), indent=2, sort_keys=True))
     else:
@@ -56,3 +59,30 @@ def progress():
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
         console=stderr, disable=Verbosity.level < 0, transient=False,
     )
+
+
+#: Python arguments of the library functions that a command exposes as flags of another spelling; any other
+#: argument in `FLAG_ARGUMENTS` is the flag `--name-with-dashes`. The one place where arguments become flags.
+FLAG_SPELLING = {"params_file": "--params-file", "channel_map": "--channel-map"}
+FLAG_ARGUMENTS = frozenset({
+    "resample", "unit", "pressures", "leakage_pressures", "loads", "leakage_load", "leakages", "duration",
+    "workers", "threads", "sweep", "scenario", "rate", "method", "rtol", "step", "holdout", "params", "at", "seed",
+    "config", "units", "mat_version", "params_file", "channel_map", "requirements", "scheduler", "actuators",
+    "flight_hours",
+})
+
+
+def flag_for(where: str) -> str:
+    """The flag of a library argument name (`leakage_load` -> `--leakage-load`); anything else unchanged."""
+    if where in FLAG_SPELLING:
+        return FLAG_SPELLING[where]
+    return f"--{where.replace('_', '-')}" if where in FLAG_ARGUMENTS else where
+
+
+def error_line(err: Exception) -> str:
+    """The one stderr line of a workbench error, with a library argument named by its flag."""
+    from bench_data.errors import BadInputError
+
+    if isinstance(err, BadInputError):
+        return f"{flag_for(err.where)}: {err.what}"
+    return str(err)

@@ -10,7 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
 
 
 def register(app: typer.Typer) -> None:
@@ -35,50 +35,28 @@ def simulate_command(
     rate: Annotated[float, typer.Option("--rate", help="Output sample rate, Hz.")] = 1000.0,
     rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance (variable-step methods).")] = 1e-6,
     step: Annotated[str, typer.Option("--step", help="Step of the fixed-step method.")] = "0.25 ms",
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Simulate the EHSA under a scenario and write signals.parquet, summary.json and response.svg/png."""
-    from workbench.results import ResultFolder
-    from workbench.simulation import setup
-    from workbench.simulation.report import headline, response_figure
-    from workbench.simulation.scenarios import resolve_scenario, segments_summary
-    from workbench.simulation.simulate import METHODS, simulate
+    from bench_data.units import parse_quantity
+    from workbench.cli.words import parameters_from_cli
+    from workbench.model.ehsa import default_model
+    from workbench.simulation.folder import simulate_to_folder
+    from workbench.simulation.scenarios import half_stroke, resolve_scenario
+    from workbench.simulation.simulate import check_method
 
-    if method not in METHODS:
-        from bench_data.errors import BadInputError
-
-        raise BadInputError("--method", f"unknown method {method!r} (use {', '.join(METHODS)})")
-    length = setup.parse_value(duration, "s", "--duration") if duration is not None else None
-    h = setup.parse_value(step, "s", "--step")
-    params = setup.parameters_from_cli(param or (), fault or (), params_file)
-    scen = resolve_scenario(scenario, length, half_stroke=setup.half_stroke(params))
-    info(f"simulating {scen.name} ({scen.duration:g} s) with {method} ...")
-    model = setup.default_model()
-    result = simulate(model, params, scen, method=method, rate=rate, rtol=rtol, step=h)
-    summary: dict[str, Any] = {"scenario": scen.name, **headline(result)}
-    config = {
-        "scenario": scenario, "duration_s": scen.duration, "method": method, "rate_hz": rate, "rtol": rtol,
-        "step_s": h, "params": list(param or ()), "faults": list(fault or ()),
-        "params_file": str(params_file) if params_file else None, "segments": segments_summary(scen.segments),
-        "parameter_values": params.as_dict(),
-    }
+    check_method(method)
+    length = parse_quantity(duration, "s", "duration") if duration is not None else None
+    h = parse_quantity(step, "s", "step")
+    params = parameters_from_cli(param or (), fault or (), params_file)
+    scen = resolve_scenario(scenario, length, half_stroke=half_stroke(params))
+    config = {"scenario_arg": scenario, "params": list(param or ()), "faults": list(fault or ()),
+              "params_file": str(params_file) if params_file else None}
     inputs = [p for p in (params_file, Path(scenario) if scenario.endswith(".toml") else None) if p]
-    with ResultFolder(out, command="simulate", config=config, inputs=inputs) as rf:
-        rf.write_table("signals", {"time": result.time, **result.outputs})
-        rf.write_table("states", {"time": result.time, **result.states})
-        method_info = {"integrator": method, "rtol": rtol if method != "fixed" else None,
-                       "step_s": h if method == "fixed" else None, "rate_hz": rate,
-                       "inputs": "cubic B-spline through 0.5 ms knots (smoothed steps)"}
-        rf.write_summary({
-            **summary, "method": method_info, "units": {"time": "s", **result.output_units},
-            "solver_stats": dict(result.stats),
-            "figures": [{"file": "response", "caption": f"Simulated response, {scen.name} ({method})"}],
-        })
-        fig = response_figure(result, f"{scen.name}: {scen.description}")
-        rf.save_figure(fig, "response")
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)  # pyplot keeps every figure open otherwise (many simulations in one process)
+    info(f"simulating {scen.name} ({scen.duration:g} s) with {method} ...")
+    _, summary = simulate_to_folder(default_model(), params, scen, out, method=method, rate=rate, rtol=rtol,
+                                    step=h, config=config, inputs=inputs, overwrite=overwrite)
     summary["out"] = str(out)
     emit(summary, as_json, _render)
 

@@ -273,7 +273,7 @@ def summary_record(point: PointAnalysis) -> dict[str, Any]:
     """The JSON record of one point in a `linearize` result folder: every `PointSummary` field, plus the
     `margins` block and `poles` list in the layout the report engine reads (reports/SCHEMAS.md: rad/s,
     infinite margins as "inf")."""
-    from workbench.results import to_jsonable
+    from bench_data.results import to_jsonable
 
     s = point.summary
 

@@ -14,11 +14,11 @@ def linearize_to_folder(
     progress: Any = lambda _message: None,
 ) -> dict[str, Any]:
     """Analyse the model at `at` (and along `sweep`), write the result folder `out`, return its summary."""
+    from bench_data.results import ResultFolder
     from workbench.linear import analysis
     from workbench.linear.spec import parse_at, parse_sweep
     from workbench.model.ehsa import ModelConfig, build_model
     from workbench.model.parameters import FAULT_NAMES, ParameterSet
-    from workbench.results import ResultFolder
 
     op = parse_at(at, tuple(FAULT_NAMES))
     spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None

@@ -173,7 +173,7 @@ def parse_at(text: str, fault_names: tuple[str, ...] = (), base: OperatingPoint 
 def parse_sweep(text: str, fault_names: tuple[str, ...] = ()) -> SweepSpec:
     """Parse `"leak=0:6 L/min:13"`: KEY=START:STOP UNIT:COUNT (COUNT >= 2, evenly spaced, both ends included)."""
     if "=" not in text:
-        raise BadInputError(text.strip() or "--sweep", "expected KEY=START:STOP UNIT:COUNT")
+        raise BadInputError(text.strip() or "sweep", "expected KEY=START:STOP UNIT:COUNT")
     key, rest = (s.strip() for s in text.split("=", 1))
     attr, allowed = _key_spec(key, fault_names)
     parts = rest.split(":")

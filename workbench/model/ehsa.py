@@ -520,3 +520,9 @@ def build_model(config: ModelConfig = ModelConfig()) -> EHSAModel:  # noqa: B008
     )
     model._cache.update(commanded=units, x_meas=x_meas, z_guess=ca.vertcat(*z_guess))
     return model
+
+
+@functools.cache
+def default_model() -> EHSAModel:
+    """The full two-actuator EHSA model with the default configuration (built once per process)."""
+    return build_model(ModelConfig())

@@ -189,7 +189,7 @@ def sundials_integrator(model, method: str, signals: InputSignals, t0: float, ti
     Jacobian is native code too: measured 2.1x less CPU per IDAS step on the EHSA than the virtual machine.
     """
     if method not in SUNDIALS_METHODS:
-        raise BadInputError("--method", f"unknown integrator {method!r}")
+        raise BadInputError("method", f"unknown integrator {method!r}")
     if compile_c and c_compiler() is not None:
         fn, has_z, compiled = _compiled_dae(model, method)
     else:
@@ -322,7 +322,7 @@ def dirk_functions(model, h: float, scheme: str = "sdirk2", newton_iterations: i
     relative to the (O(1)-scaled) state, a convergence diagnostic.
     """
     if scheme not in _TABLEAUS:
-        raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
+        raise BadInputError("scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
     A, c = _TABLEAUS[scheme]
     nx, nz, nu = model.x.numel(), model.z.numel(), model.u.numel()
     xz0 = ca.SX.sym("xz0", nx + nz)
@@ -494,7 +494,7 @@ def run_scipy(
     """`scipy.integrate.solve_ivp` (method Radau, BDF or LSODA) or `odeint` (LSODA through scipy's older
     interface, less Python per call) with the model's right-hand side and Jacobian through CasADi."""
     if method not in SCIPY_METHODS:
-        raise BadInputError("--method", f"unknown scipy method {method!r}")
+        raise BadInputError("method", f"unknown scipy method {method!r}")
     rhs = ScipyRHS(model, pvals, signals, compile_c)
     if np.ndim(atol):  # per state: the states' values (solve_ivp has no algebraic variables)
         atol = per_state_atol(model, atol)[: model.x.numel()]

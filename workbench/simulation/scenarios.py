@@ -210,11 +210,11 @@ def builtin_scenario(name: str, duration: float | None = None, *, half_stroke: f
     `half_stroke` (m) sizes the amplitudes: steps of 20 %, ramps to 40 %, sines of 4-20 % of the half-stroke.
     """
     if name not in BUILTIN_SCENARIOS:
-        raise BadInputError("--scenario", f"unknown scenario {name!r} (use {', '.join(BUILTIN_SCENARIOS)} or a "
+        raise BadInputError("scenario", f"unknown scenario {name!r} (use {', '.join(BUILTIN_SCENARIOS)} or a "
                                           "FILE.toml)")
     duration = DEFAULT_DURATION[name] if duration is None else float(duration)
     if not duration > 0:
-        raise BadInputError("--duration", "must be positive")
+        raise BadInputError("duration", "must be positive")
     hs_mm = half_stroke * 1e3
     if name == "step":
         segs = [Segment("hold", 0.1), Segment("step", duration, amplitude=0.2 * half_stroke)]
@@ -301,3 +301,11 @@ def segments_summary(segments: Sequence[Segment]) -> list[dict]:
         {"type": s.kind, "duration_s": s.duration, "amplitude_mm": s.amplitude * 1e3, "frequency_hz": s.frequency}
         for s in segments
     ]
+
+
+def half_stroke(params, default: float = 0.025) -> float:
+    """Half stroke (m) of the actuator, to size the built-in scenarios; `default` if the table has none."""
+    for name in ("stroke_half", "half_stroke"):
+        if name in params:
+            return float(params[name])
+    return default

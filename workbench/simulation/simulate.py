@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 import types
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,9 +29,68 @@ from workbench.simulation.integrators import (
 )
 from workbench.simulation.scenarios import Scenario
 
-#: Integration methods `simulate` accepts: SUNDIALS IDA driven from C, CasADi SUNDIALS, the fixed-step
-#: implicit scheme, and scipy's solvers (scipy-radau, scipy-bdf, scipy-lsoda, scipy-odeint) for cross-checks.
-METHODS = ("ida", *SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_METHODS))
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """What a runner may use besides the model, the inputs and the grid (each runner reads its own)."""
+
+    rtol: float
+    atol: float | np.ndarray
+    step: float
+    scheme: str
+    newton_iterations: int
+    compile_c: bool
+
+
+#: A runner: (model, parameter values, inputs, grid, x0, z0, settings) -> Trajectory. One signature for all.
+Runner = Callable[[Any, np.ndarray, InputSignals, np.ndarray, np.ndarray, np.ndarray, IntegratorSettings],
+                  Trajectory]
+
+
+def _run_ida(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+    if s.compile_c and ida_available():
+        return run_ida(model, pvals, signals, grid, x0, z0, rtol=s.rtol, atol=s.atol)
+    traj = run_sundials(model, pvals, signals, grid, x0, z0, method="idas", rtol=s.rtol, atol=s.atol,
+                        compile_c=s.compile_c)
+    return Trajectory(traj.time, traj.x, traj.z, {**traj.stats, "engine": "casadi-idas (no direct IDA)"})
+
+
+def _sundials_runner(method: str) -> Runner:
+    def run(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=s.rtol, atol=s.atol,
+                            compile_c=s.compile_c)
+    return run
+
+
+def _run_fixed(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+    return run_fixed_step(model, pvals, signals, grid, x0, z0, step=s.step, scheme=s.scheme,
+                          newton_iterations=s.newton_iterations, compile_c=s.compile_c)
+
+
+def _scipy_runner(method: str) -> Runner:
+    def run(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+        return run_scipy(model, pvals, signals, grid, x0, z0, method=method, rtol=s.rtol, atol=s.atol,
+                         compile_c=s.compile_c)
+    return run
+
+
+#: The integration methods `simulate` accepts, each with its runner: SUNDIALS IDA driven from C, CasADi's
+#: SUNDIALS, the fixed-step implicit scheme, and scipy's solvers for cross-checks. The one registry.
+RUNNERS: dict[str, Runner] = {
+    "ida": _run_ida,
+    **{m: _sundials_runner(m) for m in SUNDIALS_METHODS},
+    "fixed": _run_fixed,
+    **{f"scipy-{m.lower()}": _scipy_runner(m) for m in SCIPY_METHODS},
+}
+METHODS = tuple(RUNNERS)
+
+
+def check_method(method: str, scheme: str = "sdirk2") -> None:
+    """`BadInputError` (naming `method` or `scheme`) for an integration method `simulate` does not know."""
+    if method not in RUNNERS:
+        raise BadInputError("method", f"unknown method {method!r} (use {', '.join(METHODS)})")
+    if scheme not in FIXED_SCHEMES:
+        raise BadInputError("scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
 
 
 def _freeze(a: Any) -> np.ndarray:
@@ -134,7 +193,7 @@ def default_atol(model, rtol: float) -> float:
 def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
     """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
     if not rate > 0:
-        raise BadInputError("--rate", "must be positive")
+        raise BadInputError("rate", "must be positive")
     n = max(int(round(duration * rate)), 1)
     return t0 + np.arange(n + 1) / rate
 
@@ -167,10 +226,7 @@ def simulate(
     overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
-    if method not in METHODS:
-        raise BadInputError("--method", f"unknown method {method!r} (use {', '.join(METHODS)})")
-    if scheme not in FIXED_SCHEMES:
-        raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
+    check_method(method, scheme)
     signals = scenario_or_inputs.inputs() if isinstance(scenario_or_inputs, Scenario) else scenario_or_inputs
     pvals = _param_values(model, params)
     grid = make_grid(signals.duration, rate, float(signals.time[0])) if grid is None else np.asarray(grid, float)
@@ -181,29 +237,10 @@ def simulate(
     x0, z0 = np.asarray(x0, float).ravel(), np.asarray(z0, float).ravel()
     atol = default_atol(model, rtol) if atol is None else atol
     wall = time.perf_counter()
-    traj = _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton_iterations,
-                      compile_c)
+    settings = IntegratorSettings(rtol, atol, step, scheme, newton_iterations, compile_c)
+    traj = RUNNERS[method](model, pvals, signals, grid, x0, z0, settings)
     wall = time.perf_counter() - wall
     return result_from_trajectory(model, pvals, signals, traj, method, {"wall_time_s": wall})
-
-
-def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton, compile_c
-               ) -> Trajectory:
-    if method == "ida":
-        if compile_c and ida_available():
-            return run_ida(model, pvals, signals, grid, x0, z0, rtol=rtol, atol=atol)
-        traj = run_sundials(model, pvals, signals, grid, x0, z0, method="idas", rtol=rtol, atol=atol,
-                            compile_c=compile_c)
-        return Trajectory(traj.time, traj.x, traj.z, {**traj.stats, "engine": "casadi-idas (no direct IDA)"})
-    if method in SUNDIALS_METHODS:
-        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=rtol, atol=atol,
-                            compile_c=compile_c)
-    if method == "fixed":
-        return run_fixed_step(model, pvals, signals, grid, x0, z0, step=step, scheme=scheme,
-                              newton_iterations=newton, compile_c=compile_c)
-    scipy_method = {m.lower(): m for m in SCIPY_METHODS}[method.removeprefix("scipy-")]
-    return run_scipy(model, pvals, signals, grid, x0, z0, method=scipy_method, rtol=rtol, atol=atol,
-                     compile_c=compile_c)
 
 
 def _states_si(model, x: np.ndarray) -> np.ndarray:

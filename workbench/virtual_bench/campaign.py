@@ -129,17 +129,17 @@ def plan_campaign(
     A zero leakage adds no run of its own (the no-leakage runs are the first block); duplicates are an error.
     """
     leakage_pressures = pressures if leakage_pressures is None else leakage_pressures
-    _check_fractions("--pressures", pressures, 0.5, 1.1)
-    _check_fractions("--leakage-pressures", leakage_pressures, 0.5, 1.1)
-    _check_fractions("--loads", loads, 0.0, 1.0)
-    _check_fractions("--leakage-load", [leakage_load], 0.0, 1.0)
+    _check_fractions("pressures", pressures, 0.5, 1.1)
+    _check_fractions("leakage_pressures", leakage_pressures, 0.5, 1.1)
+    _check_fractions("loads", loads, 0.0, 1.0)
+    _check_fractions("leakage_load", [leakage_load], 0.0, 1.0)
     if any(not np.isfinite(q) or q < 0 for q in leakages):
-        raise BadInputError("--leakages", "leakages must be finite and not negative")
+        raise BadInputError("leakages", "leakages must be finite and not negative")
     if not (np.isfinite(duration) and duration > 0):
-        raise BadInputError("--duration", f"must be a positive time, got {duration!r}")
+        raise BadInputError("duration", f"must be a positive time, got {duration!r}")
     runs = [RunSettings(run_id(p, f, 0.0), p, f, 0.0, duration) for p in pressures for f in loads]
     if any(q > 0 for q in leakages) and leakage_load <= 0:
-        raise BadInputError("--leakage-load", "injected-leakage runs need a load (a pressure drop to leak across)")
+        raise BadInputError("leakage_load", "injected-leakage runs need a load (a pressure drop to leak across)")
     runs += [RunSettings(run_id(p, leakage_load, q), p, leakage_load, q, duration)
              for p in leakage_pressures for q in leakages if q > 0]
     ids = [r.test_id for r in runs]
@@ -147,7 +147,7 @@ def plan_campaign(
     if dupes:
         raise BadInputError("campaign", f"the same run is planned twice ({dupes[0]}); remove duplicate settings")
     if not runs:
-        raise BadInputError("--pressures", "the campaign has no runs")
+        raise BadInputError("pressures", "the campaign has no runs")
     return runs
 
 
@@ -159,13 +159,13 @@ def plan_for(
     runs = plan_campaign(pressures, loads, leakages, duration, config.leakage_load, leakage_pressures)
     lead_in = schedule(config.bench, config.procedure).sequence_start
     if duration < lead_in:
-        raise BadInputError("--duration", f"{duration:g} s is shorter than the procedure's lead-in "
+        raise BadInputError("duration", f"{duration:g} s is shorter than the procedure's lead-in "
                                           f"({lead_in:g} s: pressurisation, slow ramp, back to zero)")
     return runs
 
 
 def _check_fractions(flag: str, values: Sequence[float], low: float, high: float) -> None:
-    if len(values) == 0 and flag != "--loads":
+    if len(values) == 0 and flag != "loads":
         raise BadInputError(flag, "give at least one value")
     for v in values:
         if not (np.isfinite(v) and low <= v <= high):
@@ -315,7 +315,7 @@ def _execute(jobs: list[dict[str, Any]], params: Any, method: str | None, worker
 def check_output(out: Path, overwrite: bool, workers: int) -> None:
     """The destination can take a campaign (absent or empty, unless `overwrite`) and `workers` is usable."""
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-        raise BadInputError("--workers", f"must be a whole number >= 1, got {workers!r}")
+        raise BadInputError("workers", f"must be a whole number >= 1, got {workers!r}")
     if out.exists() and not out.is_dir():
         raise BadInputError(str(out), "exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
@@ -336,7 +336,7 @@ def _move_into_place(tmp: Path, out: Path) -> None:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    from workbench.results import to_jsonable
+    from bench_data.results import to_jsonable
 
     path.write_text(json.dumps(to_jsonable(obj), indent=2, sort_keys=True) + "\n", encoding="utf-8")
 
@@ -344,7 +344,7 @@ def _write_json(path: Path, obj: Any) -> None:
 def manifest(unit: UnitUnderTest, seed: int, runs: Sequence[RunSettings], config: CampaignConfig,
              records: Sequence[RunRecord]) -> dict[str, Any]:
     """The campaign manifest (`campaign.json`): deterministic (no times, no host names)."""
-    from workbench.results import dependency_versions
+    from bench_data.results import dependency_versions
 
     return {
         "format": FORMAT,

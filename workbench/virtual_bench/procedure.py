@@ -267,7 +267,7 @@ def run_test(
     """
     sch = schedule(bench, procedure)
     if settings.duration < sch.sequence_start:
-        raise BadInputError("--duration", f"{settings.duration:g} s is shorter than the procedure's lead-in "
+        raise BadInputError("duration", f"{settings.duration:g} s is shorter than the procedure's lead-in "
                                           f"({sch.sequence_start:g} s: pressurisation, slow ramp, back to zero)")
     r_conditions, r_pilot, r_flow, r_acq = rng.spawn(4)
     conditions = draw_conditions(settings, bench, r_conditions)

@@ -71,7 +71,7 @@ def resolve_unit(spec: str | int | Path) -> UnitUnderTest:
     if text.isdigit():
         return draw_unit(int(text))
     if not text.lower().endswith(".toml"):
-        raise BadInputError("--unit", f"{text!r} is neither a seed (whole number) nor a .toml parameter file")
+        raise BadInputError("unit", f"{text!r} is neither a seed (whole number) nor a .toml parameter file")
     return load_unit(text)
 
 

@@ -1,29 +1,17 @@
-"""From command-line words to a model, a parameter set and a scenario (shared by `workbench simulate` and scripts).
+"""Command-line words to Python objects: NAME=VALUE options to a parameter set (shared by the commands).
 
 Values carry their units ("345 bar", "2 L/min", "0.3 mm", "10s"); a bare number is SI. Unknown names and bad
-values raise `BadInputError` naming the flag and the key.
+values raise `BadInputError` naming the flag and the key: this is the one place where library arguments become
+flags.
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Iterable
 from pathlib import Path
 
 from bench_data.errors import BadInputError
-
-
-def parse_value(text: str, si_unit: str, where: str) -> float:
-    """'345 bar' / '0.3mm' / '10s' / '2e-3' -> float in `si_unit` (a bare number is already SI)."""
-    return parse_quantity(text, si_unit, where)
-
-
-@functools.cache
-def default_model():
-    """The full two-actuator EHSA model with the default configuration (built once per process)."""
-    from workbench.model.ehsa import ModelConfig, build_model
-
-    return build_model(ModelConfig())
+from bench_data.units import parse_quantity
 
 
 def _split(item: str, flag: str) -> tuple[str, str]:
@@ -59,20 +47,12 @@ def parameters_from_cli(
         name, text = _split(item, "--param")
         if name not in pset:
             raise BadInputError(f"--param {name}", "unknown parameter")
-        updates[name] = parse_value(text, pset.spec(name).unit, f"--param {name}")
+        updates[name] = parse_quantity(text, pset.spec(name).unit, f"--param {name}")
     for item in faults:
         name, text = _split(item, "--fault")
         target = fault_parameter(name, pset)
-        updates[target] = parse_value(text, pset.spec(target).unit, f"--fault {name}")
+        updates[target] = parse_quantity(text, pset.spec(target).unit, f"--fault {name}")
     try:
         return pset.replace(updates)
     except BadInputError as err:
         raise BadInputError(f"--param {err.where}", err.what) from None
-
-
-def half_stroke(params, default: float = 0.025) -> float:
-    """Half stroke (m) of the actuator, to size the built-in scenarios; `default` if the table has none."""
-    for name in ("stroke_half", "half_stroke"):
-        if name in params:
-            return float(params[name])
-    return default
