@@ -63,10 +63,13 @@ def fit_settings(quick: bool) -> Any:
 
 def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] = lambda _: None) -> DemoResult:
     """Run the four stages into `out` and return the headline figures and the path of the PDF."""
+    from bench_data.inspection import inspect_to_folder
     from identification.report import fit_and_write
     from reports import build_report
-    from workbench.cli.bench import inspect_files
-    from workbench.linear.run import linearize_to_folder
+    from workbench.linear.folder import linearize_to_folder
+    from workbench.linear.spec import parse_at, parse_sweep
+    from workbench.model.ehsa import default_model
+    from workbench.model.parameters import FAULT_NAMES, ParameterSet
 
     out = Path(out)
     runs = reference_runs(quick)
@@ -79,12 +82,15 @@ def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] 
         stages.append(StageTime(name, time.perf_counter() - start))
         return value
 
-    inspected = stage("inspect", lambda: inspect_files(runs, out=out / "inspect"))
+    # The demo replaces its own earlier stage folders (result folders it wrote); nothing else under `out`.
+    inspected = stage("inspect", lambda: inspect_to_folder(runs, out / "inspect", overwrite=True))
     fit = stage("fit", lambda: fit_and_write(runs, out / "fit", fit_settings(quick), progress=lambda _m: None))
     calibrated = out / "fit" / "calibrated.toml"
+    sweep = QUICK_LEAK_SWEEP if quick else LEAK_SWEEP
     lin = stage("linearize", lambda: linearize_to_folder(
-        out / "linearize", at=OPERATING_POINT, sweep=QUICK_LEAK_SWEEP if quick else LEAK_SWEEP,
-        params_file=calibrated,
+        default_model(), ParameterSet.from_toml(calibrated), parse_at(OPERATING_POINT, tuple(FAULT_NAMES)),
+        out / "linearize", sweep=parse_sweep(sweep, tuple(FAULT_NAMES)), inputs=[calibrated], overwrite=True,
+        config={"at": OPERATING_POINT, "sweep": sweep, "params_file": str(calibrated)},
     ))
     report_path = out / "report.pdf"
     report = stage("report", lambda: build_report(

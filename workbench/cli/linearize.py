@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
 
 DEFAULT_AT = "ps=345 bar, load=30 %, x=0 mm, T=40 degC"
 
@@ -29,12 +29,24 @@ def linearize_command(
     sweep: Annotated[str | None, typer.Option("--sweep", help="KEY=START:STOP UNIT:COUNT, e.g. "
                                               "'leak=0:6 L/min:13'.")] = None,
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Trim, linearise and analyse: Kq, Kc, Kp, omega_h, zeta_h, margins, bandwidth, the leakage feature."""
-    from workbench.linear.run import linearize_to_folder
+    from bench_data.results import check_output
+    from workbench.linear.folder import linearize_to_folder
+    from workbench.linear.spec import parse_at, parse_sweep
+    from workbench.model.ehsa import default_model
+    from workbench.model.parameters import FAULT_NAMES, ParameterSet
 
-    summary = linearize_to_folder(out, at=at, sweep=sweep, params_file=params_file, progress=info)
+    op = parse_at(at, tuple(FAULT_NAMES))
+    spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
+    params = ParameterSet.from_toml(params_file) if params_file is not None else ParameterSet.nominal()
+    inputs = [params_file] if params_file else []
+    check_output(out, inputs, overwrite=overwrite)  # before the model is built
+    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None}
+    summary = linearize_to_folder(default_model(), params, op, out, sweep=spec, config=config, inputs=inputs,
+                                  overwrite=overwrite, progress=info)
     headline = {k: summary[k] for k in HEADLINE if k in summary}
     headline.update(out=str(out), sweep_points=len(summary.get("sweep", [])))
     emit(headline if not as_json else {**summary, "out": str(out)}, as_json, _render)
@@ -48,7 +60,7 @@ HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "g
 def _render(summary: dict[str, Any]) -> None:
     from rich.table import Table
 
-    from workbench.linear.run import UNITS
+    from workbench.linear.folder import UNITS
 
     table = Table(title=f"linearize -> {summary['out']}", show_header=False)
     for key, value in summary.items():

@@ -16,6 +16,7 @@ with uncontrollable controller states.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -26,6 +27,18 @@ import numpy as np
 
 from bench_data.errors import ComputationError
 from workbench.model.dae import SymbolicDAE
+
+#: The SI DAE of each model object, built once (models compare and hash by identity).
+_SI_DAES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _si_dae_memo(model: Any) -> weakref.WeakKeyDictionary | None:
+    """The memo, if `model` can be a key of it (hashable, weakly referable); else None (no memo)."""
+    try:
+        _ = model in _SI_DAES
+    except (TypeError, NotImplementedError):  # CasADi's SX fields hash by raising NotImplementedError
+        return None
+    return _SI_DAES
 
 
 @dataclass(frozen=True)
@@ -38,9 +51,9 @@ class DAE(SymbolicDAE):
         `EHSAModel` does) is rewritten in SI, so every matrix and trim value of this package is SI."""
         if isinstance(model, DAE):
             return model
-        cache = getattr(model, "_cache", None)
-        if isinstance(cache, dict) and "linear_si_dae" in cache:
-            return cache["linear_si_dae"]
+        memo = _si_dae_memo(model)
+        if memo is not None and model in memo:
+            return memo[model]
         x, ode, alg, y = model.x, model.ode, model.alg, model.y
         scales = getattr(model, "state_scales", None)
         if scales is not None and not np.all(np.asarray(scales) == 1.0):
@@ -52,8 +65,8 @@ class DAE(SymbolicDAE):
             x, model.z, model.u, model.p, ode, alg, y,
             tuple(model.state_names), tuple(model.alg_names), tuple(model.input_names), tuple(model.output_names),
         )
-        if isinstance(cache, dict):
-            cache["linear_si_dae"] = dae
+        if memo is not None:
+            memo[model] = dae
         return dae
 
 

@@ -245,8 +245,14 @@ class EHSAModel(SymbolicDAE):
     f_ode: ca.Function
     f_alg: ca.Function
     f_out: ca.Function
+    #: Build state the solvers below need: the commanded units with their solenoid input, each unit's measured
+    #: rod position (the controller's feedback) and the laminar first guess of the leak flows z.
+    commanded: tuple[tuple[str, ca.SX], ...] = ()
+    x_meas: Mapping[str, ca.SX] = field(default_factory=dict, repr=False)
+    z_guess: ca.SX = field(default_factory=lambda: ca.SX(0, 1), repr=False)
     default_estimated: tuple[str, ...] = DEFAULT_ESTIMATED
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    #: Functions derived on first use (ODE forms, rootfinders); read by this class only.
+    _memo: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __reduce__(self):
         """Pickle as "rebuild this structure" (dask workers, process pools): the symbolic graph is rebuilt
@@ -297,38 +303,38 @@ class EHSAModel(SymbolicDAE):
         monotonically and 6-8 steps reach machine precision over the envelope, see tests). SX is ~2x faster
         under CVODES and can be code-generated."""
         key = ("ode_form", newton_steps)
-        if key not in self._cache:
+        if key not in self._memo:
             if newton_steps is None:
                 x = ca.MX.sym("x", self.x.numel())
                 pu = ca.MX.sym("pu", self.p.numel() + self.u.numel())
                 n_p = self.p.numel()
                 ode = self.f_ode(x, self.solve_alg_mx(x, pu), pu[n_p:], pu[:n_p])
-                self._cache[key] = {"x": x, "p": pu, "ode": ode}
+                self._memo[key] = {"x": x, "p": pu, "ode": ode}
             else:
                 z_star = self.solve_alg_unrolled(newton_steps)
-                self._cache[key] = {"x": self.x, "p": ca.vertcat(self.p, self.u),
+                self._memo[key] = {"x": self.x, "p": ca.vertcat(self.p, self.u),
                                     "ode": ca.substitute(self.ode, self.z, z_star)}
-        return dict(self._cache[key])
+        return dict(self._memo[key])
 
     def solve_alg_unrolled(self, newton_steps: int = 8) -> ca.SX:
         """z(x, u, p) as an SX expression: `newton_steps` Newton iterations from the laminar guess."""
         step = ca.Function("newton_step", [self.z, self.x, self.u, self.p],
                            [self.z - ca.solve(ca.jacobian(self.alg, self.z), self.alg)])
-        z = self._cache["z_guess"]
+        z = self.z_guess
         for _ in range(int(newton_steps)):
             z = step(z, self.x, self.u, self.p)
         return z
 
     def solve_alg_mx(self, x: ca.MX, pu: ca.MX) -> ca.MX:
         """z(x, p, u) by the rootfinder (MX expression), p_integrator layout."""
-        if "rootfinder" not in self._cache:
+        if "rootfinder" not in self._memo:
             zs = self.z
             pu_s = ca.vertcat(self.x, self.p, self.u)
             g = ca.Function("leak_residual", [zs, pu_s], [self.alg])
             rf = ca.rootfinder("leak_rf", "newton", g, {"abstol": 1e-12, "max_iter": 50})
-            guess = ca.Function("leak_guess", [pu_s], [self._cache["z_guess"]])
-            self._cache["rootfinder"] = (rf, guess)
-        rf, guess = self._cache["rootfinder"]
+            guess = ca.Function("leak_guess", [pu_s], [self.z_guess])
+            self._memo["rootfinder"] = (rf, guess)
+        rf, guess = self._memo["rootfinder"]
         n_p = self.p.numel()
         args = ca.vertcat(x, pu[:n_p], pu[n_p:])
         return rf(guess(args), args)
@@ -360,7 +366,7 @@ class EHSAModel(SymbolicDAE):
         w = np.asarray(self._steady_solver()(w0, up)).ravel()
         if not np.all(np.isfinite(w)):
             return None
-        res = np.asarray(self._cache["steady_res"](w, up)).ravel()
+        res = np.asarray(self._memo["steady_res"](w, up)).ravel()
         return w if np.max(np.abs(res)) < 1e-8 else None
 
     def _continuation(self, target: np.ndarray) -> np.ndarray:
@@ -390,25 +396,25 @@ class EHSAModel(SymbolicDAE):
         return w
 
     def _steady_solver(self) -> ca.Function:
-        if "steady" not in self._cache:
+        if "steady" not in self._memo:
             nx = self.x.numel()
             w = ca.vertcat(self.x, self.z)
             up = ca.vertcat(self.u, self.p)
             rows = [self.ode[i] for i in range(nx)]
-            for unit, sol in self._cache["commanded"]:
+            for unit, sol in self.commanded:
                 k = self.state_index(unit + "i_integral")
                 # the integrator state is fixed by the loop condition, not by d(integral)/dt = 0, which with a
                 # dead-band holds on a whole interval; wear is fixed at zero accumulated wear
-                err = (self.u[self.input_index("position_command")] - self._cache["x_meas"][unit]) / 1e-3
+                err = (self.u[self.input_index("position_command")] - self.x_meas[unit]) / 1e-3
                 rows[k] = sol * err + (1.0 - sol) * self.x[k]
                 rows[self.state_index(unit + "seal_wear")] = self.x[self.state_index(unit + "seal_wear")]
             res = ca.vertcat(*rows, self.alg)
             g = ca.Function("steady_res", [w, up], [res])
-            self._cache["steady_res"] = g
-            self._cache["steady"] = ca.rootfinder("steady", "newton", g, {"abstol": 1e-10, "max_iter": 100,
+            self._memo["steady_res"] = g
+            self._memo["steady"] = ca.rootfinder("steady", "newton", g, {"abstol": 1e-10, "max_iter": 100,
                                                                          "show_eval_warnings": False,
                                                                          "error_on_fail": False})
-        return self._cache["steady"]
+        return self._memo["steady"]
 
     def _steady_guess(self, pv: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         P = dict(zip(self.param_names, pv, strict=True))
@@ -419,7 +425,7 @@ class EHSAModel(SymbolicDAE):
         force = U["load_force"] if self.config.load == "bench" else 0.0
         x_rod = U["position_command"] - force / P["attachment_stiffness"]
         x_load = x_rod - force / P["link_stiffness"]
-        for unit, _ in self._cache["commanded"]:
+        for unit, _ in self.commanded:
             sol = U["mode_solenoid_a" if unit == "" else "mode_solenoid_b"]
             if sol > 0.5:
                 # p1 A1 - p2 A2 = F with p1 + p2 = ps + pr (a symmetric bridge near null)
@@ -517,8 +523,8 @@ def build_model(config: ModelConfig = ModelConfig()) -> EHSAModel:  # noqa: B008
         f_ode=ca.Function("f_ode", args, [ode], arg_names, ["ode"]),
         f_alg=ca.Function("f_alg", args, [alg], arg_names, ["alg"]),
         f_out=ca.Function("f_out", args, [y], arg_names, ["y"]),
+        commanded=tuple(units), x_meas=dict(x_meas), z_guess=ca.vertcat(*z_guess),
     )
-    model._cache.update(commanded=units, x_meas=x_meas, z_guess=ca.vertcat(*z_guess))
     return model
 
 

@@ -5,39 +5,60 @@ The public function behind `workbench linearize`; the demo and scripted sweeps c
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 
 def linearize_to_folder(
-    out: Path, *, at: str, sweep: str | None = None, params_file: Path | None = None,
-    progress: Any = lambda _message: None,
+    model: Any,
+    params: Any,
+    operating_point: Any,
+    out: str | Path,
+    *,
+    sweep: Any = None,
+    config: Mapping[str, Any] | None = None,
+    inputs: Iterable[str | Path] = (),
+    overwrite: bool = False,
+    progress: Callable[[str], None] = lambda _message: None,
 ) -> dict[str, Any]:
-    """Analyse the model at `at` (and along `sweep`), write the result folder `out`, return its summary."""
+    """Trim and linearise `model` with `params` at `operating_point` (and along `sweep`), write `out`.
+
+    Parameters
+    ----------
+    model, params
+        The built EHSA model and its parameter values (a ParameterSet).
+    operating_point
+        A `workbench.linear.OperatingPoint` (`parse_at("ps=345 bar, load=30 %")` gives one).
+    out
+        The result folder; checked before anything is computed.
+    sweep
+        A `workbench.linear.SweepSpec` (`parse_sweep("leak=0:6 L/min:13")`), or None.
+    config, inputs, overwrite
+        Recorded in the manifest / hashed into it / replace an earlier result folder at `out`.
+    progress
+        Called with a line of text as each stage finishes.
+
+    Returns
+    -------
+    dict
+        The summary written to `summary.json`.
+    """
     from bench_data.results import ResultFolder
     from workbench.linear import analysis
-    from workbench.linear.spec import parse_at, parse_sweep
-    from workbench.model.ehsa import ModelConfig, build_model
-    from workbench.model.parameters import FAULT_NAMES, ParameterSet
 
-    op = parse_at(at, tuple(FAULT_NAMES))
-    spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
-    params = ParameterSet.nominal()
-    if params_file is not None:
-        params = ParameterSet.from_toml(params_file, base=params)
-    model = build_model(ModelConfig())  # the default structure, as `workbench simulate` uses
-    point = analysis.analyze_point(model, params, op)
-    progress(f"trimmed and linearised at {at}")
+    settings = {**dict(config or {}), "model_config": _model_config(model)}
+    folder = ResultFolder(out, command="linearize", config=settings, inputs=inputs, overwrite=overwrite)
+    point = analysis.analyze_point(model, params, operating_point)
+    progress("trimmed and linearised at the operating point")
     points = []
-    if spec is not None:
-        progress(f"sweeping {spec.key} over {len(spec.values)} points ...")
-        points = analysis.sweep(model, params, op, spec)
-    summary = build_summary(point, spec, points)
-    summary["dKp_system_dleak"] = analysis.pressure_gain_leak_sensitivity(model, params, op)
-    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
-              "model_config": _model_config(model)}
-    with ResultFolder(out, command="linearize", config=config, inputs=[params_file] if params_file else []) as rf:
-        write_folder(rf, model, point, spec, points, summary)
+    if sweep is not None:
+        progress(f"sweeping {sweep.key} over {len(sweep.values)} points ...")
+        points = analysis.sweep(model, params, operating_point, sweep)
+    summary = build_summary(point, sweep, points)
+    summary["dKp_system_dleak"] = analysis.pressure_gain_leak_sensitivity(model, params, operating_point)
+    with folder as rf:
+        write_folder(rf, model, point, sweep, points, summary)
     return summary
 
 
