@@ -1,6 +1,6 @@
 """Reading result folders, paths into summaries, and requirements evaluated against them.
 
-`fit` and `linearize` do not write folders yet, so `reports.examples` writes realistic ones through the real
+The stand-in folders of `tests/report_examples.py` are written through the real
 `ResultFolder`, following reports/SCHEMAS.md (the contract those commands are held to).
 """
 
@@ -11,9 +11,9 @@ import math
 from pathlib import Path
 
 import pytest
+from report_examples import CREATED, make_fit, make_linearize
 
 from bench_data.errors import BadInputError
-from reports.examples import CREATED, make_fit, make_linearize
 from reports.folders import load_folder, load_folders
 from reports.paths import MISSING_VALUE, parse_path, resolve
 from reports.requirements import evaluate, load_requirements

@@ -2,7 +2,7 @@
 
 The bench-inspect folder holds the real inspection of the shipped sample runs (plus one unreadable file), the
 simulate folder is written by the real `workbench simulate`; fit and linearize folders follow reports/SCHEMAS.md
-(`reports.examples`). The fit carries one parameter outside its tolerance band on purpose.
+(`tests/report_examples.py`). The fit carries one parameter outside its tolerance band on purpose.
 """
 
 from __future__ import annotations
@@ -16,9 +16,7 @@ from pathlib import Path
 
 import pypdf
 import pytest
-
-from reports import ReportMeta, Signatory, build_report
-from reports.examples import (
+from report_examples import (
     CREATED,
     HOLDOUT,
     RUNS,
@@ -28,6 +26,8 @@ from reports.examples import (
     make_other,
     sample_files,
 )
+
+from reports import ReportMeta, Signatory, build_report
 from reports.sections import section_kinds
 from reports.units import fmt
 
@@ -413,6 +413,5 @@ def test_a_bad_document_file_is_one_line_exit_2(folders, tmp_path):
     doc = tmp_path / "doc.toml"
     doc.write_text('doc_number = "X"\nsignatures = 3\n')
     done = run_cli("report", str(folders["fit"]), "--out", str(tmp_path / "r.pdf"), "--document", str(doc))
-    assert (done.returncode, done.stderr.strip()) == (2, f"error: {doc}: key 'signatures': Extra inputs are not "
-                                                         "permitted")
+    assert (done.returncode, done.stderr.strip()) == (2, f"error: {doc}: key signatures: unknown key")
     assert not (tmp_path / "r.pdf").exists()

@@ -28,7 +28,7 @@ def simulate_command(
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
     duration: Annotated[str | None, typer.Option("--duration", help="Length, e.g. 10s (scenario's).")] = None,
     method: Annotated[str, typer.Option("--method", help="ida (default: SUNDIALS IDA on the DAE driven from C, "
-                                        "~2x faster than idas; idas without a C compiler), idas (the DAE "
+                                        "the fastest; idas without a C compiler), idas (the DAE "
                                         "through casadi.integrator), cvodes (ODE form), fixed (SDIRK2 at "
                                         "--step), scipy-radau, scipy-bdf, scipy-lsoda, scipy-odeint "
                                         "(cross-checks).")] = "ida",

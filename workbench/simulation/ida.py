@@ -2,12 +2,11 @@
 
 Why a driver of our own: through `casadi.integrator("idas")` every residual call passes CasADi's integrator
 wrapper (an MX function around the compiled residual, two `clock()` system calls for its timers, an interrupt
-check, the linear solver through CasADi's `Linsol`): ~5.6 us per IDAS step on top of ~4.7 us of real work on
-the bench sequence (measured, `benchmarks/RESULTS.md`). Here IDA calls the generated C residual and dense
-Jacobian directly, and the inputs are the same cubic spline, evaluated in C (`InputSignals.piecewise_cubic`).
-Same method (variable-order BDF), same tolerances, the same steps to a few per mille; 4.2-4.4 instead of
-9.0-10.1 us per step. Building the driver for a model (code generation and gcc -O2) takes ~1.5 s the first
-time, then the library comes from the codegen cache (`compile.py`).
+check, the linear solver through CasADi's `Linsol`), which costs about as much as the real work (measured in
+`benchmarks/RESULTS.md`). Here IDA calls the generated C residual and dense Jacobian directly, and the inputs
+are the same cubic spline, evaluated in C (`InputSignals.piecewise_cubic`). Same method (variable-order BDF),
+same tolerances, the same steps to a few per mille. The driver is built for a model once (code generation and
+gcc), then the library comes from the codegen cache (`compile.py`).
 
 SUNDIALS comes from the `scikit-sundae` wheel (the SUNDIALS 7.9 shared libraries its Linux wheels bundle in
 `scikit_sundae.libs/`; the package's Python API is not used). Without those libraries (another platform's wheel

@@ -17,16 +17,8 @@ The fastest path, SUNDIALS IDA driven from C on the generated residual (`simulat
 - `run_scipy`: `scipy.integrate.solve_ivp` (or `odeint`) on the ODE form, right-hand side and Jacobian
   evaluated through CasADi Functions (`Function.buffer`), the independent cross-check and the benchmark baseline.
 
-Measured on the 60 s bench sequence at 1 kHz, one thread (`benchmarks/bench_simulation.py`, CPU time of the whole
-call: integration, z on the grid, outputs): IDAS (compiled, rtol 1e-5) ~65-85x real time at 6e-5 of the pressure
-range; CVODES (compiled, rtol 5e-6) ~40x; scipy LSODA ~8x on the model's ODE form in the VM, ~20-27x on the
-compiled one (z then recovered on the grid by the compiled `fast_newton`, ~0.1 s; the VM "newton" took ~0.8 s);
-the fixed step ~16x at 0.25 ms with ~5e-4 (it cannot take the long steps the smooth stretches allow, but its cost
-is fixed and it has no tolerance to tune: for short windows, sweeps and derivatives). Of the IDAS run's ~0.8 s,
-~0.63 s is the integration (~9 us per step: the residual ~2 us per call, 1.6 calls per step; CasADi's two
-`clock()` system calls per call ~1.5 us, unconditional in CasADi 3.8; the linear solves and IDAS itself) and
-~0.1-0.17 s the outputs; IDAS steps across the output times (the same ~68000 steps for 600 as for 60000
-outputs), the steps crowd at the rod's velocity reversals.
+Their speed and accuracy on the 60 s bench sequence are measured by `benchmarks/bench_simulation.py` (figures
+in `benchmarks/RESULTS.md`, not here, so they cannot go stale).
 
 Every runner returns a `Trajectory` (x and z on the grid); `simulate.py` turns it into outputs.
 """
@@ -186,7 +178,7 @@ def sundials_integrator(model, method: str, signals: InputSignals, t0: float, ti
     """(CasADi integrator from t0 to each of `times`, compiled?) with the inputs as functions of time.
 
     An external (compiled) Function carries its Jacobian (`jac_<name>` in the same library), so the integrator's
-    Jacobian is native code too: measured 2.1x less CPU per IDAS step on the EHSA than the virtual machine.
+    Jacobian is native code too (less CPU per IDAS step than the virtual machine; `benchmarks/RESULTS.md`).
     """
     if method not in SUNDIALS_METHODS:
         raise BadInputError("method", f"unknown integrator {method!r}")

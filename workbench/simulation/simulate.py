@@ -217,9 +217,9 @@ def simulate(
     """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
 
     method: "ida" (the default: SUNDIALS IDA on the DAE driven from C with the generated residual, `ida.py`, the
-    fastest: ~150x real time on the bench sequence at rtol 1e-5; CasADi's "idas" when no C compiler or no
-    scikit-sundae, `stats["engine"]` says which ran), "idas" (the DAE through `casadi.integrator`, ~70x real
-    time), "cvodes" (ODE form, z eliminated by a rootfinder),
+    fastest (`benchmarks/RESULTS.md`); CasADi's "idas" when no C compiler or no scikit-sundae,
+    `stats["engine"]` says which ran), "idas" (the DAE through `casadi.integrator`), "cvodes" (ODE form, z
+    eliminated by a rootfinder),
     "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or "scipy-radau"/"scipy-bdf"/"scipy-lsoda"/
     "scipy-odeint". `rtol`/`atol` (default `default_atol`) apply to the variable-step methods; `atol` may be
     one value per state (and per algebraic variable; ida, idas and scipy only). `grid` (s)

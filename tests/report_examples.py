@@ -5,7 +5,7 @@ and linearize folders are stand-ins with plausible numbers for one unit, written
 `ResultFolder` until `workbench fit` and `workbench linearize` write their own; they mark themselves with
 `"example": true` in their configuration. Set SOURCE_DATE_EPOCH (e.g. `CREATED`) for fixed manifest dates.
 
-    python -m reports.examples docs/   # re-render docs/report-<section>.png, one page per section kind
+    python tests/report_examples.py docs/   # re-render docs/report-<section>.png, one page per section kind
 """
 
 from __future__ import annotations
