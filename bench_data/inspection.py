@@ -37,6 +37,7 @@ class FileReport:
     channels: tuple[ChannelSummary, ...] = ()
     metadata: dict[str, Any] = field(default_factory=dict)
     problems: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()  # what the reader assumed (a defaulted metadata field)
 
     @property
     def valid(self) -> bool:
@@ -72,7 +73,8 @@ def inspect_file(path: str | Path, channel_map: Any = None, resample: float | No
         summaries.append(ChannelSummary(name, channel.eng_unit, lo, hi, channel.description))
     problems = tuple(str(p) for p in validate_run(run, where, strict=False))
     return FileReport(
-        where, fmt, len(run), run.sample_rate, run.duration, tuple(summaries), run.metadata.to_dict(), problems
+        where, fmt, len(run), run.sample_rate, run.duration, tuple(summaries), run.metadata.to_dict(), problems,
+        run.warnings,
     )
 
 
@@ -116,5 +118,7 @@ def inspect_to_folder(paths: Sequence[str | Path], out: str | Path, *, channel_m
     reports = inspect_files(paths, channel_map=channel_map, resample=resample)
     if all(r.valid for r in reports):
         with folder as rf:
+            for warning in (w for r in reports for w in r.warnings):
+                rf.warn(warning)
             rf.write_summary({"runs": [r.to_dict() for r in reports], "valid": True})
     return reports

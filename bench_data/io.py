@@ -141,7 +141,8 @@ def assemble(raw: RawFile, where: str, cmap: ChannelMap | None, resample: float 
             resampled=True, sample_rate=float(resample), extra={**metadata.extra, "resampled_from": resampled_from}
         )
     order = {name: i for i, name in enumerate(CHANNELS)}  # canonical order, whatever the file's
-    return BenchRun(dict(sorted(channels.items(), key=lambda item: order[item[0]])), metadata)
+    return BenchRun(dict(sorted(channels.items(), key=lambda item: order[item[0]])), metadata,
+                    warnings=_defaulted(raw, cmap, where))
 
 
 def _group_channels(group: RawGroup, where: str, cmap: ChannelMap | None, used: set[str]) -> dict[str, _Channel]:
@@ -278,6 +279,20 @@ def _resample(bases: list[tuple[str, dict[str, _Channel]]], where: str, rate: fl
         t = chs["time"].values
         out.update({name: np.interp(grid, t, ch.values) for name, ch in chs.items() if name != "time"})
     return out
+
+
+#: Metadata fields whose default changes what a run means (a supply pressure): a file without them gets a warning.
+DEFAULTED_FIELDS = ("nominal_supply_pressure",)
+
+
+def _defaulted(raw: RawFile, cmap: ChannelMap | None, where: str) -> tuple[str, ...]:
+    given = set(raw.stored_metadata if raw.stored_metadata is not None else raw.attrs)
+    given |= set(cmap.metadata) if cmap is not None else set()
+    defaults = RunMetadata()
+    return tuple(
+        f"{where}: metadata field {name} missing; assumed {getattr(defaults, name) / 1e5:g} bar"
+        for name in DEFAULTED_FIELDS if name not in given
+    )
 
 
 def _metadata(raw: RawFile, where: str, cmap: ChannelMap | None) -> RunMetadata:

@@ -117,6 +117,9 @@ class BenchRun:
 
     channels: Mapping[str, np.ndarray]
     metadata: RunMetadata = field(default_factory=RunMetadata)
+    #: What the reader had to assume (a metadata field the file did not carry, given its default); shown by
+    #: `inspect` and recorded in result folders, never written into bench files.
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         frozen = {str(name): _freeze(str(name), values) for name, values in self.channels.items()}

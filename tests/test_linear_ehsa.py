@@ -118,7 +118,7 @@ def test_pressure_gain_falls_and_the_feature_rises_with_leakage_on_the_ehsa(nomi
 
 def test_leak_flow_becomes_the_gap_the_model_helper_gives(nominal_model):
     nominal = ParameterSet.nominal()
-    gap = trim.gap_for_leak_flow(nominal_model, nominal, nominal.values, leakage.DETECTION_LEAK_FLOW)
+    gap = trim.seal_gap_for_flow(nominal_model, nominal, nominal.values, leakage.DETECTION_LEAK_FLOW)
     assert gap == pytest.approx(leakage.gap_for_leak_flow(leakage.DETECTION_LEAK_FLOW, nominal), rel=1e-6)
     assert trim.leak_flow_at_reference(nominal_model, nominal.replace(h_leak=gap).values) == pytest.approx(
         3.03 * LPM, rel=1e-6)

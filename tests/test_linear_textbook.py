@@ -185,7 +185,7 @@ def test_trim_without_equilibrium_is_a_computation_error():
 
 def test_leak_flow_is_converted_to_the_gap_that_passes_it_at_270_bar():
     v = PARAMS.values
-    gap = trim.gap_for_leak_flow(MODEL, PARAMS, trim.apply_operating_point(MODEL, PARAMS, op())[0], 3.0 * LPM)
+    gap = trim.seal_gap_for_flow(MODEL, PARAMS, trim.apply_operating_point(MODEL, PARAMS, op())[0], 3.0 * LPM)
     # Eq. 5 of the seed with both turbulent resistances equal: dp = Rl Q + 2 Rt Q^2, solved for Q
     r_lam = 12 * v["mu40"] * v["L_leak"] / (v["w_leak"] * gap**3)
     r_turb = v["rho"] / (2 * (v["Cd_leak"] * v["w_leak"] * gap) ** 2)

@@ -208,7 +208,7 @@ def test_bad_destinations_and_durations_are_refused_before_any_run(tmp_path):
     with pytest.raises(BadInputError, match="exists and is not empty"):
         generate_campaign(draw_unit(1), tmp_path / "full", config=CONFIG)
     assert (tmp_path / "full" / "x.txt").read_text() == "keep me"
-    with pytest.raises(BadInputError, match=r"^--duration: 3 s is shorter than the procedure's lead-in"):
+    with pytest.raises(BadInputError, match=r"^duration: 3 s is shorter than the procedure's lead-in"):
         generate_campaign(draw_unit(1), tmp_path / "short", duration=3.0, config=CONFIG)
     assert not (tmp_path / "short").exists()
 

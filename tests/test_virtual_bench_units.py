@@ -80,7 +80,7 @@ def test_a_unit_read_from_toml_keeps_its_values(tmp_path):
 
 
 def test_bad_unit_specs_are_one_line_errors(tmp_path):
-    with pytest.raises(BadInputError, match=r"^--unit: 'abc' is neither a seed"):
+    with pytest.raises(BadInputError, match=r"^unit: 'abc' is neither a seed"):
         resolve_unit("abc")
     with pytest.raises(BadInputError, match="no such unit file"):
         resolve_unit(str(tmp_path / "missing.toml"))
@@ -101,15 +101,15 @@ def test_campaign_plan_crosses_pressures_and_loads_then_leakages_at_the_leakage_
 
 
 def test_campaign_plan_rejects_bad_settings_with_the_flag():
-    with pytest.raises(BadInputError, match=r"^--pressures: 40 % is outside 50-110 %"):
+    with pytest.raises(BadInputError, match=r"^pressures: 40 % is outside 50-110 %"):
         plan_campaign([0.4], [0.0], [0.0], 30.0)
-    with pytest.raises(BadInputError, match=r"^--loads: 120 % is outside"):
+    with pytest.raises(BadInputError, match=r"^loads: 120 % is outside"):
         plan_campaign([1.0], [1.2], [0.0], 30.0)
-    with pytest.raises(BadInputError, match=r"^--leakages: leakages must be finite and not negative"):
+    with pytest.raises(BadInputError, match=r"^leakages: leakages must be finite and not negative"):
         plan_campaign([1.0], [0.0], [-1e-5], 30.0)
     with pytest.raises(BadInputError, match="planned twice"):
         plan_campaign([1.0, 1.0], [0.0], [0.0], 30.0)
-    with pytest.raises(BadInputError, match=r"^--leakage-load: injected-leakage runs need a load"):
+    with pytest.raises(BadInputError, match=r"^leakage_load: injected-leakage runs need a load"):
         plan_campaign([1.0], [0.0], [1 * LPM], 30.0, leakage_load=0.0)
 
 

@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.units import BAR, LPM
 
-BAR = 1.0e5  # Pa
-LPM = 1.0e-3 / 60.0  # m^3/s per L/min
 ZERO_CELSIUS = 273.15  # K
 
 # unit spelling -> (quantity, factor to SI, offset to SI)

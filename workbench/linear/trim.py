@@ -143,14 +143,14 @@ def apply_operating_point(
                 notes.append(f"{name} set to zero: {why}")
     gap = op.seal_gap
     if op.leak_flow is not None:
-        gap = gap_for_leak_flow(model, params, p, op.leak_flow)
+        gap = seal_gap_for_flow(model, params, p, op.leak_flow)
     gap_param = roles.param_name(model, "seal_gap", required=False)
     if gap is not None and gap_param is not None:
         _set_param(model, p, gap_param, gap)
     return p, gap, notes
 
 
-def gap_for_leak_flow(model: Any, params: Any, p: np.ndarray, flow: float) -> float:
+def seal_gap_for_flow(model: Any, params: Any, p: np.ndarray, flow: float) -> float:
     """Seal gap h_leak (m) through which the model's own leak path (Eq. 5) passes `flow` (m^3/s) under a
     270 bar drop at 40 degC, by Brent's method on log(h) (the flow rises monotonically with the gap).
 

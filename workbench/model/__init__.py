@@ -8,7 +8,8 @@
 Components: `fluid`, `servovalve`, `actuator`, `leakage`, `modevalve`, `controller`, `aero`; assembly in `ehsa`.
 """
 
-from workbench.model.ehsa import INPUT_NAMES, EHSAModel, ModelConfig, build_model
+from workbench.model.ehsa import INPUT_NAMES, EHSAModel, ModelConfig, build_model, default_model
 from workbench.model.parameters import FAULT_NAMES, Parameter, ParameterSet
 
-__all__ = ["EHSAModel", "FAULT_NAMES", "INPUT_NAMES", "ModelConfig", "Parameter", "ParameterSet", "build_model"]
+__all__ = ["EHSAModel", "FAULT_NAMES", "INPUT_NAMES", "ModelConfig", "Parameter", "ParameterSet", "build_model",
+           "default_model"]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from bench_data.units import LEAK_REFERENCE_DELTA_P, LPM
 from workbench.model import fluid
 from workbench.model.smooth import sabs, sabs0
 
@@ -116,7 +117,7 @@ def leak_flow(h: float, dp: float, params, temperature: float = 313.15) -> float
     return float(_leak_solver()(dp, h, temperature, params.values))
 
 
-def gap_for_leak_flow(q: float, params, dp: float = 270e5, temperature: float = 313.15) -> float:
+def gap_for_leak_flow(q: float, params, dp: float = LEAK_REFERENCE_DELTA_P, temperature: float = 313.15) -> float:
     """The gap h [m] that leaks q [m^3/s] at dp [Pa] (default: the seed's 270 bar test condition, 40 degC)."""
     from scipy.optimize import brentq
 
@@ -135,9 +136,8 @@ def slot_flow(h: float, dp: float, params, temperature: float = 313.15) -> float
     return params["leak_conformity"] * params["leak_width"] * h**3 * dp / (12.0 * mu * params["leak_length"])
 
 
-LPM = 1.0e-3 / 60.0  # m^3/s per L/min
 DETECTION_LEAK_FLOW = 3.03 * LPM  # seed: average detection at 3.03 L/min ...
-DETECTION_PRESSURE_DROP = 270e5  # ... under a 270 bar pressure drop
+DETECTION_PRESSURE_DROP = LEAK_REFERENCE_DELTA_P  # ... under a 270 bar pressure drop
 
 __all__ = ["leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
            "couette_flow", "leak_residual", "DETECTION_LEAK_FLOW", "DETECTION_PRESSURE_DROP", "LPM"]

@@ -30,8 +30,8 @@ import numpy as np
 from scipy import signal
 
 from bench_data.errors import BadInputError
+from bench_data.units import BAR
 
-BAR = 1e5  # Pa
 MM = 1e-3  # m
 MA = 1e-3  # A
 KN = 1e3  # N

@@ -30,11 +30,12 @@ import numpy as np
 
 from bench_data.errors import BadInputError
 from bench_data.run import BenchRun, RunMetadata
+from bench_data.units import LEAK_REFERENCE_DELTA_P
 from workbench.virtual_bench.acquisition import AcquisitionConfig, SensorErrors, acquire, draw_sensor_errors
 from workbench.virtual_bench.rig import LPM, Bench, first_order_lag
 
 #: Pressure drop at which the seed quotes the detected leakage (3.03 L/min at 270 bar), Pa.
-REFERENCE_DELTA_P = 270e5
+REFERENCE_DELTA_P = LEAK_REFERENCE_DELTA_P
 
 
 class UnitSimulator(Protocol):

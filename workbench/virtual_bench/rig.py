@@ -25,8 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-LPM = 1e-3 / 60.0  # m^3/s per L/min
-BAR = 1e5  # Pa
+from bench_data.units import BAR, LPM
 
 
 def first_order_lag(u: np.ndarray, dt: float, time_constant: float, y0: float | None = None) -> np.ndarray:
