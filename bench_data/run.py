@@ -167,7 +167,7 @@ class BenchRun:
     def replace(self, channels: Mapping[str, Any] | None = None, **metadata_changes: Any) -> BenchRun:
         """A copy with other channels and/or changed metadata fields (`run.replace(supply_fraction=0.9)`)."""
         metadata = self.metadata.replace(**metadata_changes) if metadata_changes else self.metadata
-        return BenchRun(self.channels if channels is None else channels, metadata)
+        return BenchRun(self.channels if channels is None else channels, metadata, self.warnings)
 
     def select(self, names: list[str] | tuple[str, ...]) -> BenchRun:
         """A copy with only the named channels (in that order)."""

@@ -198,7 +198,7 @@ def test_cli_refuses_a_folder_that_is_not_empty(tmp_path, capsys):
     (tmp_path / "old.txt").write_text("keep me")
     assert main(["bench", "generate", "--unit", "1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"error: {tmp_path}: exists and is not empty (choose another --out, or --overwrite)"
+    assert err == f"error: {tmp_path}: exists and is not empty (choose another folder, or ask to overwrite it)"
     assert [p.name for p in tmp_path.iterdir()] == ["old.txt"]
 
 

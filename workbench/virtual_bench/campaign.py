@@ -319,7 +319,7 @@ def check_output(out: Path, overwrite: bool, workers: int) -> None:
     if out.exists() and not out.is_dir():
         raise BadInputError(str(out), "exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise BadInputError(str(out), "exists and is not empty (choose another --out, or --overwrite)")
+        raise BadInputError(str(out), "exists and is not empty (choose another folder, or ask to overwrite it)")
     if not out.parent.is_dir():
         raise BadInputError(str(out), f"folder {str(out.parent)!r} does not exist")
 
