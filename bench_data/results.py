@@ -130,15 +130,16 @@ def is_result_folder(path: str | Path) -> bool:
 def check_output(out: str | Path, inputs: Iterable[str | Path] = (), *, overwrite: bool = False) -> Path:
     """Refuse (`BadInputError`, before any work) an `out` that the workbench may not replace.
 
-    `out` may be absent, an empty folder, or, with `overwrite`, a result folder the workbench wrote. A file, a
+    `out` may be absent (missing parent folders are created), an empty folder, or, with `overwrite`, a result folder the workbench wrote. A file, a
     folder of anything else (a user's documents, the input folder), a folder containing an input, or the
     working folder or one of its parents is refused: the workbench never deletes what it did not write.
     """
     out = Path(out)
     where = str(out)
     resolved = out.resolve()
-    if not resolved.parent.exists():
-        raise BadInputError(where, f"folder {str(out.parent)!r} does not exist")
+    ancestor = next(a for a in resolved.parents if a.exists())
+    if not ancestor.is_dir():
+        raise BadInputError(where, f"{str(ancestor)!r} is a file, not a folder to write into")
     cwd = Path.cwd().resolve()
     if resolved == cwd or resolved in cwd.parents:
         raise BadInputError(where, "is the working folder or one of its parents; name a new folder to write")
@@ -271,10 +272,11 @@ class ResultFolder:
 
     def __enter__(self) -> ResultFolder:
         check_output(self.out, self.inputs, overwrite=self.overwrite)
+        parent = self.out.resolve().parent
+        parent.mkdir(parents=True, exist_ok=True)
         self._lock.acquire()
         try:
             clean_stale(self.out)
-            parent = self.out.resolve().parent
             self.path = Path(tempfile.mkdtemp(prefix=f".{self.out.name}{_TMP_TAG}{os.getpid()}-", dir=parent))
             os.chmod(self.path, _umask_mode())  # mkdtemp's 0700 would hide results from colleagues
         except BaseException:
