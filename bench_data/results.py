@@ -130,9 +130,10 @@ def is_result_folder(path: str | Path) -> bool:
 def check_output(out: str | Path, inputs: Iterable[str | Path] = (), *, overwrite: bool = False) -> Path:
     """Refuse (`BadInputError`, before any work) an `out` that the workbench may not replace.
 
-    `out` may be absent (missing parent folders are created), an empty folder, or, with `overwrite`, a result folder the workbench wrote. A file, a
-    folder of anything else (a user's documents, the input folder), a folder containing an input, or the
-    working folder or one of its parents is refused: the workbench never deletes what it did not write.
+    `out` may be absent (missing parent folders are created), an empty folder, or, with `overwrite`, a result
+    folder the workbench wrote. A file, a folder of anything else (a user's documents, the input folder), a
+    folder containing an input, or the working folder or one of its parents is refused: the workbench never
+    deletes what it did not write.
     """
     out = Path(out)
     where = str(out)

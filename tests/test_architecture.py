@@ -68,7 +68,7 @@ def test_the_layering_check_sees_an_upward_import_inside_a_function(tmp_path, mo
     """The check itself can fail: a function-level upward import in a copy of bench_data is reported."""
     fake = tmp_path / "bench_data"
     fake.mkdir()
-    (fake / "leak.py").write_text("def f():\n    from workbench.model import build_model\n    return build_model\n")
+    (fake / "leak.py").write_text("def f():\n    from workbench.model import build_model\n    return 1\n")
     monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
     assert edges_against_layering("bench_data") == ["bench_data/leak.py: workbench.model"]
 
@@ -81,7 +81,8 @@ def flag_mentions(path: Path) -> list[str]:
     """Lines where an error raised in `path` names a command-line flag in its text."""
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if not (isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", "")) in _ERRORS):
+        name = getattr(node.func, "id", getattr(node.func, "attr", "")) if isinstance(node, ast.Call) else ""
+        if name not in _ERRORS:
             continue
         for arg in node.args:
             for const in ast.walk(arg):
