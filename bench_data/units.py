@@ -166,6 +166,10 @@ def parse_quantity(text: Any, si_unit: str, where: str) -> float:
     if isinstance(text, int | float):
         return float(text)
     raw = str(text).strip()
+    try:
+        return float(raw)  # a bare number, "inf" and "nan" included (as to_dict writes them)
+    except ValueError:
+        pass
     match = _NUMBER_UNIT.match(raw)
     if not match:
         raise BadInputError(where, f"{raw!r} is not a number with a unit")

@@ -15,22 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_data import raw
 from bench_data.errors import BadInputError
-from bench_data.raw import (
-    RawFile,
-    RawGroup,
-    RawSignal,
-    export_units,
-    export_values,
-    load_metadata_json,
-    metadata_json,
-)
 from bench_data.run import METADATA_KEY, BenchRun
 
 _STORED = f"# {METADATA_KEY}:"
 
 
-def read(path: Path, where: str) -> RawFile:
+def read(path: Path, where: str) -> raw.RawFile:
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -50,9 +42,9 @@ def read(path: Path, where: str) -> RawFile:
     if any(not name for name in names):
         raise BadInputError(where, f"column {names.index('') + 1} of the header has no name")
     data = _values(lines[header_at + 1 :], delimiter, len(names), header_at + 2, where)
-    signals = [RawSignal(name, data[:, j]) for j, name in enumerate(names)]
+    signals = [raw.RawSignal(name, data[:, j]) for j, name in enumerate(names)]
     stored, attrs = _metadata(comments, where)
-    return RawFile([RawGroup("", signals)], attrs=attrs, stored_metadata=stored)
+    return raw.RawFile([raw.RawGroup("", signals)], attrs=attrs, stored_metadata=stored)
 
 
 def _delimiter(header: str) -> str:
@@ -90,7 +82,7 @@ def _value_error(err: ValueError, lines: list[str], rows: list[str], first_line:
 def _metadata(comments: list[str], where: str) -> tuple[dict | None, dict]:
     for line in comments:
         if line.startswith(_STORED):
-            return load_metadata_json(line[len(_STORED) :], where), {}
+            return raw.load_metadata_json(line[len(_STORED) :], where), {}
     block = "\n".join(line[1:].strip() for line in comments)
     try:
         attrs = tomllib.loads(block)
@@ -100,8 +92,8 @@ def _metadata(comments: list[str], where: str) -> tuple[dict | None, dict]:
 
 
 def write(run: BenchRun, path: Path, units: str) -> None:
-    header = ",".join(f"{name} [{export_units(name, units)}]" for name in run.names)
-    columns = [[repr(x) for x in export_values(run, name, units).tolist()] for name in run.names]
+    header = ",".join(f"{name} [{raw.export_units(name, units)}]" for name in run.names)
+    columns = [[repr(x) for x in raw.export_values(run, name, units).tolist()] for name in run.names]
     with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(f"{_STORED} {metadata_json(run)}\n{header}\n")
+        fh.write(f"{_STORED} {raw.metadata_json(run)}\n{header}\n")
         fh.writelines(",".join(row) + "\n" for row in zip(*columns, strict=True))

@@ -7,22 +7,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from bench_data import raw
 from bench_data.errors import BadInputError
-from bench_data.raw import (
-    RawFile,
-    RawGroup,
-    RawSignal,
-    export_units,
-    export_values,
-    load_metadata_json,
-    metadata_json,
-)
 from bench_data.run import METADATA_KEY, BenchRun
 
 _UNIT_KEYS = ("unit", "units", "Unit", "Units", "unit_string")
 
 
-def read(path: Path, where: str) -> RawFile:
+def read(path: Path, where: str) -> raw.RawFile:
     import h5py
 
     try:
@@ -36,25 +28,24 @@ def read(path: Path, where: str) -> RawFile:
         raise BadInputError(where, "not a readable HDF5 file (truncated or corrupt)") from None
 
 
-def _read_open(fh, where: str) -> RawFile:
+def _read_open(fh, where: str) -> raw.RawFile:
     import h5py
 
-    groups: dict[str, RawGroup] = {}
+    groups: dict[str, raw.RawGroup] = {}
 
     def visit(name: str, obj) -> None:
         if isinstance(obj, h5py.Dataset):
             parent = name.rpartition("/")[0]
             unit = next((_text(obj.attrs[k]) for k in _UNIT_KEYS if k in obj.attrs), None)
             values = obj[()]
-            signal = RawSignal(name.rpartition("/")[2], values, unit)
-            groups.setdefault(parent, RawGroup(parent)).signals.append(signal)
+            signal = raw.RawSignal(name.rpartition("/")[2], values, unit)
+            groups.setdefault(parent, raw.RawGroup(parent)).signals.append(signal)
 
     fh.visititems(visit)
     attrs = {k: _attr(v) for k, v in fh.attrs.items() if k != METADATA_KEY}
     stored = fh.attrs.get(METADATA_KEY)
-    return RawFile(
-        list(groups.values()), attrs=attrs, stored_metadata=load_metadata_json(stored, where) if stored else None
-    )
+    metadata = raw.load_metadata_json(stored, where) if stored else None
+    return raw.RawFile(list(groups.values()), attrs=attrs, stored_metadata=metadata)
 
 
 def _text(value) -> str:
@@ -75,7 +66,7 @@ def write(run: BenchRun, path: Path, units: str) -> None:
     import h5py
 
     with h5py.File(path, "w") as fh:
-        fh.attrs[METADATA_KEY] = metadata_json(run)
+        fh.attrs[METADATA_KEY] = raw.metadata_json(run)
         for name in run.names:
-            ds = fh.create_dataset(name, data=export_values(run, name, units))
-            ds.attrs["unit"] = export_units(name, units)
+            ds = fh.create_dataset(name, data=raw.export_values(run, name, units))
+            ds.attrs["unit"] = raw.export_units(name, units)

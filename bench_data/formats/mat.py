@@ -13,23 +13,15 @@ from typing import Any
 
 import numpy as np
 
+from bench_data import raw
 from bench_data.errors import BadInputError
-from bench_data.raw import (
-    RawFile,
-    RawGroup,
-    RawSignal,
-    export_units,
-    export_values,
-    load_metadata_json,
-    metadata_json,
-)
 from bench_data.run import BenchRun
 
 STORED = "bench_metadata"
 _HEADER = 128  # bytes of the MAT header (text, subsystem offset, version, endianness)
 
 
-def read(path: Path, where: str) -> RawFile:
+def read(path: Path, where: str) -> raw.RawFile:
     import h5py
 
     with open(path, "rb") as fh:
@@ -82,25 +74,25 @@ def _h5_value(obj) -> Any:
     return np.asarray(data).T  # MATLAB is column-major: HDF5 holds the transpose
 
 
-def _layout(variables: dict[str, Any], where: str) -> RawFile:
+def _layout(variables: dict[str, Any], where: str) -> raw.RawFile:
     units = variables.pop("units", {})
     stored = variables.pop(STORED, None)
     metadata = variables.pop("metadata", None)
-    flat = RawGroup("")
+    flat = raw.RawGroup("")
     groups = [flat]
     attrs: dict[str, Any] = dict(metadata) if isinstance(metadata, dict) else {}
     for name, value in variables.items():
         if isinstance(value, dict):
             groups.append(_struct_group(name, value))
         elif _is_vector(value):
-            flat.signals.append(RawSignal(name, value, _unit(units, name)))
+            flat.signals.append(raw.RawSignal(name, value, _unit(units, name)))
         else:
             attrs[name] = value.item() if isinstance(value, np.ndarray) and value.size == 1 else value
     if stored is not None and not isinstance(stored, str):
         raise BadInputError(f"{where}: {STORED}", "must be text (JSON)")
-    return RawFile(
+    return raw.RawFile(
         [g for g in groups if g.signals], attrs=attrs,
-        stored_metadata=load_metadata_json(stored, where) if stored is not None else None,
+        stored_metadata=raw.load_metadata_json(stored, where) if stored is not None else None,
     )
 
 
@@ -108,9 +100,9 @@ def _is_vector(value: Any) -> bool:
     return isinstance(value, np.ndarray) and value.ndim >= 1 and value.size >= 1 and value.dtype.kind != "U"
 
 
-def _struct_group(name: str, struct: dict[str, Any]) -> RawGroup:
+def _struct_group(name: str, struct: dict[str, Any]) -> raw.RawGroup:
     units = struct.get("units", {})
-    return RawGroup(name, [RawSignal(k, v, _unit(units, k)) for k, v in struct.items() if k != "units"])
+    return raw.RawGroup(name, [raw.RawSignal(k, v, _unit(units, k)) for k, v in struct.items() if k != "units"])
 
 
 def _unit(units: Any, name: str) -> str | None:
@@ -119,9 +111,9 @@ def _unit(units: Any, name: str) -> str | None:
 
 
 def write(run: BenchRun, path: Path, units: str, version: str = "5") -> None:
-    variables: dict[str, Any] = {name: export_values(run, name, units) for name in run.names}
-    variables["units"] = {name: export_units(name, units) for name in run.names}
-    variables[STORED] = metadata_json(run)
+    variables: dict[str, Any] = {name: raw.export_values(run, name, units) for name in run.names}
+    variables["units"] = {name: raw.export_units(name, units) for name in run.names}
+    variables[STORED] = raw.metadata_json(run)
     if version == "5":
         import scipy.io
 

@@ -10,16 +10,8 @@ import inspect
 import sys
 from pathlib import Path
 
+from bench_data import raw
 from bench_data.errors import BadInputError
-from bench_data.raw import (
-    RawFile,
-    RawGroup,
-    RawSignal,
-    export_units,
-    export_values,
-    load_metadata_json,
-    metadata_json,
-)
 from bench_data.run import METADATA_KEY, BenchRun
 
 _MISSING = "reading MDF4 needs asammdf, the optional 'mdf' extra: pip install 'ehsa-workbench[mdf]'"
@@ -33,7 +25,7 @@ def _asammdf(where: str):
     return asammdf
 
 
-def read(path: Path, where: str) -> RawFile:
+def read(path: Path, where: str) -> raw.RawFile:
     asammdf = _asammdf(where)
     with open(path, "rb") as fh:
         if fh.read(3) != b"MDF":  # asammdf leaves a half-built object that complains when collected
@@ -54,7 +46,7 @@ def read(path: Path, where: str) -> RawFile:
     finally:
         mdf.close()
     stored = _stored_json(comment)
-    return RawFile(groups, stored_metadata=load_metadata_json(stored, where) if stored else None)
+    return raw.RawFile(groups, stored_metadata=raw.load_metadata_json(stored, where) if stored else None)
 
 
 @contextlib.contextmanager
@@ -68,17 +60,17 @@ def _quiet_unraisable():
         sys.unraisablehook = hook
 
 
-def _group(mdf, gi: int) -> RawGroup:
+def _group(mdf, gi: int) -> raw.RawGroup:
     group = mdf.groups[gi]
     name = group.channel_group.comment or group.channel_group.acq_name or f"group{gi}"
     master_index = mdf.masters_db.get(gi)
-    signals = [RawSignal("time", mdf.get_master(gi), "s")]
+    signals = [raw.RawSignal("time", mdf.get_master(gi), "s")]
     for j, channel in enumerate(group.channels):
         if j == master_index:
             continue
         signal = mdf.get(group=gi, index=j, raw=False)
-        signals.append(RawSignal(channel.name, signal.samples, signal.unit or None))
-    return RawGroup(name, signals)
+        signals.append(raw.RawSignal(channel.name, signal.samples, signal.unit or None))
+    return raw.RawGroup(name, signals)
 
 
 def _stored_json(comment: str) -> str | None:
@@ -100,13 +92,14 @@ def write(run: BenchRun, path: Path, units: str) -> None:
     asammdf = _asammdf(str(path))
     time = run.time
     signals = [
-        asammdf.Signal(samples=export_values(run, n, units), timestamps=time, name=n, unit=export_units(n, units))
+        asammdf.Signal(samples=raw.export_values(run, n, units), timestamps=time, name=n,
+                       unit=raw.export_units(n, units))
         for n in run.names
         if n != "time"
     ]
     mdf = asammdf.MDF(version="4.10")
     try:
-        mdf.header.comment = f"{METADATA_KEY}:{metadata_json(run)}"
+        mdf.header.comment = f"{METADATA_KEY}:{raw.metadata_json(run)}"
         # Times from the run, not "now", so the same run gives the same bytes.
         start = _start_time(run.metadata.date)
         mdf.header.start_time = start

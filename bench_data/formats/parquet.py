@@ -5,20 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from bench_data import raw
 from bench_data.errors import BadInputError
-from bench_data.raw import (
-    RawFile,
-    RawGroup,
-    RawSignal,
-    export_units,
-    export_values,
-    load_metadata_json,
-    metadata_json,
-)
 from bench_data.run import METADATA_KEY, BenchRun
 
 
-def read(path: Path, where: str) -> RawFile:
+def read(path: Path, where: str) -> raw.RawFile:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -35,9 +27,10 @@ def read(path: Path, where: str) -> RawFile:
             values = column.to_numpy()
         else:
             values = column.to_numpy(zero_copy_only=False)
-        signals.append(RawSignal(fld.name, values, unit.decode() if unit is not None else None))
+        signals.append(raw.RawSignal(fld.name, values, unit.decode() if unit is not None else None))
     stored = (table.schema.metadata or {}).get(METADATA_KEY.encode())
-    return RawFile([RawGroup("", signals)], stored_metadata=load_metadata_json(stored, where) if stored else None)
+    metadata = raw.load_metadata_json(stored, where) if stored else None
+    return raw.RawFile([raw.RawGroup("", signals)], stored_metadata=metadata)
 
 
 def write(run: BenchRun, path: Path, units: str) -> None:
@@ -46,7 +39,8 @@ def write(run: BenchRun, path: Path, units: str) -> None:
 
     fields, arrays = [], []
     for name in run.names:
-        fields.append(pa.field(name, pa.float64(), nullable=False, metadata={"unit": export_units(name, units)}))
-        arrays.append(pa.array(export_values(run, name, units), type=pa.float64()))
-    schema = pa.schema(fields, metadata={METADATA_KEY: metadata_json(run)})
+        unit = {"unit": raw.export_units(name, units)}
+        fields.append(pa.field(name, pa.float64(), nullable=False, metadata=unit))
+        arrays.append(pa.array(raw.export_values(run, name, units), type=pa.float64()))
+    schema = pa.schema(fields, metadata={METADATA_KEY: raw.metadata_json(run)})
     pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path, compression="zstd")

@@ -11,23 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_data import raw
 from bench_data.errors import BadInputError
-from bench_data.raw import (
-    RawFile,
-    RawGroup,
-    RawSignal,
-    export_units,
-    export_values,
-    load_metadata_json,
-    metadata_json,
-)
 from bench_data.run import METADATA_KEY, BenchRun
 
 GROUP = "run"
 _SKIP_ROOT = {"name", METADATA_KEY}
 
 
-def read(path: Path, where: str) -> RawFile:
+def read(path: Path, where: str) -> raw.RawFile:
     import struct
 
     from nptdms import TdmsFile
@@ -44,17 +36,18 @@ def read(path: Path, where: str) -> RawFile:
         signals = []
         for channel in group.channels():
             unit = channel.properties.get("unit_string")
-            signals.append(RawSignal(channel.name, channel[:], str(unit) if unit is not None else None))
+            signals.append(raw.RawSignal(channel.name, channel[:], str(unit) if unit is not None else None))
         names = {s.name.split("[")[0].strip() for s in signals}
         if signals and "time" not in names:
             waveform = _waveform_time(group.channels()[0])
             if waveform is not None:
-                signals.insert(0, RawSignal("time", waveform, "s"))
-        groups.append(RawGroup(group.name, signals))
+                signals.insert(0, raw.RawSignal("time", waveform, "s"))
+        groups.append(raw.RawGroup(group.name, signals))
     props = tdms.properties
     attrs = {k: v for k, v in props.items() if k not in _SKIP_ROOT}
     stored = props.get(METADATA_KEY)
-    return RawFile(groups, attrs=attrs, stored_metadata=load_metadata_json(stored, where) if stored else None)
+    metadata = raw.load_metadata_json(stored, where) if stored else None
+    return raw.RawFile(groups, attrs=attrs, stored_metadata=metadata)
 
 
 @contextlib.contextmanager
@@ -88,9 +81,9 @@ def _waveform_time(channel) -> np.ndarray | None:
 def write(run: BenchRun, path: Path, units: str) -> None:
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-    objects = [RootObject(properties={METADATA_KEY: metadata_json(run)}), GroupObject(GROUP)]
+    objects = [RootObject(properties={METADATA_KEY: raw.metadata_json(run)}), GroupObject(GROUP)]
     for name in run.names:
-        data = np.ascontiguousarray(export_values(run, name, units), dtype=np.float64)
-        objects.append(ChannelObject(GROUP, name, data, properties={"unit_string": export_units(name, units)}))
+        data = np.ascontiguousarray(raw.export_values(run, name, units), dtype=np.float64)
+        objects.append(ChannelObject(GROUP, name, data, properties={"unit_string": raw.export_units(name, units)}))
     with TdmsWriter(str(path)) as writer:
         writer.write_segment(objects)

@@ -74,7 +74,7 @@ def inspect_command(
         reports = inspect_to_folder(paths, out, channel_map=cmap, resample=resample, overwrite=overwrite)
         if all(r.valid for r in reports):
             info(f"wrote {out}")
-    for warning in (w for r in reports for w in r.warnings):
+    for warning in (w for r in reports if r.valid for w in r.warnings):  # a bad file gets its one error line
         stderr.print(Text.assemble(("warning: ", "yellow"), warning), highlight=False)
     emit([r.to_dict() for r in reports], as_json, lambda _: [_render(r) for r in reports])
     bad = [r for r in reports if not r.valid]

@@ -16,31 +16,15 @@ It drives `workbench.model` and `workbench.simulation`; the data it writes lives
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from workbench.virtual_bench.acquisition import AcquisitionConfig, SensorSpec
+from workbench.virtual_bench.campaign import CampaignConfig, generate_campaign, plan_campaign, read_manifest
+from workbench.virtual_bench.config import load_campaign_config
+from workbench.virtual_bench.procedure import ProcedureConfig, RunSettings
+from workbench.virtual_bench.rig import Bench
+from workbench.virtual_bench.units import UnitUnderTest, draw_unit, load_unit, read_truth, resolve_unit
 
-_EXPORTS = {
-    "AcquisitionConfig": "workbench.virtual_bench.acquisition",
-    "SensorSpec": "workbench.virtual_bench.acquisition",
-    "Bench": "workbench.virtual_bench.rig",
-    "ProcedureConfig": "workbench.virtual_bench.procedure",
-    "RunSettings": "workbench.virtual_bench.procedure",
-    "UnitUnderTest": "workbench.virtual_bench.units",
-    "draw_unit": "workbench.virtual_bench.units",
-    "load_unit": "workbench.virtual_bench.units",
-    "resolve_unit": "workbench.virtual_bench.units",
-    "read_truth": "workbench.virtual_bench.units",
-    "CampaignConfig": "workbench.virtual_bench.campaign",
-    "generate_campaign": "workbench.virtual_bench.campaign",
-    "plan_campaign": "workbench.virtual_bench.campaign",
-    "read_manifest": "workbench.virtual_bench.campaign",
-    "load_campaign_config": "workbench.virtual_bench.config",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'workbench.virtual_bench' has no attribute {name!r}")
+__all__ = [
+    "AcquisitionConfig", "Bench", "CampaignConfig", "ProcedureConfig", "RunSettings", "SensorSpec",
+    "UnitUnderTest", "draw_unit", "generate_campaign", "load_campaign_config", "load_unit", "plan_campaign",
+    "read_manifest", "read_truth", "resolve_unit",
+]
