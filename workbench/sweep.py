@@ -423,9 +423,15 @@ def run_sweep(
         counts["done" if record["status"] == "done" else "failed"] += 1
         if report is not None:
             n_run = counts["done"] + counts["failed"]
-            elapsed = time.monotonic() - clock["t0"]
+            now = time.monotonic()
             remaining = n_total - len(status)
-            eta = elapsed / n_run * remaining if n_run else None
+            if n_run == 1:
+                clock["first"] = now
+            # The rate since the first finished point (the first one carries the workers' warm-up).
+            if n_run >= 3:
+                eta = (now - clock["first"]) / (n_run - 1) * remaining
+            else:
+                eta = (now - clock["t0"]) / n_run * remaining
             report(SweepProgress(total=n_total, finished=len(status), done=counts["done"],
                                  skipped=counts["skipped"], failed=counts["failed"],
                                  elapsed_s=time.monotonic() - started, eta_s=eta, last_key=key,
