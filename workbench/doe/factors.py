@@ -52,6 +52,10 @@ _CONDITION_QUANTITIES: dict[str, dict[str, tuple[str, tuple[float, float]]]] = {
 }
 
 
+_QUANTITY_WORDS = {"dimensionless": "a fraction (%)", "pressure": "a pressure", "force": "a force",
+                   "temperature": "a temperature", "volume flow": "a flow", "length": "a seal gap (length)"}
+
+
 @dataclass(frozen=True)
 class Factor:
     """One factor: `name` (its column), `kind`, `target` (parameter name or condition/setting), `unit`.
@@ -101,8 +105,9 @@ class Factor:
         si = self.to_si(value)
         if not self.lower <= si <= self.upper:
             lo, hi = self.from_si(self.lower), self.from_si(self.upper)
-            raise BadInputError(where, f"level {value:g} {self.unit} is outside the bounds of {self.target} "
-                                       f"[{lo:.6g}, {hi:.6g}] {self.unit}".replace("  ", " "))
+            unit = "" if self.unit in ("", "dimensionless", "1") else f" {self.unit}"
+            raise BadInputError(where, f"level {value:g}{unit} is outside the bounds of {self.target} "
+                                       f"[{lo:.6g}, {hi:.6g}]{unit}")
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "kind": self.kind, "target": self.target, "unit": self.unit,
@@ -168,7 +173,10 @@ def make_factor(
 
     where = where or f"factor {name}"
     target = target or name
-    inferred = _kind_of(target)
+    try:
+        inferred = _kind_of(target)
+    except BadInputError as err:
+        raise BadInputError(where, f"{target!r} is an {err.what}") from None
     if kind is not None and kind != inferred:
         if kind not in KINDS:
             raise BadInputError(where, f"unknown kind {kind!r} (use {', '.join(KINDS)})")
@@ -197,8 +205,8 @@ def make_factor(
         elif kind == "condition":
             options = _CONDITION_QUANTITIES[target]
             if conv.quantity not in options:
-                allowed = " or ".join(options)
-                raise BadInputError(where, f"unit {unit!r} is a {conv.quantity}; {target} takes a {allowed}")
+                allowed = " or ".join(_QUANTITY_WORDS[q] for q in options)
+                raise BadInputError(where, f"unit {unit!r} is a {conv.quantity}; {target} takes {allowed}")
             meaning, (lo, hi) = options[conv.quantity]
             if target == "leakage" and meaning == "gap":
                 spec = ParameterSet.nominal().spec("h_leak")

@@ -262,4 +262,4 @@ def load_sweep(path: str | Path) -> Sweep:
     try:
         return sweep_from_dict(data, path)
     except BadInputError as err:
-        raise BadInputError(str(path), str(err)) from None
+        raise BadInputError(str(path), err.what if err.where == "sweep" else str(err)) from None
