@@ -94,4 +94,7 @@ def test_given_data_first_order_indices_on_a_latin_hypercube():
     s1 = sobol_given_data(u, 3 * u[:, 0] + u[:, 1])
     np.testing.assert_allclose(s1, [0.9, 0.1], atol=0.06)
     inert = sobol_given_data(u, u[:, 0])
-    assert inert[0] > 0.9 and inert[1] < 0.08
+    assert inert[0] > 0.95 and abs(inert[1]) < 0.05
+    # pure noise: every index near zero once the binning's chance variance is taken out
+    noise = sobol_given_data(u, np.random.default_rng(2).standard_normal(400))
+    assert np.all(np.abs(noise) < 0.05)

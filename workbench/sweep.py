@@ -316,7 +316,7 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
         with dask.config.set({"distributed.scheduler.allowed-failures": retries,
                               "distributed.worker.daemon": True}):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR, memory_limit=0)
+                                   silence_logs=logging.CRITICAL, memory_limit=0)
             try:
                 with Client(cluster, set_as_default=False) as client:
                     yield client

@@ -183,7 +183,9 @@ def sobol_saltelli(y: np.ndarray, n: int, d: int) -> tuple[np.ndarray, np.ndarra
 
 def sobol_given_data(X: np.ndarray, y: np.ndarray, bins: int | None = None) -> np.ndarray:
     """First-order indices Var(E[y | x_i]) / Var(y) by binning each x_i into `bins` equal-count bins (default
-    sqrt(n), at least 2); biased up by about bins / n for a factor without effect."""
+    sqrt(n), at least 2). The binned ratio of a factor without effect averages b = (bins - 1) / (n - 1) (the
+    bins' means scatter by chance), so the ratio S is returned corrected as (S - b) / (1 - b), which can come
+    out slightly negative for an inert factor."""
     X, y = np.asarray(X, float), np.asarray(y, float)
     n = len(y)
     bins = bins or max(2, int(round(math.sqrt(n))))
@@ -195,7 +197,8 @@ def sobol_given_data(X: np.ndarray, y: np.ndarray, bins: int | None = None) -> n
         means = np.array([y[g].mean() for g in groups])
         weights = np.array([len(g) for g in groups]) / n
         out.append(float(np.sum(weights * (means - y.mean()) ** 2)) / var if var > 0 else 0.0)
-    return np.array(out)
+    b = (bins - 1) / (n - 1)
+    return (np.array(out) - b) / (1 - b)
 
 
 def sobol_indices(table: Any, factors: Sequence[str], response: str, design: str,
