@@ -57,6 +57,15 @@ def fit_and_write(runs: list[Path], out: Path, settings, params_file: Path | Non
     return summary
 
 
+def overlay_stems(runs: list[str]) -> dict[str, str]:
+    """File stem of each held-out run's overlay figure: `overlay_<run>`, the run id (from the data, e.g. a
+    `test_id`) made a safe, unique file name (`bench_data.paths.safe_name`), so no id can leave the folder."""
+    from bench_data.paths import safe_name
+
+    taken: set[str] = set()
+    return {run: "overlay_" + safe_name(run, taken) for run in runs}
+
+
 def fit_summary(cal, data, leakage) -> dict:
     """summary.json of a fit (reports/SCHEMAS.md, `fit`)."""
     res = cal.result_
@@ -102,8 +111,8 @@ def fit_summary(cal, data, leakage) -> dict:
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
                     for e in leakage],
         "method": res.settings,
-        "figures": [{"file": f"overlay_{s.run}", "caption": f"Held-out run {s.run}: measured and calibrated "
-                     "model"} for s in cal.simulations_],
+        "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model"}
+                    for run, stem in overlay_stems([s.run for s in cal.simulations_]).items()],
         "warnings": [line for line in cal.log_ if "not identifiable" in line],
     }
 
@@ -141,8 +150,9 @@ def write_fit_folder(rf, cal, summary: dict, log_lines: list[str]) -> None:
     cal.calibrated_table_.to_toml(rf.file("calibrated.toml"))
     import matplotlib.pyplot as plt
 
+    stems = overlay_stems([sim.run for sim in cal.simulations_])
     for sim in cal.simulations_:
         fig = overlay_figure(sim, fits)
-        rf.save_figure(fig, f"overlay_{sim.run}")
+        rf.save_figure(fig, stems[sim.run])
         plt.close(fig)
     rf.write_summary(summary)

@@ -12,10 +12,12 @@ from pathlib import Path
 
 from bench_data.errors import BadInputError
 from reports.context import Context, ReportMeta
+from reports.evidence import verify_folder
 from reports.folders import MANIFEST, Folder, load_folders
 from reports.model import Document, Verdict
 from reports.render import count_pages, render_pdf
 from reports.requirements import DEFAULT_REQUIREMENTS, RequirementSet, evaluate, load_requirements
+from reports.schemas import check_summary
 from reports.sections import build_sections
 
 
@@ -72,15 +74,19 @@ def _attachments(folders: Sequence[Folder], requirements: RequirementSet) -> tup
 
 
 def _assemble(result_dirs: Sequence[str | Path], requirements: str | Path | None,
-              meta: ReportMeta | None) -> tuple[Context, Document]:
+              meta: ReportMeta | None, allow_modified: bool = False) -> tuple[Context, Document]:
     meta = meta or ReportMeta()
     folders = load_folders(list(result_dirs))
+    evidence = []
+    for folder in folders:
+        evidence += verify_folder(folder, allow_modified=allow_modified)
+        check_summary(folder)
     req = load_requirements(requirements if requirements is not None else DEFAULT_REQUIREMENTS)
     attachments = _attachments(folders, req)
     ctx = Context(
         folders=folders, meta=meta, requirements=evaluate(req, folders), requirement_set=req,
         date=meta.date or document_date(folders),
-        attachments=tuple((name, desc) for name, _, desc in attachments),
+        attachments=tuple((name, desc) for name, _, desc in attachments), evidence=tuple(evidence),
     )
     return ctx, Document(
         title=meta.title, doc_number=meta.doc_number, revision=meta.revision, date=ctx.date,
@@ -90,9 +96,9 @@ def _assemble(result_dirs: Sequence[str | Path], requirements: str | Path | None
 
 
 def build_document(result_dirs: Sequence[str | Path], requirements: str | Path | None = None,
-                   meta: ReportMeta | None = None) -> Document:
+                   meta: ReportMeta | None = None, *, allow_modified: bool = False) -> Document:
     """The document model of the report on `result_dirs` (all inputs read and checked here)."""
-    return _assemble(result_dirs, requirements, meta)[1]
+    return _assemble(result_dirs, requirements, meta, allow_modified)[1]
 
 
 def _write_atomically(out: Path, data: bytes) -> None:
@@ -108,17 +114,19 @@ def _write_atomically(out: Path, data: bytes) -> None:
 
 
 def build_report(result_dirs: Sequence[str | Path], out: str | Path, requirements: str | Path | None = None,
-                 meta: ReportMeta | None = None) -> ReportSummary:
+                 meta: ReportMeta | None = None, *, allow_modified: bool = False) -> ReportSummary:
     """Render the report on `result_dirs` to `out` (PDF/A-3b, written atomically).
 
     `requirements` is a TOML file (default: `reports/requirements_default.toml`); `meta` holds what the folders
     cannot know (document number, signatories, ...). Bad folders or requirements raise `BadInputError` before
-    anything is written.
+    anything is written. Every file and input a folder's manifest lists is verified against its SHA-256
+    (`reports.evidence`); a modified or missing one is a `BadInputError`, unless `allow_modified`: then the
+    document lists each as a deviation, on the summary sheet and under deviations and anomalies.
     """
     out = Path(out)
     if out.exists() and out.is_dir():
         raise BadInputError(out, "is a directory (give the PDF file to write)")
-    ctx, document = _assemble(result_dirs, requirements, meta)
+    ctx, document = _assemble(result_dirs, requirements, meta, allow_modified)
     pdf = render_pdf(document)
     _write_atomically(out, pdf)
     counts = ctx.counts()

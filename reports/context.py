@@ -63,6 +63,7 @@ class Context:
     requirement_set: RequirementSet
     date: _dt.date
     attachments: tuple[tuple[str, str], ...] = ()  # (name in the PDF, description) of the attached files
+    evidence: tuple[Any, ...] = ()  # reports.evidence.EvidenceProblem: files not verified (allow_modified)
 
     def of_kind(self, *kinds: str) -> tuple[Folder, ...]:
         return tuple(f for f in self.folders if f.kind in kinds)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from bench_data.errors import BadInputError
+from bench_data.paths import inside
 
 MANIFEST = "manifest.json"
 SUMMARY = "summary.json"
@@ -61,8 +62,8 @@ class Folder:
         )
 
     def file(self, name: str) -> Path | None:
-        """`name` inside the folder if it exists."""
-        candidate = self.path / name
+        """`name` inside the folder if it exists; a name that leads outside the folder is a `BadInputError`."""
+        candidate = inside(self.path, name, key=name)
         return candidate if candidate.is_file() else None
 
     def figure(self, stem: str) -> Path | None:
@@ -83,6 +84,8 @@ def _read_json_object(path: Path) -> dict[str, Any]:
         raise BadInputError(path, "not UTF-8 text") from None
     except json.JSONDecodeError as err:
         raise BadInputError(path, f"malformed JSON at line {err.lineno} column {err.colno}: {err.msg}") from None
+    except RecursionError:
+        raise BadInputError(path, "JSON nested too deeply") from None
     if not isinstance(data, dict):
         raise BadInputError(path, f"expected a JSON object, found {type(data).__name__}")
     return data

@@ -68,6 +68,12 @@ class RequirementSpec(BaseModel):
                 raise ValueError("'==' takes aggregate = \"all\"")
         elif isinstance(self.limit, bool) or not isinstance(self.limit, int | float):
             raise ValueError(f"'{self.compare}' needs a numeric limit")
+        numbers = self.limit if isinstance(self.limit, list) else [self.limit]
+        if any(isinstance(v, float) and not math.isfinite(v) for v in numbers):
+            raise ValueError(f"limit {self.limit!r} is not a finite number")
+        if self.compare == "within" and isinstance(self.limit, list) and self.limit[0] > self.limit[1]:
+            raise ValueError(f"limit [{self.limit[0]:g}, {self.limit[1]:g}] is not an interval [low, high] with "
+                             "low <= high")
         if self.uncertainty is not None and len(self.uncertainty) not in (1, 2):
             raise ValueError("uncertainty names one field (±) or two fields (low, high)")
         return self

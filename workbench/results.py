@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from bench_data.checksums import sha256_file
+from bench_data.checksums import SELF_DIGEST_KEY, manifest_digest, sha256_file
 
 #: Distributions whose versions go into every manifest (and `workbench --version`).
 TRACKED_DISTRIBUTIONS = (
@@ -146,7 +146,13 @@ class ResultFolder:
         if exc_type is not None:
             shutil.rmtree(self.path, ignore_errors=True)
             return
-        write_json(self.path / MANIFEST, self.manifest())
+        manifest = self.manifest()
+        # The folder's own files and their SHA-256, so that a report can verify every file it cites.
+        manifest["files"] = {f.relative_to(self.path).as_posix(): sha256_file(f)
+                             for f in sorted(self.path.rglob("*")) if f.is_file() and f.name != MANIFEST}
+        manifest = to_jsonable(manifest)
+        manifest[SELF_DIGEST_KEY] = manifest_digest(manifest)
+        write_json(self.path / MANIFEST, manifest)
         old = None
         if self.out.exists():
             old = self.out.with_name(f".{self.out.name}.old-{os.getpid()}")
@@ -178,6 +184,8 @@ class ResultFolder:
         """Path of a file inside the folder being written."""
         assert self.path is not None, "use ResultFolder as a context manager"
         target = self.path / name
+        if self.path.resolve() not in target.resolve().parents:  # a name from data must not leave the folder
+            raise ValueError(f"file name {name!r} does not stay inside the result folder")
         target.parent.mkdir(parents=True, exist_ok=True)
         return target
 

@@ -70,9 +70,14 @@ def _units(ctx: Context) -> Iterator[Row]:
         yield "Several units", "—", "—", "; ".join(f"{p} / {s} ({w})" for p, s, w in units)
 
 
+def _evidence(ctx: Context) -> Iterator[Row]:
+    for e in ctx.evidence:
+        yield "UNVERIFIED EVIDENCE", e.folder, e.file.rsplit("/", 1)[-1], e.problem
+
+
 def deviations(ctx: Context) -> list[Row]:
-    return [*_requirements(ctx), *_parameters(ctx), *_warnings(ctx), *_excluded(ctx), *_software(ctx),
-            *_units(ctx)]
+    return [*_evidence(ctx), *_requirements(ctx), *_parameters(ctx), *_warnings(ctx), *_excluded(ctx),
+            *_software(ctx), *_units(ctx)]
 
 
 def build(ctx: Context) -> Section:

@@ -24,6 +24,8 @@ def build(ctx: Context) -> Section:
             ("Open (no evidence in the result folders given)", str(counts["OPEN"])),
             ("Unit under test (part / serial)", f"{part} / {serial}"),
             ("Result folders", ", ".join(f.label for f in ctx.folders)),
+            ("Evidence (SHA-256 of every file and input)",
+             f"NOT VERIFIED: {len(ctx.evidence)} file(s) modified or missing" if ctx.evidence else "verified"),
         ),
         widths=(1.4, 2), verdict_column=1,
     )
@@ -33,5 +35,13 @@ def build(ctx: Context) -> Section:
         tuple((r.id, r.text, r.verdict) for r in ctx.requirements),
         widths=(0.8, 4, 0.8), verdict_column=2, size="small",
     )
-    return Section(KIND, "Summary sheet", (Paragraph(ctx.meta.objective), overview, verdicts),
+    blocks = (Paragraph(ctx.meta.objective), overview, verdicts)
+    if ctx.evidence:
+        folders = sorted({e.folder for e in ctx.evidence})
+        blocks = (Paragraph(
+            f"WARNING - UNVERIFIED EVIDENCE: {len(ctx.evidence)} file(s) of the result folder(s) "
+            f"{', '.join(folders)} are missing or do not match the SHA-256 recorded in their manifests (the "
+            "report was built with modified evidence allowed). The verdicts below rest on data that may have been "
+            "changed after it was produced; see the deviations and anomalies section."), *blocks)
+    return Section(KIND, "Summary sheet", blocks,
                    data={"verdict": verdict, "counts": counts})

@@ -50,6 +50,9 @@ def report_command(
         "--serial-number", help="Item serial number (default: from the bench-run metadata).")] = None,
     date: Annotated[str | None, typer.Option("--date", help="Document date YYYY-MM-DD (default: the newest "
                                                             "manifest's, so reruns give the same bytes).")] = None,
+    allow_modified: Annotated[bool, typer.Option(
+        "--allow-modified", help="Report folders whose files or inputs no longer match their manifests' SHA-256, "
+                                 "listing each as a deviation (default: refuse them).")] = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Render result folders into a PDF/A-3b test report with requirement verdicts and attached manifests.
@@ -66,7 +69,8 @@ def report_command(
     names = {"prepared": prepared, "checked": checked, "approved": approved}
     changes: dict[str, Any] = {k: v for k, v in options.items() if v is not None}
     changes |= {k: dataclasses.replace(getattr(meta, k), name=v) for k, v in names.items() if v is not None}
-    summary = build_report(result_dirs, out, requirements=requirements, meta=dataclasses.replace(meta, **changes))
+    summary = build_report(result_dirs, out, requirements=requirements, meta=dataclasses.replace(meta, **changes),
+                           allow_modified=allow_modified)
     info(f"wrote {summary.out} ({summary.pages} pages, verdict {summary.verdict})")
     emit(summary, as_json, _render)
 
