@@ -14,13 +14,13 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench_data.errors import BadInputError
-from bench_data.tomlfile import read_toml
 
 
 class FitConfig(BaseModel):
@@ -57,7 +57,12 @@ def load_fit_config(path: str | Path | None) -> FitConfig:
     if path is None:
         return FitConfig()
     path = Path(path)
-    data = read_toml(path, what="fit configuration")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BadInputError(str(path), "file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInputError(str(path), f"not valid TOML ({exc})") from None
     try:
         return FitConfig(**data.get("fit", data))
     except ValidationError as exc:

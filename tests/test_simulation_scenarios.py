@@ -142,7 +142,7 @@ def test_bad_scenario_files_give_one_line_naming_the_key(tmp_path, text, message
 def test_unknown_scenario_name_and_missing_file():
     with pytest.raises(BadInputError, match="unknown scenario 'stair'"):
         resolve_scenario("stair")
-    with pytest.raises(BadInputError, match="no such scenario file"):
+    with pytest.raises(BadInputError, match="file not found"):
         resolve_scenario("/nonexistent/x.toml")
 
 

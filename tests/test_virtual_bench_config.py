@@ -69,7 +69,7 @@ def test_config_file_values_arrive_in_si_and_the_rest_keeps_its_defaults(tmp_pat
     ("[acquisition]\noversampling = 2.5", "bench.toml: acquisition.oversampling: must be a whole number"),
     ("[acquisition]\nchannels = [\"rod_position\"]", "bench.toml: acquisition.channels: must include 'time'"),
     ("[bench.pump]\nx = 1", "bench.toml: bench.pump: unknown key"),
-    ("[procedure\n", "bench.toml: malformed TOML"),
+    ("[procedure\n", "bench.toml: not valid TOML"),
 ])
 def test_bad_config_files_are_one_line_errors(tmp_path, text, message):
     with pytest.raises(BadInputError) as err:

@@ -32,13 +32,13 @@ Every key is optional and overrides the documented default of the same name in `
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
-from bench_data.tomlfile import read_toml
 from bench_data.virtual_bench.campaign import CampaignConfig
 
 #: SI unit of each dimensional field (the others are plain numbers). Sensor fields take their channel's unit.
@@ -74,7 +74,12 @@ _BENCH_PARTS = ("load_actuator", "reducer", "oil", "flowmeter")
 def load_campaign_config(path: str | Path, base: CampaignConfig | None = None) -> CampaignConfig:
     """The configuration in a TOML file, over `base` (the defaults). Bad content -> `BadInputError`."""
     path = Path(path)
-    data = read_toml(path, what="configuration")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BadInputError(str(path), "no such configuration file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise BadInputError(str(path), f"not valid TOML ({err})") from None
     return config_from_dict(data, str(path), base or CampaignConfig())
 
 

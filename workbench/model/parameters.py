@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
+import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,6 @@ from pathlib import Path
 import numpy as np
 
 from bench_data.errors import BadInputError
-from bench_data.tomlfile import read_toml
 
 
 @dataclass(frozen=True)
@@ -517,7 +517,12 @@ class ParameterSet:
     def from_toml(cls, path: str | Path, base: ParameterSet | None = None) -> ParameterSet:
         """Read `[parameters]` (values with units, e.g. "345 bar"); names not given keep `base` (nominal)."""
         path = Path(path)
-        data = read_toml(path, what="parameter")
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise BadInputError(str(path), "file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise BadInputError(str(path), f"not valid TOML ({exc})") from None
         table = data.get("parameters", data)
         if not isinstance(table, dict):
             raise BadInputError(f"{path}: parameters", "expected a table of name = \"value unit\"")

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,7 +46,6 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench_data.errors import BadInputError
-from bench_data.tomlfile import read_toml
 from workbench.simulation.inputs import DEFAULT_INPUTS, InputSignals, knot_grid, smooth_step
 
 BUILTIN_SCENARIOS = ("step", "sine", "ramp", "bench-sequence")
@@ -259,7 +259,12 @@ _DESCRIPTIONS = {
 def load_scenario_file(path: str | Path) -> Scenario:
     """Read a scenario TOML file (schema in the module docstring). Bad content -> `BadInputError`."""
     path = Path(path)
-    data = read_toml(path, what="scenario")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BadInputError(str(path), "file not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise BadInputError(str(path), f"not valid TOML ({err})") from None
     try:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as err:
