@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
-from bench_data.virtual_bench.campaign import plan_campaign
-from bench_data.virtual_bench.rig import LPM
-from bench_data.virtual_bench.units import (
+from workbench.model.parameters import ParameterSet
+from workbench.virtual_bench.campaign import plan_campaign
+from workbench.virtual_bench.rig import LPM
+from workbench.virtual_bench.units import (
     TRUTH_FILE,
     draw_unit,
     load_unit,
@@ -19,7 +20,6 @@ from bench_data.virtual_bench.units import (
     resolve_unit,
     write_truth,
 )
-from workbench.model.parameters import ParameterSet
 
 N_DRAWS = 400
 
