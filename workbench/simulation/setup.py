@@ -11,6 +11,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from bench_data.errors import BadInputError
+from bench_data.units import parse_quantity
 
 
 def parse_value(text: str, si_unit: str, where: str) -> float:
