@@ -22,6 +22,7 @@ All values SI. A run's stimulus, settings and phase times go into its `RunMetada
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -171,14 +172,26 @@ def steady_flow(t: np.ndarray, reading: np.ndarray, window: tuple[float, float],
 
     Fits `reading = q_inf + c exp(-(t - t0) / time_constant)` by linear least squares (the meter's time constant
     is known from its data sheet), as the seed's technician "extrapolates a steady-state estimate".
+
+    The two-parameter fit is solved in closed form with exactly rounded sums (`math.fsum`) and `math.exp`, not by
+    `numpy.linalg.lstsq`: LAPACK's result depended on the BLAS kernel OpenBLAS picks for the CPU (measured here:
+    OPENBLAS_CORETYPE=Haswell and =Prescott gave different bits), and numpy's vectorised `exp` on the CPU's SIMD
+    extensions, so this way every machine gets the same number.
     """
     inside = (t >= window[0]) & (t <= window[1])
     if np.count_nonzero(inside) < 3:
         raise BadInputError("procedure.leakage_window", "holds fewer than three samples")
-    tw = t[inside]
-    basis = np.column_stack([np.ones_like(tw), np.exp(-(tw - tw[0]) / time_constant)])
-    coef, *_ = np.linalg.lstsq(basis, reading[inside], rcond=None)
-    return float(coef[0])
+    tw = [float(v) for v in t[inside]]
+    r = [float(v) for v in reading[inside]]
+    e = [math.exp(-(v - tw[0]) / time_constant) for v in tw]
+    n = len(e)
+    e_mean, r_mean = math.fsum(e) / n, math.fsum(r) / n
+    de = [v - e_mean for v in e]
+    see = math.fsum(d * d for d in de)
+    if see == 0.0:  # a constant basis (an infinite time constant): the mean is the steady value
+        return r_mean
+    c = math.fsum(d * (v - r_mean) for d, v in zip(de, r, strict=True)) / see
+    return r_mean - c * e_mean
 
 
 def window_mean(t: np.ndarray, x: np.ndarray, window: tuple[float, float]) -> float:
