@@ -35,6 +35,7 @@ from bench_data.channel_map import ChannelMap, MapEntry, load_channel_map, sidec
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
 from bench_data.formats import FORMATS, format_module
+from bench_data.limits import check_samples
 from bench_data.raw import METADATA_LABEL, RawFile, RawGroup, RawSignal
 from bench_data.run import BenchRun, RunMetadata, measured_sample_rate, parse_metadata
 
@@ -271,7 +272,8 @@ def _resample(bases: list[tuple[str, dict[str, _Channel]]], where: str, rate: fl
     stop = min(float(chs["time"].values[-1]) for _, chs in bases)
     if stop <= start:
         raise BadInputError(where, "the time bases do not overlap; cannot resample")
-    n = int(math.floor((stop - start) * rate * (1 + 1e-12))) + 1
+    rows = 1 + sum(len(chs) for _, chs in bases)  # every channel interpolated onto the grid, 8 B a value
+    n = check_samples(math.floor((stop - start) * rate * (1 + 1e-12)) + 1, 8 * rows, "resample", "samples")
     grid = start + np.arange(n) / rate
     out = {"time": grid}
     for _, chs in bases:

@@ -66,13 +66,15 @@ def simulate_command(
     with ResultFolder(out, command="simulate", config=config, inputs=inputs) as rf:
         rf.write_table("signals", {"time": result.time, **result.outputs})
         rf.write_table("states", {"time": result.time, **result.states})
-        method_info = {"integrator": method, "rtol": rtol if method != "fixed" else None,
+        method_info = {"integrator": result.method, "rtol": rtol if method != "fixed" else None,
                        "step_s": h if method == "fixed" else None, "rate_hz": rate,
                        "inputs": "cubic B-spline through 0.5 ms knots (smoothed steps)"}
         rf.write_summary({
             **summary, "method": method_info, "units": {"time": "s", **result.output_units},
             "solver_stats": dict(result.stats),
-            "figures": [{"file": "response", "caption": f"Simulated response, {scen.name} ({method})"}],
+            "figures": [{"file": "response", "caption": f"Simulated response, {scen.name} ({result.method})"}],
+            "warnings": [f"method {method} unavailable ({result.stats.get('engine')}); ran {result.method}"]
+            if result.method != method else [],
         })
         fig = response_figure(result, f"{scen.name}: {scen.description}")
         rf.save_figure(fig, "response")

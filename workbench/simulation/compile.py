@@ -7,25 +7,44 @@ source and compiler command (`WORKBENCH_CODEGEN_CACHE`, default `~/.cache/ehsa-w
 disables it), so the seconds of compilation are paid once per model structure, not once per process. Without a
 compiler, or when compilation fails, the original (virtual-machine) Function is returned, so results never
 depend on gcc.
+
+A cached library is verified before it is loaded: its SHA-256 and size are recorded next to it at build time
+(`<library>.sha256`), and a library that does not match (truncated by a full disk or a crash, edited, or
+without a record) is rebuilt rather than loaded (loading a truncated shared library kills the process with
+SIGBUS). Libraries and records are written atomically (`bench_data.atomic`); a failed write (a full disk)
+leaves nothing in the cache and the library is used from the scratch folder, and temporary files older than
+`STALE_SECONDS` (left by a killed process) are removed on the next build.
+
+Floating-point determinism: every compilation adds `PINNED_FLAGS` (`-ffp-contract=off`: no fused
+multiply-add contraction, which GCC otherwise applies wherever the target has FMA, e.g. on aarch64 or with
+`-march=native`); no `-march` or `-ffast-math` is ever given, so the generated code uses the platform's baseline
+instruction set and one source compiles to the same arithmetic on every machine of an architecture.
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from bench_data.atomic import copy_atomic
+from bench_data.atomic import write_bytes_atomic, write_text_atomic
+from bench_data.checksums import sha256_file
 
 _SCRATCH: Path | None = None
+#: Flags added to every compilation for reproducible floating point (module docstring).
+PINNED_FLAGS = ("-ffp-contract=off",)
+#: Age (s) after which a temporary file in the cache belongs to a dead writer (a write takes milliseconds).
+STALE_SECONDS = 600.0
 #: Set WORKBENCH_NO_JIT=1 to force the pure-CasADi path (tests of the fallback, debugging).
 _DISABLE_ENV = "WORKBENCH_NO_JIT"
 
@@ -85,13 +104,16 @@ def build_library(fns: Sequence[ca.Function], sources: Sequence[Path] = (), flag
     gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
     for fn in fns:
         gen.add(fn)
-    files = [Path(gen.generate(str(folder) + os.sep)), *map(Path, sources)]
-    flags = [*flags, "-fPIC", "-shared"]
+    try:
+        files = [Path(gen.generate(str(folder) + os.sep)), *map(Path, sources)]
+    except (OSError, RuntimeError):  # the scratch disk is full or read-only: no compiled code
+        return None
+    flags = [*flags, *PINNED_FLAGS, "-fPIC", "-shared"]
     code = b"".join(f.read_bytes() for f in files)
     key = hashlib.sha256(code + " ".join([cc, *flags]).encode()).hexdigest()[:24]
     cache = _cache_dir()
     library = cache / f"{stem}-{key}.so" if cache else folder / f"{stem}.so"
-    if library.exists():
+    if cache and library_intact(library):
         return library
     built = folder / f"{stem}.so"
     try:
@@ -103,7 +125,48 @@ def build_library(fns: Sequence[ca.Function], sources: Sequence[Path] = (), flag
         return None
     if not cache:
         return built
-    return copy_atomic(built, library)
+    return _store(built, library)
+
+
+def _record_of(library: Path) -> Path:
+    return library.with_name(library.name + ".sha256")
+
+
+def library_intact(library: Path) -> bool:
+    """True when `library` exists and matches the SHA-256 and size recorded when it was built."""
+    try:
+        recorded = _record_of(library).read_text(encoding="ascii").split()
+        size = library.stat().st_size
+        if len(recorded) != 2 or recorded[1] != str(size):
+            return False
+        return sha256_file(library) == recorded[0]
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _remove_stale_temporaries(cache: Path) -> None:
+    """Delete temporary files (`.*.tmp*`) older than `STALE_SECONDS`: left by writers that were killed."""
+    now = time.time()
+    for tmp in cache.glob(".*.tmp*"):
+        with contextlib.suppress(OSError):
+            if now - tmp.stat().st_mtime > STALE_SECONDS:
+                tmp.unlink()
+
+
+def _store(built: Path, library: Path) -> Path:
+    """Copy `built` into the cache as `library`, then its record (each atomically: a concurrent process sees
+    all or nothing, and one that mapped an older library keeps its inode). On a write error (a full or
+    read-only disk) nothing is left in the cache and `built`, in the scratch folder, is used instead."""
+    _remove_stale_temporaries(library.parent)
+    try:
+        data = built.read_bytes()
+        write_bytes_atomic(library, data)
+        write_text_atomic(_record_of(library), f"{hashlib.sha256(data).hexdigest()} {len(data)}\n")
+    except OSError:
+        with contextlib.suppress(OSError):
+            _record_of(library).unlink(missing_ok=True)
+        return built
+    return library
 
 
 def evaluate(fn: ca.Function, *args: np.ndarray, out: Sequence[np.ndarray | None] = (), **named: np.ndarray

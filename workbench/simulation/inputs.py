@@ -20,6 +20,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from bench_data.errors import BadInputError
+from bench_data.limits import check_samples
 
 
 def _model_defaults() -> dict[str, float]:
@@ -196,6 +197,9 @@ def smooth_step(t: np.ndarray, t0: float, height: float, rise: float) -> np.ndar
 
 
 def knot_grid(duration: float, spacing: float) -> np.ndarray:
-    """Uniform knots from 0 to `duration` inclusive, at most `spacing` apart."""
-    n = max(int(np.ceil(duration / spacing - 1e-9)), 1)
+    """Uniform knots from 0 to `duration` inclusive, at most `spacing` apart (within the memory budget of
+    `bench_data.limits`: the spline of the inputs stores ~16 numbers per knot)."""
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise BadInputError("spacing", f"knot spacing must be a positive time in s, got {spacing:g}")
+    n = max(check_samples(np.ceil(duration / spacing - 1e-9), 16 * 8, "duration", "input knots"), 1)
     return np.linspace(0.0, duration, n + 1)

@@ -6,6 +6,7 @@ force and chamber flows), in SI units, sampled on the user grid (default: `rate`
 
 from __future__ import annotations
 
+import math
 import time
 import types
 from collections.abc import Mapping
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.limits import check_samples
 from workbench.simulation.compile import evaluate_columns, output_function
 from workbench.simulation.ida import ida_available, run_ida
 from workbench.simulation.inputs import InputSignals
@@ -135,7 +137,9 @@ def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
     """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
     if not rate > 0:
         raise BadInputError("--rate", "must be positive")
-    n = max(int(round(duration * rate)), 1)
+    # ~100 rows (outputs, states, algebraic variables) of 8 B are kept per output sample.
+    n = max(check_samples(round(duration * rate) if np.isfinite(duration * rate) else math.inf, 100 * 8,
+                          "duration x rate", "output samples"), 1)
     return t0 + np.arange(n + 1) / rate
 
 
@@ -169,6 +173,10 @@ def simulate(
     """
     if method not in METHODS:
         raise BadInputError("--method", f"unknown method {method!r} (use {', '.join(METHODS)})")
+    if not (np.isfinite(step) and step > 0):
+        raise BadInputError("step", f"the fixed step must be a positive time in s, got {step:g}")
+    if not (np.isfinite(rtol) and 0 < rtol < 1):
+        raise BadInputError("rtol", f"must lie in (0, 1), got {rtol:g}")
     if scheme not in FIXED_SCHEMES:
         raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
     signals = scenario_or_inputs.inputs() if isinstance(scenario_or_inputs, Scenario) else scenario_or_inputs
@@ -184,7 +192,10 @@ def simulate(
     traj = _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton_iterations,
                       compile_c)
     wall = time.perf_counter() - wall
-    return result_from_trajectory(model, pvals, signals, traj, method, {"wall_time_s": wall})
+    # The engine that actually ran: "ida" falls back to CasADi's idas without the compiled driver.
+    used = "idas" if method == "ida" and traj.stats.get("engine") != "sundials-ida" else method
+    extra = {"wall_time_s": wall, **({"requested_method": method} if used != method else {})}
+    return result_from_trajectory(model, pvals, signals, traj, used, extra)
 
 
 def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton, compile_c
