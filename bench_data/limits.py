@@ -40,3 +40,20 @@ def check_samples(count: float, bytes_per_sample: float, where: str, what: str =
                                    f"budget of {MEMORY_BUDGET_BYTES / 2**30:g} GiB "
                                    "(bench_data.limits.MEMORY_BUDGET_BYTES)")
     return int(count)
+
+
+#: Deepest nesting of lists and tables accepted in metadata read from a file (a run's metadata needs 3).
+MAX_NESTING = 32
+
+
+def check_nesting(value: object, where: str, limit: int = MAX_NESTING) -> None:
+    """`BadInputError` naming `where` when `value` (parsed JSON/TOML: dicts and lists) nests deeper than `limit`
+    (walked without recursion, so any depth is safe to check)."""
+    stack = [(value, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, dict | list | tuple):
+            if depth >= limit:
+                raise BadInputError(where, f"is nested more than {limit} levels deep")
+            children = node.values() if isinstance(node, dict) else node
+            stack.extend((child, depth + 1) for child in children)

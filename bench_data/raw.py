@@ -76,10 +76,15 @@ def load_metadata_json(text: Any, where: str) -> dict[str, Any]:
 
     if isinstance(text, bytes):
         text = text.decode("utf-8", "replace")
+    from bench_data.limits import check_nesting
+
     try:
         value = json.loads(text)
     except (TypeError, ValueError):
         raise BadInputError(f"{where}: {METADATA_LABEL}", "is not valid JSON") from None
+    except RecursionError:
+        raise BadInputError(f"{where}: {METADATA_LABEL}", "is nested too deeply to read") from None
     if not isinstance(value, dict):
         raise BadInputError(f"{where}: {METADATA_LABEL}", "is not a JSON object")
+    check_nesting(value, f"{where}: {METADATA_LABEL}")
     return value

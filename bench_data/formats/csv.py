@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.limits import check_nesting
 from bench_data.raw import (
     RawFile,
     RawGroup,
@@ -96,6 +97,9 @@ def _metadata(comments: list[str], where: str) -> tuple[dict | None, dict]:
         attrs = tomllib.loads(block)
     except tomllib.TOMLDecodeError:
         attrs = {}  # free-text comments, not a metadata block
+    except RecursionError:
+        raise BadInputError(f"{where}: metadata comments", "are nested too deeply to read") from None
+    check_nesting(attrs, f"{where}: metadata comments")
     return None, attrs
 
 
