@@ -17,6 +17,10 @@ Rules (numbers in SI inside, shown in engineering units):
   zero of the seed's bench), with stroke from `metadata.extra["stroke"]` (m, or text with a unit) or
   `DEFAULT_STROKE`, plus `STROKE_MARGIN`;
 - oil temperature (channel and metadata) within `OIL_TEMPERATURE_RANGE`;
+- coil currents within +-`MAX_COIL_CURRENT`;
+- the median sample interval within `SAMPLE_INTERVAL_RANGE`;
+- where `delta_p`, `p1` and `p2` all exist, the median of |delta_p - (p1 - p2)| at most `DELTA_P_MISMATCH`
+  (the median, so a transient seen differently by transducers of different bandwidth does not count);
 - metadata: supply fraction within `SUPPLY_FRACTION_RANGE`, load fraction within 0-1, nominal supply pressure
   positive, leakage setting not negative, a declared sample rate positive and within 1 % of the time stamps'.
 """
@@ -47,6 +51,17 @@ OIL_TEMPERATURE_RANGE = (233.15, 423.15)
 #: Supply fraction of nominal accepted on a bench run (the seed's bench: 0.85-1.00).
 SUPPLY_FRACTION_RANGE = (0.5, 1.1)
 
+#: Largest plausible torque-motor coil current, A: 5x the ~100 mA upper end of aerospace servo-valve rated
+#: currents (typically 8-100 mA; the seed's class of valve runs at ~10 mA, as the reference campaign shows).
+#: Catches a unit mistake (10 mA stored as 10 A).
+MAX_COIL_CURRENT = 0.5
+#: Plausible median sample intervals, s: 1 us (1 MHz, beyond any hydraulic bench acquisition) to 10 s.
+SAMPLE_INTERVAL_RANGE = (1e-6, 10.0)
+#: Largest median disagreement of the differential transducer with p1 - p2, Pa: 10 bar, against combined
+#: +-0.5 % full-scale errors of three ~400 bar transducers (6 bar); the reference campaign shows 0.22 bar.
+#: A delta_p of the wrong sign or from another channel disagrees by tens of bar.
+DELTA_P_MISMATCH = 10e5
+
 _ABSOLUTE_PRESSURES = ("p1", "p2", "supply_pressure", "return_pressure")
 _PRESSURES = (*_ABSOLUTE_PRESSURES, "delta_p")
 _STROKE_CHANNELS = ("position_command", "rod_position")
@@ -75,6 +90,8 @@ def validate_run(run: BenchRun, where: str | None = None, strict: bool = True) -
     problems = structure_problems(run, where)
     if not problems:  # value checks need a sound structure
         problems = list(_value_problems(run, where))
+    if not problems:  # relations between channels need finite, ordered values
+        problems = list(_plausibility_problems(run, where))
     problems += list(_metadata_problems(run, where))
     if strict and problems:
         raise problems[0].error()
@@ -168,6 +185,9 @@ def _range_problems(run: BenchRun, name: str, values: np.ndarray, where: str) ->
         stroke = stroke_of(run, where)
         half = 0.5 * stroke * (1 + STROKE_MARGIN)
         check, limit = (lambda v: np.abs(v) > half), f"beyond the stroke (+-{_eng(name, stroke / 2)})"
+    elif name in ("coil_current_1", "coil_current_2"):
+        check = lambda v: np.abs(v) > MAX_COIL_CURRENT  # noqa: E731
+        limit = f"beyond +-{_eng(name, MAX_COIL_CURRENT)} (check the unit)"
     elif name == "oil_temperature":
         lo, hi = OIL_TEMPERATURE_RANGE
         check = lambda v: (v < lo) | (v > hi)  # noqa: E731
@@ -176,6 +196,22 @@ def _range_problems(run: BenchRun, name: str, values: np.ndarray, where: str) ->
         i = _first(check(values))
         if i is not None:
             yield Problem(here, f"{_eng(name, values[i])} at sample {i} is {limit}")
+
+
+def _plausibility_problems(run: BenchRun, where: str) -> Iterator[Problem]:
+    """Sample interval, and delta_p against p1 - p2 (module docstring)."""
+    step = float(np.median(np.diff(run.time)))
+    lo, hi = SAMPLE_INTERVAL_RANGE
+    if not lo <= step <= hi:
+        yield Problem(f"{where}: channel time", f"median sample interval {step:g} s is outside {lo:g}-{hi:g} s "
+                                                "(check the time unit)")
+    if all(name in run.channels for name in ("delta_p", "p1", "p2")):
+        c = run.channels
+        mismatch = float(np.median(np.abs(c["delta_p"] - (c["p1"] - c["p2"]))))
+        if mismatch > DELTA_P_MISMATCH:
+            yield Problem(f"{where}: channel delta_p",
+                          f"disagrees with p1 - p2 by {mismatch / 1e5:.3g} bar (median), more than "
+                          f"{DELTA_P_MISMATCH / 1e5:g} bar (wrong sign, channel or unit?)")
 
 
 def stroke_of(run: BenchRun, where: str) -> float:

@@ -25,7 +25,27 @@ def _run_paths(paths: list[Path]) -> list[Path]:
             found.append(p)
         else:
             raise BadInputError(str(p), "no such file or folder")
-    return found
+    return _refuse_duplicates(found)
+
+
+def _refuse_duplicates(files: list[Path]) -> list[Path]:
+    """`files` unchanged, or `BadInputError` when one file (by its real path, or by identical bytes under
+    another name) comes twice: it would weigh twice in the fit and count twice in the validation."""
+    from bench_data.checksums import sha256_file
+    from bench_data.errors import BadInputError
+
+    by_path: dict[Path, Path] = {}
+    by_digest: dict[str, Path] = {}
+    for f in files:
+        real = f.resolve()
+        if real in by_path:
+            raise BadInputError(str(f), f"given twice (also as {by_path[real]})")
+        by_path[real] = f
+        digest = sha256_file(f)
+        if digest in by_digest:
+            raise BadInputError(str(f), f"has the same content as {by_digest[digest]} (the same run given twice)")
+        by_digest[digest] = f
+    return files
 
 
 def fit_and_write(runs: list[Path], out: Path, settings, params_file: Path | None = None,
