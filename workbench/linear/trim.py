@@ -343,6 +343,12 @@ def trim(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoint | None
     solver finds no equilibrium.
     """
     p, gap, notes = apply_operating_point(model, params, op)
+    names = list(model.param_names)
+    if "stroke_half" in names:  # no equilibrium exists beyond the end stops: bad input, not a failed solve
+        half = float(p[names.index("stroke_half")])
+        if not abs(op.rod_position) < half:
+            raise BadInputError("x", f"rod position {op.rod_position * 1e3:g} mm is at or beyond the stroke "
+                                     f"(+-{half * 1e3:g} mm from mid-stroke)")
     pr = DEFAULT_RETURN_PRESSURE if op.return_pressure is None else op.return_pressure
     if not pr < op.supply_pressure:
         raise BadInputError("pr", "return pressure must be below supply pressure")

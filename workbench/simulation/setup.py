@@ -56,14 +56,21 @@ def parameters_from_cli(
     if params_file is not None:
         pset = ParameterSet.from_toml(params_file, base=pset)
     updates: dict[str, float] = {}
+    given: dict[str, str] = {}  # parameter -> the item that set it: a second value is refused, not overridden
     for item in params:
         name, text = _split(item, "--param")
         if name not in pset:
             raise BadInputError(f"--param {name}", "unknown parameter")
+        if name in given:
+            raise BadInputError(f"--param {name}", f"given twice ({given[name]!r} and {item!r})")
+        given[name] = item
         updates[name] = parse_value(text, pset.spec(name).unit, f"--param {name}")
     for item in faults:
         name, text = _split(item, "--fault")
         target = fault_parameter(name, pset)
+        if target in given:
+            raise BadInputError(f"--fault {name}", f"sets {target}, already given ({given[target]!r})")
+        given[target] = item
         updates[target] = parse_value(text, pset.spec(target).unit, f"--fault {name}")
     try:
         return pset.replace(updates)
