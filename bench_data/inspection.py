@@ -4,7 +4,7 @@ duration, metadata and validation verdict, as a frozen, JSON-serialisable `FileR
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +37,7 @@ class FileReport:
     channels: tuple[ChannelSummary, ...] = ()
     metadata: dict[str, Any] = field(default_factory=dict)
     problems: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()  # what the reader assumed (a defaulted metadata field)
 
     @property
     def valid(self) -> bool:
@@ -72,7 +73,8 @@ def inspect_file(path: str | Path, channel_map: Any = None, resample: float | No
         summaries.append(ChannelSummary(name, channel.eng_unit, lo, hi, channel.description))
     problems = tuple(str(p) for p in validate_run(run, where, strict=False))
     return FileReport(
-        where, fmt, len(run), run.sample_rate, run.duration, tuple(summaries), run.metadata.to_dict(), problems
+        where, fmt, len(run), run.sample_rate, run.duration, tuple(summaries), run.metadata.to_dict(), problems,
+        run.warnings,
     )
 
 
@@ -93,3 +95,30 @@ def expand(paths: Iterable[str | Path]) -> tuple[list[Path], list[Path]]:
         else:
             files.append(p)
     return files, skipped
+
+
+def inspect_files(paths: Sequence[str | Path], *, channel_map: Any = None,
+                  resample: float | None = None) -> list[FileReport]:
+    """A `FileReport` of each bench file (an unreadable or invalid file gives a report with problems)."""
+    return [inspect_file(p, channel_map=channel_map, resample=resample) for p in paths]
+
+
+def inspect_to_folder(paths: Sequence[str | Path], out: str | Path, *, channel_map: Any = None,
+                      resample: float | None = None, overwrite: bool = False) -> list[FileReport]:
+    """Inspect bench files and, if every one is valid, write a `bench-inspect` result folder `out`.
+
+    The layout is the one reports/SCHEMAS.md documents. `out` is checked (see `bench_data.results.check_output`)
+    before any file is read; with an invalid file nothing is written (a bad file is bad input).
+    """
+    from bench_data.results import ResultFolder
+
+    config = {"files": [str(p) for p in paths], "resample_hz": resample}
+    folder = ResultFolder(out, command="bench inspect", kind="bench-inspect", config=config, inputs=paths,
+                          overwrite=overwrite)
+    reports = inspect_files(paths, channel_map=channel_map, resample=resample)
+    if all(r.valid for r in reports):
+        with folder as rf:
+            for warning in (w for r in reports for w in r.warnings):
+                rf.warn(warning)
+            rf.write_summary({"runs": [r.to_dict() for r in reports], "valid": True})
+    return reports
