@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.atomic import write_text_atomic
-from bench_data.checksums import sha256_file
+from bench_data.checksums import SELF_DIGEST_KEY, manifest_digest, sha256_file
 from bench_data.errors import BadInputError
 
 #: Distributions whose versions go into every manifest (and `workbench --version`).
@@ -289,7 +289,9 @@ class ResultFolder:
                 shutil.rmtree(self.path, ignore_errors=True)
                 return
             try:
-                write_json(self.path / MANIFEST, self.manifest())
+                manifest = to_jsonable(self.manifest())
+                manifest[SELF_DIGEST_KEY] = manifest_digest(manifest)  # reports.evidence checks it
+                write_json(self.path / MANIFEST, manifest)
                 replace_folder(self.path, self.out)
             except BaseException:
                 shutil.rmtree(self.path, ignore_errors=True)

@@ -62,7 +62,7 @@ def _problems(folder: Folder) -> list[tuple[Path | str, str]]:
         raise BadInputError(mpath, "key 'files' must be an object (relative path -> SHA-256)")
     listed: set[Path] = set()
     for name, digest in sorted(files.items()):
-        target = inside(folder.path, name, key=f"files.{name}")
+        target = inside(folder.path, name, key=f"{MANIFEST}: files")
         listed.add(target)
         found += _check_file(target, digest, f"{folder.path}/{name}")
     for path in folder.files:
