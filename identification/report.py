@@ -25,7 +25,27 @@ def _run_paths(paths: list[Path]) -> list[Path]:
             found.append(p)
         else:
             raise BadInputError(str(p), "no such file or folder")
-    return found
+    return _refuse_duplicates(found)
+
+
+def _refuse_duplicates(files: list[Path]) -> list[Path]:
+    """`files` unchanged, or `BadInputError` when one file (by its real path, or by identical bytes under
+    another name) comes twice: it would weigh twice in the fit and count twice in the validation."""
+    from bench_data.checksums import sha256_file
+    from bench_data.errors import BadInputError
+
+    by_path: dict[Path, Path] = {}
+    by_digest: dict[str, Path] = {}
+    for f in files:
+        real = f.resolve()
+        if real in by_path:
+            raise BadInputError(str(f), f"given twice (also as {by_path[real]})")
+        by_path[real] = f
+        digest = sha256_file(f)
+        if digest in by_digest:
+            raise BadInputError(str(f), f"has the same content as {by_digest[digest]} (the same run given twice)")
+        by_digest[digest] = f
+    return files
 
 
 def fit_and_write(runs: list[Path], out: Path, settings, params_file: Path | None = None,
@@ -55,6 +75,15 @@ def fit_and_write(runs: list[Path], out: Path, settings, params_file: Path | Non
     with ResultFolder(out, command="fit", config=settings.model_dump(), inputs=inputs) as rf:
         write_fit_folder(rf, cal, summary, log_lines)
     return summary
+
+
+def overlay_stems(runs: list[str]) -> dict[str, str]:
+    """File stem of each held-out run's overlay figure: `overlay_<run>`, the run id (from the data, e.g. a
+    `test_id`) made a safe, unique file name (`bench_data.paths.safe_name`), so no id can leave the folder."""
+    from bench_data.paths import safe_name
+
+    taken: set[str] = set()
+    return {run: "overlay_" + safe_name(run, taken) for run in runs}
 
 
 def fit_summary(cal, data, leakage) -> dict:
@@ -102,8 +131,8 @@ def fit_summary(cal, data, leakage) -> dict:
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
                     for e in leakage],
         "method": res.settings,
-        "figures": [{"file": f"overlay_{s.run}", "caption": f"Held-out run {s.run}: measured and calibrated "
-                     "model"} for s in cal.simulations_],
+        "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model"}
+                    for run, stem in overlay_stems([s.run for s in cal.simulations_]).items()],
         "warnings": [line for line in cal.log_ if "not identifiable" in line],
     }
 
@@ -141,8 +170,9 @@ def write_fit_folder(rf, cal, summary: dict, log_lines: list[str]) -> None:
     cal.calibrated_table_.to_toml(rf.file("calibrated.toml"))
     import matplotlib.pyplot as plt
 
+    stems = overlay_stems([sim.run for sim in cal.simulations_])
     for sim in cal.simulations_:
         fig = overlay_figure(sim, fits)
-        rf.save_figure(fig, f"overlay_{sim.run}")
+        rf.save_figure(fig, stems[sim.run])
         plt.close(fig)
     rf.write_summary(summary)

@@ -11,10 +11,12 @@ from pathlib import Path
 from bench_data.atomic import write_bytes_atomic
 from bench_data.errors import BadInputError
 from reports.context import Context, ReportMeta
+from reports.evidence import verify_folder
 from reports.folders import MANIFEST, Folder, load_folders
 from reports.model import Document, Verdict
 from reports.render import count_pages, render_pdf
 from reports.requirements import DEFAULT_REQUIREMENTS, RequirementSet, evaluate, load_requirements
+from reports.schemas import check_summary
 from reports.sections import build_sections
 
 
@@ -71,15 +73,19 @@ def _attachments(folders: Sequence[Folder], requirements: RequirementSet) -> tup
 
 
 def _assemble(result_dirs: Sequence[str | Path], requirements: str | Path | None,
-              meta: ReportMeta | None) -> tuple[Context, Document]:
+              meta: ReportMeta | None, allow_modified: bool = False) -> tuple[Context, Document]:
     meta = meta or ReportMeta()
     folders = load_folders(list(result_dirs))
+    evidence = []
+    for folder in folders:
+        evidence += verify_folder(folder, allow_modified=allow_modified)
+        check_summary(folder)
     req = load_requirements(requirements if requirements is not None else DEFAULT_REQUIREMENTS)
     attachments = _attachments(folders, req)
     ctx = Context(
         folders=folders, meta=meta, requirements=evaluate(req, folders), requirement_set=req,
         date=meta.date or document_date(folders),
-        attachments=tuple((name, desc) for name, _, desc in attachments),
+        attachments=tuple((name, desc) for name, _, desc in attachments), evidence=tuple(evidence),
     )
     return ctx, Document(
         title=meta.title, doc_number=meta.doc_number, revision=meta.revision, date=ctx.date,
@@ -89,23 +95,25 @@ def _assemble(result_dirs: Sequence[str | Path], requirements: str | Path | None
 
 
 def build_document(result_dirs: Sequence[str | Path], requirements: str | Path | None = None,
-                   meta: ReportMeta | None = None) -> Document:
+                   meta: ReportMeta | None = None, *, allow_modified: bool = False) -> Document:
     """The document model of the report on `result_dirs` (all inputs read and checked here)."""
-    return _assemble(result_dirs, requirements, meta)[1]
+    return _assemble(result_dirs, requirements, meta, allow_modified)[1]
 
 
 def build_report(result_dirs: Sequence[str | Path], out: str | Path, requirements: str | Path | None = None,
-                 meta: ReportMeta | None = None) -> ReportSummary:
+                 meta: ReportMeta | None = None, *, allow_modified: bool = False) -> ReportSummary:
     """Render the report on `result_dirs` to `out` (PDF/A-3b, written atomically).
 
     `requirements` is a TOML file (default: `reports/requirements_default.toml`); `meta` holds what the folders
     cannot know (document number, signatories, ...). Bad folders or requirements raise `BadInputError` before
-    anything is written.
+    anything is written. Every file and input a folder's manifest lists is verified against its SHA-256
+    (`reports.evidence`); a modified or missing one is a `BadInputError`, unless `allow_modified`: then the
+    document lists each as a deviation, on the summary sheet and under deviations and anomalies.
     """
     out = Path(out)
     if out.exists() and out.is_dir():
         raise BadInputError(out, "is a directory (give the PDF file to write)")
-    ctx, document = _assemble(result_dirs, requirements, meta)
+    ctx, document = _assemble(result_dirs, requirements, meta, allow_modified)
     pdf = render_pdf(document)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(out, pdf)

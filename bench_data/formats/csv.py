@@ -17,6 +17,7 @@ import numpy as np
 
 from bench_data import raw
 from bench_data.errors import BadInputError
+from bench_data.limits import check_nesting
 from bench_data.run import METADATA_KEY, BenchRun
 
 _STORED = f"# {METADATA_KEY}:"
@@ -88,6 +89,9 @@ def _metadata(comments: list[str], where: str) -> tuple[dict | None, dict]:
         attrs = tomllib.loads(block)
     except tomllib.TOMLDecodeError:
         attrs = {}  # free-text comments, not a metadata block
+    except RecursionError:
+        raise BadInputError(f"{where}: metadata comments", "are nested too deeply to read") from None
+    check_nesting(attrs, f"{where}: metadata comments")
     return None, attrs
 
 

@@ -6,6 +6,7 @@ force and chamber flows), in SI units, sampled on the user grid (default: `rate`
 
 from __future__ import annotations
 
+import math
 import time
 import types
 from collections.abc import Callable, Mapping
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.limits import check_samples
 from workbench.simulation.compile import evaluate_columns, output_function
 from workbench.simulation.ida import ida_available, run_ida
 from workbench.simulation.inputs import InputSignals
@@ -194,7 +196,9 @@ def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
     """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
     if not rate > 0:
         raise BadInputError("rate", "must be positive")
-    n = max(int(round(duration * rate)), 1)
+    # ~100 rows (outputs, states, algebraic variables) of 8 B are kept per output sample.
+    n = max(check_samples(round(duration * rate) if math.isfinite(duration * rate) else math.inf, 100 * 8,
+                          "duration x rate", "output samples"), 1)
     return t0 + np.arange(n + 1) / rate
 
 
@@ -227,6 +231,10 @@ def simulate(
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
     check_method(method, scheme)
+    if not (math.isfinite(step) and step > 0):
+        raise BadInputError("step", f"the fixed step must be a positive time in s, got {step:g}")
+    if not (math.isfinite(rtol) and 0 < rtol < 1):
+        raise BadInputError("rtol", f"must lie in (0, 1), got {rtol:g}")
     signals = scenario_or_inputs.inputs() if isinstance(scenario_or_inputs, Scenario) else scenario_or_inputs
     pvals = _param_values(model, params)
     grid = make_grid(signals.duration, rate, float(signals.time[0])) if grid is None else np.asarray(grid, float)
