@@ -89,9 +89,18 @@ def test_a_lane_failing_in_flight_hands_over_to_the_other_lane_without_losing_th
     assert abs(run["rod_position"][-1] - TARGET) < NOMINAL["controller_deadband"]
 
 
-def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_inputs_bit_for_bit(tmp_path):
-    """The first run of the shipped reference campaign, regenerated as `make_reference` does, has the SHA-256
-    its manifest recorded (the model then had no lane inputs; a healthy lane multiplies by exactly 1.0)."""
+def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_inputs(tmp_path):
+    """The first run of the shipped reference campaign, regenerated as `make_reference` does, matches the shipped
+    file (the model then had no lane inputs; a healthy lane multiplies by exactly 1.0).
+
+    Bit-identity is a same-machine promise (compiler, libm and BLAS differ elsewhere), so the channels are
+    compared with a stated tolerance: a sample may differ by at most one ADC step, and at most 5 % of the samples
+    of a channel may differ at all. Another compiler or libm moves the integration by about its tolerance (rtol
+    1e-6: ~20 Pa on 200 bar), which flips the 763 Pa ADC level of p1 on ~1 % of the samples (measured here
+    between the shipped files and code compiled with -ffp-contract=off).
+    Unquantised channels (time, the command) must agree to 1e-9 of their range.
+    """
+    from bench_data.io import read_run
     from workbench.virtual_bench import campaign as cmp
     from workbench.virtual_bench.make_reference import CONFIG, REFERENCE_DIR, SEED, SETTINGS, UNIT_SEED
     from workbench.virtual_bench.units import draw_unit
@@ -101,10 +110,18 @@ def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_input
                         SETTINGS["duration"], SETTINGS["leakage_pressures"])
     shipped = cmp.read_manifest(REFERENCE_DIR)["runs"][0]
     state = cmp.draw_bench_state(CONFIG.acquisition, CONFIG.bench, np.random.default_rng(cmp.bench_seed(SEED)))
-    job = {"index": 0, "settings": runs[0], "config": CONFIG, "state": state, "seed": SEED,
-           "folder": str(tmp_path), "file": shipped["file"],
-           "metadata": {"serial_number": unit.serial_number, "part_number": cmp.PART_NUMBER,
-                        "extra": {"campaign_seed": SEED}}}
-    cmp._init_worker(unit.params, CONFIG.method)
-    record = cmp._run_one(job)["record"]
-    assert record.sha256 == shipped["sha256"] == sha256_file(REFERENCE_DIR / shipped["file"])
+    task = cmp.CampaignTask(unit.params, CONFIG.method, CONFIG, state, SEED, "lanes-test")
+    out = task(index=0, file=shipped["file"], settings=dataclasses.asdict(runs[0]),
+               metadata={"serial_number": unit.serial_number, "part_number": cmp.PART_NUMBER,
+                         "extra": {"campaign_seed": SEED}})
+    (tmp_path / shipped["file"]).write_bytes(out["data"])
+    new, old = read_run(tmp_path / shipped["file"]), read_run(REFERENCE_DIR / shipped["file"])
+    assert new.names == old.names and len(new) == len(old)
+    for name in old.names:
+        step = old.metadata.extra.get(f"adc_lsb_{name}")
+        diff = np.abs(new[name] - old[name])
+        if step is None:
+            assert np.max(diff) <= 1e-9 * (float(np.ptp(old[name])) or 1.0), name
+        else:
+            assert np.max(diff) <= 1.01 * step and np.mean(diff > 0) <= 0.05, name
+    assert sha256_file(REFERENCE_DIR / shipped["file"]) == shipped["sha256"]  # the shipped file is as recorded

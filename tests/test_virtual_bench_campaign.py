@@ -57,7 +57,7 @@ def campaign(tmp_path_factory):
     result = generate_campaign(
         draw_unit(11), out, pressures=(0.85, 1.0), loads=(0.3, 0.6), leakages=(0.0, LEAK),
         leakage_pressures=(1.0,), duration=DURATION, seed=5, workers=2, config=CONFIG,
-        progress=lambda done, total, record: seen.append((done, total, record.test_id)),
+        progress=lambda done, total, test_id: seen.append((done, total, test_id)),
     )
     return result, seen
 
@@ -70,7 +70,8 @@ def runs_by_id(campaign_result):
 def test_campaign_folder_holds_runs_manifest_and_truth(campaign):
     result, seen = campaign
     names = sorted(p.name for p in result.folder.iterdir())
-    assert names == sorted([r.file for r in result.runs] + [MANIFEST_FILE, TRUTH_FILE, BENCH_TRUTH_FILE])
+    assert names == sorted([r.file for r in result.runs] + [MANIFEST_FILE, TRUTH_FILE, BENCH_TRUTH_FILE,
+                                                            "manifest.json", "summary.json"])
     assert [s[0] for s in seen] == [1, 2, 3, 4, 5] and all(s[1] == 5 for s in seen)
     manifest = read_manifest(result.folder)
     assert [r["test_id"] for r in manifest["runs"]] == [
@@ -198,15 +199,15 @@ def test_cli_refuses_a_folder_that_is_not_empty(tmp_path, capsys):
     (tmp_path / "old.txt").write_text("keep me")
     assert main(["bench", "generate", "--unit", "1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"error: {tmp_path}: exists and is not empty (choose another folder, or ask to overwrite it)"
+    assert err == f"error: {tmp_path}: exists and is not a result folder of the workbench; refusing to touch it"
     assert [p.name for p in tmp_path.iterdir()] == ["old.txt"]
 
 
 def test_bad_destinations_and_durations_are_refused_before_any_run(tmp_path):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "x.txt").write_text("keep me")
-    with pytest.raises(BadInputError, match="exists and is not empty"):
-        generate_campaign(draw_unit(1), tmp_path / "full", config=CONFIG)
+    with pytest.raises(BadInputError, match="exists and is not a result folder of the workbench"):
+        generate_campaign(draw_unit(1), tmp_path / "full", config=CONFIG, overwrite=True)
     assert (tmp_path / "full" / "x.txt").read_text() == "keep me"
     with pytest.raises(BadInputError, match=r"^duration: 3 s is shorter than the procedure's lead-in"):
         generate_campaign(draw_unit(1), tmp_path / "short", duration=3.0, config=CONFIG)

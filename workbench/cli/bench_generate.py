@@ -89,8 +89,9 @@ def generate_command(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
+    from bench_data.results import check_output
     from workbench.cli.common import progress
-    from workbench.virtual_bench.campaign import CampaignConfig, check_output, generate_campaign, plan_for
+    from workbench.virtual_bench.campaign import CampaignConfig, check_workers, generate_campaign, plan_for
     from workbench.virtual_bench.config import load_campaign_config
     from workbench.virtual_bench.units import resolve_unit
 
@@ -109,12 +110,13 @@ def generate_command(
                                                                                    "--leakage-pressures"),
     )
     total = len(plan_for(config, **settings))  # every flag checked before the progress bar shows
-    check_output(out, overwrite, workers)
+    check_workers(workers)
+    check_output(out, overwrite=overwrite)
     with progress() as bar:
         task = bar.add_task(f"{the_unit.serial_number}: runs", total=total)
         campaign = generate_campaign(
             the_unit, out, **settings, seed=seed, workers=workers, config=config, overwrite=overwrite,
-            progress=lambda done, _total, record: bar.update(task, completed=done, description=record.test_id),
+            progress=lambda done, _total, test_id: bar.update(task, completed=done, description=test_id),
         )
     result = {"folder": str(campaign.folder), "unit": campaign.unit, "seed": seed, "runs": len(campaign.runs),
               "files": [r.file for r in campaign.runs], "bytes": campaign.size,

@@ -22,20 +22,17 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import shutil
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError, ComputationError
+from bench_data.paths import safe_name
 from workbench.virtual_bench.acquisition import AcquisitionConfig
 from workbench.virtual_bench.procedure import (
     ProcedureConfig,
@@ -58,7 +55,8 @@ DEFAULT_LEAKAGE_LOAD = 0.3  # of stall: injected-leakage runs need a pressure dr
 #: Part number written into every run of a virtual unit.
 PART_NUMBER = "EHSA-345-VB"
 
-Progress = Callable[[int, int, "RunRecord"], None]
+#: `progress(finished, total, test_id)`, called as each run of a campaign completes.
+Progress = Callable[[int, int, str], None]
 
 
 @dataclass(frozen=True)
@@ -182,42 +180,62 @@ def bench_seed(seed: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed, spawn_key=(0,))
 
 
-# --- the workers --------------------------------------------------------------------------------------------
+# --- one run, as a task of the sweep engine ------------------------------------------------------------------
 
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(params: Any, method: str | None) -> None:
-    """Build the unit's simulator once per worker process."""
-    from workbench.virtual_bench.simulator import EHSASimulator
-
-    _WORKER["unit"] = EHSASimulator(params, method=method)
+#: The unit's simulator, built once per worker process for each campaign context it meets.
+_SIMULATORS: dict[str, Any] = {}
 
 
-def _run_one(job: dict[str, Any]) -> dict[str, Any]:
-    """One run, written to the campaign's temporary folder; returns its manifest entry and hidden truth."""
-    from bench_data.io import write_run
+@dataclass(frozen=True, eq=False)
+class CampaignTask:
+    """One run of a campaign as a task of `workbench.sweep.run_sweep`: `task(**point)` for a point
+    `{"index", "file", "settings", "metadata"}`; the unit, the configuration and the bench state it shares with
+    every run travel with the task (pickled once per worker). `digest` keys them into every point."""
 
-    settings: RunSettings = job["settings"]
-    config: CampaignConfig = job["config"]
-    rng = np.random.default_rng(run_seed(job["seed"], settings.test_id))
-    result = run_test(_WORKER["unit"], settings, config.bench, config.acquisition, config.procedure,
-                      job["state"], rng, job["metadata"])
-    path = Path(job["folder"]) / job["file"]
-    write_run(result.run, path)
-    extra = result.run.metadata.extra
-    record = RunRecord(
-        index=job["index"], file=job["file"], sha256=sha256_file(path), test_id=settings.test_id,
-        supply_fraction=settings.supply_fraction, load_fraction=settings.load_fraction,
-        leakage_setting=settings.leakage, leakage_setting_lpm=settings.leakage / LPM,
-        flowmeter_steady=float(extra.get("leakage_flowmeter_steady", float("nan"))),
-        delta_p_steady=float(extra.get("leakage_delta_p_steady", float("nan"))),
-        duration=settings.duration, samples=len(result.run),
-    )
-    hidden = {"test_id": settings.test_id, **dataclasses.asdict(result.conditions),
-              "restrictor_flow_steady": result.restrictor_flow,
-              "restrictor_adjustments": list(result.restrictor_log)}
-    return {"record": record, "hidden": hidden}
+    params: Any
+    method: str | None
+    config: CampaignConfig
+    state: Any
+    seed: int
+    digest: str
+
+    def __repr__(self) -> str:  # part of every point's key: stable across processes and runs
+        return f"CampaignTask({self.digest})"
+
+    def __call__(self, *, index: int, file: str, settings: dict[str, Any], metadata: dict[str, Any]
+                 ) -> dict[str, Any]:
+        import tempfile
+
+        from bench_data.io import write_run
+        from workbench.virtual_bench.simulator import EHSASimulator
+
+        if self.digest not in _SIMULATORS:
+            _SIMULATORS[self.digest] = EHSASimulator(self.params, method=self.method)
+        run = RunSettings(**settings)
+        rng = np.random.default_rng(run_seed(self.seed, run.test_id))
+        result = run_test(_SIMULATORS[self.digest], run, self.config.bench, self.config.acquisition,
+                          self.config.procedure, self.state, rng, metadata)
+        with tempfile.TemporaryDirectory() as scratch:  # the driver writes the campaign; a worker only computes
+            path = write_run(result.run, Path(scratch) / file)
+            data = path.read_bytes()
+        extra = result.run.metadata.extra
+        record = RunRecord(
+            index=index, file=file, sha256=hashlib.sha256(data).hexdigest(), test_id=run.test_id,
+            supply_fraction=run.supply_fraction, load_fraction=run.load_fraction,
+            leakage_setting=run.leakage, leakage_setting_lpm=run.leakage / LPM,
+            flowmeter_steady=float(extra.get("leakage_flowmeter_steady", float("nan"))),
+            delta_p_steady=float(extra.get("leakage_delta_p_steady", float("nan"))),
+            duration=run.duration, samples=len(result.run),
+        )
+        hidden = {"test_id": run.test_id, **dataclasses.asdict(result.conditions),
+                  "restrictor_flow_steady": result.restrictor_flow,
+                  "restrictor_adjustments": list(result.restrictor_log)}
+        return {"record": dataclasses.asdict(record), "hidden": hidden, "data": data}
+
+
+def _context_digest(unit: UnitUnderTest, config: CampaignConfig, seed: int) -> str:
+    text = json.dumps({"unit": truth_text(unit.params), "config": repr(config), "seed": seed}, sort_keys=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 # --- the campaign -------------------------------------------------------------------------------------------
@@ -236,103 +254,74 @@ def generate_campaign(
     progress: Progress | None = None,
     overwrite: bool = False,
     leakage_pressures: Sequence[float] | None = None,
+    scheduler: str | None = None,
 ) -> Campaign:
-    """Generate and write a whole campaign of `unit` into the folder `out` (see the module docstring).
+    """Generate and write a whole campaign of `unit` into the result folder `out` (see the module docstring).
 
-    `pressures` and `loads` are fractions (0.85, 0.3), `leakages` m^3/s, `duration` s per run. `workers` processes
-    run in parallel (1: in this process; more are spawned, so a script calling this needs the usual
-    `if __name__ == "__main__":` guard). `progress(done, total, record)` is called as each run completes.
-    `out` must not exist or be empty unless `overwrite`. Leakage runs use `leakage_pressures` (default all).
+    `pressures` and `loads` are fractions (0.85, 0.3), `leakages` m^3/s, `duration` s per run. The runs go
+    through the sweep engine (`workbench.sweep.run_sweep`): `workers` worker processes of a local dask cluster
+    (1: in this process), or the cluster at `scheduler` ("tcp://HOST:PORT"). `progress(done, total, record)` is
+    called as each run completes. `out` is checked by `bench_data.results.check_output` (an earlier campaign
+    is replaced only with `overwrite`). Leakage runs use `leakage_pressures` (default all).
     """
+    from bench_data.results import ResultFolder
+
     config = config or CampaignConfig()
     runs = plan_for(config, pressures, loads, leakages, duration, leakage_pressures)
-    out = Path(out)
-    check_output(out, overwrite, workers)
+    check_workers(workers)
+    folder = ResultFolder(out, command="bench generate", kind="bench-campaign", seed=seed, overwrite=overwrite,
+                          config={"unit": unit.describe(), "runs": len(runs), "method": config.method})
     started = time.perf_counter()
     state = draw_bench_state(config.acquisition, config.bench, np.random.default_rng(bench_seed(seed)))
     width = len(str(len(runs) - 1))
-    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    try:
-        jobs = [{
-            "index": i, "settings": s, "config": config, "state": state, "seed": seed, "folder": str(tmp),
-            "file": f"run_{i:0{width}d}_{s.test_id}.parquet",
-            "metadata": {"serial_number": unit.serial_number, "part_number": PART_NUMBER,
-                         "extra": {"campaign_seed": seed}},
-        } for i, s in enumerate(runs)]
-        results = _execute(jobs, unit.params, config.method, int(workers), progress)
-        records = tuple(r["record"] for r in results)
-        _write_json(tmp / MANIFEST_FILE, manifest(unit, seed, runs, config, records))
-        (tmp / TRUTH_FILE).write_text(truth_text(unit.params), encoding="utf-8")
-        _write_json(tmp / BENCH_TRUTH_FILE, {**state.to_dict(), "runs": [r["hidden"] for r in results]})
-        _move_into_place(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return Campaign(out, unit.describe(), seed, records, time.perf_counter() - started)
+    task = CampaignTask(unit.params, config.method, config, state, seed, _context_digest(unit, config, seed))
+    points = [{
+        "index": i, "file": f"run_{i:0{width}d}_{safe_name(s.test_id)}.parquet",
+        "settings": dataclasses.asdict(s),
+        "metadata": {"serial_number": unit.serial_number, "part_number": PART_NUMBER,
+                     "extra": {"campaign_seed": seed}},
+    } for i, s in enumerate(runs)]
+    # Injected-leakage runs carry a pilot simulation: start them first so no worker idles at the end.
+    order = sorted(range(len(points)), key=lambda i: runs[i].leakage <= 0)
+    with folder as rf:
+        results = _execute(task, [points[i] for i in order], rf.path / ".points", workers, scheduler, progress)
+        results = sorted(results, key=lambda r: r["record"]["index"])
+        for r in results:
+            rf.file(r["record"]["file"]).write_bytes(r["data"])
+        shutil.rmtree(rf.path / ".points", ignore_errors=True)
+        records = tuple(RunRecord(**r["record"]) for r in results)
+        _write_json(rf.file(MANIFEST_FILE), manifest(unit, seed, runs, config, records))
+        rf.file(TRUTH_FILE).write_text(truth_text(unit.params), encoding="utf-8")
+        _write_json(rf.file(BENCH_TRUTH_FILE), {**state.to_dict(), "runs": [r["hidden"] for r in results]})
+        rf.write_summary({"unit": unit.describe(), "seed": seed, "runs": [dataclasses.asdict(r) for r in records]})
+    return Campaign(Path(out), unit.describe(), seed, records, time.perf_counter() - started)
 
 
-def _execute(jobs: list[dict[str, Any]], params: Any, method: str | None, workers: int,
+def _execute(task: CampaignTask, points: list[dict[str, Any]], store: Path, workers: int, scheduler: str | None,
              progress: Progress | None) -> list[dict[str, Any]]:
-    """Run the jobs (in a process pool when `workers` > 1), results in job order."""
-    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    """Run the points on the sweep engine; a run that keeps failing stops the campaign (`ComputationError`)."""
+    from workbench.sweep import point_key, run_sweep
 
-    def done(i: int, result: dict[str, Any]) -> None:
-        results[i] = result
+    test_ids = {point_key(p, task): p["settings"]["test_id"] for p in points}
+
+    def report(p: Any) -> None:
         if progress is not None:
-            progress(sum(r is not None for r in results), len(jobs), result["record"])
+            progress(p.finished, p.total, test_ids.get(p.last_key, ""))
 
-    if workers == 1 or len(jobs) == 1:
-        _init_worker(params, method)
-        for i, job in enumerate(jobs):
-            done(i, _run_one(job))
-        return results  # type: ignore[return-value]
-    import multiprocessing
-
-    # spawn, not fork: CasADi and BLAS threads do not survive a fork reliably.
-    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_init_worker, initargs=(params, method)) as pool:
-        # Injected-leakage runs carry a pilot simulation: start them first so no worker idles at the end.
-        order = sorted(range(len(jobs)), key=lambda i: jobs[i]["settings"].leakage <= 0)
-        futures = {pool.submit(_run_one, jobs[i]): i for i in order}
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                error = fut.exception()
-                if error is not None:
-                    for other in pending:
-                        other.cancel()
-                    if isinstance(error, BrokenProcessPool):
-                        raise ComputationError(
-                            "a worker process died (killed, out of memory, or a script that starts a campaign "
-                            "outside `if __name__ == '__main__':`, which spawned workers re-run)") from None
-                    raise error
-                done(futures[fut], fut.result())
-    return results  # type: ignore[return-value]
+    where = scheduler if scheduler is not None else ("inline" if workers == 1 or len(points) == 1 else None)
+    result = run_sweep(task, points, store, scheduler=where, workers=None if where else workers, retries=1,
+                       progress=report)
+    failed = [o for o in result if not o.ok]
+    if failed:
+        first = failed[0]
+        raise ComputationError(f"run {first.point['settings']['test_id']} failed: {first.error}")
+    return [o.value for o in result]
 
 
-def check_output(out: Path, overwrite: bool, workers: int) -> None:
-    """The destination can take a campaign (absent or empty, unless `overwrite`) and `workers` is usable."""
+def check_workers(workers: int) -> None:
+    """`workers` is a whole number >= 1."""
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise BadInputError("workers", f"must be a whole number >= 1, got {workers!r}")
-    if out.exists() and not out.is_dir():
-        raise BadInputError(str(out), "exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise BadInputError(str(out), "exists and is not empty (choose another folder, or ask to overwrite it)")
-    if not out.parent.is_dir():
-        raise BadInputError(str(out), f"folder {str(out.parent)!r} does not exist")
-
-
-def _move_into_place(tmp: Path, out: Path) -> None:
-    """Rename the finished folder onto `out`; an older folder there is moved aside first, then deleted."""
-    old = None
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{os.getpid()}"
-        os.replace(out, old)
-    os.replace(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def _write_json(path: Path, obj: Any) -> None:

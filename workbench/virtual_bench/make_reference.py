@@ -11,14 +11,23 @@ folder is reproduced; the files do not depend on the number of workers.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
+from bench_data.atomic import copy_atomic, write_text_atomic
 from workbench.virtual_bench.acquisition import AcquisitionConfig
-from workbench.virtual_bench.campaign import Campaign, CampaignConfig, generate_campaign
+from workbench.virtual_bench.campaign import (
+    BENCH_TRUTH_FILE,
+    MANIFEST_FILE,
+    Campaign,
+    CampaignConfig,
+    generate_campaign,
+)
 from workbench.virtual_bench.rig import LPM
-from workbench.virtual_bench.units import draw_unit
+from workbench.virtual_bench.units import TRUTH_FILE, draw_unit
 
 REFERENCE_DIR = Path(__file__).resolve().parents[2] / "bench_data" / "reference"
 UNIT_SEED = 2021  # the seed paper's year
@@ -35,11 +44,24 @@ SIZE_LIMIT = 5_000_000  # bytes in the repository
 COMMAND = "python -m workbench.virtual_bench.make_reference"
 
 
+#: The files of a campaign result folder that the shipped reference keeps (the manifest and summary of a result
+#: folder record the time, host and software of the run, so they would differ at every regeneration).
+KEPT = (MANIFEST_FILE, TRUTH_FILE, BENCH_TRUTH_FILE)
+
+
 def make_reference(out: str | Path = REFERENCE_DIR, workers: int = 2, progress=None) -> Campaign:
-    """Generate the reference campaign into `out` (replacing it) and write its README."""
-    campaign = generate_campaign(draw_unit(UNIT_SEED), out, **SETTINGS, seed=SEED, workers=workers,
-                                 config=CONFIG, progress=progress, overwrite=True)
-    (Path(out) / "README.md").write_text(readme_text(campaign), encoding="utf-8")
+    """Generate the reference campaign and put its data files and README into `out`, replacing earlier ones."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.make-") as scratch:
+        campaign = generate_campaign(draw_unit(UNIT_SEED), Path(scratch) / "campaign", **SETTINGS, seed=SEED,
+                                     workers=workers, config=CONFIG, progress=progress)
+        for old in out.glob("run_*.parquet"):
+            old.unlink()
+        for name in [r.file for r in campaign.runs] + list(KEPT):
+            copy_atomic(campaign.folder / name, out / name)
+    campaign = dataclasses.replace(campaign, folder=out)
+    write_text_atomic(out / "README.md", readme_text(campaign))
     return campaign
 
 
@@ -91,8 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="worker processes")
     args = parser.parse_args(argv)
 
-    def show(done: int, total: int, record) -> None:
-        print(f"[{done}/{total}] {record.test_id}", file=sys.stderr, flush=True)
+    def show(done: int, total: int, test_id: str) -> None:
+        print(f"[{done}/{total}] {test_id}", file=sys.stderr, flush=True)
 
     campaign = make_reference(args.out, args.workers, show)
     size = campaign.size
