@@ -22,53 +22,22 @@ in the same folder, then a rename; on any error the temporary file is removed an
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import re
-import secrets
-from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bench_data.atomic import atomic_path
 from bench_data.channel_map import ChannelMap, MapEntry, load_channel_map, sidecar_path
 from bench_data.channels import CHANNELS
 from bench_data.errors import BadInputError
+from bench_data.formats import FORMATS, format_module
+from bench_data.limits import check_samples
+from bench_data.raw import METADATA_LABEL, RawFile, RawGroup, RawSignal
 from bench_data.run import BenchRun, RunMetadata, measured_sample_rate, parse_metadata
-
-FORMATS = {
-    ".parquet": "parquet", ".pq": "parquet", ".csv": "csv", ".mat": "mat", ".h5": "hdf5", ".hdf5": "hdf5",
-    ".hdf": "hdf5", ".tdms": "tdms", ".mf4": "mdf", ".mdf": "mdf",
-}
-
-
-@dataclass
-class RawSignal:
-    """One signal as stored in a file: its name there, its values (any dtype), and its unit if the file says."""
-
-    name: str
-    values: Any
-    unit: str | None = None
-
-
-@dataclass
-class RawGroup:
-    """Signals sharing one time base. `name` is "" for files without groups."""
-
-    name: str
-    signals: list[RawSignal] = field(default_factory=list)
-
-
-@dataclass
-class RawFile:
-    """What a reader found: groups of signals, file attributes and (for files we wrote) the exact metadata."""
-
-    groups: list[RawGroup]
-    attrs: dict[str, Any] = field(default_factory=dict)  # rig attributes: metadata fields, the rest to `extra`
-    stored_metadata: dict[str, Any] | None = None  # RunMetadata.to_dict() as written by this package
 
 
 def file_format(path: str | Path) -> str:
@@ -78,12 +47,6 @@ def file_format(path: str | Path) -> str:
         known = ", ".join(sorted(set(FORMATS)))
         raise BadInputError(str(path), f"unknown file type {suffix or '(no suffix)'!r} (known: {known})")
     return FORMATS[suffix]
-
-
-def _module(fmt: str):
-    import importlib
-
-    return importlib.import_module(f"bench_data.formats.{fmt}")
 
 
 def read_run(
@@ -108,9 +71,9 @@ def read_run(
     if p.stat().st_size == 0:
         raise BadInputError(where, "empty file")
     if resample is not None and not (math.isfinite(resample) and resample > 0):
-        raise BadInputError("--resample", f"must be a positive rate in Hz, got {resample:g}")
+        raise BadInputError("resample", f"must be a positive rate in Hz, got {resample:g}")
     cmap = resolve_channel_map(path, channel_map)
-    raw = _module(fmt).read(p, where)
+    raw = format_module(fmt).read(p, where)
     run = assemble(raw, where, cmap, resample)
     from bench_data.checksums import sha256_file
 
@@ -179,7 +142,8 @@ def assemble(raw: RawFile, where: str, cmap: ChannelMap | None, resample: float 
             resampled=True, sample_rate=float(resample), extra={**metadata.extra, "resampled_from": resampled_from}
         )
     order = {name: i for i, name in enumerate(CHANNELS)}  # canonical order, whatever the file's
-    return BenchRun(dict(sorted(channels.items(), key=lambda item: order[item[0]])), metadata)
+    return BenchRun(dict(sorted(channels.items(), key=lambda item: order[item[0]])), metadata,
+                    warnings=_defaulted(raw, cmap, where))
 
 
 def _group_channels(group: RawGroup, where: str, cmap: ChannelMap | None, used: set[str]) -> dict[str, _Channel]:
@@ -282,7 +246,7 @@ def _one_time_base(
         if not same:
             listing = ", ".join(f"{name} at {rate:.6g} Hz" for name, rate in rates.items())
             raise BadInputError(
-                where, f"channels are on {len(bases)} time bases ({listing}); pass --resample HZ to interpolate"
+                where, f"channels are on {len(bases)} time bases ({listing}); resample them (a rate in Hz)"
             )
         merged = {"time": times[0]}
         for _, chs in bases:
@@ -309,13 +273,28 @@ def _resample(bases: list[tuple[str, dict[str, _Channel]]], where: str, rate: fl
     stop = min(float(chs["time"].values[-1]) for _, chs in bases)
     if stop <= start:
         raise BadInputError(where, "the time bases do not overlap; cannot resample")
-    n = int(math.floor((stop - start) * rate * (1 + 1e-12))) + 1
+    rows = 1 + sum(len(chs) for _, chs in bases)  # every channel interpolated onto the grid, 8 B a value
+    n = check_samples(math.floor((stop - start) * rate * (1 + 1e-12)) + 1, 8 * rows, "resample", "samples")
     grid = start + np.arange(n) / rate
     out = {"time": grid}
     for _, chs in bases:
         t = chs["time"].values
         out.update({name: np.interp(grid, t, ch.values) for name, ch in chs.items() if name != "time"})
     return out
+
+
+#: Metadata fields whose default changes what a run means (a supply pressure): a file without them gets a warning.
+DEFAULTED_FIELDS = ("nominal_supply_pressure",)
+
+
+def _defaulted(raw: RawFile, cmap: ChannelMap | None, where: str) -> tuple[str, ...]:
+    given = set(raw.stored_metadata if raw.stored_metadata is not None else raw.attrs)
+    given |= set(cmap.metadata) if cmap is not None else set()
+    defaults = RunMetadata()
+    return tuple(
+        f"{where}: metadata field {name} missing; assumed {getattr(defaults, name) / 1e5:g} bar"
+        for name in DEFAULTED_FIELDS if name not in given
+    )
 
 
 def _metadata(raw: RawFile, where: str, cmap: ChannelMap | None) -> RunMetadata:
@@ -326,9 +305,6 @@ def _metadata(raw: RawFile, where: str, cmap: ChannelMap | None) -> RunMetadata:
     if cmap is not None:
         fields.update(cmap.metadata)
     return RunMetadata(**fields)
-
-
-METADATA_LABEL = "run metadata"
 
 
 # --- writing ---------------------------------------------------------------------------------------------------
@@ -356,65 +332,10 @@ def write_run(run: BenchRun, path: str | Path, units: str = "si", mat_version: s
         raise BadInputError(where, "is a directory")
     if not target.parent.is_dir():
         raise BadInputError(where, f"folder {str(target.parent)!r} does not exist")
-    module = _module(fmt)
+    module = format_module(fmt)
     with atomic_path(target) as tmp:
         if fmt == "mat":
             module.write(run, tmp, units, mat_version)
         else:
             module.write(run, tmp, units)
     return target
-
-
-@contextlib.contextmanager
-def atomic_path(target: Path) -> Iterator[Path]:
-    """A temporary path next to `target` (same suffix, so libraries that look at it behave); renamed onto
-    `target` when the block succeeds, removed when it fails."""
-    # Not mkstemp: the writer creates the file, with the usual permissions (mkstemp's are 0600).
-    tmp = target.with_name(f".{target.stem}.{secrets.token_hex(6)}.tmp{target.suffix}")
-    try:
-        yield tmp
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-
-
-def export_units(name: str, units: str) -> str:
-    """The unit a writer uses for a channel: its SI unit or its engineering unit."""
-    channel = CHANNELS[name]
-    return channel.si_unit if units == "si" else channel.eng_unit
-
-
-def export_values(run: BenchRun, name: str, units: str) -> np.ndarray:
-    """A channel's values in the unit `export_units` gives."""
-    if units == "si":
-        return np.asarray(run[name])
-    from bench_data.units import from_si
-
-    return from_si(run[name], CHANNELS[name].eng_unit)
-
-
-def metadata_json(run: BenchRun) -> str:
-    """The run metadata as the JSON text every writer stores (`RunMetadata.to_dict`)."""
-    import json
-
-    try:
-        return json.dumps(run.metadata.to_dict(), sort_keys=True, allow_nan=False)
-    except (TypeError, ValueError) as err:
-        raise BadInputError("run metadata: extra", f"cannot be stored as JSON ({err})") from None
-
-
-def load_metadata_json(text: Any, where: str) -> dict[str, Any]:
-    """The inverse of `metadata_json`; a readable error when it is damaged."""
-    import json
-
-    if isinstance(text, bytes):
-        text = text.decode("utf-8", "replace")
-    try:
-        value = json.loads(text)
-    except (TypeError, ValueError):
-        raise BadInputError(f"{where}: {METADATA_LABEL}", "is not valid JSON") from None
-    if not isinstance(value, dict):
-        raise BadInputError(f"{where}: {METADATA_LABEL}", "is not a JSON object")
-    return value

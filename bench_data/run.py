@@ -117,6 +117,9 @@ class BenchRun:
 
     channels: Mapping[str, np.ndarray]
     metadata: RunMetadata = field(default_factory=RunMetadata)
+    #: What the reader had to assume (a metadata field the file did not carry, given its default); shown by
+    #: `inspect` and recorded in result folders, never written into bench files.
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         frozen = {str(name): _freeze(str(name), values) for name, values in self.channels.items()}
@@ -164,7 +167,7 @@ class BenchRun:
     def replace(self, channels: Mapping[str, Any] | None = None, **metadata_changes: Any) -> BenchRun:
         """A copy with other channels and/or changed metadata fields (`run.replace(supply_fraction=0.9)`)."""
         metadata = self.metadata.replace(**metadata_changes) if metadata_changes else self.metadata
-        return BenchRun(self.channels if channels is None else channels, metadata)
+        return BenchRun(self.channels if channels is None else channels, metadata, self.warnings)
 
     def select(self, names: list[str] | tuple[str, ...]) -> BenchRun:
         """A copy with only the named channels (in that order)."""

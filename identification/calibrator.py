@@ -104,7 +104,7 @@ class CalibrationResult:
     warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        from workbench.results import to_jsonable
+        from bench_data.results import to_jsonable
 
         return to_jsonable(asdict(self))
 
@@ -655,7 +655,7 @@ class Calibrator(BaseEstimator):
     def _settings(self, pnames) -> dict[str, Any]:
         """The hyper-parameters under their own names (as in the fit config file), the estimated set they
         resolved to, the window offsets and the defaulted model inputs."""
-        from workbench.results import to_jsonable
+        from bench_data.results import to_jsonable
 
         settings = {k: v for k, v in self.get_params(deep=False).items() if k not in NOT_SETTINGS}
         settings.update(params=list(pnames), window=asdict(self.window), integrator=asdict(self.integrator),

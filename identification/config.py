@@ -26,7 +26,6 @@ before any run is read.
 from __future__ import annotations
 
 import inspect
-import tomllib
 import typing
 from functools import cache
 from pathlib import Path
@@ -35,6 +34,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError, create_model
 
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml, validation_message
 from identification.calibrator import NOT_SETTINGS, Calibrator, WindowSpec
 from identification.simulator import IntegratorOptions
 
@@ -72,9 +72,7 @@ def calibrator_kwargs(data: dict[str, Any], where: str = "fit config") -> dict[s
     try:
         parsed = fit_config_model()(**data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        key = ".".join(str(x) for x in err["loc"]) or "fit"
-        raise BadInputError(f"{where}: {key}", err["msg"]) from None
+        raise BadInputError(where, validation_message(exc)) from None
     kwargs: dict[str, Any] = {}
     for name in parsed.model_fields_set:
         value = getattr(parsed, name)
@@ -86,7 +84,7 @@ def calibrator_kwargs(data: dict[str, Any], where: str = "fit config") -> dict[s
     try:
         Calibrator(**kwargs)._check_hyperparameters()
     except BadInputError as exc:
-        raise BadInputError(f"{where}: {exc.where}", exc.what) from None
+        raise BadInputError(where, f"key {exc.where}: {exc.what}") from None
     return kwargs
 
 
@@ -95,11 +93,5 @@ def load_fit_config(path: str | Path | None) -> dict[str, Any]:
     value -> `BadInputError` naming the file and the key."""
     if path is None:
         return {}
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInputError(str(path), "file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise BadInputError(str(path), f"not valid TOML ({exc})") from None
+    data = read_toml(path, what="fit config")
     return calibrator_kwargs(data.get("fit", data), str(path))

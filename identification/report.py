@@ -16,7 +16,7 @@ from identification.calibrator import Calibrator
 
 def fit_to_folder(runs: Sequence[Any], calibrator: Calibrator, out: str | Path, *,
                   inputs: Sequence[str | Path] = (), config: Mapping[str, Any] | None = None,
-                  progress: Callable[[str], None] | None = None) -> dict:
+                  overwrite: bool = False, progress: Callable[[str], None] | None = None) -> dict:
     """Fit `calibrator` to `runs` and write the result folder `out`; returns the summary (summary.json).
 
     Parameters
@@ -32,6 +32,9 @@ def fit_to_folder(runs: Sequence[Any], calibrator: Calibrator, out: str | Path, 
         Files to record in the manifest (run files, parameter and config files).
     config : mapping or None
         The settings to record in the manifest; None: the calibrator's fitted settings.
+    overwrite : bool
+        Replace an earlier result folder of the workbench at `out` (`bench_data.results.check_output`: nothing
+        else is ever replaced; checked before the fit).
     progress : callable or None
         Called with each progress line.
 
@@ -41,12 +44,14 @@ def fit_to_folder(runs: Sequence[Any], calibrator: Calibrator, out: str | Path, 
         The summary written to summary.json.
     """
     from bench_data.errors import BadInputError
+    from bench_data.results import ResultFolder, check_output
     from workbench.model import ParameterSet
-    from workbench.results import ResultFolder
 
     if calibrator.table is not None and not isinstance(calibrator.table, ParameterSet):
         raise BadInputError("calibrator", "its table must be a workbench.model.ParameterSet (the folder holds "
                             "calibrated.toml and estimates in engineering units)")
+    inputs = [Path(p) for p in inputs]
+    check_output(out, inputs, overwrite=overwrite)
     own_log = calibrator.log
 
     def log(line: str) -> None:
@@ -63,9 +68,18 @@ def fit_to_folder(runs: Sequence[Any], calibrator: Calibrator, out: str | Path, 
     data = Calibrator._data(runs)
     summary = fit_summary(calibrator, data)
     settings = dict(config) if config is not None else calibrator.result_.settings
-    with ResultFolder(out, command="fit", config=settings, inputs=[Path(p) for p in inputs]) as rf:
+    with ResultFolder(out, command="fit", config=settings, inputs=inputs, overwrite=overwrite) as rf:
         write_fit_folder(rf, calibrator, summary, calibrator.log_)
     return summary
+
+
+def overlay_stems(runs: list[str]) -> dict[str, str]:
+    """File stem of each held-out run's overlay figure: `overlay_<run>`, the run id (from the data, e.g. a
+    `test_id`) made a safe, unique file name (`bench_data.paths.safe_name`), so no id can leave the folder."""
+    from bench_data.paths import safe_name
+
+    taken: set[str] = set()
+    return {run: "overlay_" + safe_name(run, taken) for run in runs}
 
 
 def fit_summary(cal: Calibrator, data) -> dict:
@@ -113,8 +127,8 @@ def fit_summary(cal: Calibrator, data) -> dict:
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
                     for e in res.leakage],
         "method": res.settings,
-        "figures": [{"file": f"overlay_{s.run}", "caption": f"Held-out run {s.run}: measured and calibrated "
-                     "model"} for s in cal.simulations_],
+        "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model"}
+                    for run, stem in overlay_stems([s.run for s in cal.simulations_]).items()],
         "warnings": list(res.warnings),
     }
 
@@ -123,8 +137,8 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
     """Tables (estimates in engineering units, validation, correlation), plots, log, calibrated.toml."""
     import numpy as np
 
+    from bench_data.units import convert
     from identification.validation import overlay_figure
-    from workbench.model.parameters import convert
 
     res = cal.result_
     eng = {p.name: cal.calibrated_table_.spec(p.name).eng_unit for p in res.parameters}
@@ -152,8 +166,9 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
     cal.calibrated_table_.to_toml(rf.file("calibrated.toml"))
     import matplotlib.pyplot as plt
 
+    stems = overlay_stems([sim.run for sim in cal.simulations_])
     for sim in cal.simulations_:
         fig = overlay_figure(sim, fits)
-        rf.save_figure(fig, f"overlay_{sim.run}")
+        rf.save_figure(fig, stems[sim.run])
         plt.close(fig)
     rf.write_summary(summary)

@@ -59,7 +59,7 @@ def test_bad_config_key_exits_2(tmp_path, capsys):
     cfg.write_text("[window]\nlengths = [1.0]\n", encoding="utf-8")
     rc, out = _fit(tmp_path, "--config", str(cfg))
     assert rc == 2
-    assert "fit.toml: window.lengths: Extra inputs are not permitted" in capsys.readouterr().err
+    assert "fit.toml: key window.lengths: unknown key" in capsys.readouterr().err
     assert not out.exists()
 
 

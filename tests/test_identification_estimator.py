@@ -176,8 +176,8 @@ def test_a_bad_config_value_names_the_file_and_the_key(tmp_path):
     cfg.write_text("[window]\nrate_hz = 0.0\n", encoding="utf-8")
     with pytest.raises(BadInputError) as err:
         load_fit_config(cfg)
-    assert str(err.value) == f"{cfg}: window.rate_hz: must be a positive number or None, got 0.0"
-    with pytest.raises(BadInputError, match=r"^f.toml: rate_hz: Extra inputs are not permitted$"):
+    assert str(err.value) == f"{cfg}: key window.rate_hz: must be a positive number or None, got 0.0"
+    with pytest.raises(BadInputError, match=r"^f.toml: key rate_hz: unknown key$"):
         calibrator_kwargs({"rate_hz": 50.0}, "f.toml")  # the old flat key
 
 

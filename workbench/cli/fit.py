@@ -1,7 +1,8 @@
 """`workbench fit`: grey-box calibration of the EHSA model against bench runs, into a result folder.
 
 A few lines over `identification.fit_to_folder`: the runs are read, the `Calibrator` is built from the config file
-and the flags, and every bad input is reported (under the flag's name) before anything is computed or written.
+and the flags, and every bad input is reported before anything is computed or written (library arguments named
+by their flags: `workbench.cli.common.flag_for`).
 """
 
 from __future__ import annotations
@@ -11,10 +12,7 @@ from typing import Annotated
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, info, stdout
-
-#: the library's argument names -> this command's flags (library errors name the argument)
-FLAGS = {"params": "--params", "holdout": "--holdout", "table": "--params-file"}
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
 
 
 def register(app: typer.Typer) -> None:
@@ -33,11 +31,12 @@ def fit_command(
                                                 "(see identification.config).")] = None,
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Parameter TOML to start from "
                                                      "(default: the nominal table).")] = None,
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Calibrate the unit's parameters on bench runs; write estimates with 95 % intervals, validation on the
     held-out runs, plots, the solver log and calibrated.toml (usable with --params-file everywhere)."""
-    from bench_data.errors import BadInputError
+    from bench_data.results import check_output
     from identification import Calibrator, fit_to_folder, load_fit_config, read_runs, run_files
     from workbench.model import ParameterSet
 
@@ -47,15 +46,12 @@ def fit_command(
     if holdout:
         kwargs["holdout"] = [h.strip() for h in holdout.split(",") if h.strip()]
     files = run_files(runs)
-    table = ParameterSet.from_toml(params_file) if params_file else None
-    cal = Calibrator(table=table, **kwargs)
     inputs = files + [p for p in (params_file, config) if p is not None]
-    try:
-        data = read_runs(files)
-        cal.check(data)  # every bad input is reported before anything is computed
-        summary = fit_to_folder(data, cal, out, inputs=inputs, progress=info)
-    except BadInputError as err:
-        raise BadInputError(FLAGS.get(err.where, err.where), err.what) from None
+    check_output(out, inputs, overwrite=overwrite)
+    cal = Calibrator(table=ParameterSet.from_toml(params_file) if params_file else None, **kwargs)
+    data = read_runs(files)
+    cal.check(data)  # every bad input is reported before anything is computed
+    summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite, progress=info)
     emit(summary, as_json, _render)
 
 

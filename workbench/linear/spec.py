@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.units import BAR, LPM
 
-BAR = 1.0e5  # Pa
-LPM = 1.0e-3 / 60.0  # m^3/s per L/min
 ZERO_CELSIUS = 273.15  # K
 
 # unit spelling -> (quantity, factor to SI, offset to SI)
@@ -173,7 +172,7 @@ def parse_at(text: str, fault_names: tuple[str, ...] = (), base: OperatingPoint 
 def parse_sweep(text: str, fault_names: tuple[str, ...] = ()) -> SweepSpec:
     """Parse `"leak=0:6 L/min:13"`: KEY=START:STOP UNIT:COUNT (COUNT >= 2, evenly spaced, both ends included)."""
     if "=" not in text:
-        raise BadInputError(text.strip() or "--sweep", "expected KEY=START:STOP UNIT:COUNT")
+        raise BadInputError(text.strip() or "sweep", "expected KEY=START:STOP UNIT:COUNT")
     key, rest = (s.strip() for s in text.split("=", 1))
     attr, allowed = _key_spec(key, fault_names)
     parts = rest.split(":")

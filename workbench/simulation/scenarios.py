@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +45,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml, validation_message
 from workbench.simulation.inputs import DEFAULT_INPUTS, InputSignals, knot_grid, smooth_step
 
 BUILTIN_SCENARIOS = ("step", "sine", "ramp", "bench-sequence")
@@ -210,11 +210,11 @@ def builtin_scenario(name: str, duration: float | None = None, *, half_stroke: f
     `half_stroke` (m) sizes the amplitudes: steps of 20 %, ramps to 40 %, sines of 4-20 % of the half-stroke.
     """
     if name not in BUILTIN_SCENARIOS:
-        raise BadInputError("--scenario", f"unknown scenario {name!r} (use {', '.join(BUILTIN_SCENARIOS)} or a "
+        raise BadInputError("scenario", f"unknown scenario {name!r} (use {', '.join(BUILTIN_SCENARIOS)} or a "
                                           "FILE.toml)")
     duration = DEFAULT_DURATION[name] if duration is None else float(duration)
     if not duration > 0:
-        raise BadInputError("--duration", "must be positive")
+        raise BadInputError("duration", "must be positive")
     hs_mm = half_stroke * 1e3
     if name == "step":
         segs = [Segment("hold", 0.1), Segment("step", duration, amplitude=0.2 * half_stroke)]
@@ -259,27 +259,12 @@ _DESCRIPTIONS = {
 def load_scenario_file(path: str | Path) -> Scenario:
     """Read a scenario TOML file (schema in the module docstring). Bad content -> `BadInputError`."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInputError(str(path), "file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise BadInputError(str(path), f"not valid TOML ({err})") from None
+    data = read_toml(path, what="scenario")
     try:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as err:
-        raise BadInputError(str(path), _first_error(err)) from None
+        raise BadInputError(str(path), validation_message(err)) from None
     return scenario_from_spec(spec, default_name=path.stem)
-
-
-def _first_error(err: ValidationError) -> str:
-    """One line for the first validation error: 'key segment[1].amplitud: unknown key'."""
-    e = err.errors()[0]
-    loc = ""
-    for part in e["loc"]:
-        loc += f"[{part}]" if isinstance(part, int) else (f".{part}" if loc else str(part))
-    msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"]
-    return f"key {loc}: {msg}" if loc else msg
 
 
 def scenario_from_spec(spec: ScenarioSpec, default_name: str = "scenario") -> Scenario:
@@ -316,3 +301,11 @@ def segments_summary(segments: Sequence[Segment]) -> list[dict]:
         {"type": s.kind, "duration_s": s.duration, "amplitude_mm": s.amplitude * 1e3, "frequency_hz": s.frequency}
         for s in segments
     ]
+
+
+def half_stroke(params, default: float = 0.025) -> float:
+    """Half stroke (m) of the actuator, to size the built-in scenarios; `default` if the table has none."""
+    for name in ("stroke_half", "half_stroke"):
+        if name in params:
+            return float(params[name])
+    return default

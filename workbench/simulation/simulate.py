@@ -6,20 +6,21 @@ force and chamber flows), in SI units, sampled on the user grid (default: `rate`
 
 from __future__ import annotations
 
+import math
 import time
 import types
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.limits import check_samples
 from workbench.simulation.compile import evaluate_columns, output_function
 from workbench.simulation.ida import ida_available, run_ida
 from workbench.simulation.inputs import InputSignals
 from workbench.simulation.integrators import (
-    FIXED_SCHEMES,
     SCIPY_METHODS,
     SUNDIALS_METHODS,
     Trajectory,
@@ -28,10 +29,69 @@ from workbench.simulation.integrators import (
     run_sundials,
 )
 from workbench.simulation.scenarios import Scenario
+from workbench.simulation.stepper import check_scheme
 
-#: Integration methods `simulate` accepts: SUNDIALS IDA driven from C, CasADi SUNDIALS, the fixed-step
-#: implicit scheme, and scipy's solvers (scipy-radau, scipy-bdf, scipy-lsoda, scipy-odeint) for cross-checks.
-METHODS = ("ida", *SUNDIALS_METHODS, "fixed", *(f"scipy-{m.lower()}" for m in SCIPY_METHODS))
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """What a runner may use besides the model, the inputs and the grid (each runner reads its own)."""
+
+    rtol: float
+    atol: float | np.ndarray
+    step: float
+    scheme: str
+    newton_iterations: int
+    compile_c: bool
+
+
+#: A runner: (model, parameter values, inputs, grid, x0, z0, settings) -> Trajectory. One signature for all.
+Runner = Callable[[Any, np.ndarray, InputSignals, np.ndarray, np.ndarray, np.ndarray, IntegratorSettings],
+                  Trajectory]
+
+
+def _run_ida(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+    if s.compile_c and ida_available():
+        return run_ida(model, pvals, signals, grid, x0, z0, rtol=s.rtol, atol=s.atol)
+    traj = run_sundials(model, pvals, signals, grid, x0, z0, method="idas", rtol=s.rtol, atol=s.atol,
+                        compile_c=s.compile_c)
+    return Trajectory(traj.time, traj.x, traj.z, {**traj.stats, "engine": "casadi-idas (no direct IDA)"})
+
+
+def _sundials_runner(method: str) -> Runner:
+    def run(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=s.rtol, atol=s.atol,
+                            compile_c=s.compile_c)
+    return run
+
+
+def _run_fixed(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+    return run_fixed_step(model, pvals, signals, grid, x0, z0, step=s.step, scheme=s.scheme,
+                          newton_iterations=s.newton_iterations, compile_c=s.compile_c)
+
+
+def _scipy_runner(method: str) -> Runner:
+    def run(model, pvals, signals, grid, x0, z0, s: IntegratorSettings) -> Trajectory:
+        return run_scipy(model, pvals, signals, grid, x0, z0, method=method, rtol=s.rtol, atol=s.atol,
+                         compile_c=s.compile_c)
+    return run
+
+
+#: The integration methods `simulate` accepts, each with its runner: SUNDIALS IDA driven from C, CasADi's
+#: SUNDIALS, the fixed-step implicit scheme, and scipy's solvers for cross-checks. The one registry.
+RUNNERS: dict[str, Runner] = {
+    "ida": _run_ida,
+    **{m: _sundials_runner(m) for m in SUNDIALS_METHODS},
+    "fixed": _run_fixed,
+    **{f"scipy-{m.lower()}": _scipy_runner(m) for m in SCIPY_METHODS},
+}
+METHODS = tuple(RUNNERS)
+
+
+def check_method(method: str, scheme: str = "sdirk2") -> None:
+    """`BadInputError` (naming `method` or `scheme`) for an integration method `simulate` does not know."""
+    if method not in RUNNERS:
+        raise BadInputError("method", f"unknown method {method!r} (use {', '.join(METHODS)})")
+    check_scheme(scheme)
 
 
 def _freeze(a: Any) -> np.ndarray:
@@ -134,8 +194,10 @@ def default_atol(model, rtol: float) -> float:
 def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
     """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
     if not rate > 0:
-        raise BadInputError("--rate", "must be positive")
-    n = max(int(round(duration * rate)), 1)
+        raise BadInputError("rate", "must be positive")
+    # ~100 rows (outputs, states, algebraic variables) of 8 B are kept per output sample.
+    n = max(check_samples(round(duration * rate) if math.isfinite(duration * rate) else math.inf, 100 * 8,
+                          "duration x rate", "output samples"), 1)
     return t0 + np.arange(n + 1) / rate
 
 
@@ -158,19 +220,20 @@ def simulate(
     """Simulate `model` with parameter values `params` (a ParameterSet or a vector) under a scenario or inputs.
 
     method: "ida" (the default: SUNDIALS IDA on the DAE driven from C with the generated residual, `ida.py`, the
-    fastest: ~150x real time on the bench sequence at rtol 1e-5; CasADi's "idas" when no C compiler or no
-    scikit-sundae, `stats["engine"]` says which ran), "idas" (the DAE through `casadi.integrator`, ~70x real
-    time), "cvodes" (ODE form, z eliminated by a rootfinder),
+    fastest (`benchmarks/RESULTS.md`); CasADi's "idas" when no C compiler or no scikit-sundae,
+    `stats["engine"]` says which ran), "idas" (the DAE through `casadi.integrator`), "cvodes" (ODE form, z
+    eliminated by a rootfinder),
     "fixed" (SDIRK2 with `step` s, compiled when gcc exists) or "scipy-radau"/"scipy-bdf"/"scipy-lsoda"/
     "scipy-odeint". `rtol`/`atol` (default `default_atol`) apply to the variable-step methods; `atol` may be
     one value per state (and per algebraic variable; ida, idas and scipy only). `grid` (s)
     overrides the default grid (`rate` Hz over the scenario). `initial` = (x0, z0) overrides
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
-    if method not in METHODS:
-        raise BadInputError("--method", f"unknown method {method!r} (use {', '.join(METHODS)})")
-    if scheme not in FIXED_SCHEMES:
-        raise BadInputError("--scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
+    check_method(method, scheme)
+    if not (math.isfinite(step) and step > 0):
+        raise BadInputError("step", f"the fixed step must be a positive time in s, got {step:g}")
+    if not (math.isfinite(rtol) and 0 < rtol < 1):
+        raise BadInputError("rtol", f"must lie in (0, 1), got {rtol:g}")
     signals = scenario_or_inputs.inputs() if isinstance(scenario_or_inputs, Scenario) else scenario_or_inputs
     pvals = _param_values(model, params)
     grid = make_grid(signals.duration, rate, float(signals.time[0])) if grid is None else np.asarray(grid, float)
@@ -181,29 +244,10 @@ def simulate(
     x0, z0 = np.asarray(x0, float).ravel(), np.asarray(z0, float).ravel()
     atol = default_atol(model, rtol) if atol is None else atol
     wall = time.perf_counter()
-    traj = _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton_iterations,
-                      compile_c)
+    settings = IntegratorSettings(rtol, atol, step, scheme, newton_iterations, compile_c)
+    traj = RUNNERS[method](model, pvals, signals, grid, x0, z0, settings)
     wall = time.perf_counter() - wall
     return result_from_trajectory(model, pvals, signals, traj, method, {"wall_time_s": wall})
-
-
-def _integrate(model, pvals, signals, grid, x0, z0, method, rtol, atol, step, scheme, newton, compile_c
-               ) -> Trajectory:
-    if method == "ida":
-        if compile_c and ida_available():
-            return run_ida(model, pvals, signals, grid, x0, z0, rtol=rtol, atol=atol)
-        traj = run_sundials(model, pvals, signals, grid, x0, z0, method="idas", rtol=rtol, atol=atol,
-                            compile_c=compile_c)
-        return Trajectory(traj.time, traj.x, traj.z, {**traj.stats, "engine": "casadi-idas (no direct IDA)"})
-    if method in SUNDIALS_METHODS:
-        return run_sundials(model, pvals, signals, grid, x0, z0, method=method, rtol=rtol, atol=atol,
-                            compile_c=compile_c)
-    if method == "fixed":
-        return run_fixed_step(model, pvals, signals, grid, x0, z0, step=step, scheme=scheme,
-                              newton_iterations=newton, compile_c=compile_c)
-    scipy_method = {m.lower(): m for m in SCIPY_METHODS}[method.removeprefix("scipy-")]
-    return run_scipy(model, pvals, signals, grid, x0, z0, method=scipy_method, rtol=rtol, atol=atol,
-                     compile_c=compile_c)
 
 
 def _states_si(model, x: np.ndarray) -> np.ndarray:
