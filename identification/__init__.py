@@ -1,6 +1,6 @@
 """Multi-experiment grey-box identification of the EHSA model against bench runs.
 
-From Python::
+From Python (docs/API.md)::
 
     from identification import Calibrator, WindowSpec, fit_to_folder, read_runs, run_files
 
@@ -9,41 +9,18 @@ From Python::
                      window=WindowSpec(lengths_s=(1.0,), rate_hz=50.0)).fit(runs)
     cal.estimates_, cal.confidence_intervals_, cal.leakage_
     fit_to_folder(runs, cal, "out/fit")   # what `workbench fit` writes
-
-The names are loaded on first use, so `import identification` stays light (CasADi is imported by the first
-name that needs it).
 """
 
-from __future__ import annotations
+from identification.calibrator import CalibrationResult, Calibrator, ParameterEstimate, WindowSpec
+from identification.config import load_fit_config
+from identification.data import RunData, read_runs, run_files
+from identification.leakage import LeakageEstimate
+from identification.params import CalibratableModel, ParameterTable
+from identification.report import fit_to_folder
+from identification.simulator import IntegratorOptions
 
-import importlib
-from typing import Any
-
-#: public name -> module that defines it
-_WHERE = {
-    "Calibrator": "identification.calibrator",
-    "CalibrationResult": "identification.calibrator",
-    "ParameterEstimate": "identification.calibrator",
-    "WindowSpec": "identification.calibrator",
-    "IntegratorOptions": "identification.simulator",
-    "LeakageEstimate": "identification.leakage",
-    "CalibratableModel": "identification.params",
-    "ParameterTable": "identification.params",
-    "RunData": "identification.data",
-    "read_runs": "identification.data",
-    "run_files": "identification.data",
-    "fit_to_folder": "identification.report",
-    "load_fit_config": "identification.config",
-}
-
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(_WHERE[name]), name)
-    raise AttributeError(f"module 'identification' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__ = [
+    "CalibratableModel", "CalibrationResult", "Calibrator", "IntegratorOptions", "LeakageEstimate",
+    "ParameterEstimate", "ParameterTable", "RunData", "WindowSpec", "fit_to_folder", "load_fit_config",
+    "read_runs", "run_files",
+]

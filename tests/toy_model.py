@@ -20,6 +20,7 @@ import numpy as np
 
 from bench_data.errors import ComputationError
 from workbench.model.dae import SymbolicDAE
+from workbench.model.parameters import Parameter
 
 #: name, nominal (SI), production sigma (SI), unit, source
 _TABLE = [
@@ -47,18 +48,6 @@ I_MAX = 0.012  # A, current saturation of the servo amplifier, plausible estimat
 
 
 @dataclass(frozen=True)
-class ToyRecord:
-    """One row of the toy's table (`identification.params.ParameterRecord`)."""
-
-    name: str
-    value: float
-    unit: str
-    sigma: float
-    lower: float
-    upper: float
-
-
-@dataclass(frozen=True)
 class ToyParameters:
     """Minimal parameter table (names, nominal, sigma, bounds, units): a `ParameterTable` of `identification`."""
 
@@ -80,10 +69,12 @@ class ToyParameters:
         )
 
     @property
-    def parameters(self) -> tuple[ToyRecord, ...]:
-        return tuple(ToyRecord(*row) for row in zip(self.names, self.values.tolist(), self.units,
-                                                     self.sigma.tolist(), self.lower.tolist(),
-                                                     self.upper.tolist(), strict=True))
+    def parameters(self) -> tuple[Parameter, ...]:
+        """The rows as `workbench.model.parameters.Parameter` records (`identification.params.ParameterRecord`)."""
+        return tuple(Parameter(n, v, u, u, sd, lo, hi, "toy", "tests/toy_model.py", "")
+                     for n, v, u, sd, lo, hi in zip(self.names, self.values.tolist(), self.units,
+                                                    self.sigma.tolist(), self.lower.tolist(),
+                                                    self.upper.tolist(), strict=True))
 
     def with_values(self, values) -> ToyParameters:
         return replace(self, values=np.asarray(values, dtype=float).copy())
