@@ -296,6 +296,9 @@ class Calibrator(BaseEstimator):
     def _check_hyperparameters(self) -> None:
         """Every hyper-parameter's type and range; `BadInputError` naming the argument."""
         _check_names("params", self.params, none=True)
+        if self.params is not None and not self.params:
+            raise BadInputError("params", "names no parameter; name at least one, or give None for the model's "
+                                "default set")
         _check_names("holdout", self.holdout, none=False)
         _check_names("stages", self.stages, none=True)
         if self.nuisance not in NUISANCE_MODES:

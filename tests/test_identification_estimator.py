@@ -95,6 +95,8 @@ def test_bad_values_are_stored_by_init_and_refused_by_fit_naming_the_argument(ru
         ({"box": float("nan")}, "box: must be a positive number, got nan"),
         ({"holdout": "s300"}, "holdout: must be a sequence of names (strings), got 's300'"),
         ({"params": ["leak_gapp"]}, "params: unknown parameter 'leak_gapp' (see the parameter table)"),
+        ({"params": []},
+         "params: names no parameter; name at least one, or give None for the model's default set"),
         ({"holdout": ["s999"]}, "holdout: no run named 's999' among s300, s345, s320"),
         ({"stages": ["valve"]}, "stages: unknown stage 'valve' (known: actuator, closed-loop, servo-valve)"),
         ({"window": {"rate_hz": 50.0}}, "window: must be an identification.WindowSpec, got dict"),
