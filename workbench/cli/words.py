@@ -21,23 +21,11 @@ def _split(item: str, flag: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
-def fault_parameter(name: str, base) -> str:
-    """The parameter behind a fault name: 'magnet', 'fault_magnet', 'leakage'/'h_leak' (seal gap of EHSA A)."""
-    from workbench.model.parameters import FAULT_NAMES
-
-    aliases = {"leakage": "h_leak", "internal_leakage": "h_leak", "h_leak": "h_leak"}
-    for candidate in (aliases.get(name), name, f"fault_{name}"):
-        if candidate and (candidate in FAULT_NAMES or candidate == "h_leak") and candidate in base:
-            return candidate
-    known = ", ".join(sorted({n.removeprefix("fault_") for n in FAULT_NAMES} | {"leakage"}))
-    raise BadInputError(f"--fault {name}", f"unknown fault (known: {known})")
-
-
 def parameters_from_cli(
     params: Iterable[str] = (), faults: Iterable[str] = (), params_file: str | Path | None = None, base=None,
 ):
     """A ParameterSet: `base` (nominal) <- `params_file` (TOML) <- `--param NAME=VALUE` <- `--fault NAME=SEV`."""
-    from workbench.model.parameters import ParameterSet
+    from workbench.model.parameters import ParameterSet, fault_parameter
 
     pset = base if base is not None else ParameterSet.nominal()
     if params_file is not None:
@@ -54,7 +42,10 @@ def parameters_from_cli(
         updates[name] = parse_quantity(text, pset.spec(name).unit, f"--param {name}")
     for item in faults:
         name, text = _split(item, "--fault")
-        target = fault_parameter(name, pset)
+        try:
+            target = fault_parameter(name, pset)
+        except BadInputError as err:
+            raise BadInputError(f"--fault {name}", err.what) from None
         if target in given:
             raise BadInputError(f"--fault {name}", f"sets {target}, already given ({given[target]!r})")
         given[target] = item

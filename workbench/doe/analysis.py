@@ -227,10 +227,10 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
     """
     import pandas as pd
 
+    from bench_data.results import write_json
     from workbench.doe import plots
     from workbench.doe.designs import SPACE_FILLING
     from workbench.doe.run import read_points
-    from workbench.results import write_json
 
     folder = Path(folder)
     table = read_points(folder)

@@ -189,7 +189,7 @@ def make_factor(
     else:
         conv = _conversion(unit, where)
         if kind in ("parameter", "fault"):
-            from workbench.simulation.setup import fault_parameter
+            from workbench.model.parameters import fault_parameter
 
             pname = fault_parameter(target, ParameterSet.nominal()) if kind == "fault" else target
             spec = ParameterSet.nominal().spec(pname)

@@ -156,7 +156,7 @@ def _builtin(name: str, result: Any, ctx: PointContext) -> float:
 
 @functools.cache
 def _model():
-    from workbench.simulation.setup import default_model
+    from workbench.model.ehsa import default_model
 
     return default_model()
 
@@ -180,7 +180,7 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     from workbench.linear.trim import gap_for_leak_flow, stall_force
     from workbench.model.parameters import ParameterSet
     from workbench.simulation.inputs import DEFAULT_INPUTS
-    from workbench.simulation.setup import half_stroke
+    from workbench.simulation.scenarios import half_stroke
 
     model = _model()
     meaning = {f["name"]: f for f in setup["factors"]}

@@ -83,8 +83,8 @@ def run_doe_to_folder(
     dict
         The summary (also `summary.json`): points, done, skipped, failed, and per response min/mean/max.
     """
+    from bench_data.results import ResultFolder
     from workbench.doe.responses import evaluate_point
-    from workbench.results import ResultFolder
     from workbench.sweep import run_sweep
 
     if not isinstance(sweep, Sweep):

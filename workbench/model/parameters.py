@@ -498,3 +498,16 @@ DEFAULT_ESTIMATED: tuple[str, ...] = (
     "valve_discharge_coefficient", "bulk_modulus_ref", "link_stiffness", "link_damping", "spool_coulomb_friction",
     "h_leak",
 )
+
+
+def fault_parameter(name: str, base: ParameterSet) -> str:
+    """The parameter behind a fault name: 'magnet', 'fault_magnet', 'leakage'/'h_leak' (seal gap of EHSA A).
+
+    An unknown name is a `BadInputError` naming `fault <name>` and listing the known faults.
+    """
+    aliases = {"leakage": "h_leak", "internal_leakage": "h_leak", "h_leak": "h_leak"}
+    for candidate in (aliases.get(name), name, f"fault_{name}"):
+        if candidate and (candidate in FAULT_NAMES or candidate == "h_leak") and candidate in base:
+            return candidate
+    known = ", ".join(sorted({n.removeprefix("fault_") for n in FAULT_NAMES} | {"leakage"}))
+    raise BadInputError(f"fault {name}", f"unknown fault (known: {known})")
