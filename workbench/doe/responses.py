@@ -177,7 +177,7 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     import dataclasses
 
     from workbench.linear import roles
-    from workbench.linear.trim import gap_for_leak_flow, stall_force
+    from workbench.linear.trim import seal_gap_for_flow, stall_force
     from workbench.model.parameters import ParameterSet
     from workbench.simulation.inputs import DEFAULT_INPUTS
     from workbench.simulation.scenarios import half_stroke
@@ -210,7 +210,7 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     if "leakage" in cond:
         kind, q = cond["leakage"]
         # A flow below what the tightest gap of the parameter table passes means that gap ("no leakage").
-        gap = q if kind == "gap" else max(gap_for_leak_flow(model, params, p, q), params.spec("h_leak").lower)
+        gap = q if kind == "gap" else max(seal_gap_for_flow(model, params, p, q), params.spec("h_leak").lower)
         params = params.replace(h_leak=gap)
         p = roles.param_vector(model, params)
     load = scen.load_force
