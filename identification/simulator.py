@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from workbench.model.dae import SymbolicDAE
+from bench_data.errors import ComputationError
+from workbench.model.dae import SymbolicDAE, output_closure, replace_states, split
 from workbench.simulation.compile import compile_functions
 
 
@@ -39,83 +40,37 @@ class StageDAE(SymbolicDAE):
     alg_index: tuple[int, ...]
 
 
-def _split(v: ca.SX) -> list[ca.SX]:
-    return [v[i] for i in range(v.shape[0])]
-
-
 def reduce_dae(model, forced: Mapping[str, tuple[str, float]], outputs: Sequence[str]) -> StageDAE:
     """The sub-model driven by measured channels.
 
     `forced` maps a state name of `model` to (channel, gain): the state is replaced by channel / gain (it becomes
     an input and its equation is dropped); `outputs` are output names of `model`. States and algebraic variables
-    the outputs do not depend on (directly or through the remaining equations) are removed.
+    the outputs do not depend on (directly or through the remaining equations) are removed. The surgery is the
+    model's DAE toolbox (`workbench.model.dae`), shared with the linear analysis.
     """
-    xs, zs = _split(model.x), _split(model.z)
-    odes, algs = _split(model.ode), _split(model.alg)
-    ys = _split(model.y)
-    forced_sym = {name: ca.SX.sym(cg[0]) for name, cg in forced.items()}
-    old = [xs[model.state_names.index(n)] for n in forced]
-    new = [forced_sym[n] / forced[n][1] for n in forced]
-
-    def sub(exprs: list[ca.SX]) -> list[ca.SX]:
-        if not exprs or not old:
-            return exprs
-        return ca.substitute(exprs, old, new)
-
-    y_sel = sub([ys[model.output_names.index(n)] for n in outputs])
-    odes_s, algs_s = sub(odes), sub(algs)
-    free = [i for i, n in enumerate(model.state_names) if n not in forced]
-
-    # closure: the variables the outputs need, then the variables their equations need, until nothing is added
-    need_x: set[int] = set()
-    need_z = False
-    frontier = list(y_sel)
-    while frontier:
-        expr = ca.vertcat(*frontier)
-        frontier = []
-        for i in free:
-            if i not in need_x and ca.depends_on(expr, xs[i]):
-                need_x.add(i)
-                frontier.append(odes_s[i])
-        if not need_z and zs and ca.depends_on(expr, ca.vertcat(*zs)):
-            need_z = True
-            frontier.extend(algs_s)
-    keep_x = sorted(need_x)
+    rep = replace_states(model, drive=forced, outputs=[model.output_names.index(n) for n in outputs])
+    keep_x, need_z = output_closure(model, rep)
+    xs, zs = split(model.x), split(model.z)
     keep_z = list(range(len(zs))) if need_z else []
+    ode, alg = [rep.ode[i] for i in keep_x], [rep.alg[j] for j in keep_z]
+    expr = ca.vertcat(*(rep.y + ode + alg))
+    # inputs the kept equations read; two forced states may read one channel (dual coil lanes): one symbol
+    inputs = dict(zip(model.input_names, split(model.u), strict=True))
+    if set(inputs) & set(rep.inputs):
+        raise ComputationError(f"forced channels {sorted(set(inputs) & set(rep.inputs))} are model inputs")
+    inputs |= rep.inputs
+    used = {name: sym for name, sym in inputs.items() if ca.depends_on(expr, sym)}
 
-    inputs = list(_split(model.u)) + list(forced_sym.values())
-    input_names = list(model.input_names) + [forced[n][0] for n in forced]
-    expr = ca.vertcat(*(y_sel + [odes_s[i] for i in keep_x] + [algs_s[j] for j in keep_z]))
-    used = [k for k, s in enumerate(inputs) if ca.depends_on(expr, s)]
-    # two forced states may read one channel (dual coil lanes): keep one input symbol per channel name
-    by_channel: dict[str, ca.SX] = {}
-    repl_old, repl_new = [], []
-    for k in used:
-        name = input_names[k]
-        if name in by_channel:
-            repl_old.append(inputs[k])
-            repl_new.append(by_channel[name])
-        else:
-            by_channel[name] = inputs[k]
-
-    def fix(exprs: list[ca.SX]) -> ca.SX:
-        out = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
-        return ca.substitute(out, ca.vertcat(*repl_old), ca.vertcat(*repl_new)) if repl_old else out
+    def column(exprs: list[ca.SX]) -> ca.SX:
+        return ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
 
     return StageDAE(
-        x=ca.vertcat(*[xs[i] for i in keep_x]) if keep_x else ca.SX(0, 1),
-        z=ca.vertcat(*[zs[j] for j in keep_z]) if keep_z else ca.SX(0, 1),
-        u=ca.vertcat(*by_channel.values()) if by_channel else ca.SX(0, 1),
-        p=model.p,
-        ode=fix([odes_s[i] for i in keep_x]),
-        alg=fix([algs_s[j] for j in keep_z]),
-        y=fix(y_sel),
+        x=column([xs[i] for i in keep_x]), z=column([zs[j] for j in keep_z]), u=column(list(used.values())),
+        p=model.p, ode=column(ode), alg=column(alg), y=column(rep.y),
         state_names=tuple(model.state_names[i] for i in keep_x),
         alg_names=tuple(model.alg_names[j] for j in keep_z),
-        input_names=tuple(by_channel),
-        output_names=tuple(outputs),
-        state_index=tuple(keep_x),
-        alg_index=tuple(keep_z),
+        input_names=tuple(used), output_names=tuple(outputs),
+        state_index=tuple(keep_x), alg_index=tuple(keep_z),
     )
 
 

@@ -26,7 +26,7 @@ import control as ct
 import numpy as np
 
 from bench_data.errors import ComputationError
-from workbench.model.dae import SymbolicDAE
+from workbench.model.dae import SymbolicDAE, replace_states
 
 #: The SI DAE of each model object, built once (models compare and hash by identity).
 _SI_DAES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -101,46 +101,31 @@ def reduce(
 
     `hold` maps state names to the value to hold (None: the value at `point`); a plain list holds at `point`.
     `drive` maps state names to input names; states mapped to the same name share one input, whose value at
-    the returned point is that of the first of them. Equations of removed states are dropped.
+    the returned point is that of the first of them. Equations of removed states are dropped. The surgery is
+    `workbench.model.dae.replace_states`, shared with the identification's stage models.
     """
     hold = dict(hold) if isinstance(hold, Mapping) else {name: None for name in hold}
     drive = dict(drive or {})
-    unknown = [n for n in [*hold, *drive] if n not in dae.state_names]
-    if unknown:
-        raise ComputationError(f"no such state(s) in the model: {unknown}")
-    new_inputs: dict[str, ca.SX] = {}
+    index = {n: i for i, n in enumerate(dae.state_names)}
+    values = {n: float(point.x[index[n]] if v is None else v) for n, v in hold.items() if n in index}
+    driven = {n: (drive[n], None) for n in dae.state_names if n in drive}  # new inputs in state order
+    rep = replace_states(dae, hold={**hold, **values}, drive=driven)
     new_values: dict[str, float] = {}
-    subs_from, subs_to = [], []
-    for i, name in enumerate(dae.state_names):
-        if name in hold:
-            value = hold[name]
-            subs_from.append(dae.x[i])
-            subs_to.append(ca.SX(float(point.x[i] if value is None else value)))
-        elif name in drive:
-            target = drive[name]
-            if target not in new_inputs:
-                new_inputs[target] = ca.SX.sym(target)
-                new_values[target] = float(point.x[i])
-            subs_from.append(dae.x[i])
-            subs_to.append(new_inputs[target])
-    keep = [i for i, n in enumerate(dae.state_names) if n not in hold and n not in drive]
-    exprs = [dae.ode, dae.alg, dae.y]
-    if subs_from:
-        exprs = ca.substitute(exprs, [ca.vertcat(*subs_from)], [ca.vertcat(*subs_to)])
-    ode, alg, y = exprs
-    x_new = _columns(dae.x, keep)
-    ode_new = _columns(ode, keep)
-    u_new = ca.vertcat(dae.u, *new_inputs.values())
+    for name in dae.state_names:  # the first state driven by an input gives its value at the point
+        if name in drive:
+            new_values.setdefault(drive[name], float(point.x[index[name]]))
+    keep = [i for i in range(len(dae.state_names)) if i not in rep.removed]
     reduced = DAE(
-        x_new, dae.z, u_new, dae.p, ode_new, alg, y,
-        tuple(dae.state_names[i] for i in keep), dae.alg_names,
-        (*dae.input_names, *new_inputs), dae.output_names,
+        _columns(dae.x, keep), dae.z, ca.vertcat(dae.u, *rep.inputs.values()),
+        dae.p, _columns(ca.vertcat(*rep.ode), keep), ca.vertcat(*rep.alg) if rep.alg else dae.alg,
+        ca.vertcat(*rep.y) if rep.y else dae.y,
+        tuple(dae.state_names[i] for i in keep), dae.alg_names, (*dae.input_names, *rep.inputs), dae.output_names,
     )
-    values = Point(
+    reduced_point = Point(
         np.asarray(point.x, float)[keep], point.z,
-        np.concatenate([np.asarray(point.u, float), list(new_values.values())]), point.p,
+        np.concatenate([np.asarray(point.u, float), [new_values[n] for n in rep.inputs]]), point.p,
     )
-    return reduced, values
+    return reduced, reduced_point
 
 
 def _jacobians(dae: DAE, point: Point) -> list[np.ndarray]:
