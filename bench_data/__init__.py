@@ -17,8 +17,7 @@ Public API (imported lazily, so `import bench_data.errors` stays cheap for the C
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from bench_data.lazy import lazy_getattr
 
 _EXPORTS = {
     "BenchRun": "bench_data.run",
@@ -43,8 +42,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'bench_data' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _EXPORTS)

@@ -16,8 +16,7 @@ name that needs it).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from bench_data.lazy import lazy_getattr
 
 #: public name -> module that defines it
 _WHERE = {
@@ -38,11 +37,7 @@ _WHERE = {
 
 __all__ = sorted(_WHERE)
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(_WHERE[name]), name)
-    raise AttributeError(f"module 'identification' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _WHERE)
 
 
 def __dir__() -> list[str]:
