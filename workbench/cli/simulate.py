@@ -44,13 +44,14 @@ def simulate_command(
     from workbench.model.ehsa import default_model
     from workbench.simulation.folder import simulate_to_folder
     from workbench.simulation.scenarios import half_stroke, resolve_scenario
-    from workbench.simulation.simulate import check_method
+    from workbench.simulation.simulate import check_method, check_sizes
 
     check_method(method)
     length = parse_quantity(duration, "s", "duration") if duration is not None else None
     h = parse_quantity(step, "s", "step")
     params = parameters_from_cli(param or (), fault or (), params_file)
     scen = resolve_scenario(scenario, length, half_stroke=half_stroke(params))
+    check_sizes(scen.duration, rate, h, rtol)  # before the model is built
     config = {"scenario_arg": scenario, "params": list(param or ()), "faults": list(fault or ()),
               "params_file": str(params_file) if params_file else None}
     inputs = [p for p in (params_file, Path(scenario) if scenario.endswith(".toml") else None) if p]

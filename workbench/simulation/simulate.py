@@ -192,6 +192,29 @@ def default_atol(model, rtol: float) -> float:
     return rtol * (0.1 if getattr(model, "state_scales", None) is not None else 1e-3)
 
 
+def check_step(step: float, rtol: float) -> None:
+    """`BadInputError` naming `step` or `rtol` unless the fixed step is a positive time and 0 < rtol < 1."""
+    if not (math.isfinite(step) and step > 0):
+        raise BadInputError("step", f"the fixed step must be a positive time in s, got {step:g}")
+    if not (math.isfinite(rtol) and 0 < rtol < 1):
+        raise BadInputError("rtol", f"must lie in (0, 1), got {rtol:g}")
+
+
+def check_sizes(duration: float, rate: float, step: float = 2.5e-4, rtol: float = 1e-6) -> None:
+    """Refuse, before any model is built, a simulation beyond the memory budget of `bench_data.limits`: the
+    scenario's input knots (`scenarios.KNOT_SPACING` apart) and the output samples (`rate` Hz over `duration`
+    s), and a bad `step` or `rtol`. `simulate` runs the same checks; this lets a caller fail fast."""
+    from workbench.simulation.scenarios import KNOT_SPACING
+
+    check_step(step, rtol)
+    if not rate > 0:
+        raise BadInputError("rate", "must be positive")
+    check_samples(duration / KNOT_SPACING if math.isfinite(duration) else math.inf, 16 * 8, "duration",
+                  "input knots")
+    check_samples(duration * rate if math.isfinite(duration * rate) else math.inf, 100 * 8, "duration x rate",
+                  "output samples")
+
+
 def make_grid(duration: float, rate: float, t0: float = 0.0) -> np.ndarray:
     """Uniform output grid from t0 to t0 + duration at `rate` Hz (the end included)."""
     if not rate > 0:
@@ -231,10 +254,7 @@ def simulate(
     `model.initial_state(params, u(t0))`. Integrator failure raises `ComputationError` with its message.
     """
     check_method(method, scheme)
-    if not (math.isfinite(step) and step > 0):
-        raise BadInputError("step", f"the fixed step must be a positive time in s, got {step:g}")
-    if not (math.isfinite(rtol) and 0 < rtol < 1):
-        raise BadInputError("rtol", f"must lie in (0, 1), got {rtol:g}")
+    check_step(step, rtol)
     signals = scenario_or_inputs.inputs() if isinstance(scenario_or_inputs, Scenario) else scenario_or_inputs
     pvals = _param_values(model, params)
     grid = make_grid(signals.duration, rate, float(signals.time[0])) if grid is None else np.asarray(grid, float)
