@@ -1,8 +1,9 @@
 """Controller lane failures (inputs `lane_1_health`, `lane_2_health`: 1 = healthy, 0 = failed lane).
 
 A failed lane's driver gives no voltage: the coil it drives decays to zero current and its command is ignored;
-the other lane carries on with half the torque-motor authority. Healthy lanes leave every signal bit for bit
-what it was before the inputs existed (the shipped reference campaign, generated before, is reproduced).
+the other lane carries on with half the torque-motor authority. Healthy lanes leave every signal what it was
+before the inputs existed (the shipped reference campaign, generated before, is reproduced within the stated
+cross-machine tolerance).
 """
 
 from __future__ import annotations
@@ -89,9 +90,53 @@ def test_a_lane_failing_in_flight_hands_over_to_the_other_lane_without_losing_th
     assert abs(run["rod_position"][-1] - TARGET) < NOMINAL["controller_deadband"]
 
 
-def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_inputs_bit_for_bit(tmp_path):
-    """The first run of the shipped reference campaign, regenerated as `make_reference` does, has the SHA-256
-    its manifest recorded (the model then had no lane inputs; a healthy lane multiplies by exactly 1.0)."""
+#: Cross-machine tolerance against the shipped reference data (bench_data/reference/README.md): an acquired
+#: (quantised) channel may differ by one ADC step in at most this fraction of its samples (a value within a
+#: rounding error of a code boundary is coded either way; plus the float32 rounding of the stored value);
+#: everything else agrees to 1e-9 of its range.
+ADC_FLIP_FRACTION = 0.05
+
+
+def reference_deviations(new_file, shipped_file) -> list[str]:
+    """What separates a regenerated reference run from the shipped one, beyond the stated tolerance."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    new, old = pq.read_table(new_file), pq.read_table(shipped_file)
+    meta_new, meta_old = (json.loads(t.schema.metadata[b"bench_data.metadata"]) for t in (new, old))
+    lsb = {k.removeprefix("adc_lsb_"): v for k, v in meta_old["extra"].items() if k.startswith("adc_lsb_")}
+    found = [] if new.schema.names == old.schema.names else [f"channels {new.schema.names} != {old.schema.names}"]
+    for name in old.schema.names:
+        a, b = new[name].to_numpy(), old[name].to_numpy()
+        diff = np.abs(a - b)
+        if name in lsb:
+            flips = np.count_nonzero(diff)
+            step = lsb[name] + 2 * float(np.spacing(np.float32(np.max(np.abs(b)))))  # values are float32-exact
+            if diff.max() > step or flips > ADC_FLIP_FRACTION * diff.size:
+                found.append(f"{name}: {flips} samples differ, by up to {diff.max() / lsb[name]:.3g} ADC steps")
+        elif diff.max() > 1e-9 * max(np.ptp(b), np.max(np.abs(b)), 1e-300):
+            found.append(f"{name}: differs by up to {diff.max():.3g}")
+    extra_new, extra_old = meta_new.pop("extra"), meta_old.pop("extra")
+    if meta_new != meta_old:
+        found.append("metadata differs")
+    for key, value in extra_old.items():
+        # the technician's steady readings are means of quantised channels: within one ADC step of delta_p
+        tol = lsb["delta_p"] if key == "leakage_delta_p_steady" else 1e-9 * abs(value) if value else 0.0
+        other = extra_new.get(key)
+        same = other == value or (isinstance(value, float) and isinstance(other, float)
+                                  and abs(other - value) <= tol)
+        if not same:
+            found.append(f"metadata extra.{key}: {other!r} != {value!r}")
+    return found
+
+
+def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_inputs(tmp_path):
+    """The first run of the shipped reference campaign, regenerated as `make_reference` does, matches the
+    shipped file within the stated cross-machine tolerance (the model then had no lane inputs; a healthy lane
+    multiplies by exactly 1.0). Bit identity is the promise on one machine and software only, tested by
+    test_virtual_bench_campaign; across machines numpy's SIMD kernels for sin/cos/exp differ in the last bit
+    (the position command differs by ~1e-20 m here) and a value on an ADC code boundary may round either way."""
     from workbench.virtual_bench import campaign as cmp
     from workbench.virtual_bench.make_reference import CONFIG, REFERENCE_DIR, SEED, SETTINGS, UNIT_SEED
     from workbench.virtual_bench.units import draw_unit
@@ -106,5 +151,24 @@ def test_healthy_lanes_reproduce_a_reference_run_generated_before_the_lane_input
            "metadata": {"serial_number": unit.serial_number, "part_number": cmp.PART_NUMBER,
                         "extra": {"campaign_seed": SEED}}}
     cmp._init_worker(unit.params, CONFIG.method)
-    record = cmp._run_one(job)["record"]
-    assert record.sha256 == shipped["sha256"] == sha256_file(REFERENCE_DIR / shipped["file"])
+    cmp._run_one(job)
+    assert sha256_file(REFERENCE_DIR / shipped["file"]) == shipped["sha256"]  # the shipped file is intact
+    assert reference_deviations(tmp_path / shipped["file"], REFERENCE_DIR / shipped["file"]) == []
+
+
+def test_the_reference_tolerance_can_fail(tmp_path):
+    """The comparison refuses a run that differs by more than the tolerance (one ADC step more in p1)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from workbench.virtual_bench.make_reference import REFERENCE_DIR
+
+    shipped = REFERENCE_DIR / "run_00_s085_l00_q0p00.parquet"
+    table = pq.read_table(shipped)
+    assert reference_deviations(shipped, shipped) == []
+    lsb = 762.9510948348211  # adc_lsb_p1 of the run's metadata, Pa
+    p1 = table["p1"].to_numpy().copy()
+    p1[::10] += 2 * lsb
+    changed = tmp_path / "changed.parquet"
+    pq.write_table(table.set_column(table.schema.get_field_index("p1"), "p1", pa.array(p1)), changed)
+    assert reference_deviations(changed, shipped) == ["p1: 900 samples differ, by up to 2 ADC steps"]
