@@ -127,3 +127,24 @@ def test_a_rod_position_beyond_the_stroke_is_bad_input():
                              "mid-stroke)"
     with pytest.raises(BadInputError, match="at or beyond the stroke"):
         trim(default_model(), params, parse_at(f"x=-{half * 1e3:g} mm"))
+
+
+def test_library_warnings_are_folded_into_the_one_error_line(tmp_path):
+    """A time stamp 'inf' makes numpy warn (inf - inf) before validation names the sample: one line, exit 2."""
+    import os
+    import subprocess
+    import sys
+
+    lines = (SAMPLES / "supply90_sine.csv").read_text().splitlines()
+    first = next(i for i, line in enumerate(lines) if not line.startswith("#")) + 1
+    for i in (first + 5, first + 6):
+        lines[i] = ",".join(["inf", *lines[i].split(",")[1:]])
+    bad = tmp_path / "inf.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-m", "workbench", "bench", "convert", "inf.csv", "o.parquet"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "error: inf.csv: channel time: infinite value at sample 5 (1 library warning(s) held back; -v shows them)"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["inf.csv"]

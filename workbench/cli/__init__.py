@@ -58,12 +58,35 @@ for _name in COMMAND_MODULES:
     importlib.import_module(f"workbench.cli.{_name}").register(app)
 
 
+def _run_folding_warnings(argv: list[str] | None) -> object:
+    """Run the app with Python warnings of the libraries held back: after a workbench error they are folded
+    into its one line (as a count; -v prints them), after success each distinct one is printed once."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:  # the filters in force decide what is recorded
+        try:
+            rc = app(args=argv, standalone_mode=False)
+        except WorkbenchError as err:
+            if caught and Verbosity.level > 0:
+                for w in caught:
+                    stderr.print(f"[dim]library warning: {w.category.__name__}: {w.message}[/dim]")
+            if caught:
+                err.args = (f"{error_line(err)} ({len(caught)} library warning(s) held back; -v shows them)",)
+                err.folded = True
+            raise
+    if Verbosity.level >= 0:
+        for text in dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught):
+            stderr.print(f"warning: {text}", highlight=False)
+    return rc
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: runs the app, turning workbench errors into one line and a code."""
     try:
-        rc = app(args=argv, standalone_mode=False)
+        rc = _run_folding_warnings(argv)
     except WorkbenchError as err:
-        stderr.print(Text.assemble(("error: ", "red"), error_line(err)), highlight=False)
+        line = err.args[0] if getattr(err, "folded", False) else error_line(err)
+        stderr.print(Text.assemble(("error: ", "red"), line), highlight=False)
         return err.exit_code
     except typer.Exit as stop:
         return stop.exit_code
