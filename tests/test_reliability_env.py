@@ -166,6 +166,7 @@ def test_deeply_nested_csv_metadata_is_one_line(tmp_path, capsys, monkeypatch, d
     (["simulate", "--scenario", "step", "--out", "o", "--params-file"], "parameter"),
     (["simulate", "--out", "o", "--scenario"], "scenario"),
     (["bench", "generate", "--unit", "1", "--out", "o", "--config"], "configuration"),
+    (["bench", "generate", "--out", "o", "--unit"], "unit"),
 ])
 def test_a_directory_or_binary_file_where_toml_is_expected(tmp_path, capsys, monkeypatch, command, what, make):
     given = tmp_path / "given.toml"
@@ -175,7 +176,8 @@ def test_a_directory_or_binary_file_where_toml_is_expected(tmp_path, capsys, mon
         expected = f"error: {given}: is a directory, not a {what} file"
     else:
         given.write_bytes(b"\x7fELF\x00\x01\x02binary")
-        expected = f"error: {given}: not a text file ({what} files are UTF-8 TOML)"
+        # a unit file is a parameter file
+        expected = f"error: {given}: not a text file ({what.replace('unit', 'parameter')} files are UTF-8 TOML)"
     before = _snapshot(tmp_path)
     rc, err = _cli(capsys, monkeypatch, tmp_path, *command, str(given))
     assert rc == 2

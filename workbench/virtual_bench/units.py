@@ -57,6 +57,8 @@ def draw_unit(seed: int) -> UnitUnderTest:
 def load_unit(path: str | Path) -> UnitUnderTest:
     """A unit read from a parameter TOML file (the format of `ParameterSet.to_toml`); serial = the file's stem."""
     path = Path(path)
+    if path.is_dir():
+        raise BadInputError(str(path), "is a directory, not a unit file")
     if not path.is_file():
         raise BadInputError(str(path), "no such unit file")
     params = _parameter_set_class().from_toml(path)
