@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from bench_data.channels import CHANNELS
-from bench_data.errors import ComputationError
+from bench_data.errors import BadInputError, ComputationError
 from identification.data import RunData, block_mean, require_channels
 from identification.problem import (
     Experiment,
@@ -82,7 +82,7 @@ def state_channels(model) -> dict[str, tuple[str, float]]:
 
 
 #: iterations per pass of the open-loop stages: they only start the closed loop, and on the reference campaign
-#: their later iterations (up to 22 of them, 80 s) drove weakly seen directions to the tolerance box while the
+#: their later iterations (up to 22 of them) drove weakly seen directions to the tolerance box while the
 #: closed loop then moved them back
 OPEN_LOOP_ITERATIONS = 8
 
@@ -90,7 +90,7 @@ OPEN_LOOP_ITERATIONS = 8
 #: fixed-step pass has converged: at the optimum the cost is ~half the number of residuals, and a decrease of
 #: 0.01 is a move of ~0.14 standard errors, which the Gauss-Newton correction on the accurate integrator's
 #: residuals makes anyway. Finer than that, the fixed-step cost is not smooth (trial steps of 0.002
-#: tolerances were rejected six times in a row on the reference campaign, 11 s of Jacobians)
+#: tolerances were rejected six times in a row on the reference campaign, each with its Jacobian)
 COST_RESOLUTION = 1e-2
 
 
@@ -148,20 +148,24 @@ class StageContext:
     compile: bool = True  # C code (when a compiler is present) for the fixed step and the plain IDAS DAE
     # Gauss-Newton corrections with the accurate integrator's residuals at the end. One: on the reference
     # campaign the second one was rejected (its predicted decrease is below the ~3-unit cost difference between
-    # two IDAS step sequences at rtol 1e-7), the estimates identical, and it cost a 9 s simulation of all runs
+    # two IDAS step sequences at rtol 1e-7), the estimates identical, and it cost one more simulation of all runs
     accurate_steps: int = 1
     burn_in: float = 0.5  # s at the start of each window simulated but left out of the residuals
     log: Callable[[str], None] | None = None
+    warn: Callable[[str], None] | None = None  # a value relaxed or defaulted on the way (recorded in the result)
 
 
 def input_matrix(model, dae: StageDAE, run: RunData) -> np.ndarray:
-    """The stage's inputs over the run: its channels, and the model's default for an input the bench does not
-    record (mode solenoid energised, restrictor closed, ...)."""
-    defaults = dict(zip(model.input_names, np.asarray(model.inputs(), dtype=float), strict=True)) \
-        if hasattr(model, "inputs") else {}
+    """The stage's inputs over the run: its channels, and the model's default (`model.inputs()`) for an input
+    the bench does not record (mode solenoid energised, restrictor closed, ...). An input that is neither (a
+    channel a stage reads in place of a state, missing from the run) is a `BadInputError`."""
+    defaults = dict(zip(model.input_names, np.asarray(model.inputs(), dtype=float), strict=True))
     n = len(run.time)
+    for c in dae.input_names:
+        if not run.has(c) and c not in defaults:
+            raise BadInputError(run.name, f"has no channel {c!r}, which the model needs as an input")
     return np.column_stack([np.asarray(run.channels[c], dtype=float) if run.has(c)
-                            else np.full(n, defaults.get(c, 0.0)) for c in dae.input_names])
+                            else np.full(n, defaults[c]) for c in dae.input_names])
 
 
 def window_start(ctx: StageContext, run: RunData) -> float:
@@ -243,8 +247,11 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
                 raise ComputationError(f"accurate integrator ({method}) failed at the fixed-step optimum: "
                                        f"{str(err).splitlines()[-1]}") from err
             opts = IntegratorOptions(rtol=opts.rtol * 10, atol=opts.atol * 10, max_num_steps=opts.max_num_steps)
-            if ctx.log:
-                ctx.log(f"accurate integrator ({method}) failed; retrying with rtol {opts.rtol:g}")
+            note = f"accurate integrator ({method}) failed; retrying with rtol {opts.rtol:g}"
+            if ctx.warn:
+                ctx.warn(note)
+            elif ctx.log:
+                ctx.log(note)
     J = result.jacobian
     evaluations: list[float] = []
 

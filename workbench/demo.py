@@ -52,19 +52,19 @@ def reference_runs(quick: bool, reference: Path = REFERENCE) -> list[Path]:
 
 
 def fit_settings(quick: bool) -> Any:
-    """Fit settings of the demo: the documented defaults on both cores; `quick` fits 1 s windows."""
-    from identification.config import FitConfig
+    """The demo's `Calibrator`: the documented defaults on both cores; `quick` fits 1 s windows."""
+    from identification import Calibrator, WindowSpec
 
     holdout = list(QUICK_HOLDOUT if quick else HOLDOUT)
     if quick:
-        return FitConfig(holdout=holdout, windows_s=[1.0], threads=2)
-    return FitConfig(holdout=holdout, threads=2)
+        return Calibrator(holdout=holdout, window=WindowSpec(lengths_s=(1.0,)), threads=2)
+    return Calibrator(holdout=holdout, threads=2)
 
 
 def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] = lambda _: None) -> DemoResult:
     """Run the four stages into `out` and return the headline figures and the path of the PDF."""
     from bench_data.inspection import inspect_to_folder
-    from identification.report import fit_and_write
+    from identification import fit_to_folder, read_runs
     from reports import build_report
     from workbench.linear.folder import linearize_to_folder
     from workbench.linear.spec import parse_at, parse_sweep
@@ -84,7 +84,8 @@ def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] 
 
     # The demo replaces its own earlier stage folders (result folders it wrote); nothing else under `out`.
     inspected = stage("inspect", lambda: inspect_to_folder(runs, out / "inspect", overwrite=True))
-    fit = stage("fit", lambda: fit_and_write(runs, out / "fit", fit_settings(quick), progress=lambda _m: None))
+    fit = stage("fit", lambda: fit_to_folder(read_runs(runs), fit_settings(quick), out / "fit", inputs=runs,
+                                             overwrite=True))
     calibrated = out / "fit" / "calibrated.toml"
     sweep = QUICK_LEAK_SWEEP if quick else LEAK_SWEEP
     lin = stage("linearize", lambda: linearize_to_folder(

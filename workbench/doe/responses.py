@@ -156,7 +156,7 @@ def _builtin(name: str, result: Any, ctx: PointContext) -> float:
 
 @functools.cache
 def _model():
-    from workbench.simulation.setup import default_model
+    from workbench.model.ehsa import default_model
 
     return default_model()
 
@@ -177,10 +177,10 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     import dataclasses
 
     from workbench.linear import roles
-    from workbench.linear.trim import gap_for_leak_flow, stall_force
+    from workbench.linear.trim import seal_gap_for_flow, stall_force
     from workbench.model.parameters import ParameterSet
     from workbench.simulation.inputs import DEFAULT_INPUTS
-    from workbench.simulation.setup import half_stroke
+    from workbench.simulation.scenarios import half_stroke
 
     model = _model()
     meaning = {f["name"]: f for f in setup["factors"]}
@@ -210,7 +210,7 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     if "leakage" in cond:
         kind, q = cond["leakage"]
         # A flow below what the tightest gap of the parameter table passes means that gap ("no leakage").
-        gap = q if kind == "gap" else max(gap_for_leak_flow(model, params, p, q), params.spec("h_leak").lower)
+        gap = q if kind == "gap" else max(seal_gap_for_flow(model, params, p, q), params.spec("h_leak").lower)
         params = params.replace(h_leak=gap)
         p = roles.param_vector(model, params)
     load = scen.load_force

@@ -21,7 +21,6 @@ from workbench.simulation.compile import evaluate_columns, output_function
 from workbench.simulation.ida import ida_available, run_ida
 from workbench.simulation.inputs import InputSignals
 from workbench.simulation.integrators import (
-    FIXED_SCHEMES,
     SCIPY_METHODS,
     SUNDIALS_METHODS,
     Trajectory,
@@ -30,6 +29,7 @@ from workbench.simulation.integrators import (
     run_sundials,
 )
 from workbench.simulation.scenarios import Scenario
+from workbench.simulation.stepper import check_scheme
 
 
 @dataclass(frozen=True)
@@ -91,8 +91,7 @@ def check_method(method: str, scheme: str = "sdirk2") -> None:
     """`BadInputError` (naming `method` or `scheme`) for an integration method `simulate` does not know."""
     if method not in RUNNERS:
         raise BadInputError("method", f"unknown method {method!r} (use {', '.join(METHODS)})")
-    if scheme not in FIXED_SCHEMES:
-        raise BadInputError("scheme", f"unknown fixed-step scheme {scheme!r} (use {', '.join(FIXED_SCHEMES)})")
+    check_scheme(scheme)
 
 
 def _freeze(a: Any) -> np.ndarray:
