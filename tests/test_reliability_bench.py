@@ -77,19 +77,19 @@ def test_sample_intervals_at_the_stated_limits_pass(run):
 
 
 def test_fit_refuses_the_same_run_given_twice(tmp_path):
-    from identification.report import _run_paths
+    from identification.data import run_files
 
     a, b = REFERENCE / "run_01_s085_l30_q0p00.parquet", REFERENCE / "run_04_s090_l30_q0p00.parquet"
-    assert _run_paths([a, b]) == [a, b]
+    assert run_files([a, b]) == [a, b]
     with pytest.raises(BadInputError) as err:
-        _run_paths([a, b, a])
+        run_files([a, b, a])
     assert str(err.value) == f"{a}: given twice (also as {a})"
     copy = Path(shutil.copy(a, tmp_path / "copy.parquet"))
     with pytest.raises(BadInputError) as err:
-        _run_paths([a, copy])
+        run_files([a, copy])
     assert str(err.value) == f"{copy}: has the same content as {a} (the same run given twice)"
     with pytest.raises(BadInputError, match="given twice"):
-        _run_paths([REFERENCE, a])  # a folder and a file in it
+        run_files([REFERENCE, a])  # a folder and a file in it
 
 
 def test_fit_on_the_command_line_exits_2_and_writes_nothing(tmp_path, capsys, monkeypatch):
