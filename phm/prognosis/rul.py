@@ -1,0 +1,154 @@
+"""Long-term prediction: the RUL distribution and the probability of failure (seed §5.2).
+
+From the filter's posterior at the prediction time, `n_trajectories` paths of the degradation model are
+iterated until they reach the end-of-life severity. Each path starts from a posterior particle (drawn in
+proportion to the weights, stratified) and carries its own parameter vector θ_j ~ N(θ̂, noise_var · P) from the
+RLS estimate, so the uncertainty of the degradation law enters the prediction as a spread of slopes.
+
+Noise compensation. The seed (after its ref. [32]) compensates the process noise of the long-term prediction so
+that the uncertainty is not over-estimated. The σ² the filter uses at each step (the variance of the estimate
+about the model's noiseless output) is the posterior variance v_k plus the model's squared miss b_k. In the
+prediction, v_k is already present once, in the starting spread of the paths; propagating the whole σ² at every
+step would add it again at each of the H steps (a random walk of variance H·σ²). The compensated prediction
+propagates only the model-error part, q_model = EWMA(b_k / Δt_k) per unit time (`RLSDegradationModel.q_model_`);
+`compensate=False` propagates the filter's full q = σ² / Δt.
+
+Risk of failure. The hazard zone is a distribution of the failure severity between `hazard[0]` and
+`hazard[1]` (uniform; equal bounds give the sharp threshold); the probability of failure by time t is the mean
+over the paths of the hazard CDF at the path's running maximum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from phm.prognosis.state import RLSDegradationModel
+
+__all__ = ["RULPrediction", "hazard_cdf", "predict_rul"]
+
+
+@dataclass(frozen=True)
+class RULPrediction:
+    """One long-term prediction.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (m,)
+        RUL of each path (time to reach the end-of-life severity, interpolated within the step); paths that do
+        not reach it within the horizon hold the horizon (see `censored`).
+    censored : ndarray of bool, shape (m,)
+    times : ndarray, shape (k,)
+        Time after the prediction time at the end of each step.
+    risk : ndarray, shape (k,)
+        Probability of failure by each of `times` (hazard zone).
+    """
+
+    samples: np.ndarray
+    censored: np.ndarray
+    times: np.ndarray
+    risk: np.ndarray
+
+    def quantile(self, q: float | np.ndarray) -> np.ndarray:
+        return np.quantile(self.samples, q)
+
+
+def hazard_cdf(x: np.ndarray, lower: float, upper: float) -> np.ndarray:
+    """CDF of the failure severity: uniform between `lower` and `upper`, a step at `lower` when they are equal."""
+    if upper < lower:
+        raise ValueError(f"hazard: expected lower <= upper, got ({lower!r}, {upper!r})")
+    if upper == lower:
+        return (np.asarray(x) >= lower).astype(float)
+    return np.clip((np.asarray(x, dtype=float) - lower) / (upper - lower), 0.0, 1.0)
+
+
+def _coef_draws(model: RLSDegradationModel, m: int, rng: np.random.Generator) -> np.ndarray:
+    theta = model.rls_.coef_
+    cov = model.rls_.coef_cov()
+    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))
+    return theta + rng.standard_normal((m, theta.size)) @ root.T
+
+
+def predict_rul(
+    model: RLSDegradationModel,
+    particles: np.ndarray,
+    weights: np.ndarray,
+    x_eol: float,
+    rng: np.random.Generator,
+    *,
+    n_trajectories: int = 1000,
+    dt: float = 1.0,
+    horizon: float = 1000.0,
+    hazard: tuple[float, float] | None = None,
+    compensate: bool = True,
+    parameter_uncertainty: bool = True,
+) -> RULPrediction:
+    """RUL distribution and probability of failure from the filter's posterior at the model's current time.
+
+    Parameters
+    ----------
+    model : RLSDegradationModel
+        The tuned state model (its `t_` is the prediction time).
+    particles, weights : ndarray, shapes (n, 1) and (n,)
+        The filter's posterior.
+    x_eol : float
+        End-of-life severity.
+    rng : numpy.random.Generator
+    n_trajectories : int
+        Paths iterated.
+    dt : float
+        Prediction step (time units).
+    horizon : float
+        Longest prediction; paths that do not fail by then are censored.
+    hazard : (lower, upper), optional
+        Bounds of the hazard zone (default the sharp threshold at `x_eol`).
+    compensate : bool
+        Propagate only the model-error part of the process noise (see the module docstring).
+    parameter_uncertainty : bool
+        Draw each path's θ from the RLS estimate's covariance (else every path uses θ̂).
+
+    Returns
+    -------
+    RULPrediction
+    """
+    m = int(n_trajectories)
+    if m < 1:
+        raise ValueError(f"n_trajectories: expected a positive integer, got {n_trajectories!r}")
+    if not (dt > 0 and horizon >= dt):
+        raise ValueError(f"dt, horizon: expected 0 < dt <= horizon, got {dt!r}, {horizon!r}")
+    lower, upper = (x_eol, x_eol) if hazard is None else hazard
+    w = np.asarray(weights, dtype=float)
+    cdf = np.cumsum(w)
+    cdf /= cdf[-1]
+    start = np.searchsorted(cdf, (np.arange(m) + rng.random(m)) / m, side="right").clip(max=w.size - 1)
+    x = np.asarray(particles, dtype=float)[start, 0]
+    theta = model.rls_.coef_
+    coef = _coef_draws(model, m, rng) if parameter_uncertainty else np.broadcast_to(theta, (m,) + theta.shape)
+    q = model.q_model_ if compensate else model.q_
+    sd = np.sqrt(max(q, 0.0) * dt)
+    n_steps = int(np.ceil(horizon / dt - 1e-9))
+    rul = np.full(m, float(n_steps * dt))
+    failed = x >= x_eol
+    rul[failed] = 0.0
+    peak = x.copy()
+    risk = np.empty(n_steps)
+    t_now = model.t_
+    k_done = n_steps
+    for k in range(n_steps):
+        x_new = model.noiseless(x, t_now + k * dt, dt, coef=coef) + sd * rng.standard_normal(m)
+        x_new = np.maximum(x_new, model.x_min)
+        cross = ~failed & (x_new >= x_eol)
+        if cross.any():
+            frac = (x_eol - x[cross]) / (x_new[cross] - x[cross])
+            rul[cross] = (k + np.clip(frac, 0.0, 1.0)) * dt
+            failed |= cross
+        np.maximum(peak, x_new, out=peak)
+        x = x_new
+        risk[k] = hazard_cdf(peak, lower, upper).mean()
+        if failed.all() and risk[k] >= 1.0:
+            k_done = k + 1
+            break
+    times = dt * np.arange(1, k_done + 1)
+    return RULPrediction(samples=rul, censored=~failed, times=times, risk=risk[:k_done].copy())
