@@ -236,7 +236,8 @@ def _baseline(inp: _Inputs, actuator: int, y_wear: np.ndarray, n_first: int) -> 
     healthy = df[(df["campaign"] == "faults") & (df["actuator"] == actuator) & (df["fault_mode"] == "healthy")]
     base = float(healthy["y"].mean()) if len(healthy) else float(np.mean(y_wear[:n_first]))
     if not (np.isfinite(base) and base != 0):
-        raise BadInputError(str(inp.fleet / FEATURES_FILE), f"actuator {actuator}: healthy feature level is {base}")
+        raise BadInputError(str(inp.fleet / FEATURES_FILE),
+                            f"actuator {actuator}: healthy feature level is {base}")
     return base
 
 

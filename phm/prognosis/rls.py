@@ -7,8 +7,9 @@ For the linear model y_k = φ_kᵀ θ + e_k, each new pair (φ_k, y_k) updates (
 
 so that θ minimises Σ λ^(k-j) (y_j - φ_jᵀ θ)² over the data seen: the forgetting factor λ in (0, 1] discounts old
 data with a memory of about 1 / (1 - λ) samples, and the estimate follows parameters that drift. The residual
-variance is the same exponentially weighted mean of the a-posteriori residuals; `noise_var_ * P_` approximates the
-covariance of `coef_`.
+variance is the same exponentially weighted mean of the squared recursive residuals e_k² λ / (λ + φᵀ P φ) (the
+a-priori errors scaled by their predictive variance: with λ = 1 and a vague prior they are independent with the
+noise variance, Brown, Durbin & Evans 1975); `noise_var_ * P_` approximates the covariance of `coef_`.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class RecursiveLeastSquares(BaseEstimator):
     P_ : ndarray, shape (n_features, n_features)
         The (unscaled) inverse of the weighted information matrix.
     noise_var_ : float
-        Exponentially weighted mean squared a-posteriori residual (NaN before the first update).
+        Exponentially weighted mean squared recursive residual (NaN before the first update).
     n_updates_ : int
     """
 
@@ -99,13 +100,14 @@ class RecursiveLeastSquares(BaseEstimator):
         theta, P = self.coef_, self.P_
         for phi, target in zip(X, y, strict=True):
             Pphi = P @ phi
-            gain = Pphi / (lam + phi @ Pphi)
-            theta = theta + gain * (target - phi @ theta)
+            denom = lam + phi @ Pphi
+            gain = Pphi / denom
+            e = target - phi @ theta  # a-priori error
+            theta = theta + gain * e
             P = (P - np.outer(gain, Pphi)) / lam
             P = 0.5 * (P + P.T)  # keep it symmetric against rounding
-            e = target - phi @ theta
             self._sum_w = lam * self._sum_w + 1.0
-            self._sum_e2 = lam * self._sum_e2 + e * e
+            self._sum_e2 = lam * self._sum_e2 + e * e * lam / denom
             self.n_updates_ += 1
         self.coef_, self.P_ = theta, P
         if self.n_updates_:

@@ -7,11 +7,13 @@ RLS estimate, so the uncertainty of the degradation law enters the prediction as
 
 Noise compensation. The seed (after its ref. [32]) compensates the process noise of the long-term prediction so
 that the uncertainty is not over-estimated. The σ² the filter uses at each step (the variance of the estimate
-about the model's noiseless output) is the posterior variance v_k plus the model's squared miss b_k. In the
-prediction, v_k is already present once, in the starting spread of the paths; propagating the whole σ² at every
-step would add it again at each of the H steps (a random walk of variance H·σ²). The compensated prediction
-propagates only the model-error part, q_model = EWMA(b_k / Δt_k) per unit time (`RLSDegradationModel.q_model_`);
-`compensate=False` propagates the filter's full q = σ² / Δt.
+about the model's noiseless output) is the posterior variance v_k plus the model's squared miss b_k, and b_k
+itself holds the estimation errors of both ends of the step (v_k + v_{k-1}). In the prediction the estimation
+uncertainty is already present once, in the starting spread of the paths and in the spread of their θ;
+propagating the whole σ² at every step would add it again at each of the H steps (a random walk of variance
+H·σ²). The compensated prediction propagates only what is left, the model's own error
+q_model = EWMA((b_k - v_k - v_{k-1}) / Δt_k), floored at 0 (`RLSDegradationModel.q_model_`); `compensate=False`
+propagates the filter's full q = σ² / Δt. The seed does not give the formula of its ref. [32]; this is ours.
 
 Risk of failure. The hazard zone is a distribution of the failure severity between `hazard[0]` and
 `hazard[1]` (uniform; equal bounds give the sharp threshold); the probability of failure by time t is the mean

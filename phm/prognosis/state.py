@@ -50,8 +50,12 @@ class RLSDegradationModel:
     q_ : float
         Process-noise variance per unit time, σ_k² / Δt_k, of the last step.
     q_model_ : float
-        Exponentially weighted mean (weight 1 - forgetting) of b_k / Δt_k, the part of q not explained by the
-        posterior variance: what the compensated long-term prediction propagates.
+        The model-error part of the process noise per unit time: the exponentially weighted mean (weight
+        max(1 - forgetting, 1 / steps)) of (b_k - v_k - v_{k-1}) / Δt_k, floored at 0, b_k the squared miss and
+        v_k, v_{k-1} the posterior variances at both ends of the step: what the compensated long-term prediction
+        propagates.
+    var_post_ : float
+        Posterior variance of the last estimate.
     x_hat_, t_ : float
         The last estimate and its time.
     dt_ : float
@@ -78,7 +82,9 @@ class RLSDegradationModel:
         self.t_ = float(t0)
         self.dt_ = float(dt0)
         self.q_ = float(var0) / float(dt0)
-        self.q_model_ = self.q_
+        self.q_model_ = 0.0
+        self._q_model_avg = 0.0
+        self.var_post_ = float(var0)
         self.n_steps_ = 0
         return self
 
@@ -123,10 +129,15 @@ class RLSDegradationModel:
         x_hat = float(weights @ x)
         out = float(self.noiseless(np.asarray(self.x_hat_), self.t_, dt))
         sigma2 = float(weights @ (x - out) ** 2)
+        var_post = float(weights @ (x - x_hat) ** 2)
         miss2 = (x_hat - out) ** 2
         self.q_ = sigma2 / dt
-        a = 1.0 - float(self.forgetting) if self.forgetting < 1 else 1.0 / (self.n_steps_ + 1)
-        self.q_model_ = (1 - a) * self.q_model_ + a * miss2 / dt
+        # the miss x̂[k] - x̄[k] holds the estimation errors of both ends of the step (variances v_k, v_k-1);
+        # what is left is the model's own error, the noise a long-term prediction must propagate
+        a = max(1.0 - float(self.forgetting), 1.0 / (self.n_steps_ + 1))
+        self._q_model_avg = (1 - a) * self._q_model_avg + a * (miss2 - var_post - self.var_post_) / dt
+        self.q_model_ = max(self._q_model_avg, 0.0)
+        self.var_post_ = var_post
         phi = self.regressors(np.asarray(self.x_hat_), self.t_, dt)[None, :]
         self.rls_.partial_fit(phi, [x_hat - self.x_hat_])
         self.x_hat_, self.t_ = x_hat, float(t)

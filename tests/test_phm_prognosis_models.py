@@ -1,0 +1,117 @@
+"""The KDE measurement model and the long-term RUL / risk prediction, against closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import gaussian_kde
+
+from phm.prognosis.measurement import KDEMeasurementModel
+from phm.prognosis.rul import hazard_cdf, predict_rul
+from phm.prognosis.state import RLSDegradationModel
+
+
+def _bimodal(rng, n=600):
+    """Feature = 1 + 0.08 x with a bimodal residual (two operating regimes), not a Gaussian."""
+    x = rng.uniform(0, 8, n)
+    r = np.where(rng.random(n) < 0.5, -0.02, 0.02) + 0.004 * rng.standard_normal(n)
+    return x, 1.0 + 0.08 * x + r
+
+
+def test_measurement_model_fit_and_kde_log_likelihood():
+    rng = np.random.default_rng(0)
+    x, y = _bimodal(rng)
+    m = KDEMeasurementModel().fit(x, y)
+    np.testing.assert_allclose(m.coef_, [0.08, 1.0], atol=2e-3)
+    kde = gaussian_kde(m.residuals_)
+    r = np.linspace(-0.04, 0.04, 201)
+    # the tabulated log-density is scipy's KDE (within interpolation error)
+    np.testing.assert_allclose(m.log_noise_density(r), kde.logpdf(r), atol=2e-3)
+    # it integrates to one (tails included) and keeps both modes: a dip between them, unlike a Gaussian
+    wide = np.linspace(-0.2, 0.2, 40001)
+    assert np.trapezoid(np.exp(m.log_noise_density(wide)), wide) == pytest.approx(1.0, abs=1e-3)
+    assert m.log_noise_density(np.array([0.0]))[0] < m.log_noise_density(np.array([0.02]))[0] - 1.0
+    # beyond the table: continuous, and falling like the extreme residual's Gaussian kernel
+    edge = m.grid_[-1]
+    h = m.bandwidth_
+    far = m.log_noise_density(np.array([edge - 1e-9, edge + 1e-9, edge + h]))
+    assert far[0] == pytest.approx(far[1], abs=1e-5)  # the slope there is ~6/h per unit residual
+    expected = far[1] - ((edge + h - m.residuals_.max()) ** 2 - (edge - m.residuals_.max()) ** 2) / (2 * h * h)
+    assert far[2] == pytest.approx(expected, rel=1e-12)
+    # the filter's log-likelihood: p(y | x) = p_nu(y - f(x)), for a particle array
+    parts = np.array([[1.0], [2.0], [3.0]])
+    np.testing.assert_allclose(m.log_likelihood(1.2, parts), m.log_noise_density(1.2 - m.predict(parts[:, 0])))
+    assert m.invert(m.predict(4.2)) == pytest.approx(4.2, abs=1e-3)
+    noise = m.sample_noise(20000, rng)
+    assert noise.std() == pytest.approx(np.sqrt(m.residuals_.var() + h * h), rel=0.03)
+
+
+def test_measurement_model_bad_input():
+    with pytest.raises(ValueError, match=r"^x: need more than 2 distinct severities to fit degree 1 and its "
+                                         r"residuals, got 2$"):
+        KDEMeasurementModel().fit([0.0, 1.0, 0.0, 1.0], [1.0, 2.0, 1.1, 2.1])
+    with pytest.raises(ValueError, match=r"^x, y: expected equal lengths, got 3 and 2$"):
+        KDEMeasurementModel().fit([0.0, 1.0, 2.0], [1.0, 2.0])
+
+
+def _model(rate: float, x0: float, cov: float = 0.0, q_model: float = 0.0) -> RLSDegradationModel:
+    m = RLSDegradationModel(growth="constant").start(x0, 0.0, 100.0, 8.0, coef_init=[rate])
+    m.rls_.noise_var_ = 1.0
+    m.rls_.P_ = np.array([[cov]])
+    m.q_model_ = q_model
+    m.q_ = 25 * q_model
+    return m
+
+
+def test_rul_of_a_deterministic_linear_path_is_exact():
+    # x0 = 2 L/min, 0.02 L/min per FH, end of life 6 L/min: RUL = 200 FH exactly (crossing interpolated in a step)
+    m = _model(0.02, 2.0)
+    parts = np.full((10, 1), 2.0)
+    pred = predict_rul(m, parts, np.full(10, 0.1), 6.0, np.random.default_rng(0), n_trajectories=50, dt=7.0,
+                       horizon=500.0)
+    np.testing.assert_allclose(pred.samples, 200.0, rtol=1e-12)
+    assert not pred.censored.any()
+    # sharp threshold: risk is 0 before 200 FH, 1 from the step that crosses it
+    assert np.all(pred.risk[pred.times < 200.0] == 0) and np.all(pred.risk[pred.times >= 203.0] == 1)
+    # a hazard zone uniform on [5, 7] L/min: P(failure by t) = clip((x(t) - 5) / 2, 0, 1) along the path
+    pred = predict_rul(m, parts, np.full(10, 0.1), 6.0, np.random.default_rng(0), n_trajectories=50, dt=7.0,
+                       horizon=500.0, hazard=(5.0, 7.0))
+    np.testing.assert_allclose(pred.risk, np.clip((2.0 + 0.02 * pred.times - 5.0) / 2.0, 0, 1), atol=1e-12)
+    assert pred.times[-1] == pytest.approx(252.0)  # stops once every path is past the zone (x = 7 at 250 FH)
+    # a path that never gets there within the horizon is censored at the horizon
+    slow = predict_rul(_model(0.001, 2.0), parts, np.full(10, 0.1), 6.0, np.random.default_rng(0),
+                       n_trajectories=20, dt=10.0, horizon=300.0)
+    assert slow.censored.all() and np.all(slow.samples == 300.0)
+    np.testing.assert_array_equal(hazard_cdf(np.array([4.0, 5.0, 6.5]), 5.0, 5.0), [0.0, 1.0, 1.0])
+
+
+def test_rul_spread_from_the_start_and_the_slope_uncertainty():
+    rng = np.random.default_rng(1)
+    # starting severities ~ N(2, 0.1²) weighted equally, exact slope: RUL = (6 - x0)/0.02 ~ N(200, 5²)
+    parts = 2.0 + 0.1 * rng.standard_normal((20000, 1))
+    pred = predict_rul(_model(0.02, 2.0), parts, np.full(20000, 1 / 20000), 6.0, rng, n_trajectories=4000,
+                       dt=8.0, horizon=1000.0)
+    assert pred.samples.mean() == pytest.approx(200.0, abs=0.5)
+    assert pred.samples.std() == pytest.approx(5.0, rel=0.05)
+    # weights matter: all the weight on the particles above 2.1 moves the RUL below 195
+    w = (parts[:, 0] > 2.1).astype(float)
+    high = predict_rul(_model(0.02, 2.0), parts, w / w.sum(), 6.0, rng, n_trajectories=2000, dt=8.0)
+    assert high.samples.max() <= 195.0 + 1e-9
+    # a slope uncertain by N(0.02, 0.002²): RUL = 4/θ, median 200 FH, 5-95 % from 4/(0.02 ± 1.645·0.002)
+    pred = predict_rul(_model(0.02, 2.0, cov=0.002**2), np.full((10, 1), 2.0), np.full(10, 0.1), 6.0, rng,
+                       n_trajectories=20000, dt=2.0, horizon=1000.0)
+    q = np.quantile(pred.samples, [0.05, 0.5, 0.95])
+    np.testing.assert_allclose(q, [4 / (0.02 + 1.645 * 0.002), 200.0, 4 / (0.02 - 1.645 * 0.002)], rtol=0.01)
+
+
+def test_noise_compensation_narrows_the_prediction():
+    """Compensated, the paths carry the model-error noise q_model; uncompensated, the filter's whole q."""
+    rng = np.random.default_rng(2)
+    m = _model(0.02, 2.0, q_model=1e-4)  # q = 25 q_model
+    parts = np.full((100, 1), 2.0)
+    w = np.full(100, 0.01)
+    comp = predict_rul(m, parts, w, 6.0, rng, n_trajectories=3000, dt=8.0, compensate=True)
+    full = predict_rul(m, parts, w, 6.0, rng, n_trajectories=3000, dt=8.0, compensate=False)
+    # a random walk of variance q per FH crossing 4 L/min at 0.02 L/min/FH: RUL sd ~ sqrt(q·200)/0.02
+    assert comp.samples.std() == pytest.approx(np.sqrt(1e-4 * 200) / 0.02, rel=0.1)
+    assert full.samples.std() == pytest.approx(5 * comp.samples.std(), rel=0.15)
