@@ -36,7 +36,8 @@ def test_measurement_model_fit_and_kde_log_likelihood():
     h = m.bandwidth_
     far = m.log_noise_density(np.array([edge - 1e-9, edge + 1e-9, edge + h]))
     assert far[0] == pytest.approx(far[1], abs=1e-5)  # the slope there is ~6/h per unit residual
-    expected = far[1] - ((edge + h - m.residuals_.max()) ** 2 - (edge - m.residuals_.max()) ** 2) / (2 * h * h)
+    top = m.residuals_.max()
+    expected = m.log_density_[-1] - ((edge + h - top) ** 2 - (edge - top) ** 2) / (2 * h * h)
     assert far[2] == pytest.approx(expected, rel=1e-12)
     # the filter's log-likelihood: p(y | x) = p_nu(y - f(x)), for a particle array
     parts = np.array([[1.0], [2.0], [3.0]])
