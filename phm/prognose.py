@@ -5,10 +5,10 @@ diagnosis folder when not absolute; the key `fleet.folder`, and else the folder 
 the diagnosis manifest's `inputs`, are accepted too). When the diagnosis manifest lists the SHA-256 of the
 fleet's `features.parquet` / `truth.parquet`, they must still match. From the fleet folder:
 
-- `features.parquet`: the per-window feature (default `f_HALeak`), averaged per flight; each flight's time is its
-  last window's `t_fh`. The feature is normalised by the actuator's own healthy level (the mean of its first
-  `baseline_flights` wear flights; in the fault database, the mean of its healthy flights), as the production
-  spread of the healthy level is not leakage.
+- `features.parquet`: the per-window feature (default `f_HALeak`), averaged per flight; each flight's time is the
+  mean `t_fh` of its windows. The feature is divided by the actuator's own healthy level, as the production
+  spread of the healthy level is not leakage: the mean of the actuator's healthy flights in the fault database
+  (its bench state when new), else of its first `baseline_flights` wear flights (which already carry some wear).
 - `truth.parquet`: the leakage (`leak_lpm_270bar`) of the fault database's healthy and internal-leakage flights,
   the data the measurement model y = f(x) + ν is fitted to (without a fault database: the wear campaign of the
   other actuators). It is not used for tracking; the true end of life only scores the predictions.
@@ -54,7 +54,7 @@ class PrognoseSettings:
     feature: str = "f_HALeak"  # the leakage feature (Table 1 of the seed)
     n_particles: int = 5000
     n_trajectories: int = 1000
-    forgetting: float = 0.9  # RLS forgetting factor: a memory of ~10 flights
+    forgetting: float = 0.99  # RLS forgetting factor: a memory of ~100 flights (see phm/README.md, measured)
     growth: str = "time"  # regressors of the state model (phm.prognosis.state)
     resampling: str = "systematic"
     ess_threshold: float | None = None
@@ -410,7 +410,12 @@ def plot_rul_vs_time(curves: Mapping[int, Mapping[str, Any]]):
         ax.set_ylabel("RUL (FH)")
     for ax in list(axes.flat)[len(curves):]:
         ax.set_visible(False)
-    axes.flat[0].legend(fontsize=7)
+    if curves:
+        axes.flat[0].legend(fontsize=7)
+    else:
+        axes.flat[0].set_visible(True)
+        ax0 = axes.flat[0]
+        ax0.text(0.5, 0.5, "no actuator prognosed", ha="center", va="center", transform=ax0.transAxes)
     fig.tight_layout()
     return fig
 
@@ -429,11 +434,15 @@ def plot_risk(risk_rows: list[Mapping[str, Any]], curves: Mapping[int, Mapping[s
         line, = ax.plot(tt, pp, lw=1.2, label=f"actuator {a} (from {t0:.0f} FH)")
         if c["t_eol"] is not None:
             ax.axvline(c["t_eol"], color=line.get_color(), ls=":", lw=1)
+    eols = [c["t_eol"] for c in curves.values() if c["t_eol"] is not None]
+    if eols:
+        ax.set_xlim(right=1.5 * max(eols))
     ax.set_xlabel("t (FH)")
     ax.set_ylabel("P(failure by t)")
     ax.set_ylim(0, 1.02)
     ax.set_title("Risk of failure from the detection (dotted: true end of life)")
-    ax.legend(fontsize=7)
+    if curves:
+        ax.legend(fontsize=7)
     return fig
 
 

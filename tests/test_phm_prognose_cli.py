@@ -1,0 +1,138 @@
+"""`workbench phm prognose` on a synthetic phm-fleet + phm-diagnosis pair with a known end of life."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from workbench.cli import main
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from phm_prognosis_synthetic import write_pair  # noqa: E402
+
+FAST = ["--particles", "2000", "--trajectories", "500"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("prog")
+    fleet, diag, truth = write_pair(root, np.random.default_rng(0), actuators=3)
+    out = root / "prognosis"
+    assert main(["-q", "phm", "prognose", str(diag), "--out", str(out), *FAST, "--json"]) == 0
+    return {"root": root, "fleet": fleet, "diag": diag, "out": out, "truth": truth}
+
+
+def test_folder_and_summary_keys(run):
+    out = run["out"]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["kind"] == "phm-prognosis"
+    for key in ("mean_RA", "mean_CRA", "mean_PH_FH", "alpha", "beta", "lam", "actuators"):
+        assert key in s, key
+    assert (s["alpha"], s["beta"], s["lam"]) == (0.2, 0.5, 0.5)
+    assert [a["actuator"] for a in s["actuators"]] == [0, 1, 2]
+    for a, t_eol in zip(s["actuators"], run["truth"]["t_eol"], strict=True):
+        assert a["prognosed"] and a["predicted_mode"] == "internal_leakage"
+        assert a["t_eol_fh"] == pytest.approx(t_eol)
+        for key in ("t_detect_fh", "leak_lpm_270bar_at_detection", "RA", "CRA", "PH_FH", "alpha_lambda"):
+            assert a[key] is not None, key
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["kind"] == "phm-prognosis" and manifest["command"] == "phm prognose"
+    assert str(run["fleet"] / "features.parquet") in manifest["inputs"]
+    for stem in ("alpha_lambda", "rul_vs_time", "risk_of_failure"):
+        assert (out / f"{stem}.svg").stat().st_size > 0 and (out / f"{stem}.png").stat().st_size > 0
+
+
+def test_rul_table_and_metrics_are_consistent_and_sensible(run):
+    s = json.loads((run["out"] / "summary.json").read_text())
+    rul = pq.read_table(run["out"] / "rul.parquet").to_pandas()
+    assert {"actuator", "t_fh", "rul_mean_fh", "rul_q05_fh", "rul_q50_fh", "rul_q95_fh", "true_rul_fh"} <= set(rul)
+    for a in s["actuators"]:
+        rows = rul[rul["actuator"] == a["actuator"]]
+        t = rows["t_fh"].to_numpy()
+        np.testing.assert_allclose(rows["true_rul_fh"], a["t_eol_fh"] - t, rtol=1e-12)
+        assert t[0] >= a["t_detect_fh"] - 1e-9 and t[-1] < a["t_eol_fh"]  # from detection to end of life
+        assert np.all(rows["rul_q05_fh"] <= rows["rul_q50_fh"])
+        assert np.all(rows["rul_q50_fh"] <= rows["rul_q95_fh"])
+        # RA in the summary is the table's mean RUL at the last prediction at or before t_lambda
+        t_lam = t[0] + 0.5 * (a["t_eol_fh"] - t[0])
+        i = np.flatnonzero(t <= t_lam)[-1]
+        true = rows["true_rul_fh"].iloc[i]
+        assert a["RA"] == pytest.approx(1 - abs(true - rows["rul_mean_fh"].iloc[i]) / true, rel=1e-9)
+        assert 0 <= a["PH_FH"] <= a["t_eol_fh"] - t[0] + 1e-9
+    # known truth: the synthetic leakage law is within the model class, so the predictions are good ...
+    assert s["mean_RA"] > 0.7
+    assert s["mean_PH_FH"] > 0.5 * np.mean([a["t_eol_fh"] - a["t_detect_fh"] for a in s["actuators"]])
+    # ... and calibrated: the 5-95 % band holds the true RUL at most prediction times
+    covered = (rul["true_rul_fh"] >= rul["rul_q05_fh"]) & (rul["true_rul_fh"] <= rul["rul_q95_fh"])
+    assert covered.mean() > 0.7
+    # the filter's leakage estimate follows the truth within a few tenths of a L/min
+    track = pq.read_table(run["out"] / "track.parquet").to_pandas()
+    err = track["leak_mean_lpm_270bar"] - track["true_leak_lpm_270bar"]
+    assert np.sqrt(np.mean(err**2)) < 0.4
+    risk = pq.read_table(run["out"] / "risk.parquet").to_pandas()
+    for _, g in risk.groupby(["actuator", "t_predict_fh"]):
+        assert np.all(np.diff(g["p_failure"].to_numpy()) >= 0)  # a probability of failure *by* t
+
+
+def test_verdicts_come_out_the_other_way(tmp_path, capsys):
+    """A misclassified detection is not prognosed; a tight alpha fails alpha-lambda; the diagnosis may name its
+    fleet folder as `fleet.folder` too."""
+    _, diag, _ = write_pair(tmp_path, np.random.default_rng(5), actuators=1, classify="jet_pipe_blockage",
+                            fleet_key="fleet.folder")
+    assert main(["-q", "phm", "prognose", str(diag), "--out", str(tmp_path / "p1"), *FAST, "--json"]) == 0
+    s = json.loads((tmp_path / "p1" / "summary.json").read_text())
+    assert s["actuators"][0]["prognosed"] is False and s["mean_RA"] is None
+    assert s["actuators"][0]["reason"] == "classified as 'jet_pipe_blockage', not 'internal_leakage'"
+    _, diag2, _ = write_pair(tmp_path / "b", np.random.default_rng(5), actuators=1)
+    assert main(["-q", "phm", "prognose", str(diag2), "--out", str(tmp_path / "p2"), "--particles", "1000",
+                 "--trajectories", "300", "--alpha", "0.01", "--beta", "0.9", "--json"]) == 0
+    s2 = json.loads((tmp_path / "p2" / "summary.json").read_text())
+    assert s2["actuators"][0]["alpha_lambda"] is False and s2["alpha_lambda_pass_rate"] == 0.0
+    capsys.readouterr()
+
+
+def _bad(args, capsys, out: Path) -> str:
+    capsys.readouterr()
+    assert main(["phm", "prognose", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert not out.exists() and not list(out.parent.glob(f".{out.name}.tmp-*"))
+    return err[0]
+
+
+def test_bad_input_one_line_exit_2_nothing_written(run, tmp_path, capsys):
+    diag = str(run["diag"])
+    out = tmp_path / "never"
+    assert _bad([str(tmp_path / "nope")], capsys, out) == f"error: {tmp_path / 'nope'}: not found or not a folder"
+    assert _bad([diag, "--alpha", "1.5"], capsys, out) == "error: alpha: expected a value in (0, 1], got 1.5"
+    assert _bad([diag, "--growth", "cubic"], capsys, out) == (
+        "error: growth: expected one of constant, time, state, got 'cubic'")
+    assert _bad([diag, "--feature", "f_nope"], capsys, out) == (
+        f"error: {run['fleet'] / 'features.parquet'}: missing column(s) f_nope")
+    assert _bad([str(run["fleet"])], capsys, out) == (
+        f"error: {run['fleet'] / 'manifest.json'}: kind is 'phm-fleet', expected 'phm-diagnosis'")
+    # a user's folder is never replaced, a result folder only with --overwrite
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    capsys.readouterr()
+    assert main(["phm", "prognose", diag, "--out", str(mine)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: {mine}: exists and is not a result folder (no manifest.json): not replacing it")
+    assert (mine / "notes.txt").read_text() == "keep"
+    assert main(["phm", "prognose", diag, "--out", str(run["out"])]) == 2
+    assert capsys.readouterr().err.strip() == f"error: {run['out']}: exists; pass overwrite=True to replace it"
+
+
+def test_changed_fleet_is_refused(tmp_path, capsys):
+    fleet, diag, _ = write_pair(tmp_path, np.random.default_rng(2), actuators=1)
+    truth = pq.read_table(fleet / "truth.parquet")
+    pq.write_table(truth.slice(1), fleet / "truth.parquet")  # the fleet changed after the diagnosis
+    assert _bad([str(diag)], capsys, tmp_path / "p") == (
+        f"error: {fleet / 'truth.parquet'}: changed since the diagnosis (SHA-256 differs from the diagnosis "
+        "manifest's inputs)")
