@@ -157,7 +157,6 @@ class SIRFilter(BaseEstimator):
         self._resample = SCHEMES[self.resampling]
         self.particles_ = x
         self.weights_ = np.full(self.n_particles, 1.0 / self.n_particles)
-        self._log_w = np.full(self.n_particles, -np.log(self.n_particles))
         self._uniform = True
         self.log_evidence_ = 0.0
         self.n_updates_ = 0
@@ -182,7 +181,6 @@ class SIRFilter(BaseEstimator):
         due = not self._uniform and (self.ess_threshold is None or self.ess() < self.ess_threshold * n)
         if due:
             self.particles_ = self.particles_[self._resample(self.weights_, self.rng_)]
-            self._log_w = np.full(n, -np.log(n))
             self.n_resamples_ += 1
         self.resampled_ = due
         x = np.asarray(self.transition(self.particles_, self.rng_), dtype=float)
@@ -193,16 +191,24 @@ class SIRFilter(BaseEstimator):
         ll = np.asarray(self.log_likelihood(y, x), dtype=float).reshape(-1)
         if ll.shape != (n,):
             raise ValueError(f"log_likelihood: returned shape {ll.shape}, expected ({n},)")
-        log_w = self._log_w + np.where(np.isnan(ll), -np.inf, ll)
-        top = log_w.max()
+        top = ll.max()
+        if np.isnan(top):  # a NaN log-likelihood counts as zero likelihood
+            ll = np.fmax(ll, -np.inf)
+            top = ll.max()
         if not np.isfinite(top):
             raise ComputationError("SIRFilter.update: every particle has zero likelihood for this measurement")
-        w = np.exp(log_w - top)
+        w = np.subtract(ll, top)
+        np.exp(w, out=w)
+        weighted = not due and not self._uniform  # else the prior weights are uniform, 1/n
+        if weighted:
+            w *= self.weights_
         total = w.sum()
-        self.log_evidence_ += float(top + np.log(total))
-        self.weights_ = w / total
-        with np.errstate(divide="ignore"):
-            self._log_w = np.log(self.weights_)
+        if not total > 0:
+            raise ComputationError("SIRFilter.update: every particle has zero likelihood for this measurement")
+        # log p(y_t | y_1:t-1) = log Σ W_{t-1,i} p(y_t | x_t,i), the weights W normalised
+        self.log_evidence_ += float(top + np.log(total if weighted else total / n))
+        w /= total
+        self.weights_ = w
         self.particles_ = x
         self._uniform = False
         self.n_updates_ += 1

@@ -16,6 +16,19 @@ import numpy as np
 __all__ = ["SCHEMES", "multinomial", "normalise_weights", "residual", "stratified", "systematic"]
 
 
+def _checked(weights: np.ndarray) -> np.ndarray:
+    """The weights as a float array, validated (not normalised)."""
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 1 or w.size == 0:
+        raise ValueError(f"weights: expected a non-empty 1-D array, got shape {w.shape}")
+    total = w.sum()
+    if not (w.min() >= 0 and np.isfinite(total)):  # a NaN fails the comparison, an inf the sum
+        raise ValueError("weights: every weight must be finite and non-negative")
+    if total <= 0:
+        raise ValueError("weights: the weights sum to zero")
+    return w
+
+
 def normalise_weights(weights: np.ndarray) -> np.ndarray:
     """Weights as a float array summing to one.
 
@@ -33,15 +46,9 @@ def normalise_weights(weights: np.ndarray) -> np.ndarray:
     ValueError
         When `weights` is not 1-D and non-empty, has a negative or non-finite entry, or sums to zero.
     """
-    w = np.asarray(weights, dtype=float)
-    if w.ndim != 1 or w.size == 0:
-        raise ValueError(f"weights: expected a non-empty 1-D array, got shape {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise ValueError("weights: every weight must be finite and non-negative")
+    w = _checked(weights)
     total = w.sum()
-    if total <= 0:
-        raise ValueError("weights: the weights sum to zero")
-    return w / total
+    return w if total == 1.0 else w / total
 
 
 def _inverse_cdf(w: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -65,10 +72,20 @@ def stratified(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def systematic(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One uniform draw U, then the N points (k + U)/N: the lowest-variance of the four in practice."""
-    w = normalise_weights(weights)
+    """One uniform draw U, then the N points (k + U)/N: the lowest-variance of the four in practice.
+
+    Particle i receives the points in [C_{i-1}, C_i) of the cumulative weights C, ceil(N C_i - U) -
+    ceil(N C_{i-1} - U) of them, counted without a search.
+    """
+    w = _checked(weights)
     n = w.size
-    return _inverse_cdf(w, (np.arange(n) + rng.random()) / n)
+    cdf = np.cumsum(w)
+    cdf *= n / cdf[-1]
+    cdf[-1] = n  # rounding must not lose the last point
+    cdf -= rng.random()
+    below = np.ceil(cdf).astype(np.intp)
+    np.clip(below, 0, n, out=below)
+    return np.repeat(np.arange(n), np.diff(below, prepend=0))
 
 
 def residual(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phm.prognosis.state import RLSDegradationModel
+from phm.prognosis.state import TIME_SCALE_FH, RLSDegradationModel
 
 __all__ = ["RULPrediction", "hazard_cdf", "predict_rul"]
 
@@ -120,7 +120,9 @@ def predict_rul(
         raise ValueError(f"n_trajectories: expected a positive integer, got {n_trajectories!r}")
     if not (dt > 0 and horizon >= dt):
         raise ValueError(f"dt, horizon: expected 0 < dt <= horizon, got {dt!r}, {horizon!r}")
-    lower, upper = (x_eol, x_eol) if hazard is None else hazard
+    lower, upper = (x_eol, x_eol) if hazard is None else (float(hazard[0]), float(hazard[1]))
+    if not lower <= upper:
+        raise ValueError(f"hazard: expected lower <= upper, got ({lower!r}, {upper!r})")
     w = np.asarray(weights, dtype=float)
     cdf = np.cumsum(w)
     cdf /= cdf[-1]
@@ -134,23 +136,52 @@ def predict_rul(
     rul = np.full(m, float(n_steps * dt))
     failed = x >= x_eol
     rul[failed] = 0.0
-    peak = x.copy()
     risk = np.empty(n_steps)
     t_now = model.t_
+    # Only the paths still below the top of the hazard zone are iterated: the others have failed and count 1 in
+    # the risk from then on (the arrays are compacted as paths finish, so the work follows the live paths).
+    live = np.flatnonzero(~((x >= upper) & failed))
+    done = m - live.size
+    # the increment of a step from time t is dt (c0 + c1 s(x, t)): s = x ('state'), (t - t0)/100 FH ('time'),
+    # or none ('constant'); with the constant parts per path computed once, a step is a few array operations
+    coef = np.array(coef, dtype=float)
+    c0 = dt * coef[:, 0]
+    c1 = dt * coef[:, 1] if coef.shape[1] > 1 else np.zeros(m)
+    xa, c0a, c1a, pa, fa = x[live], c0[live], c1[live], x[live].copy(), failed[live]
+    sharp = upper == lower
     k_done = n_steps
     for k in range(n_steps):
-        x_new = model.noiseless(x, t_now + k * dt, dt, coef=coef) + sd * rng.standard_normal(m)
-        x_new = np.maximum(x_new, model.x_min)
-        cross = ~failed & (x_new >= x_eol)
+        if model.growth == "state":
+            inc = c0a + c1a * xa
+        elif model.growth == "time":
+            inc = c0a + c1a * ((t_now + k * dt - model.t0_) / TIME_SCALE_FH)
+        else:
+            inc = c0a
+        x_new = rng.standard_normal(xa.size)
+        x_new *= sd
+        x_new += xa
+        x_new += inc
+        np.maximum(x_new, model.x_min, out=x_new)
+        cross = ~fa & (x_new >= x_eol)
         if cross.any():
-            frac = (x_eol - x[cross]) / (x_new[cross] - x[cross])
-            rul[cross] = (k + np.clip(frac, 0.0, 1.0)) * dt
-            failed |= cross
-        np.maximum(peak, x_new, out=peak)
-        x = x_new
-        risk[k] = hazard_cdf(peak, lower, upper).mean()
-        if failed.all() and risk[k] >= 1.0:
+            frac = (x_eol - xa[cross]) / (x_new[cross] - xa[cross])
+            rul[live[cross]] = (k + np.clip(frac, 0.0, 1.0)) * dt
+            fa |= cross
+        np.maximum(pa, x_new, out=pa)
+        xa = x_new
+        finished = fa & (pa >= upper)
+        if finished.any():
+            keep = ~finished
+            done += int(finished.sum())
+            live, xa, c0a, c1a, pa, fa = live[keep], xa[keep], c0a[keep], c1a[keep], pa[keep], fa[keep]
+        if sharp:
+            risk[k] = (done + np.count_nonzero(pa >= upper)) / m
+        else:
+            risk[k] = (done + np.clip((pa - lower) / (upper - lower), 0.0, 1.0).sum()) / m
+        if live.size == 0:
             k_done = k + 1
             break
+    failed = np.ones(m, dtype=bool)
+    failed[live[~fa]] = False
     times = dt * np.arange(1, k_done + 1)
     return RULPrediction(samples=rul, censored=~failed, times=times, risk=risk[:k_done].copy())

@@ -103,9 +103,14 @@ class RLSDegradationModel:
     def noiseless(self, x: np.ndarray, t: float | np.ndarray, dt: float, coef: np.ndarray | None = None):
         """x + φ(x, t, Δt)ᵀ θ (θ per row when `coef` has shape x.shape + (n_params,))."""
         theta = self.rls_.coef_ if coef is None else coef
-        phi = self.regressors(x, t, dt)
-        inc = phi @ theta if np.ndim(theta) == 1 else np.einsum("...p,...p->...", phi, theta)
-        return np.maximum(np.asarray(x, dtype=float) + inc, self.x_min)
+        x = np.asarray(x, dtype=float)
+        if np.ndim(theta) == 1 and np.ndim(t) == 0 and self.growth != "state":
+            # the increment is the same for every particle: one scalar (the filter's hot path)
+            inc = float(self.regressors(np.zeros(()), t, dt) @ theta)
+        else:
+            phi = self.regressors(x, t, dt)
+            inc = phi @ theta if np.ndim(theta) == 1 else np.einsum("...p,...p->...", phi, theta)
+        return np.maximum(x + inc, self.x_min)
 
     def set_step(self, dt: float) -> None:
         """The step (time units) the next `transition` makes."""
@@ -117,8 +122,16 @@ class RLSDegradationModel:
         """One step of Δt = `dt_` for every particle (shape (n, 1)), with noise of variance q Δt."""
         x = particles[:, 0]
         sd = np.sqrt(max(self.q_, 0.0) * self.dt_)
-        out = self.noiseless(x, self.t_, self.dt_) + sd * rng.standard_normal(x.shape)
-        return np.maximum(out, self.x_min)[:, None]
+        theta = self.rls_.coef_
+        if self.growth == "state":
+            mean = x + self.dt_ * (theta[0] + theta[1] * x)
+        else:
+            mean = x + float(self.regressors(np.zeros(()), self.t_, self.dt_) @ theta)
+        out = rng.standard_normal(x.shape)
+        out *= sd
+        out += mean
+        np.maximum(out, self.x_min, out=out)
+        return out[:, None]
 
     def observe(self, particles: np.ndarray, weights: np.ndarray, t: float) -> None:
         """After a filter update at time `t`: re-estimate σ² and tune θ by one RLS step on the new estimate."""
@@ -128,9 +141,10 @@ class RLSDegradationModel:
             raise ValueError(f"t: expected a time after {self.t_:g}, got {t!r}")
         x_hat = float(weights @ x)
         out = float(self.noiseless(np.asarray(self.x_hat_), self.t_, dt))
-        sigma2 = float(weights @ (x - out) ** 2)
-        var_post = float(weights @ (x - x_hat) ** 2)
+        d = x - x_hat
+        var_post = float(weights @ (d * d))
         miss2 = (x_hat - out) ** 2
+        sigma2 = var_post + miss2  # Σ w (x - out)², the spread about the noiseless output
         self.q_ = sigma2 / dt
         # the miss x̂[k] - x̄[k] holds the estimation errors of both ends of the step (variances v_k, v_k-1);
         # what is left is the model's own error, the noise a long-term prediction must propagate
