@@ -116,3 +116,22 @@ def test_noise_compensation_narrows_the_prediction():
     # a random walk of variance q per FH crossing 4 L/min at 0.02 L/min/FH: RUL sd ~ sqrt(q·200)/0.02
     assert comp.samples.std() == pytest.approx(np.sqrt(1e-4 * 200) / 0.02, rel=0.1)
     assert full.samples.std() == pytest.approx(5 * comp.samples.std(), rel=0.15)
+
+
+def test_monotone_bounds_keep_the_current_rate_of_a_decelerating_law():
+    """'time' law with rate 0.02 - 0.01 (t - t0)/100 FH per FH, predicted 100 FH after t0: the rate is then
+    0.01 and falls to 0 at 200 FH, so from 2 L/min the leakage stops at 2.5 L/min and never fails; with the
+    physical bounds the rate stays at 0.01: RUL = 4 / 0.01 = 400 FH."""
+    m = RLSDegradationModel(growth="time").start(2.0, 0.0, 0.0, 8.0, coef_init=[0.02, -0.01])
+    m.t_ = 100.0
+    m.rls_.noise_var_ = 0.0
+    m.q_model_ = 0.0
+    parts = np.full((10, 1), 2.0)
+    w = np.full(10, 0.1)
+    free = predict_rul(m, parts, w, 6.0, np.random.default_rng(0), n_trajectories=20, dt=5.0, horizon=1000.0,
+                       monotone=False)
+    assert free.censored.all()
+    bounded = predict_rul(m, parts, w, 6.0, np.random.default_rng(0), n_trajectories=20, dt=5.0, horizon=1000.0)
+    np.testing.assert_allclose(bounded.samples, 400.0, rtol=1e-9)
+    with pytest.raises(ValueError, match=r"^hazard: expected lower <= upper, got \(7.0, 5.0\)$"):
+        predict_rul(m, parts, w, 6.0, np.random.default_rng(0), hazard=(7.0, 5.0))

@@ -86,6 +86,7 @@ def predict_rul(
     hazard: tuple[float, float] | None = None,
     compensate: bool = True,
     parameter_uncertainty: bool = True,
+    monotone: bool = True,
 ) -> RULPrediction:
     """RUL distribution and probability of failure from the filter's posterior at the model's current time.
 
@@ -110,6 +111,10 @@ def predict_rul(
         Propagate only the model-error part of the process noise (see the module docstring).
     parameter_uncertainty : bool
         Draw each path's θ from the RLS estimate's covariance (else every path uses θ̂).
+    monotone : bool
+        Physical bounds on each path's law: its rate at the prediction time is not negative (a leakage does not
+        heal) and does not decrease afterwards (abrasive wear does not slow down: by Archard's law the seal gap
+        grows at a rate set by the load, and the leakage through it faster than linearly).
 
     Returns
     -------
@@ -145,6 +150,16 @@ def predict_rul(
     # the increment of a step from time t is dt (c0 + c1 s(x, t)): s = x ('state'), (t - t0)/100 FH ('time'),
     # or none ('constant'); with the constant parts per path computed once, a step is a few array operations
     coef = np.array(coef, dtype=float)
+    if monotone:
+        # The rate at the prediction time, r = c0 + c1 s(x_j, t_now), is kept (floored at 0: wear does not heal);
+        # the change of rate c1 is floored at 0 (abrasive wear does not slow down) and c0 re-derived from r.
+        if coef.shape[1] == 1:
+            coef[:, 0] = np.maximum(coef[:, 0], 0.0)
+        else:
+            s_now = x if model.growth == "state" else np.full(m, (model.t_ - model.t0_) / TIME_SCALE_FH)
+            rate = np.maximum(coef[:, 0] + coef[:, 1] * s_now, 0.0)
+            coef[:, 1] = np.maximum(coef[:, 1], 0.0)
+            coef[:, 0] = rate - coef[:, 1] * s_now
     c0 = dt * coef[:, 0]
     c1 = dt * coef[:, 1] if coef.shape[1] > 1 else np.zeros(m)
     xa, c0a, c1a, pa, fa = x[live], c0[live], c1[live], x[live].copy(), failed[live]
