@@ -30,6 +30,8 @@ from phm.prognosis.state import TIME_SCALE_FH, RLSDegradationModel
 
 __all__ = ["RULPrediction", "hazard_cdf", "predict_rul"]
 
+CHUNK = 32  # prediction steps computed at once when the increments do not depend on the state
+
 
 @dataclass(frozen=True)
 class RULPrediction:
@@ -164,39 +166,74 @@ def predict_rul(
     c1 = dt * coef[:, 1] if coef.shape[1] > 1 else np.zeros(m)
     xa, c0a, c1a, pa, fa = x[live], c0[live], c1[live], x[live].copy(), failed[live]
     sharp = upper == lower
+    frozen = np.empty(0)  # running maxima of the paths that can no longer change
+    never = np.empty(0, dtype=np.intp)  # and their indices: they never fail
     k_done = n_steps
-    for k in range(n_steps):
+
+    def hazard_sum(peaks: np.ndarray, axis: int | None = None) -> np.ndarray:
+        if sharp:
+            return np.count_nonzero(peaks >= upper, axis=axis)
+        return np.clip((peaks - lower) / (upper - lower), 0.0, 1.0).sum(axis=axis)
+
+    k0 = 0
+    while k0 < n_steps and live.size:
+        # The increments of 'constant' and 'time' do not depend on the state: CHUNK steps at once, the path the
+        # cumulative sum of its increments, kept above x_min as the recursion x = max(x + d, x_min) does (Lindley:
+        # x_min + S - min(0, running min of S), S the unfloored path less x_min). 'state': one step at a time.
+        K = 1 if model.growth == "state" else min(CHUNK, n_steps - k0)
         if model.growth == "state":
-            inc = c0a + c1a * xa
+            inc = (c0a + c1a * xa)[:, None]
         elif model.growth == "time":
-            inc = c0a + c1a * ((t_now + k * dt - model.t0_) / TIME_SCALE_FH)
+            tau = (t_now + (k0 + np.arange(K)) * dt - model.t0_) / TIME_SCALE_FH
+            inc = c0a[:, None] + c1a[:, None] * tau[None, :]
         else:
-            inc = c0a
-        x_new = rng.standard_normal(xa.size)
-        x_new *= sd
-        x_new += xa
-        x_new += inc
-        np.maximum(x_new, model.x_min, out=x_new)
-        cross = ~fa & (x_new >= x_eol)
+            inc = np.broadcast_to(c0a[:, None], (live.size, K))
+        d = rng.standard_normal((live.size, K))
+        d *= sd
+        d += inc
+        S = np.cumsum(d, axis=1)
+        S += (xa - model.x_min)[:, None]
+        low = np.minimum.accumulate(S, axis=1)
+        np.minimum(low, 0.0, out=low)
+        W = S - low
+        W += model.x_min
+        prev = np.concatenate([xa[:, None], W[:, :-1]], axis=1)
+        above = x_eol <= W
+        first = np.argmax(above, axis=1)
+        cross = ~fa & above[np.arange(live.size), first]
         if cross.any():
-            frac = (x_eol - xa[cross]) / (x_new[cross] - xa[cross])
-            rul[live[cross]] = (k + np.clip(frac, 0.0, 1.0)) * dt
-            fa |= cross
-        np.maximum(pa, x_new, out=pa)
-        xa = x_new
-        finished = fa & (pa >= upper)
+            i = np.flatnonzero(cross)
+            j = first[cross]
+            frac = (x_eol - prev[i, j]) / (W[i, j] - prev[i, j])
+            rul[live[cross]] = (k0 + j + np.clip(frac, 0.0, 1.0)) * dt
+        peak = np.maximum.accumulate(W, axis=1)
+        np.maximum(peak, pa[:, None], out=peak)
+        risk[k0:k0 + K] = (done + hazard_sum(peak, axis=0) + (hazard_sum(frozen) if frozen.size else 0)) / m
+        # a path is finished once it has failed and passed the top of the hazard zone
+        finished_by = (peak >= upper) & ((peak >= x_eol) | fa[:, None])
+        fa = fa | cross
+        xa, pa = W[:, -1], peak[:, -1]
+        finished = finished_by[:, -1]
+        if finished.all():
+            k_done = k0 + int(np.argmax(finished_by, axis=1).max()) + 1
         if finished.any():
             keep = ~finished
             done += int(finished.sum())
             live, xa, c0a, c1a, pa, fa = live[keep], xa[keep], c0a[keep], c1a[keep], pa[keep], fa[keep]
-        if sharp:
-            risk[k] = (done + np.count_nonzero(pa >= upper)) / m
-        else:
-            risk[k] = (done + np.clip((pa - lower) / (upper - lower), 0.0, 1.0).sum()) / m
-        if live.size == 0:
-            k_done = k + 1
-            break
+        if sd == 0.0 and monotone and model.growth != "state" and live.size:
+            # without noise, a path whose rate is 0 and cannot grow (c1 = 0) stays where it is for ever: its risk
+            # is constant from here on, and if it has not failed yet it never will (censored)
+            stuck = (c0a <= 0.0) & (c1a <= 0.0)
+            if stuck.any():
+                frozen = np.concatenate([frozen, pa[stuck]])
+                never = np.concatenate([never, live[stuck & ~fa]])
+                keep = ~stuck
+                live, xa, c0a, c1a, pa, fa = live[keep], xa[keep], c0a[keep], c1a[keep], pa[keep], fa[keep]
+                if not live.size:
+                    k_done = k0 + K
+        k0 += K
     failed = np.ones(m, dtype=bool)
     failed[live[~fa]] = False
+    failed[never] = False
     times = dt * np.arange(1, k_done + 1)
     return RULPrediction(samples=rul, censored=~failed, times=times, risk=risk[:k_done].copy())

@@ -92,6 +92,12 @@ class RLSDegradationModel:
     def regressors(self, x: np.ndarray, t: float | np.ndarray, dt: float) -> np.ndarray:
         """φ(x, t, Δt), shape x.shape + (n_params,)."""
         x = np.asarray(x, dtype=float)
+        if x.ndim == 0 and np.ndim(t) == 0:  # one point (the filter's hot path): no broadcasting
+            dt = float(dt)
+            if self.growth == "constant":
+                return np.array([dt])
+            s = (float(t) - self.t0_) / TIME_SCALE_FH if self.growth == "time" else float(x)
+            return np.array([dt, s * dt])
         ones = np.full(x.shape, float(dt))
         if self.growth == "constant":
             return ones[..., None]
@@ -104,9 +110,9 @@ class RLSDegradationModel:
         """x + φ(x, t, Δt)ᵀ θ (θ per row when `coef` has shape x.shape + (n_params,))."""
         theta = self.rls_.coef_ if coef is None else coef
         x = np.asarray(x, dtype=float)
-        if np.ndim(theta) == 1 and np.ndim(t) == 0 and self.growth != "state":
+        if np.ndim(theta) == 1 and np.ndim(t) == 0 and (self.growth != "state" or x.ndim == 0):
             # the increment is the same for every particle: one scalar (the filter's hot path)
-            inc = float(self.regressors(np.zeros(()), t, dt) @ theta)
+            inc = float(self.regressors(x if x.ndim == 0 else np.zeros(()), t, dt) @ theta)
         else:
             phi = self.regressors(x, t, dt)
             inc = phi @ theta if np.ndim(theta) == 1 else np.einsum("...p,...p->...", phi, theta)
