@@ -165,13 +165,26 @@ def _progpy() -> dict[str, float] | str:
     }
 
 
+def _reference_ms() -> tuple[float, float]:
+    """Median and least wall time of 10,000 standard normal draws: the machine's speed at the moment."""
+    rng = np.random.default_rng(0)
+    times = []
+    for _ in range(300):
+        t0 = time.perf_counter()
+        rng.standard_normal(N_PARTICLES)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times)), 1e3 * float(np.min(times))
+
+
 def _verdict(ok: bool) -> str:
     return "met" if ok else "not met"
 
 
 def run() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    ref0 = _reference_ms()
     ours = _ours()
+    ref1 = _reference_ms()
     base = _progpy()
     lines = [
         "## Prognosis: SIR filter with RLS, RUL prediction (`bench_prognosis`)",
@@ -181,7 +194,10 @@ def run() -> str:
         f"and {ours['n_predicts']} predictions (from flight {STEPS // 2}, {ours['predict_steps']} steps of "
         f"{DT_FH:g} FH to the last path's end, {HORIZON_FH:g} FH horizon). One process; load average {load:.2f} "
         f"on {os.cpu_count()} cores at the start: other work on the machine inflates the wall times, less the CPU "
-        "times of this process. Targets are judged on the wall time.",
+        "times of this process. Targets are judged on the wall time. For scale, 10,000 standard normal draws "
+        f"(`Generator.standard_normal`) took a median {ref0[0]:.3f} ms (least {ref0[1]:.3f}) before our runs and "
+        f"{ref1[0]:.3f} ms (least {ref1[1]:.3f}) after them: one filter update costs "
+        f"{ours['update_ms'] / (0.5 * (ref0[0] + ref1[0])):.0f} such draws.",
         "",
     ]
     if isinstance(base, str):
