@@ -200,8 +200,11 @@ def _read_inputs(diagnosis_dir: Path, settings: PrognoseSettings) -> _Inputs:
     return _Inputs(fleet, per_flight, truth, float(x_eol), t_eol, detections, diag_summary)
 
 
-def _measurement_data(inp: _Inputs, settings: PrognoseSettings, exclude: int | None) -> tuple[np.ndarray, ...]:
-    """(leakage, normalised feature) pairs of the fault database's healthy and leakage flights."""
+def _measurement_data(
+    inp: _Inputs, settings: PrognoseSettings, exclude: int | None
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(leakage, normalised feature) pairs of the fault database's healthy and leakage flights, and True; without
+    a usable fault database, those of the wear campaign of every actuator but `exclude`, and False."""
     import pandas as pd
 
     df = pd.merge(inp.features, inp.truth[["campaign", "actuator", "flight", "fault_mode", "leak_lpm_270bar"]],
@@ -215,6 +218,7 @@ def _measurement_data(inp: _Inputs, settings: PrognoseSettings, exclude: int | N
             if np.isfinite(base) and base != 0:
                 xs.append(g["leak_lpm_270bar"].to_numpy(float))
                 ys.append(g["y"].to_numpy(float) / base)
+    from_faults = bool(xs)
     if not xs:  # no usable fault database: the wear campaign of the other actuators
         wear = df[(df["campaign"] == "wear") & (df["actuator"] != exclude)]
         for _, g in wear.groupby("actuator"):
@@ -224,7 +228,7 @@ def _measurement_data(inp: _Inputs, settings: PrognoseSettings, exclude: int | N
             ys.append(g["y"].to_numpy(float) / base)
     if not xs:
         raise BadInputError(str(inp.fleet / TRUTH_FILE), "no flight to fit the feature-vs-leakage model to")
-    return np.concatenate(xs), np.concatenate(ys)
+    return np.concatenate(xs), np.concatenate(ys), from_faults
 
 
 def _baseline(inp: _Inputs, actuator: int, y_wear: np.ndarray, n_first: int) -> float:
@@ -260,6 +264,7 @@ def prognose(
     rng = np.random.default_rng(settings.seed)
     leak_truth = inp.truth[inp.truth["campaign"] == "wear"].set_index(["actuator", "flight"])["leak_lpm_270bar"]
     shared_fit = None
+    measurement_source = None
     rul_rows: list[dict[str, Any]] = []
     track_rows: list[dict[str, Any]] = []
     risk_rows: list[dict[str, Any]] = []
@@ -293,17 +298,18 @@ def prognose(
         if at.size == 0:
             entry["reason"] = "no flight between the detection and the end of life"
             continue
-        if inp.features["campaign"].eq("faults").any() and shared_fit is not None:
+        if shared_fit is not None:
             meas = shared_fit
         else:
-            x_fit, y_fit = _measurement_data(inp, settings, exclude=a)
+            x_fit, y_fit, from_faults = _measurement_data(inp, settings, exclude=a)
             try:
                 meas = KDEMeasurementModel(degree=settings.degree).fit(x_fit, y_fit)
             except ValueError as err:
                 raise BadInputError(str(inp.fleet / TRUTH_FILE),
                                     f"cannot fit the measurement model: {err}") from None
-            if inp.features["campaign"].eq("faults").any():
+            if from_faults:  # the same fit serves every actuator; a wear-campaign fit leaves each one out
                 shared_fit = meas
+            measurement_source = "fault database" if from_faults else "wear campaign of the other actuators"
         if progress:
             progress(f"actuator {a}: {t.size} flights, {at.size} predictions from {float(t_detect):.1f} FH")
         res = track_and_predict(
@@ -353,7 +359,8 @@ def prognose(
         "alpha_lambda_pass_rate": (float(np.mean([bool(e["alpha_lambda"]) for e in scored])) if scored else None),
         "actuators_scored": len(scored), "actuators_prognosed": sum(e["prognosed"] for e in actuators),
         "eol_leak_lpm_270bar": inp.x_eol, "hazard_zone_lpm_270bar": list(hazard_zone),
-        "feature": settings.feature, "fleet_folder": str(inp.fleet), "actuators": actuators,
+        "feature": settings.feature, "fleet_folder": str(inp.fleet), "measurement_data": measurement_source,
+        "actuators": actuators,
         "seed_reference": {"mean_RA": 0.882, "mean_CRA": 0.861, "mean_PH_FH": 44.6},
     }
     return {"summary": summary, "rul": rul_rows, "track": track_rows, "risk": risk_rows, "curves": curves,

@@ -103,12 +103,22 @@ class KDEMeasurementModel(BaseEstimator):
         """log p(y | x_i) for every particle (shape (n, 1) or (n,)): the `SIRFilter` log-likelihood."""
         x = np.asarray(particles, dtype=float)
         x = x[:, 0] if x.ndim == 2 else x
-        if self.coef_.size == 2:  # linear f: y - (a x + b) in two passes
-            r = x * (-self.coef_[0])
-            r += float(y) - self.coef_[1]
-        else:
-            r = float(y) - self.predict(x)
-        return self.log_noise_density(r)
+        if self.coef_.size != 2:
+            return self.log_noise_density(float(y) - self.predict(x))
+        # linear f (the hot path): the table index u = (y - a x - b) scale + offset in two passes, the residual
+        # itself only where a particle falls off the table
+        a, b = self.coef_
+        u = x * (-a * self._scale)
+        u += (float(y) - b) * self._scale + self._offset
+        i = u.astype(np.intp)
+        n = self.grid_.size
+        if i.min() >= 0 and i.max() <= n - 1:
+            return self.log_density_.take(i)
+        off = np.flatnonzero((u < 0) | (u > n - 1))  # off the table: the tails, for these only
+        np.clip(i, 0, n - 1, out=i)
+        out = self.log_density_.take(i)
+        out[off] = self.log_noise_density(float(y) - (a * x[off] + b))
+        return out
 
     def invert(self, y: float | np.ndarray) -> float | np.ndarray:
         """The severity whose noiseless feature is `y` (f monotone over the fitted range extended by half)."""

@@ -58,6 +58,20 @@ def _inverse_cdf(w: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.searchsorted(cdf, u, side="right").clip(max=w.size - 1)
 
 
+_ARANGE: dict[int, np.ndarray] = {}
+
+
+def _arange(n: int) -> np.ndarray:
+    """0..n-1, cached (read-only) for the particle counts a filter uses again and again."""
+    a = _ARANGE.get(n)
+    if a is None:
+        if len(_ARANGE) > 16:
+            _ARANGE.clear()
+        a = _ARANGE[n] = np.arange(n)
+        a.setflags(write=False)
+    return a
+
+
 def multinomial(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """N independent draws from the categorical distribution of the weights (sorted indices)."""
     w = normalise_weights(weights)
@@ -85,7 +99,10 @@ def systematic(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     cdf -= rng.random()
     below = np.ceil(cdf).astype(np.intp)
     np.clip(below, 0, n, out=below)
-    return np.repeat(np.arange(n), np.diff(below, prepend=0))
+    counts = np.empty(n, dtype=np.intp)
+    counts[0] = below[0]
+    np.subtract(below[1:], below[:-1], out=counts[1:])
+    return np.repeat(_arange(n), counts)
 
 
 def residual(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -95,6 +95,11 @@ class RecursiveLeastSquares(BaseEstimator):
             raise ValueError(f"X: expected {self.n_features_in_} features, got {Xa.shape[1]}")
         return self._run(Xa, ya)
 
+    def update_one(self, phi: np.ndarray, target: float) -> RecursiveLeastSquares:
+        """One step of the recursion for a regressor vector `phi` (n_features,) and its target, unchecked (the
+        state model's per-flight path; `partial_fit` validates its input)."""
+        return self._run(np.asarray(phi, dtype=float)[None, :], np.array([float(target)]))
+
     def _run(self, X: np.ndarray, y: np.ndarray) -> RecursiveLeastSquares:
         lam = float(self.forgetting)
         theta, P = self.coef_, self.P_

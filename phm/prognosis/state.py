@@ -158,7 +158,6 @@ class RLSDegradationModel:
         self._q_model_avg = (1 - a) * self._q_model_avg + a * (miss2 - var_post - self.var_post_) / dt
         self.q_model_ = max(self._q_model_avg, 0.0)
         self.var_post_ = var_post
-        phi = self.regressors(np.asarray(self.x_hat_), self.t_, dt)[None, :]
-        self.rls_.partial_fit(phi, [x_hat - self.x_hat_])
+        self.rls_.update_one(self.regressors(np.asarray(self.x_hat_), self.t_, dt), x_hat - self.x_hat_)
         self.x_hat_, self.t_ = x_hat, float(t)
         self.n_steps_ += 1
