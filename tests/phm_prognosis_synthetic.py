@@ -36,7 +36,7 @@ def _sha(p: Path) -> str:
 
 def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3, windows: int = 8,
                detect_lpm: float = 3.0, classify: str = "internal_leakage", fleet_key: str = "fleet_folder",
-               past_eol_flights: int = 2) -> tuple[Path, Path, dict]:
+               past_eol_flights: int = 2, fault_database: bool = True) -> tuple[Path, Path, dict]:
     """Write `root/fleet` and `root/diagnosis`; returns their paths and the truth (t_eol, leak0, base)."""
     root = Path(root)
     fleet, diag = root / "fleet", root / "diagnosis"
@@ -80,7 +80,8 @@ def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3
         detections.append({"actuator": a, "t_detect_fh": detected[0], "leak_lpm_270bar_at_detection": detected[1],
                            "predicted_mode": classify})
         t_eol_out.append(float(t_eol[a]))
-        for k2, level in enumerate([leak0[a]] * 3 + [0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]):
+        levels = [leak0[a]] * 3 + [0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0] if fault_database else []
+        for k2, level in enumerate(levels):
             add(a, k2, "faults", 0.0, 8.0, lambda tw, lv=level: np.full(tw.shape, lv),
                 "healthy" if k2 < 3 else "internal_leakage")
     pd.DataFrame(feats).to_parquet(fleet / "features.parquet", index=False)

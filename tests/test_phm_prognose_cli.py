@@ -136,3 +136,13 @@ def test_changed_fleet_is_refused(tmp_path, capsys):
     assert _bad([str(diag)], capsys, tmp_path / "p") == (
         f"error: {fleet / 'truth.parquet'}: changed since the diagnosis (SHA-256 differs from the diagnosis "
         "manifest's inputs)")
+
+
+def test_without_a_fault_database_each_actuator_is_fitted_on_the_others(tmp_path):
+    from phm.prognose import PrognoseSettings, prognose
+
+    _, diag, _ = write_pair(tmp_path, np.random.default_rng(3), actuators=2, fault_database=False)
+    result = prognose(diag, PrognoseSettings(n_particles=1000, n_trajectories=300))
+    s = result["summary"]
+    assert s["measurement_data"] == "wear campaign of the other actuators"
+    assert s["actuators_scored"] == 2 and s["mean_RA"] > 0.5
