@@ -188,14 +188,19 @@ def predict_rul(
             inc = c0a[:, None] + c1a[:, None] * tau[None, :]
         else:
             inc = np.broadcast_to(c0a[:, None], (live.size, K))
-        d = rng.standard_normal((live.size, K))
-        d *= sd
-        d += inc
+        if sd > 0.0:
+            d = rng.standard_normal((live.size, K))
+            d *= sd
+            d += inc
+        else:  # compensated noise can be nil: the paths follow their own laws
+            d = np.array(inc, dtype=float)
         S = np.cumsum(d, axis=1)
         S += (xa - model.x_min)[:, None]
-        low = np.minimum.accumulate(S, axis=1)
-        np.minimum(low, 0.0, out=low)
-        W = S - low
+        if sd > 0.0 or d.min() < 0.0:  # else the path never falls, the floor cannot bind
+            low = np.minimum.accumulate(S, axis=1)
+            np.minimum(low, 0.0, out=low)
+            S -= low
+        W = S
         W += model.x_min
         prev = np.concatenate([xa[:, None], W[:, :-1]], axis=1)
         above = x_eol <= W
