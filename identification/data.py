@@ -8,14 +8,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bench_data.errors import BadInputError
 
-#: metadata keys that may carry the identity of the unit under test, in order of preference
-UNIT_KEYS = ("serial_number", "unit", "unit_id", "unit_serial", "serial", "unit_seed")
+if TYPE_CHECKING:
+    from bench_data.run import BenchRun
+
 
 
 @dataclass(frozen=True)
@@ -50,16 +52,14 @@ class RunData:
         return np.column_stack([np.asarray(self.channels[n], dtype=float) for n in names])
 
     @classmethod
-    def from_bench_run(cls, run: Any, name: str | None = None) -> RunData:
-        """Adapt a `bench_data.BenchRun` (channels as a mapping or a DataFrame, metadata as a mapping)."""
-        channels = getattr(run, "channels", run)
-        if hasattr(channels, "columns"):  # a DataFrame
-            data = {str(c): np.asarray(channels[c], dtype=float) for c in channels.columns}
-        else:
-            data = {str(k): np.asarray(v, dtype=float) for k, v in dict(channels).items()}
-        meta = getattr(run, "metadata", {}) or {}
-        metadata = dict(meta.to_dict() if hasattr(meta, "to_dict") else meta)
-        label = name or str(metadata.get("test_id") or metadata.get("name") or metadata.get("run") or "run")
+    def from_bench_run(cls, run: BenchRun, name: str | None = None) -> RunData:
+        """Adapt a `bench_data.BenchRun`, named `name` or else by its test id (`BadInputError` without either)."""
+        data = {str(k): np.asarray(v, dtype=float) for k, v in run.channels.items()}
+        metadata = run.metadata.to_dict()
+        label = name or run.metadata.test_id
+        if not label:
+            raise BadInputError("runs", "a run has no test_id in its metadata; name it (or read it from a file: "
+                                "identification.read_runs names it by the file)")
         if "time" not in data:
             raise BadInputError(label, "has no 'time' channel")
         t = data.pop("time")
@@ -86,10 +86,8 @@ def block_mean(values: np.ndarray, k: int) -> np.ndarray:
 
 
 def unit_of(run: RunData) -> str | None:
-    for key in UNIT_KEYS:
-        if key in run.metadata and run.metadata[key] is not None:
-            return str(run.metadata[key])
-    return None
+    """The unit under test of a run: its metadata's `serial_number` (None when empty or absent)."""
+    return str(run.metadata.get("serial_number") or "") or None
 
 
 def check_same_unit(runs: Iterable[RunData]) -> str | None:
@@ -116,19 +114,55 @@ def require_channels(runs: Iterable[RunData], channels: Iterable[str], stage: st
                 raise BadInputError(run.name, f"has no channel {ch!r}, which the {stage} stage needs")
 
 
-def read_runs(paths: Iterable[str]) -> list[RunData]:
-    """Bench run files (any format `bench_data.io.read_run` reads) as `RunData`, named by their test id (or the
-    file stem when that is empty or repeated)."""
-    from pathlib import Path
+def run_files(paths: Iterable[str | Path]) -> list[Path]:
+    """Files as given; a folder stands for the bench run files in it (a campaign: its `run_*.parquet` files, else
+    every `*.parquet`). A missing path or a folder without runs -> `BadInputError` naming it."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files = sorted(p.glob("run_*.parquet")) or sorted(p.glob("*.parquet"))
+            if not files:
+                raise BadInputError(str(p), "folder holds no bench run files (*.parquet)")
+            found.extend(files)
+        elif p.is_file():
+            found.append(p)
+        else:
+            raise BadInputError(str(p), "no such file or folder")
+    return _refuse_duplicates(found)
 
+
+def _refuse_duplicates(files: list[Path]) -> list[Path]:
+    """`files` unchanged, or `BadInputError` when one file (by its real path, or by identical bytes under
+    another name) comes twice: it would weigh twice in the fit and count twice in the validation."""
+    from bench_data.checksums import sha256_file
+
+    by_path: dict[Path, Path] = {}
+    by_digest: dict[str, Path] = {}
+    for f in files:
+        real = f.resolve()
+        if real in by_path:
+            raise BadInputError(str(f), f"given twice (also as {by_path[real]})")
+        by_path[real] = f
+        digest = sha256_file(f)
+        if digest in by_digest:
+            raise BadInputError(str(f), f"has the same content as {by_digest[digest]} (the same run given twice)")
+        by_digest[digest] = f
+    return files
+
+
+def read_runs(paths: Iterable[str | Path]) -> list[RunData]:
+    """Bench run files (any format `bench_data.io.read_run` reads) as `RunData`, named by their test id (or the
+    file stem when that is empty or repeated); the file name is kept as `source_file` when the reader set none."""
     from bench_data.io import read_run
 
     runs: list[RunData] = []
-    for path in paths:
-        run = RunData.from_bench_run(read_run(path))
+    for path in map(Path, paths):
+        bench = read_run(path)
+        name = bench.metadata.test_id
+        if not name or any(r.name == name for r in runs):
+            name = path.stem
+        run = RunData.from_bench_run(bench, name)
         if not run.metadata.get("source_file"):
-            run = RunData(run.name, run.time, run.channels, {**run.metadata, "source_file": Path(path).name})
-        if run.name in ("", "run") or any(r.name == run.name for r in runs):
-            run = RunData(Path(path).stem, run.time, run.channels, run.metadata)
+            run = RunData(run.name, run.time, run.channels, {**run.metadata, "source_file": path.name})
         runs.append(run)
     return runs

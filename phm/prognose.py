@@ -470,8 +470,8 @@ def prognose_to_folder(
     diagnosis_dir : path
         A `phm-diagnosis` result folder (see the module docstring for what it must name).
     out : path
-        The result folder to write; an existing one is replaced only when `overwrite` is true, and a folder that
-        is not a result folder never.
+        The result folder to write, under the output policy of `bench_data.results.check_output`: an earlier
+        result folder is replaced only when `overwrite` is true, anything else never.
     settings : PrognoseSettings or mapping of its fields, optional
     overwrite : bool
     progress : callable, optional
@@ -487,8 +487,9 @@ def prognose_to_folder(
     BadInputError
         For a missing or malformed input or setting; nothing is written.
     """
-    from workbench.results import MANIFEST, ResultFolder
+    from bench_data.results import ResultFolder, check_output
 
+    check_output(out, [diagnosis_dir], overwrite=overwrite)  # before any work
     if settings is None:
         settings = PrognoseSettings()
     elif isinstance(settings, Mapping):
@@ -496,12 +497,6 @@ def prognose_to_folder(
         if unknown:
             raise BadInputError("settings", f"unknown key(s) {', '.join(unknown)}")
         settings = PrognoseSettings(**settings)
-    out = Path(out)
-    if out.exists():
-        if not (out / MANIFEST).is_file():
-            raise BadInputError(str(out), "exists and is not a result folder (no manifest.json): not replacing it")
-        if not overwrite:
-            raise BadInputError(str(out), "exists; pass overwrite=True to replace it")
     result = prognose(diagnosis_dir, settings, progress=progress)
     summary = result["summary"]
     import dataclasses
@@ -512,7 +507,7 @@ def prognose_to_folder(
     import matplotlib.pyplot as plt
 
     with ResultFolder(out, command="phm prognose", config=dataclasses.asdict(settings), seed=settings.seed,
-                      inputs=result["inputs"], kind="phm-prognosis") as rf:
+                      inputs=result["inputs"], kind="phm-prognosis", overwrite=overwrite) as rf:
         rf.write_table("rul", _columns(result["rul"], RUL_COLUMNS))
         rf.write_table("track", _columns(result["track"], TRACK_COLUMNS))
         rf.write_table("risk", _columns(result["risk"], RISK_COLUMNS))

@@ -109,9 +109,9 @@ def test_bad_input_one_line_exit_2_nothing_written(run, tmp_path, capsys):
     diag = str(run["diag"])
     out = tmp_path / "never"
     assert _bad([str(tmp_path / "nope")], capsys, out) == f"error: {tmp_path / 'nope'}: not found or not a folder"
-    assert _bad([diag, "--alpha", "1.5"], capsys, out) == "error: alpha: expected a value in (0, 1], got 1.5"
+    assert _bad([diag, "--alpha", "1.5"], capsys, out) == "error: --alpha: expected a value in (0, 1], got 1.5"
     assert _bad([diag, "--growth", "cubic"], capsys, out) == (
-        "error: growth: expected one of constant, time, state, got 'cubic'")
+        "error: --growth: expected one of constant, time, state, got 'cubic'")
     assert _bad([diag, "--feature", "f_nope"], capsys, out) == (
         f"error: {run['fleet'] / 'features.parquet'}: missing column(s) f_nope")
     assert _bad([str(run["fleet"])], capsys, out) == (
@@ -123,10 +123,13 @@ def test_bad_input_one_line_exit_2_nothing_written(run, tmp_path, capsys):
     capsys.readouterr()
     assert main(["phm", "prognose", diag, "--out", str(mine)]) == 2
     assert capsys.readouterr().err.strip() == (
-        f"error: {mine}: exists and is not a result folder (no manifest.json): not replacing it")
+        f"error: {mine}: exists and is not a result folder of the workbench; refusing to touch it")
     assert (mine / "notes.txt").read_text() == "keep"
     assert main(["phm", "prognose", diag, "--out", str(run["out"])]) == 2
-    assert capsys.readouterr().err.strip() == f"error: {run['out']}: exists; pass overwrite=True to replace it"
+    assert capsys.readouterr().err.strip() == (
+        f"error: {run['out']}: holds an earlier result (replaced only when overwriting is asked for)")
+    # with --overwrite it is replaced
+    assert main(["-q", "phm", "prognose", diag, "--out", str(run["out"]), *FAST, "--overwrite"]) == 0
 
 
 def test_changed_fleet_is_refused(tmp_path, capsys):

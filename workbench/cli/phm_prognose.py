@@ -10,7 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
 
 
 def register_phm(phm_app: typer.Typer) -> None:
@@ -35,7 +35,7 @@ def prognose_command(
                                             "multinomial.")] = "systematic",
     feature: Annotated[str, typer.Option("--feature", help="The leakage feature column.")] = "f_HALeak",
     seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw.")] = 0,
-    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing result folder.")] = False,
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Track the leakage of every detected actuator, predict its RUL and risk of failure, score the predictions."""
