@@ -101,7 +101,7 @@ def _bad(args, capsys, out: Path) -> str:
     assert main(["phm", "prognose", *args, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
-    assert not out.exists() and not list(out.parent.glob(f".{out.name}.tmp-*"))
+    assert not out.exists() and not list(out.parent.glob(f".{out.name}*"))  # no temporary, no lock
     return err[0]
 
 
