@@ -63,12 +63,14 @@ def progress():
 
 #: Python arguments of the library functions that a command exposes as flags of another spelling; any other
 #: argument in `FLAG_ARGUMENTS` is the flag `--name-with-dashes`. The one place where arguments become flags.
-FLAG_SPELLING = {"params_file": "--params-file", "channel_map": "--channel-map"}
+FLAG_SPELLING = {"params_file": "--params-file", "channel_map": "--channel-map", "n_particles": "--particles",
+                 "n_trajectories": "--trajectories"}
 FLAG_ARGUMENTS = frozenset({
     "resample", "unit", "pressures", "leakage_pressures", "loads", "leakage_load", "leakages", "duration",
     "workers", "threads", "sweep", "scenario", "rate", "method", "rtol", "step", "holdout", "params", "at", "seed",
     "config", "units", "mat_version", "params_file", "channel_map", "requirements", "scheduler", "actuators",
-    "flight_hours",
+    "flight_hours", "alpha", "beta", "lam", "forgetting", "growth", "resampling", "feature", "n_particles",
+    "n_trajectories",
 })
 
 
