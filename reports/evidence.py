@@ -72,7 +72,10 @@ def _problems(folder: Folder) -> list[tuple[Path | str, str]]:
     for name, digest in sorted(inputs.items()):
         candidates = [Path(name)] if Path(name).is_absolute() else [Path(name), folder.path.parent / name]
         target = next((c for c in candidates if c.is_file()), candidates[0])
-        found += _check_file(target, digest, name, what="input file")
+        where = "" if Path(name).is_absolute() else \
+            f" (a relative path: looked for from the current directory and from {folder.path.parent})"
+        found += [(shown, what + (where if "missing" in what else ""))
+                  for shown, what in _check_file(target, digest, name, what="input file")]
     return found
 
 
