@@ -54,6 +54,7 @@ def _problems(folder: Folder) -> list[tuple[Path | str, str]]:
         if recorded != actual:
             found.append((mpath, "content does not match its recorded SHA-256 (modified after it was written)"))
     files = manifest.get("files")
+    recorded_files = files is not None
     if files is None:
         found.append((mpath, "lists none of the folder's own files (written before manifests recorded them); "
                              "the folder cannot be verified"))
@@ -66,7 +67,7 @@ def _problems(folder: Folder) -> list[tuple[Path | str, str]]:
         listed.add(target)
         found += _check_file(target, digest, f"{folder.path}/{name}")
     for path in folder.files:
-        if path.resolve() not in listed and path.name != MANIFEST and files:
+        if recorded_files and path.resolve() not in listed and path.name != MANIFEST:
             found.append((path, "not listed in the manifest's 'files' (added after the folder was written)"))
     inputs = manifest.get("inputs") or {}
     for name, digest in sorted(inputs.items()):

@@ -218,3 +218,13 @@ def test_bad_requirement_limits_are_refused(folders, tmp_path, limit, message):
     ok.write_text('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = "within"\n'
                   'limit = [0, 100]\n')
     build_document([folders[0]], requirements=ok)
+
+
+def test_an_emptied_file_list_does_not_hide_the_folders_files(folders):
+    fit = folders[0]
+    manifest = json.loads((fit / "manifest.json").read_text())
+    manifest["files"] = {}
+    manifest[SELF_DIGEST_KEY] = manifest_digest(manifest)
+    (fit / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(BadInputError, match=r"/correlation.parquet: not listed in the manifest's 'files'"):
+        build_document([fit])
