@@ -92,16 +92,28 @@ def main(argv: list[str] | None = None) -> int:
         return err.exit_code
     except typer.Exit as stop:
         return stop.exit_code
-    except typer.Abort:
-        stderr.print("aborted")
-        return 1
+    except (typer.Abort, KeyboardInterrupt):
+        # Ctrl-C: the result folder being written is removed on the way out (ResultFolder), the sweep engine's
+        # local workers stop with their driver.
+        return _interrupted()
     except Exception as err:
         # Usage errors of click (which typer may vendor) print themselves and carry their exit code (2).
         if callable(getattr(err, "show", None)) and isinstance(getattr(err, "exit_code", None), int):
             err.show()
             return err.exit_code
         raise
+    if rc == INTERRUPTED:  # click turns a Ctrl-C in a command into this exit code
+        return _interrupted()
     return rc if isinstance(rc, int) else 0
+
+
+#: Exit code of a command stopped by Ctrl-C (128 + SIGINT, the shell's convention).
+INTERRUPTED = 130
+
+
+def _interrupted() -> int:
+    stderr.print("interrupted: the result folder being written was removed; nothing was written")
+    return INTERRUPTED
 
 
 if __name__ == "__main__":
