@@ -1,0 +1,90 @@
+"""Settings of the diagnosis (`workbench phm diagnose --config diagnose.toml`), checked by pydantic.
+
+Unknown keys are errors. Every key is optional; the defaults are the seed's rule (Section 5.1) where it gives
+one and stated choices where it does not:
+
+    # diagnose.toml (a [diagnose] table, or the keys at the top level)
+    [diagnose]
+    baseline = "actuator"     # each actuator's own first flight hours ("fleet": those of every actuator pooled)
+    baseline_fh = 50.0        # flight hours of the baseline (the seed: "the first flight-hours")
+    quantile = 0.95           # threshold = this quantile of the baseline (the seed: 95th percentile)
+    alarm_fraction = 0.95     # alarm when this fraction of the running distribution is beyond (the seed: 95 %)
+    running_window = 5        # length of the running distribution ...
+    running_unit = "flights"  # ... in flights (or "windows") of the wear campaign's histories
+    direction = "two-sided"   # "upper" (the seed's rule for the leakage), "lower", or "two-sided"
+    features = []             # feature columns used (default: every f_* column of features.parquet)
+    C = 1.0                   # SVM hinge-loss weight
+    solver = "clarabel"       # or "osqp"
+    formulation = "auto"      # "primal", "dual" or "auto"
+    cv_folds = 5              # folds by actuator (each predicted by a model not trained on it)
+    leakage_mode = "internal_leakage"
+
+    [diagnose.directions]     # per-feature overrides of `direction`
+    f_HALeak = "upper"
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from bench_data.errors import BadInputError
+
+Direction = Literal["upper", "lower", "two-sided"]
+
+
+class DiagnoseConfig(BaseModel):
+    """The diagnosis settings; see the module docstring for each key."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    baseline: Literal["actuator", "fleet"] = "actuator"
+    baseline_fh: float = Field(50.0, gt=0)
+    quantile: float = Field(0.95, ge=0.5, lt=1)
+    alarm_fraction: float = Field(0.95, ge=0.5, lt=1)
+    running_window: int = Field(5, ge=1)
+    running_unit: Literal["flights", "windows"] = "flights"
+    direction: Direction = "two-sided"
+    directions: dict[str, Direction] = Field(default_factory=dict)
+    features: list[str] = Field(default_factory=list)
+    C: float = Field(1.0, gt=0)
+    solver: Literal["clarabel", "osqp"] = "clarabel"
+    formulation: Literal["auto", "primal", "dual"] = "auto"
+    cv_folds: int = Field(5, ge=2)
+    min_baseline: int = Field(20, ge=1)
+    leakage_mode: str = "internal_leakage"
+
+
+def load_diagnose_config(path: str | Path | None) -> DiagnoseConfig:
+    """The settings in `path` (TOML), or the defaults when None; a bad file or key -> BadInputError naming it."""
+    if path is None:
+        return DiagnoseConfig()
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BadInputError(str(path), "no such configuration file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise BadInputError(str(path), f"not valid TOML ({exc})") from None
+    return config_from_dict(data, str(path))
+
+
+def config_from_dict(data: dict, where: str = "config") -> DiagnoseConfig:
+    """The settings of a mapping (a `diagnose` table or the keys themselves); errors name `where` and the key."""
+    table = data.get("diagnose", data) if isinstance(data, dict) else data
+    prefix = "diagnose." if isinstance(data, dict) and "diagnose" in data else ""
+    if isinstance(data, dict) and "diagnose" in data and len(data) > 1:
+        other = sorted(k for k in data if k != "diagnose")[0]
+        raise BadInputError(f"{where}: {other}", "unknown key (the settings go in the [diagnose] table)")
+    if not isinstance(table, dict):
+        raise BadInputError(f"{where}: diagnose", "must be a table")
+    try:
+        return DiagnoseConfig(**table)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = ".".join(str(x) for x in err["loc"]) or "diagnose"
+        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        raise BadInputError(f"{where}: {prefix}{key}", msg) from None

@@ -1,0 +1,500 @@
+"""The diagnosis of a fleet: baseline detection (Eq. 8) and the QP linear SVM over a `phm-fleet` folder.
+
+`diagnose(features, truth, config)` computes; `diagnose_to_folder(fleet_dir, out, config)` reads a `phm-fleet`
+folder (phm/README.md), computes and writes a `phm-diagnosis` folder; the `plot_*` functions draw from a
+`Diagnosis` and compute nothing.
+
+What is done, in order (Section 5.1 of the seed; the choices the seed leaves open are stated here):
+
+1. **Baseline.** Per actuator, the windows of its wear-campaign flights that end within its first
+   `baseline_fh` flight hours (``baseline="actuator"``, the seed's "first flight-hours"); with
+   ``baseline="fleet"`` those windows of every actuator pooled. An actuator without wear-campaign flights is
+   compared with the pooled baseline. Thresholds per feature: the 95th (and, for lower tails, 5th) percentile.
+2. **Detection.** `phm.detection.BaselineDetector`: running distributions over the last `running_window`
+   flights of each actuator's wear history; each flight of the fault database is an experiment of its own, so
+   its running distribution is its own windows. Alarm vector and Eq. 8 confidence per flight.
+3. **Classification.** Input: the feature vector normalised by the actuator's baseline,
+   z = (y - median) / ((p95 - p05) / 2), multiplied element-wise by the alarm vector (the seed's input; the
+   normalisation takes out the production spread between actuators). `phm.classification.LinearSVMQP`, one-vs-rest
+   over the fault modes, trained on the alarmed flights of faulty truth (both campaigns). Split **by actuator**:
+   `cv_folds` folds of actuators (sklearn's GroupKFold), every flight predicted by the model of the fold that
+   did not train on its actuator. A flight without an alarm is `healthy`.
+4. **Scoring** (truth read only here): false alarms = alarmed flights whose truth is healthy (fault mode
+   `healthy` or severity level `none`); detection time per wear actuator = the end of its first alarmed flight,
+   and the leakage there; classification rate at onset (mild) = the fraction of faulty flights of truth
+   severity level `onset` (`mild`), both campaigns, whose predicted mode is the true one; a missed detection
+   counts as wrong. Onset and mild are the fleet's own levels (the `severity_level` column of truth.parquet).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench_data.checksums import sha256_file
+from bench_data.errors import BadInputError
+from phm.classification import LinearSVMQP
+from phm.detection import BaselineDetector
+from phm.diagnose_config import DiagnoseConfig, config_from_dict, load_diagnose_config
+
+FEATURES_FILE = "features.parquet"
+TRUTH_FILE = "truth.parquet"
+KEYS = ("actuator", "flight", "campaign")
+FEATURE_COLUMNS = ("actuator", "flight", "window", "t_fh", "campaign")
+TRUTH_COLUMNS = ("actuator", "flight", "campaign", "fault_mode", "severity_level", "leak_lpm_270bar")
+HEALTHY = "healthy"
+WEAR = "wear"
+FLEET_GROUP = -1  # baseline-group label of the pooled baseline
+
+
+@dataclasses.dataclass(frozen=True)
+class Diagnosis:
+    """What `diagnose` computed.
+
+    Attributes
+    ----------
+    alarms : DataFrame
+        One row per (actuator, flight, campaign): `t_fh` (end of the flight), the per-flight features `f_*`,
+        `alarm_f_*`, `conf_f_*`, `any_alarm`, `predicted_mode`, `fold` (the fold whose model predicted it).
+    thresholds : DataFrame
+        One row per baseline group (`group`: actuator, or -1 for the pooled baseline) and feature: `lower`,
+        `median`, `upper`.
+    confusion : dict of DataFrame
+        "onset" and "mild": counts of flights, rows the true mode, columns the predicted one.
+    summary : dict
+        The headline numbers (see `diagnose_to_folder`).
+    features : list of str
+    """
+
+    alarms: pd.DataFrame
+    thresholds: pd.DataFrame
+    confusion: dict[str, pd.DataFrame]
+    summary: dict[str, Any]
+    features: list[str]
+
+
+def read_fleet(fleet_dir: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The features and truth tables of a `phm-fleet` folder, their columns checked (BadInputError naming them)."""
+    fleet_dir = Path(fleet_dir)
+    if not fleet_dir.is_dir():
+        raise BadInputError(str(fleet_dir), "no such folder (a phm-fleet folder is expected)")
+    tables = []
+    for name, required in ((FEATURES_FILE, FEATURE_COLUMNS), (TRUTH_FILE, TRUTH_COLUMNS)):
+        path = fleet_dir / name
+        if not path.is_file():
+            raise BadInputError(str(path),
+                                "not found: a phm-fleet folder holds features.parquet and truth.parquet")
+        try:
+            table = pd.read_parquet(path)
+        except Exception as exc:  # pyarrow raises several types for a damaged file
+            raise BadInputError(str(path), f"not a readable Parquet table ({type(exc).__name__})") from None
+        missing = [c for c in required if c not in table.columns]
+        if missing:
+            raise BadInputError(str(path), f"lacks the column(s) {', '.join(missing)}")
+        tables.append(table)
+    return tables[0], tables[1]
+
+
+def _feature_names(features: pd.DataFrame, config: DiagnoseConfig, where: str) -> list[str]:
+    available = [c for c in features.columns if c.startswith("f_")]
+    if config.features:
+        unknown = [f for f in config.features if f not in available]
+        if unknown:
+            raise BadInputError(f"{where}", f"has no feature column {unknown[0]!r} (config key features)")
+        names = list(config.features)
+    else:
+        names = available
+    if not names:
+        raise BadInputError(where, "has no feature column (f_*)")
+    for key in config.directions:
+        if key not in names:
+            raise BadInputError("config: diagnose.directions",
+                                f"{key!r} is not a feature used ({', '.join(names)})")
+    return names
+
+
+def diagnose(
+    features: pd.DataFrame,
+    truth: pd.DataFrame,
+    config: DiagnoseConfig | Mapping[str, Any] | None = None,
+    *,
+    where: Mapping[str, str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Diagnosis:
+    """Detect, classify and score the flights of a fleet's `features` against its `truth` (phm/README.md).
+
+    Parameters
+    ----------
+    features, truth : DataFrame
+        The `features.parquet` and `truth.parquet` tables of a `phm-fleet` folder.
+    config : DiagnoseConfig or mapping, optional
+        Settings (defaults: `DiagnoseConfig()`).
+    where : mapping, optional
+        Names of the tables' files for error messages ({"features": ..., "truth": ...}).
+    progress : callable, optional
+        Receives one line per stage.
+
+    Raises
+    ------
+    BadInputError
+        Missing columns, a flight without truth, too few baseline windows, or fewer than two fault modes among
+        the alarmed faulty flights a fold trains on.
+    ComputationError
+        A QP of the classifier was not solved.
+    """
+    config = config if isinstance(config, DiagnoseConfig) else config_from_dict(dict(config or {}))
+    where = {"features": FEATURES_FILE, "truth": TRUTH_FILE, **(where or {})}
+    say = progress or (lambda _msg: None)
+    names = _feature_names(features, config, where["features"])
+    for name, table, required in (("features", features, FEATURE_COLUMNS), ("truth", truth, TRUTH_COLUMNS)):
+        missing = [c for c in required if c not in table.columns]
+        if missing:
+            raise BadInputError(where[name], f"lacks the column(s) {', '.join(missing)}")
+    if features.empty:
+        raise BadInputError(where["features"], "has no rows")
+    truth = truth.drop_duplicates(list(KEYS))
+    flights = features[list(KEYS)].drop_duplicates()
+    joined = flights.merge(truth[list(KEYS)], on=list(KEYS), how="left", indicator=True)
+    lacking = joined[joined["_merge"] == "left_only"]
+    if len(lacking):
+        row = lacking.iloc[0]
+        raise BadInputError(where["truth"], f"has no row for actuator {row.actuator}, flight {row.flight}, "
+                                            f"campaign {row.campaign!r} of {where['features']}")
+
+    # 1. baseline
+    feats = features.sort_values(["campaign", "actuator", "flight", "window"], kind="stable")
+    feats = feats.reset_index(drop=True)
+    X = feats[names].to_numpy(dtype=float)
+    flight_end = feats.groupby(list(KEYS))["t_fh"].transform("max").to_numpy()
+    is_wear = (feats["campaign"] == WEAR).to_numpy()
+    in_baseline = is_wear & (flight_end <= config.baseline_fh)
+    if not in_baseline.any():
+        raise BadInputError(where["features"], f"has no wear-campaign window within the first "
+                                               f"{config.baseline_fh:g} flight hours (config key baseline_fh)")
+    actuator = feats["actuator"].to_numpy()
+    pooled_X = X[in_baseline]
+    if config.baseline == "actuator":
+        base_X = np.vstack([X[in_baseline], pooled_X])
+        base_g = np.r_[actuator[in_baseline], np.full(len(pooled_X), FLEET_GROUP)]
+        with_baseline = np.unique(actuator[in_baseline])
+    else:
+        base_X, base_g = pooled_X, np.full(len(pooled_X), FLEET_GROUP)
+        with_baseline = np.array([], dtype=actuator.dtype)
+    group = np.where(np.isin(actuator, with_baseline), actuator, FLEET_GROUP)
+    directions = [config.directions.get(f, config.direction) for f in names]
+    detector = BaselineDetector(quantile=config.quantile, alarm_fraction=config.alarm_fraction,
+                                running_window=config.running_window, running_unit=config.running_unit,
+                                direction=directions, min_baseline=config.min_baseline)
+    say(f"baseline: {int(in_baseline.sum())} windows of the first {config.baseline_fh:g} FH "
+        f"({config.baseline} baseline)")
+    try:
+        detector.fit(base_X, groups=base_g)
+    except BadInputError as err:
+        raise BadInputError(where["features"], f"baseline: {err.what} (config keys baseline_fh, min_baseline)") \
+            from None
+
+    # 2. detection: wear histories per actuator; each fault-database flight on its own
+    history = np.where(is_wear, feats["campaign"] + ":" + feats["actuator"].astype(str),
+                       feats["campaign"] + ":" + feats["actuator"].astype(str) + ":" + feats["flight"].astype(str))
+    # a sortable flight label inside a history: the flight number
+    det = detector.detect(X, feats["flight"].to_numpy(), history=history, baseline_groups=group)
+    per_flight = feats.groupby(list(KEYS), sort=False).agg(t_fh=("t_fh", "max")).reset_index()
+    per_flight["history"] = np.where(per_flight["campaign"] == WEAR,
+                                     per_flight["campaign"] + ":" + per_flight["actuator"].astype(str),
+                                     per_flight["campaign"] + ":" + per_flight["actuator"].astype(str) + ":"
+                                     + per_flight["flight"].astype(str))
+    order = pd.DataFrame({"history": det.history, "flight": det.flight, "_row": np.arange(len(det.flight))})
+    per_flight = per_flight.merge(order, on=["history", "flight"], how="left").sort_values("_row")
+    per_flight = per_flight.reset_index(drop=True)
+    rows = per_flight["_row"].to_numpy()
+    feat_pf, conf, alarm = det.features[rows], det.confidence[rows], det.alarm[rows]
+    pf_actuator = per_flight["actuator"].to_numpy()
+    pf_group = np.where(np.isin(pf_actuator, with_baseline), pf_actuator, FLEET_GROUP)
+    lower, median, upper = detector.thresholds_for(pf_group)
+    any_alarm = alarm.any(axis=1)
+    say(f"detection: {int(any_alarm.sum())} of {len(per_flight)} flights alarmed")
+
+    # 3. classification, split by actuator
+    scale = np.where(upper - lower > 0, (upper - lower) / 2, 1.0)
+    Z = np.nan_to_num((feat_pf - median) / scale) * alarm
+    scored = per_flight[list(KEYS)].merge(truth, on=list(KEYS), how="left")
+    true_mode = scored["fault_mode"].astype(str).to_numpy()
+    healthy_truth = _healthy(scored)
+    trainable = any_alarm & ~healthy_truth
+    predicted = np.full(len(per_flight), HEALTHY, dtype=object)
+    fold_of = np.full(len(per_flight), -1)
+    actuators = np.unique(per_flight["actuator"])
+    n_folds = min(config.cv_folds, len(actuators))
+    if n_folds < 2:
+        raise BadInputError(where["features"], "holds one actuator: the split by actuator needs at least two")
+    modes_alarmed = np.unique(true_mode[trainable])
+    if len(modes_alarmed) < 2:
+        found = f"one ({modes_alarmed[0]!r})" if len(modes_alarmed) else "none"
+        raise BadInputError(where["truth"], f"the alarmed faulty flights hold {found} fault mode; the classifier "
+                                            "needs at least two")
+    from sklearn.model_selection import GroupKFold
+
+    statuses, iterations, solve_time = [], [], 0.0
+    formulations = set()
+    folds = GroupKFold(n_splits=n_folds).split(Z, groups=per_flight["actuator"].to_numpy())
+    for k, (train, test) in enumerate(folds):
+        train = train[trainable[train]]
+        classes = np.unique(true_mode[train])
+        if len(classes) < 2:
+            held = ", ".join(str(a) for a in np.unique(per_flight["actuator"].to_numpy()[test]))
+            found = f"one ({classes[0]!r})" if len(classes) else "none"
+            raise BadInputError(where["truth"], f"the alarmed faulty flights of the actuators trained on without "
+                                f"actuator(s) {held} hold {found} fault mode; the classifier needs at least two")
+        model = LinearSVMQP(C=config.C, solver=config.solver, formulation=config.formulation)
+        model.fit(Z[train], true_mode[train])
+        statuses += model.solver_status_
+        iterations += model.n_iter_
+        solve_time += model.solve_time_
+        formulations.add(model.formulation_)
+        test_alarmed = test[any_alarm[test]]
+        if len(test_alarmed):
+            predicted[test_alarmed] = model.predict(Z[test_alarmed])
+        fold_of[test] = k
+    say(f"classification: {n_folds} folds by actuator, {len(statuses)} QPs ({config.solver})")
+
+    alarms = per_flight[list(KEYS) + ["t_fh"]].copy()
+    for j, f in enumerate(names):
+        alarms[f] = feat_pf[:, j]
+    for j, f in enumerate(names):
+        alarms[f"alarm_{f}"] = alarm[:, j]
+    for j, f in enumerate(names):
+        alarms[f"conf_{f}"] = conf[:, j]
+    alarms["any_alarm"] = any_alarm
+    alarms["predicted_mode"] = predicted.astype(str)
+    alarms["fold"] = fold_of
+    alarms = alarms.sort_values(list(("campaign", "actuator", "flight")), kind="stable").reset_index(drop=True)
+
+    thresholds = _threshold_table(detector, names)
+    summary, confusion = _score(alarms, truth, names, config)
+    summary.update({
+        "solver": config.solver,
+        "solver_status": "optimal" if set(statuses) == {"optimal"} else sorted(set(statuses)),
+        "solver_statuses": statuses,
+        "solver_iterations": iterations,
+        "solver_time_s": solve_time,
+        "qp_formulation": sorted(formulations),
+        "classifier": {"estimator": "phm.classification.LinearSVMQP", "C": config.C, "multi_class": "ovr",
+                       "input": "baseline-normalised features times the alarm vector",
+                       "split": f"GroupKFold by actuator, {n_folds} folds"},
+        "features": names,
+        "directions": dict(zip(names, directions, strict=True)),
+        "config": config.model_dump(),
+    })
+    return Diagnosis(alarms=alarms, thresholds=thresholds, confusion=confusion, summary=summary, features=names)
+
+
+def _healthy(table: pd.DataFrame) -> np.ndarray:
+    mode, level = table["fault_mode"].astype(str), table["severity_level"].astype(str)
+    return ((mode == HEALTHY) | (level == "none")).to_numpy()
+
+
+def _threshold_table(detector: BaselineDetector, names: list[str]) -> pd.DataFrame:
+    rows = []
+    for g, label in enumerate(detector.groups_):
+        for j, f in enumerate(names):
+            rows.append({"group": int(label), "feature": f, "lower": float(detector.lower_threshold_[g, j]),
+                         "median": float(detector.median_[g, j]), "upper": float(detector.threshold_[g, j])})
+    return pd.DataFrame(rows)
+
+
+def _rate(hit: np.ndarray) -> float | None:
+    return float(np.mean(hit)) if len(hit) else None
+
+
+def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
+           config: DiagnoseConfig) -> tuple[dict[str, Any], dict[str, pd.DataFrame]]:
+    table = alarms.merge(truth, on=list(KEYS), how="left")
+    healthy = _healthy(table)
+    alarmed = table["any_alarm"].to_numpy()
+    false = healthy & alarmed
+    summary: dict[str, Any] = {
+        "false_alarms": int(false.sum()),
+        "healthy_flights": int(healthy.sum()),
+        "false_alarms_by_campaign": {c: int(false[(table["campaign"] == c).to_numpy()].sum())
+                                     for c in sorted(table["campaign"].unique())},
+        "false_alarm_actuators": sorted(int(a) for a in table.loc[false, "actuator"].unique()),
+    }
+    detections = []
+    wear = table[table["campaign"] == WEAR].sort_values(["actuator", "flight"])
+    for a, hist in wear.groupby("actuator", sort=True):
+        hit = hist[hist["any_alarm"]]
+        ident = hist[hist["predicted_mode"] == config.leakage_mode]
+        first = hit.iloc[0] if len(hit) else None
+        first_id = ident.iloc[0] if len(ident) else None
+        detections.append({
+            "actuator": int(a),
+            "t_detect_fh": None if first is None else float(first["t_fh"]),
+            "leak_lpm_270bar_at_detection": None if first is None else float(first["leak_lpm_270bar"]),
+            "predicted_mode": None if first is None else str(first["predicted_mode"]),
+            "detect_features": [] if first is None else [f for f in names if bool(first[f"alarm_{f}"])],
+            "t_identify_fh": None if first_id is None else float(first_id["t_fh"]),
+            "leak_lpm_270bar_at_identification": None if first_id is None else float(first_id["leak_lpm_270bar"]),
+            "truth_at_detection": None if first is None else str(first["severity_level"]),
+        })
+    leaks = [d["leak_lpm_270bar_at_detection"] for d in detections
+             if d["leak_lpm_270bar_at_detection"] is not None]
+    leaks_id = [d["leak_lpm_270bar_at_identification"] for d in detections
+                if d["leak_lpm_270bar_at_identification"] is not None]
+    summary.update({
+        "detections": detections,
+        "wear_actuators": len(detections),
+        "missed_detections": sum(d["t_detect_fh"] is None for d in detections),
+        "mean_leakage_at_detection_lpm_270bar": float(np.mean(leaks)) if leaks else None,
+        "mean_leakage_at_identification_lpm_270bar": float(np.mean(leaks_id)) if leaks_id else None,
+    })
+    confusion = {}
+    modes = sorted(set(truth["fault_mode"].astype(str)) | set(table["predicted_mode"]) | {HEALTHY})
+    for lvl in ("onset", "mild", "severe"):
+        sel = table[(table["severity_level"].astype(str) == lvl) & ~healthy]
+        hit = (sel["predicted_mode"] == sel["fault_mode"].astype(str)).to_numpy()
+        summary[f"classification_rate_{lvl}"] = _rate(hit)
+        summary[f"classification_rate_{lvl}_alarmed"] = _rate(hit[sel["any_alarm"].to_numpy()])
+        summary[f"detection_rate_{lvl}"] = _rate(sel["any_alarm"].to_numpy())
+        summary[f"flights_{lvl}"] = len(sel)
+        summary[f"classification_rate_{lvl}_by_campaign"] = {
+            c: _rate(hit[(sel["campaign"] == c).to_numpy()]) for c in sorted(sel["campaign"].unique())}
+        summary[f"classification_rate_{lvl}_by_mode"] = {
+            m: _rate(hit[(sel["fault_mode"].astype(str) == m).to_numpy()])
+            for m in sorted(sel["fault_mode"].astype(str).unique())}
+        if lvl in ("onset", "mild"):
+            counts = pd.crosstab(sel["fault_mode"].astype(str), sel["predicted_mode"])
+            true_modes = [m for m in modes if m != HEALTHY and m in set(sel["fault_mode"].astype(str))]
+            confusion[lvl] = counts.reindex(index=true_modes, columns=modes, fill_value=0).astype(int)
+    summary["severity_levels"] = ("onset and mild are the fleet's own severity levels (truth.parquet "
+                                  "severity_level); a flight without alarm is predicted healthy, a miss")
+    return summary, confusion
+
+
+def plot_feature_trends(diagnosis: Diagnosis):
+    """Per feature: the wear campaign's per-flight values per actuator against flight hours, each actuator's
+    upper (and lower, when watched) threshold dashed, and a marker at its first alarm of that feature."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = diagnosis.features
+    wear = diagnosis.alarms[diagnosis.alarms["campaign"] == WEAR]
+    thr = diagnosis.thresholds
+    directions = diagnosis.summary.get("directions", {})
+    cols = 2
+    rows = int(np.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 2.6 * rows), squeeze=False, sharex=True)
+    colours = plt.get_cmap("tab10")
+    for j, f in enumerate(names):
+        ax = axes[j // cols][j % cols]
+        for i, (a, hist) in enumerate(wear.groupby("actuator", sort=True)):
+            c = colours(i % 10)
+            ax.plot(hist["t_fh"], hist[f], lw=0.8, color=c, label=f"actuator {a}")
+            t = thr[(thr["feature"] == f) & (thr["group"] == a)]
+            if t.empty:
+                t = thr[(thr["feature"] == f) & (thr["group"] == FLEET_GROUP)]
+            if directions.get(f, "upper") != "lower":
+                ax.axhline(float(t["upper"].iloc[0]), color=c, ls="--", lw=0.6)
+            if directions.get(f, "upper") != "upper":
+                ax.axhline(float(t["lower"].iloc[0]), color=c, ls=":", lw=0.6)
+            first = hist[hist[f"alarm_{f}"]]
+            if len(first):
+                ax.plot(first["t_fh"].iloc[0], first[f].iloc[0], "v", color=c, ms=7)
+        ax.set_title(f"{f}  (dashed: thresholds, triangle: first alarm)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for j in range(len(names), rows * cols):
+        axes[j // cols][j % cols].axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("flight hours")
+    if len(wear):
+        axes[0][0].legend(fontsize=6, ncol=2)
+    fig.suptitle("Wear campaign: per-flight features (median of the windows)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_confusion(matrix: pd.DataFrame, title: str):
+    """A confusion matrix as an annotated image (rows true mode, columns predicted)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(1.2 + 0.8 * matrix.shape[1], 1.2 + 0.6 * max(matrix.shape[0], 1)))
+    values = matrix.to_numpy()
+    ax.imshow(values if values.size else np.zeros((1, 1)), cmap="Blues")
+    for (i, j), v in np.ndenumerate(values):
+        ax.text(j, i, str(v), ha="center", va="center", fontsize=8)
+    ax.set_xticks(range(matrix.shape[1]), matrix.columns, rotation=45, ha="right", fontsize=7)
+    ax.set_yticks(range(matrix.shape[0]), matrix.index, fontsize=7)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def diagnose_to_folder(
+    fleet_dir: str | Path,
+    out: str | Path,
+    config: DiagnoseConfig | Mapping[str, Any] | str | Path | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Diagnose the `phm-fleet` folder `fleet_dir` and write a `phm-diagnosis` result folder `out`.
+
+    `config` is a `DiagnoseConfig`, a mapping of its keys, the path of a TOML file, or None for the defaults.
+    Everything is read and computed before anything is written; bad input raises `BadInputError` and leaves no
+    folder. The folder holds `alarms.parquet`, `thresholds.parquet`, `confusion_onset.parquet`,
+    `confusion_mild.parquet`, the figures `feature_trends`, `confusion_onset`, `confusion_mild` (SVG and PNG)
+    and `summary.json` (the keys of phm/README.md and the detail of `diagnose`). Returns the summary.
+    """
+    from workbench.results import MANIFEST, ResultFolder
+
+    if isinstance(config, (str, Path)):
+        cfg, config_file = load_diagnose_config(config), Path(config)
+    else:
+        cfg = config if isinstance(config, DiagnoseConfig) else config_from_dict(dict(config or {}))
+        config_file = None
+    out = Path(out)
+    if out.exists() and not (out / MANIFEST).is_file():
+        raise BadInputError(str(out), "exists and is not a result folder (no manifest.json): not replacing it")
+    fleet_dir = Path(fleet_dir)
+    features, truth = read_fleet(fleet_dir)
+    paths = {"features": str(fleet_dir / FEATURES_FILE), "truth": str(fleet_dir / TRUTH_FILE)}
+    result = diagnose(features, truth, cfg, where=paths, progress=progress)
+    summary = {
+        **result.summary,
+        "fleet": {"folder": str(fleet_dir), FEATURES_FILE: sha256_file(paths["features"]),
+                  TRUTH_FILE: sha256_file(paths["truth"])},
+    }
+    inputs = [paths["features"], paths["truth"]] + ([str(config_file)] if config_file else [])
+    with ResultFolder(out, command="phm diagnose", config=cfg.model_dump(), inputs=inputs,
+                      kind="phm-diagnosis") as rf:
+        import matplotlib.pyplot as plt
+
+        rf.write_table("alarms", {c: result.alarms[c].to_numpy() for c in result.alarms.columns})
+        rf.write_table("thresholds", {c: result.thresholds[c].to_numpy() for c in result.thresholds.columns})
+        for lvl, matrix in result.confusion.items():
+            table = matrix.reset_index().rename(columns={"fault_mode": "true_mode"})
+            table.columns = [str(c) for c in table.columns]
+            rf.write_table(f"confusion_{lvl}", {c: table[c].to_numpy() for c in table.columns})
+            fig = plot_confusion(matrix, f"Confusion at {lvl} severity (rate "
+                                         f"{_fmt(summary.get(f'classification_rate_{lvl}'))})")
+            rf.save_figure(fig, f"confusion_{lvl}")
+            plt.close(fig)
+        fig = plot_feature_trends(result)
+        rf.save_figure(fig, "feature_trends")
+        plt.close(fig)
+        rf.write_summary(summary)
+    return {"kind": "phm-diagnosis", **summary}
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{100 * value:.1f} %"
