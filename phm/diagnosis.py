@@ -137,7 +137,7 @@ def diagnose(
     where : mapping, optional
         Names of the tables' files for error messages ({"features": ..., "truth": ...}).
     progress : callable, optional
-        Receives one line per stage.
+        Receives one line per stage, once all succeeded (so that a bad input is reported on its own).
 
     Raises
     ------
@@ -149,7 +149,8 @@ def diagnose(
     """
     config = config if isinstance(config, DiagnoseConfig) else config_from_dict(dict(config or {}))
     where = {"features": FEATURES_FILE, "truth": TRUTH_FILE, **(where or {})}
-    say = progress or (lambda _msg: None)
+    stages: list[str] = []
+    say = stages.append
     names = _feature_names(features, config, where["features"])
     for name, table, required in (("features", features, FEATURE_COLUMNS), ("truth", truth, TRUTH_COLUMNS)):
         missing = [c for c in required if c not in table.columns]
@@ -234,9 +235,7 @@ def diagnose(
         raise BadInputError(where["features"], "holds one actuator: the split by actuator needs at least two")
     modes_alarmed = np.unique(true_mode[trainable])
     if len(modes_alarmed) < 2:
-        found = f"one ({modes_alarmed[0]!r})" if len(modes_alarmed) else "none"
-        raise BadInputError(where["truth"], f"the alarmed faulty flights hold {found} fault mode; the classifier "
-                                            "needs at least two")
+        raise BadInputError(where["truth"], _one_class("the alarmed faulty flights", modes_alarmed))
     from sklearn.model_selection import GroupKFold
 
     statuses, iterations, solve_time = [], [], 0.0
@@ -246,10 +245,9 @@ def diagnose(
         train = train[trainable[train]]
         classes = np.unique(true_mode[train])
         if len(classes) < 2:
-            held = ", ".join(str(a) for a in np.unique(per_flight["actuator"].to_numpy()[test]))
-            found = f"one ({classes[0]!r})" if len(classes) else "none"
-            raise BadInputError(where["truth"], f"the alarmed faulty flights of the actuators trained on without "
-                                f"actuator(s) {held} hold {found} fault mode; the classifier needs at least two")
+            held = ", ".join(str(a) for a in np.unique(pf_actuator[test]))
+            raise BadInputError(where["truth"], _one_class(f"the alarmed faulty flights of the fold holding out "
+                                                           f"actuator(s) {held}", classes))
         model = LinearSVMQP(C=config.C, solver=config.solver, formulation=config.formulation)
         model.fit(Z[train], true_mode[train])
         statuses += model.solver_status_
@@ -290,7 +288,15 @@ def diagnose(
         "directions": dict(zip(names, directions, strict=True)),
         "config": config.model_dump(),
     })
+    for line in stages if progress is not None else ():
+        progress(line)
     return Diagnosis(alarms=alarms, thresholds=thresholds, confusion=confusion, summary=summary, features=names)
+
+
+def _one_class(what: str, modes: np.ndarray) -> str:
+    if not len(modes):
+        return f"{what}: none to train the classifier on"
+    return f"{what} hold one fault mode ({str(modes[0])!r}); the classifier needs at least two"
 
 
 def _healthy(table: pd.DataFrame) -> np.ndarray:

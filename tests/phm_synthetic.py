@@ -52,15 +52,19 @@ def write_synthetic_fleet(
     fault_repeats: int = 2,
     healthy_fault_flights: int = 3,
     modes: dict[str, str] | None = None,
+    wear: bool = True,
 ) -> Path:
-    """Write `features.parquet`, `flights.parquet`, `truth.parquet` and `summary.json` into `out`."""
+    """Write `features.parquet`, `flights.parquet`, `truth.parquet` and `summary.json` into `out`.
+
+    `wear=False`: the seals do not wear (the leakage stays at its value when new), so no flight is faulty.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     modes = MODES if modes is None else modes
     base = 1.0 + 0.1 * rng.standard_normal((actuators, len(FEATURES)))  # production spread of healthy levels
     leak0 = rng.uniform(0.2, 0.4, actuators)  # L/min at 270 bar when new
     eol_fh = rng.uniform(300.0, 420.0, actuators)  # flight hours at which the leakage reaches 6 L/min
-    rate = (6.0 - leak0) / eol_fh
+    rate = (6.0 - leak0) / eol_fh if wear else np.zeros(actuators)
     feats, flights, truth = [], [], []
 
     def add_flight(a: int, k: int, campaign: str, t0: float, duration: float, shift: np.ndarray, leak: float,

@@ -1,0 +1,169 @@
+"""`workbench phm diagnose` on a synthetic phm-fleet folder: the folder it writes, its figures recomputed from the
+fleet's tables, verdicts that come out both ways, and its bad-input lines."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from phm.diagnosis import diagnose, read_fleet
+from tests.phm_synthetic import FEATURES, write_synthetic_fleet
+from workbench.cli import main
+
+SMALL = {"actuators": 5, "wear_flights": 40, "windows": 10}
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    return write_synthetic_fleet(tmp_path_factory.mktemp("fleet") / "fleet", np.random.default_rng(17), **SMALL)
+
+
+@pytest.fixture(scope="module")
+def folder(fleet, tmp_path_factory):
+    out = tmp_path_factory.mktemp("diag") / "diagnosis"
+    assert main(["phm", "diagnose", str(fleet), "--out", str(out), "--json"]) == 0
+    return out
+
+
+def test_the_folder_holds_the_readme_contract(folder, fleet):
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["kind"] == "phm-diagnosis"
+    assert json.loads((folder / "manifest.json").read_text())["kind"] == "phm-diagnosis"
+    for key in ("false_alarms", "mean_leakage_at_detection_lpm_270bar", "classification_rate_onset",
+                "classification_rate_mild", "solver", "solver_status", "detections"):
+        assert key in summary, key
+    assert summary["solver"] == "clarabel" and summary["solver_status"] == "optimal"
+    assert [d["actuator"] for d in summary["detections"]] == list(range(SMALL["actuators"]))
+    for d in summary["detections"]:
+        assert set(d) >= {"actuator", "t_detect_fh", "leak_lpm_270bar_at_detection", "predicted_mode"}
+    from bench_data.checksums import sha256_file
+
+    assert summary["fleet"]["features.parquet"] == sha256_file(fleet / "features.parquet")
+    assert summary["fleet"]["truth.parquet"] == sha256_file(fleet / "truth.parquet")
+    alarms = pd.read_parquet(folder / "alarms.parquet")
+    assert {"actuator", "flight", "campaign", "predicted_mode"} <= set(alarms.columns)
+    for f in FEATURES:
+        assert {f, f"alarm_{f}", f"conf_{f}"} <= set(alarms.columns)
+        assert alarms[f"alarm_{f}"].dtype == bool
+    assert len(alarms) == len(pd.read_parquet(fleet / "truth.parquet"))
+    for name in ("feature_trends", "confusion_onset", "confusion_mild"):
+        assert (folder / f"{name}.svg").stat().st_size > 1000 and (folder / f"{name}.png").stat().st_size > 1000
+    onset = pd.read_parquet(folder / "confusion_onset.parquet")
+    assert onset["true_mode"].tolist() == sorted(onset["true_mode"])
+
+
+def test_confidences_recomputed_from_the_fleet_tables(folder, fleet):
+    """Eq. 8 by hand: the fraction of the running distribution's windows beyond the actuator's thresholds."""
+    windows = pd.read_parquet(fleet / "features.parquet")
+    alarms = pd.read_parquet(folder / "alarms.parquet").set_index(["campaign", "actuator", "flight"])
+    thr = pd.read_parquet(folder / "thresholds.parquet").set_index(["group", "feature"])
+    f = "f_HALeak"
+    for a in (0, 3):
+        lo, hi = thr.loc[(a, f), "lower"], thr.loc[(a, f), "upper"]
+        # the per-actuator baseline: the windows of its wear flights ending within the first 50 FH
+        wear = windows[(windows.actuator == a) & (windows.campaign == "wear")]
+        end = wear.groupby("flight")["t_fh"].transform("max")
+        base = wear.loc[end <= 50.0, f].to_numpy()
+        assert hi == pytest.approx(np.quantile(base, 0.95), rel=1e-12)
+        assert lo == pytest.approx(np.quantile(base, 0.05), rel=1e-12)
+        for k in (0, 3, 20, 39):  # wear: the windows of the last 5 flights
+            run = wear[(wear.flight <= k) & (wear.flight > k - 5)][f].to_numpy()
+            conf = max(np.mean(run > hi), np.mean(run < lo))
+            assert alarms.loc[("wear", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
+            assert alarms.loc[("wear", a, k), f"alarm_{f}"] == (conf >= 0.95)
+        faults = windows[(windows.actuator == a) & (windows.campaign == "faults")]
+        for k, flight in faults.groupby("flight"):  # the fault database: each flight on its own windows
+            x = flight[f].to_numpy()
+            assert alarms.loc[("faults", a, k), f"conf_{f}"] == pytest.approx(
+                max(np.mean(x > hi), np.mean(x < lo)), abs=1e-12)
+            assert alarms.loc[("faults", a, k), f] == pytest.approx(np.median(x), rel=1e-12)
+
+
+def test_scores_match_the_tables_and_the_split_is_by_actuator(folder, fleet):
+    summary = json.loads((folder / "summary.json").read_text())
+    alarms = pd.read_parquet(folder / "alarms.parquet")
+    truth = pd.read_parquet(fleet / "truth.parquet")
+    table = alarms.merge(truth, on=["actuator", "flight", "campaign"])
+    assert (table.groupby("actuator")["fold"].nunique() == 1).all()  # every flight of an actuator in one fold
+    assert table["fold"].nunique() == SMALL["actuators"]  # cv_folds 5 = the 5 actuators: leave-one-out
+    healthy = table.fault_mode == "healthy"
+    assert summary["false_alarms"] == int((healthy & table.any_alarm).sum()) == 0  # synthetic noise: none
+    assert (table.loc[~table.any_alarm, "predicted_mode"] == "healthy").all()
+    first = table[(table.campaign == "wear") & table.any_alarm].sort_values("flight").groupby("actuator").first()
+    assert len(first) == SMALL["actuators"] and summary["missed_detections"] == 0
+    mean_leak = summary["mean_leakage_at_detection_lpm_270bar"]
+    assert mean_leak == pytest.approx(first.leak_lpm_270bar.mean(), rel=1e-12)
+    # the leakage is first detected once it is past the synthetic fleet's onset level (1.5 L/min)
+    assert (first.leak_lpm_270bar > 1.5).all() and (first.leak_lpm_270bar < 4.0).all()
+    for level in ("onset", "mild"):
+        sel = table[table.severity_level == level]
+        assert summary[f"classification_rate_{level}"] == pytest.approx(
+            (sel.predicted_mode == sel.fault_mode).mean(), rel=1e-12)
+    # mild faults move their feature by 8 noise sigma: all detected and separable; onset (4 sigma) misses some
+    assert summary["classification_rate_mild"] == 1.0
+    assert 0.3 < summary["classification_rate_onset"] < 1.0
+    assert summary["classification_rate_onset_alarmed"] == 1.0
+
+
+def test_verdicts_come_out_the_other_way(tmp_path):
+    still = write_synthetic_fleet(tmp_path / "still", np.random.default_rng(18), wear=False, **SMALL)
+    features, truth = read_fleet(still)
+    quiet = diagnose(features, truth)  # no seal wear: no leakage detection on any actuator
+    assert quiet.summary["missed_detections"] == SMALL["actuators"]
+    assert quiet.summary["mean_leakage_at_detection_lpm_270bar"] is None
+    assert all(d["t_detect_fh"] is None for d in quiet.summary["detections"])
+    assert quiet.summary["false_alarms"] == 0
+    # threshold at the median and alarm at half the running distribution: with two tails, every flight alarms
+    loud = diagnose(features, truth, {"quantile": 0.5, "alarm_fraction": 0.5, "running_window": 1})
+    assert loud.summary["false_alarms"] == loud.summary["healthy_flights"] > 0
+    assert loud.summary["missed_detections"] == 0
+
+
+def _bad(args, tmp_path, capsys):
+    out = tmp_path / "never"
+    before = sorted(tmp_path.iterdir())
+    assert main(["phm", "diagnose", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and not out.exists() and sorted(tmp_path.iterdir()) == before
+    return err
+
+
+def test_a_folder_without_features_is_one_line_exit_2(fleet, tmp_path, capsys):
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    shutil.copy(fleet / "truth.parquet", broken / "truth.parquet")
+    err = _bad([str(broken)], tmp_path, capsys)
+    assert err == (f"error: {broken / 'features.parquet'}: not found: a phm-fleet folder holds features.parquet "
+                   "and truth.parquet")
+
+
+def test_a_config_with_an_unknown_key_is_one_line_exit_2(fleet, tmp_path, capsys):
+    config = tmp_path / "diagnose.toml"
+    config.write_text("[diagnose]\nrunning_window = 3\nthreshold = 2.0\n", encoding="utf-8")
+    err = _bad([str(fleet), "--config", str(config)], tmp_path, capsys)
+    assert err == f"error: {config}: diagnose.threshold: unknown key"
+    config.write_text("[diagnose]\nrunning_window = 0\n", encoding="utf-8")
+    err = _bad([str(fleet), "--config", str(config)], tmp_path, capsys)
+    assert err == f"error: {config}: diagnose.running_window: Input should be greater than or equal to 1"
+
+
+def test_a_single_fault_class_is_one_line_exit_2(tmp_path, capsys):
+    only = write_synthetic_fleet(tmp_path / "only", np.random.default_rng(19),
+                                 modes={"internal_leakage": "f_HALeak"}, **SMALL)
+    err = _bad([str(only)], tmp_path, capsys)
+    assert err == (f"error: {only / 'truth.parquet'}: the alarmed faulty flights hold one fault mode "
+                   "('internal_leakage'); the classifier needs at least two")
+
+
+def test_an_out_folder_that_is_not_a_result_is_never_replaced(fleet, tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    assert main(["phm", "diagnose", str(fleet), "--out", str(mine)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {mine}: exists and is not a result folder (no manifest.json): not replacing it"
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
