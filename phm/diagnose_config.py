@@ -18,6 +18,8 @@ one and stated choices where it does not:
     formulation = "auto"      # "primal", "dual" or "auto"
     cv_folds = 5              # folds by actuator (each predicted by a model not trained on it)
     leakage_mode = "internal_leakage"
+    leakage_levels_lpm_270bar = []   # onset, mild, severe leakage of the wear campaign's labels (default: the
+                                     # fault database's internal_leakage severities in truth.parquet)
 
     [diagnose.directions]     # per-feature overrides of `direction`
     f_HALeak = "upper"
@@ -29,7 +31,7 @@ import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from bench_data.errors import BadInputError
 
@@ -56,6 +58,14 @@ class DiagnoseConfig(BaseModel):
     cv_folds: int = Field(5, ge=2)
     min_baseline: int = Field(20, ge=1)
     leakage_mode: str = "internal_leakage"
+    leakage_levels_lpm_270bar: list[float] = Field(default_factory=list)
+
+    @field_validator("leakage_levels_lpm_270bar")
+    @classmethod
+    def _three_increasing(cls, v: list[float]) -> list[float]:
+        if v and (len(v) != 3 or not all(a < b for a, b in zip(v, v[1:], strict=False)) or v[0] <= 0):
+            raise ValueError("needs three increasing positive leakages (onset, mild, severe), L/min at 270 bar")
+        return v
 
 
 def load_diagnose_config(path: str | Path | None) -> DiagnoseConfig:

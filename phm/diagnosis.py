@@ -19,16 +19,20 @@ What is done, in order (Section 5.1 of the seed; the choices the seed leaves ope
    over the fault modes, trained on the alarmed flights of faulty truth (both campaigns). Split **by actuator**:
    `cv_folds` folds of actuators (sklearn's GroupKFold), every flight predicted by the model of the fold that
    did not train on its actuator. A flight without an alarm is `healthy`.
-4. **Scoring** (truth read only here): false alarms = alarmed flights whose truth is healthy (fault mode
-   `healthy` or severity level `none`); detection time per wear actuator = the end of its first alarmed flight,
-   and the leakage there; classification rate at onset (mild) = the fraction of faulty flights of truth
-   severity level `onset` (`mild`), both campaigns, whose predicted mode is the true one; a missed detection
-   counts as wrong. Onset and mild are the fleet's own levels (the `severity_level` column of truth.parquet).
+4. **Labels** (truth read only for training labels and scoring): the truth table's fault mode and severity
+   level, except the wear campaign's flights, which the fleet labels `healthy` while the seal wears: those are
+   internal leakage at the level their `leak_lpm_270bar` has reached among the onset/mild/severe leakages of
+   the fault database's internal-leakage flights (`label_flights`; below onset: healthy).
+5. **Scoring**: false alarms = alarmed flights whose label is healthy; detection time per wear actuator = the
+   end of its first alarmed flight, and the leakage there; classification rate at onset (mild) = the fraction of
+   faulty flights of level `onset` (`mild`), both campaigns, whose predicted mode is the true one; a missed
+   detection counts as wrong.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -48,6 +52,7 @@ KEYS = ("actuator", "flight", "campaign")
 FEATURE_COLUMNS = ("actuator", "flight", "window", "t_fh", "campaign")
 TRUTH_COLUMNS = ("actuator", "flight", "campaign", "fault_mode", "severity_level", "leak_lpm_270bar")
 HEALTHY = "healthy"
+LEVELS = ("onset", "mild", "severe")
 WEAR = "wear"
 FLEET_GROUP = -1  # baseline-group label of the pooled baseline
 
@@ -69,6 +74,9 @@ class Diagnosis:
     summary : dict
         The headline numbers (see `diagnose_to_folder`).
     features : list of str
+    scoring : DataFrame
+        Per flight, the labels scored against (`true_mode`, `true_level`, see `label_flights`), the leakage, the
+        alarm, the predicted mode and the fold.
     """
 
     alarms: pd.DataFrame
@@ -76,6 +84,7 @@ class Diagnosis:
     confusion: dict[str, pd.DataFrame]
     summary: dict[str, Any]
     features: list[str]
+    scoring: pd.DataFrame
 
 
 def read_fleet(fleet_dir: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -158,7 +167,7 @@ def diagnose(
             raise BadInputError(where[name], f"lacks the column(s) {', '.join(missing)}")
     if features.empty:
         raise BadInputError(where["features"], "has no rows")
-    truth = truth.drop_duplicates(list(KEYS))
+    truth = label_flights(truth.drop_duplicates(list(KEYS)), config)
     flights = features[list(KEYS)].drop_duplicates()
     joined = flights.merge(truth[list(KEYS)], on=list(KEYS), how="left", indicator=True)
     lacking = joined[joined["_merge"] == "left_only"]
@@ -224,7 +233,7 @@ def diagnose(
     scale = np.where(upper - lower > 0, (upper - lower) / 2, 1.0)
     Z = np.nan_to_num((feat_pf - median) / scale) * alarm
     scored = per_flight[list(KEYS)].merge(truth, on=list(KEYS), how="left")
-    true_mode = scored["fault_mode"].astype(str).to_numpy()
+    true_mode = scored["true_mode"].to_numpy()
     healthy_truth = _healthy(scored)
     trainable = any_alarm & ~healthy_truth
     predicted = np.full(len(per_flight), HEALTHY, dtype=object)
@@ -273,7 +282,7 @@ def diagnose(
     alarms = alarms.sort_values(list(("campaign", "actuator", "flight")), kind="stable").reset_index(drop=True)
 
     thresholds = _threshold_table(detector, names)
-    summary, confusion = _score(alarms, truth, names, config)
+    summary, confusion, scoring = _score(alarms, truth, names, config)
     summary.update({
         "solver": config.solver,
         "solver_status": "optimal" if set(statuses) == {"optimal"} else sorted(set(statuses)),
@@ -290,7 +299,49 @@ def diagnose(
     })
     for line in stages if progress is not None else ():
         progress(line)
-    return Diagnosis(alarms=alarms, thresholds=thresholds, confusion=confusion, summary=summary, features=names)
+    return Diagnosis(alarms=alarms, thresholds=thresholds, confusion=confusion, summary=summary, features=names,
+                     scoring=scoring)
+
+
+def leakage_levels(truth: pd.DataFrame, config: DiagnoseConfig) -> list[float] | None:
+    """Onset, mild and severe leakage (L/min at 270 bar): the config's, or else the smallest severity of each
+    level among the fault database's `leakage_mode` flights (their severity is the leakage, in L/min at 270 bar);
+    None when neither gives three increasing values."""
+    if config.leakage_levels_lpm_270bar:
+        return [float(v) for v in config.leakage_levels_lpm_270bar]
+    if "severity" not in truth.columns:
+        return None
+    rows = truth[truth["fault_mode"].astype(str) == config.leakage_mode]
+    levels = []
+    for lvl in LEVELS:
+        sev = pd.to_numeric(rows.loc[rows["severity_level"].astype(str) == lvl, "severity"], errors="coerce")
+        if sev.dropna().empty:
+            return None
+        levels.append(float(sev.min()))
+    return levels if levels[0] > 0 and levels[0] < levels[1] < levels[2] else None
+
+
+def label_flights(truth: pd.DataFrame, config: DiagnoseConfig) -> pd.DataFrame:
+    """`truth` with the labels scored against, `true_mode` and `true_level`.
+
+    They are the truth table's `fault_mode` and `severity_level`, except for the wear campaign's flights the fleet
+    labels `healthy` (the seal wears on every flight): those take `leakage_mode` and the level their
+    `leak_lpm_270bar` has reached among `leakage_levels` (below onset: `healthy`, level `none`).
+    """
+    out = truth.copy()
+    mode = out["fault_mode"].astype(str).to_numpy(dtype=object)
+    level = out["severity_level"].astype(str).to_numpy(dtype=object)
+    levels = leakage_levels(truth, config)
+    if levels is not None:
+        leak = pd.to_numeric(out["leak_lpm_270bar"], errors="coerce").to_numpy(dtype=float)
+        relabel = (out["campaign"] == WEAR).to_numpy() & (mode == HEALTHY) & np.isfinite(leak)
+        index = np.searchsorted(np.asarray(levels), np.nan_to_num(leak), side="right")  # 0: below onset
+        level = np.where(relabel, np.array(["none", *LEVELS], dtype=object)[index], level)
+        mode = np.where(relabel & (index > 0), config.leakage_mode, mode)
+    out["true_mode"] = mode.astype(str)
+    out["true_level"] = level.astype(str)
+    out.attrs["leakage_levels_lpm_270bar"] = levels
+    return out
 
 
 def _one_class(what: str, modes: np.ndarray) -> str:
@@ -300,8 +351,7 @@ def _one_class(what: str, modes: np.ndarray) -> str:
 
 
 def _healthy(table: pd.DataFrame) -> np.ndarray:
-    mode, level = table["fault_mode"].astype(str), table["severity_level"].astype(str)
-    return ((mode == HEALTHY) | (level == "none")).to_numpy()
+    return ((table["true_mode"] == HEALTHY) | (table["true_level"] == "none")).to_numpy()
 
 
 def _threshold_table(detector: BaselineDetector, names: list[str]) -> pd.DataFrame:
@@ -318,7 +368,7 @@ def _rate(hit: np.ndarray) -> float | None:
 
 
 def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
-           config: DiagnoseConfig) -> tuple[dict[str, Any], dict[str, pd.DataFrame]]:
+           config: DiagnoseConfig) -> tuple[dict[str, Any], dict[str, pd.DataFrame], pd.DataFrame]:
     table = alarms.merge(truth, on=list(KEYS), how="left")
     healthy = _healthy(table)
     alarmed = table["any_alarm"].to_numpy()
@@ -345,7 +395,7 @@ def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
             "detect_features": [] if first is None else [f for f in names if bool(first[f"alarm_{f}"])],
             "t_identify_fh": None if first_id is None else float(first_id["t_fh"]),
             "leak_lpm_270bar_at_identification": None if first_id is None else float(first_id["leak_lpm_270bar"]),
-            "truth_at_detection": None if first is None else str(first["severity_level"]),
+            "truth_at_detection": None if first is None else str(first["true_level"]),
         })
     leaks = [d["leak_lpm_270bar_at_detection"] for d in detections
              if d["leak_lpm_270bar_at_detection"] is not None]
@@ -359,10 +409,10 @@ def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
         "mean_leakage_at_identification_lpm_270bar": float(np.mean(leaks_id)) if leaks_id else None,
     })
     confusion = {}
-    modes = sorted(set(truth["fault_mode"].astype(str)) | set(table["predicted_mode"]) | {HEALTHY})
-    for lvl in ("onset", "mild", "severe"):
-        sel = table[(table["severity_level"].astype(str) == lvl) & ~healthy]
-        hit = (sel["predicted_mode"] == sel["fault_mode"].astype(str)).to_numpy()
+    modes = sorted(set(truth["true_mode"]) | set(table["predicted_mode"]) | {HEALTHY})
+    for lvl in LEVELS:
+        sel = table[(table["true_level"] == lvl) & ~healthy]
+        hit = (sel["predicted_mode"] == sel["true_mode"]).to_numpy()
         summary[f"classification_rate_{lvl}"] = _rate(hit)
         summary[f"classification_rate_{lvl}_alarmed"] = _rate(hit[sel["any_alarm"].to_numpy()])
         summary[f"detection_rate_{lvl}"] = _rate(sel["any_alarm"].to_numpy())
@@ -370,15 +420,19 @@ def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
         summary[f"classification_rate_{lvl}_by_campaign"] = {
             c: _rate(hit[(sel["campaign"] == c).to_numpy()]) for c in sorted(sel["campaign"].unique())}
         summary[f"classification_rate_{lvl}_by_mode"] = {
-            m: _rate(hit[(sel["fault_mode"].astype(str) == m).to_numpy()])
-            for m in sorted(sel["fault_mode"].astype(str).unique())}
+            m: _rate(hit[(sel["true_mode"] == m).to_numpy()]) for m in sorted(sel["true_mode"].unique())}
         if lvl in ("onset", "mild"):
-            counts = pd.crosstab(sel["fault_mode"].astype(str), sel["predicted_mode"])
-            true_modes = [m for m in modes if m != HEALTHY and m in set(sel["fault_mode"].astype(str))]
+            counts = pd.crosstab(sel["true_mode"], sel["predicted_mode"])
+            true_modes = [m for m in modes if m != HEALTHY and m in set(sel["true_mode"])]
             confusion[lvl] = counts.reindex(index=true_modes, columns=modes, fill_value=0).astype(int)
-    summary["severity_levels"] = ("onset and mild are the fleet's own severity levels (truth.parquet "
-                                  "severity_level); a flight without alarm is predicted healthy, a miss")
-    return summary, confusion
+    summary["leakage_levels_lpm_270bar"] = truth.attrs.get("leakage_levels_lpm_270bar")
+    summary["severity_levels"] = (
+        "onset, mild, severe: the fleet's severity_level of each fault-database flight; a wear-campaign flight "
+        "labelled healthy by the fleet is internal leakage at the level its leak_lpm_270bar reached among "
+        "leakage_levels_lpm_270bar (below onset: healthy); a flight without alarm is predicted healthy (a miss)")
+    scoring = table[list(KEYS) + ["t_fh", "true_mode", "true_level", "leak_lpm_270bar", "any_alarm",
+                                  "predicted_mode", "fold"]].reset_index(drop=True)
+    return summary, confusion, scoring
 
 
 def plot_feature_trends(diagnosis: Diagnosis):
@@ -457,7 +511,7 @@ def diagnose_to_folder(
 
     `config` is a `DiagnoseConfig`, a mapping of its keys, the path of a TOML file, or None for the defaults.
     Everything is read and computed before anything is written; bad input raises `BadInputError` and leaves no
-    folder. The folder holds `alarms.parquet`, `thresholds.parquet`, `confusion_onset.parquet`,
+    folder. The folder holds `alarms.parquet`, `thresholds.parquet`, `scoring.parquet`, `confusion_onset.parquet`,
     `confusion_mild.parquet`, the figures `feature_trends`, `confusion_onset`, `confusion_mild` (SVG and PNG)
     and `summary.json` (the keys of phm/README.md and the detail of `diagnose`). Returns the summary.
     """
@@ -469,8 +523,16 @@ def diagnose_to_folder(
         cfg = config if isinstance(config, DiagnoseConfig) else config_from_dict(dict(config or {}))
         config_file = None
     out = Path(out)
-    if out.exists() and not (out / MANIFEST).is_file():
-        raise BadInputError(str(out), "exists and is not a result folder (no manifest.json): not replacing it")
+    if out.exists():  # replace only an earlier diagnosis (never the fleet folder, nor any other folder)
+        if not (out / MANIFEST).is_file():
+            raise BadInputError(str(out), "exists and is not a result folder (no manifest.json): not replacing it")
+        try:
+            kind = json.loads((out / MANIFEST).read_text(encoding="utf-8")).get("kind")
+        except (OSError, ValueError, AttributeError):
+            kind = None
+        if kind != "phm-diagnosis":
+            raise BadInputError(str(out),
+                                f"is a result folder of kind {kind!r}, not phm-diagnosis: not replacing it")
     fleet_dir = Path(fleet_dir)
     features, truth = read_fleet(fleet_dir)
     paths = {"features": str(fleet_dir / FEATURES_FILE), "truth": str(fleet_dir / TRUTH_FILE)}
@@ -487,8 +549,10 @@ def diagnose_to_folder(
 
         rf.write_table("alarms", {c: result.alarms[c].to_numpy() for c in result.alarms.columns})
         rf.write_table("thresholds", {c: result.thresholds[c].to_numpy() for c in result.thresholds.columns})
+        rf.write_table("scoring", {c: result.scoring[c].to_numpy() for c in result.scoring.columns})
         for lvl, matrix in result.confusion.items():
-            table = matrix.reset_index().rename(columns={"fault_mode": "true_mode"})
+            table = matrix.reset_index().rename(columns={"index": "true_mode"})
+            table = table.rename(columns={table.columns[0]: "true_mode"})
             table.columns = [str(c) for c in table.columns]
             rf.write_table(f"confusion_{lvl}", {c: table[c].to_numpy() for c in table.columns})
             fig = plot_confusion(matrix, f"Confusion at {lvl} severity (rate "

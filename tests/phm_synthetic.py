@@ -3,8 +3,10 @@
 Not the physics: each Table-1 feature is a per-actuator healthy level (production spread) times (1 + noise per
 window); the wear campaign's internal leakage grows linearly in flight hours and raises `f_HALeak` linearly with
 it (as the seed's Figure 7 shows); each fault of the fault database moves its own feature by a known number of
-noise standard deviations per severity level, and leaves the others alone. The answers the tests check follow
-from these numbers.
+noise standard deviations per severity level, and leaves the others alone; its internal-leakage flights have the
+leakage of their level (severity in L/min at 270 bar). As the real fleet does, the truth labels every
+wear-campaign flight `healthy` (level `none`) and gives its leakage. The answers the tests check follow from
+these numbers.
 """
 
 from __future__ import annotations
@@ -32,14 +34,6 @@ NOISE = 0.02  # relative noise of a window's feature value
 SHIFT_SIGMA = {"onset": 4.0, "mild": 8.0, "severe": 14.0}
 LEAK_LEVELS_LPM = (1.5, 3.0, 4.5)  # onset, mild, severe boundaries of the wear campaign's leakage, L/min @ 270 bar
 HALEAK_PER_LPM = 0.08  # relative rise of f_HALeak per L/min of leakage
-
-
-def _level(leak: float) -> str:
-    if leak >= LEAK_LEVELS_LPM[2]:
-        return "severe"
-    if leak >= LEAK_LEVELS_LPM[1]:
-        return "mild"
-    return "onset" if leak >= LEAK_LEVELS_LPM[0] else "none"
 
 
 def write_synthetic_fleet(
@@ -71,10 +65,9 @@ def write_synthetic_fleet(
                    mode: str, severity: float, level: str) -> None:
         t = t0 + duration * (np.arange(windows) + 0.5) / windows
         values = base[a] * (1.0 + NOISE * (shift + rng.standard_normal((windows, len(FEATURES)))))
-        if campaign == "wear":  # the leakage grows within the flight too
-            leak_t = leak0[a] + rate[a] * t
-            rise = (1.0 + HALEAK_PER_LPM * leak_t) / (1.0 + HALEAK_PER_LPM * leak0[a])
-            values[:, FEATURES.index("f_HALeak")] *= rise
+        leak_t = leak0[a] + rate[a] * t if campaign == "wear" else np.full(windows, leak)  # grows within a flight
+        rise = (1.0 + HALEAK_PER_LPM * leak_t) / (1.0 + HALEAK_PER_LPM * leak0[a])
+        values[:, FEATURES.index("f_HALeak")] *= rise
         for w in range(windows):
             feats.append({"actuator": a, "flight": k, "window": w, "phase": PHASES[w % len(PHASES)],
                           "t_fh": float(t[w]), "campaign": campaign,
@@ -91,10 +84,7 @@ def write_synthetic_fleet(
         for k in range(wear_flights):
             duration = float(rng.uniform(6.0, 10.0))
             leak_end = leak0[a] + rate[a] * (t + duration)
-            level = _level(leak_end)
-            add_flight(a, k, "wear", t, duration, np.zeros(len(FEATURES)), float(leak_end),
-                       "healthy" if level == "none" else "internal_leakage", 0.0 if level == "none" else leak_end,
-                       level)
+            add_flight(a, k, "wear", t, duration, np.zeros(len(FEATURES)), float(leak_end), "healthy", 0.0, "none")
             t += duration
             if reached is None and leak_end >= 6.0:
                 reached = t
@@ -104,14 +94,15 @@ def write_synthetic_fleet(
             add_flight(a, k, "faults", 0.0, 8.0, np.zeros(len(FEATURES)), float(leak0[a]), "healthy", 0.0, "none")
             k += 1
         for mode, feature in modes.items():
-            for level, sigma in SHIFT_SIGMA.items():
+            for (level, sigma), leak_level in zip(SHIFT_SIGMA.items(), LEAK_LEVELS_LPM, strict=True):
                 for _ in range(fault_repeats):
                     shift = np.zeros(len(FEATURES))
-                    shift[FEATURES.index(feature)] = sigma
-                    leak = float(leak0[a])
-                    if mode == "internal_leakage":
-                        leak = float(leak0[a] + sigma * NOISE / HALEAK_PER_LPM)
-                    add_flight(a, k, "faults", 0.0, 8.0, shift, leak, mode, sigma, level)
+                    leak, severity = float(leak0[a]), sigma
+                    if mode == "internal_leakage":  # f_HALeak follows the leakage
+                        leak = severity = leak_level
+                    else:
+                        shift[FEATURES.index(feature)] = sigma
+                    add_flight(a, k, "faults", 0.0, 8.0, shift, leak, mode, severity, level)
                     k += 1
     pd.DataFrame(feats).to_parquet(out / "features.parquet", index=False)
     pd.DataFrame(flights).to_parquet(out / "flights.parquet", index=False)

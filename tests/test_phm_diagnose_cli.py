@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from phm.diagnosis import diagnose, read_fleet
-from tests.phm_synthetic import FEATURES, write_synthetic_fleet
+from tests.phm_synthetic import FEATURES, LEAK_LEVELS_LPM, write_synthetic_fleet
 from workbench.cli import main
 
 SMALL = {"actuators": 5, "wear_flights": 40, "windows": 10}
@@ -90,19 +90,30 @@ def test_scores_match_the_tables_and_the_split_is_by_actuator(folder, fleet):
     table = alarms.merge(truth, on=["actuator", "flight", "campaign"])
     assert (table.groupby("actuator")["fold"].nunique() == 1).all()  # every flight of an actuator in one fold
     assert table["fold"].nunique() == SMALL["actuators"]  # cv_folds 5 = the 5 actuators: leave-one-out
-    healthy = table.fault_mode == "healthy"
+    # labels: the fleet calls every wear flight healthy; its leakage against the fault database's internal-leakage
+    # severities (1.5, 3.0, 4.5 L/min) gives its level
+    assert summary["leakage_levels_lpm_270bar"] == list(LEAK_LEVELS_LPM)
+    wear = (table.campaign == "wear").to_numpy()
+    index = np.searchsorted(LEAK_LEVELS_LPM, table.leak_lpm_270bar.to_numpy(), side="right")
+    names = np.array(["none", "onset", "mild", "severe"])
+    table["true_level"] = np.where(wear, names[index], table.severity_level)
+    table["true_mode"] = np.where(wear & (index > 0), "internal_leakage", table.fault_mode)
+    scoring = pd.read_parquet(folder / "scoring.parquet")
+    pd.testing.assert_frame_equal(scoring[["true_mode", "true_level"]], table[["true_mode", "true_level"]])
+    healthy = table.true_mode == "healthy"
+    assert healthy.sum() == summary["healthy_flights"] > 3 * SMALL["actuators"]  # wear flights below onset too
     assert summary["false_alarms"] == int((healthy & table.any_alarm).sum()) == 0  # synthetic noise: none
     assert (table.loc[~table.any_alarm, "predicted_mode"] == "healthy").all()
     first = table[(table.campaign == "wear") & table.any_alarm].sort_values("flight").groupby("actuator").first()
     assert len(first) == SMALL["actuators"] and summary["missed_detections"] == 0
     mean_leak = summary["mean_leakage_at_detection_lpm_270bar"]
     assert mean_leak == pytest.approx(first.leak_lpm_270bar.mean(), rel=1e-12)
-    # the leakage is first detected once it is past the synthetic fleet's onset level (1.5 L/min)
+    # the leakage is first detected once it is past the onset level (1.5 L/min)
     assert (first.leak_lpm_270bar > 1.5).all() and (first.leak_lpm_270bar < 4.0).all()
     for level in ("onset", "mild"):
-        sel = table[table.severity_level == level]
+        sel = table[table.true_level == level]
         assert summary[f"classification_rate_{level}"] == pytest.approx(
-            (sel.predicted_mode == sel.fault_mode).mean(), rel=1e-12)
+            (sel.predicted_mode == sel.true_mode).mean(), rel=1e-12)
     # mild faults move their feature by 8 noise sigma: all detected and separable; onset (4 sigma) misses some
     assert summary["classification_rate_mild"] == 1.0
     assert 0.3 < summary["classification_rate_onset"] < 1.0
@@ -167,3 +178,24 @@ def test_an_out_folder_that_is_not_a_result_is_never_replaced(fleet, tmp_path, c
     err = capsys.readouterr().err.strip()
     assert err == f"error: {mine}: exists and is not a result folder (no manifest.json): not replacing it"
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
+def test_the_fleet_folder_is_never_replaced_by_its_diagnosis(fleet, capsys):
+    before = sorted(p.name for p in fleet.iterdir())
+    assert main(["phm", "diagnose", str(fleet), "--out", str(fleet)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {fleet}: is a result folder of kind 'phm-fleet', not phm-diagnosis: not replacing it"
+    assert sorted(p.name for p in fleet.iterdir()) == before
+
+
+def test_a_config_file_reaches_the_diagnosis_and_a_rerun_replaces_it(fleet, folder, tmp_path):
+    config = tmp_path / "diagnose.toml"
+    config.write_text('[diagnose]\nbaseline = "fleet"\nrunning_window = 3\n', encoding="utf-8")
+    out = tmp_path / "pooled"
+    for _ in range(2):  # the second run replaces the first one's folder
+        assert main(["-q", "phm", "diagnose", str(fleet), "--config", str(config), "--out", str(out)]) == 0
+    assert pd.read_parquet(out / "thresholds.parquet")["group"].unique().tolist() == [-1]  # one pooled baseline
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["baseline"] == "fleet" and manifest["config"]["running_window"] == 3
+    assert str(config) in manifest["inputs"]
+    assert json.loads((out / "summary.json").read_text())["config"]["baseline"] == "fleet"
