@@ -3,9 +3,11 @@
 A two-class problem of the diagnosis' shape: 10 features (about the Table-1 feature count), two Gaussian classes
 of unit variance whose means differ by 0.3 ... 1.2 per feature (overlapping: a few per cent of the samples are
 margin violators, the regime where libsvm's SMO slows down), C = 1, drawn from a seeded numpy Generator, at
-1,000, 10,000 and 50,000 samples. Each fit runs in a fresh process (so one that exceeds its cap can be stopped)
-on one BLAS thread, after a warm-up fit that pays for the imports; the time is the fit's wall time, cvxpy's
-canonicalisation included for the QPs.
+1,000, 10,000 and 50,000 samples. Each fit runs in a fresh process on one BLAS thread, after a warm-up fit that
+pays for the imports. The time compared is the CPU time of the fit (`time.process_time`, cvxpy's
+canonicalisation included for the QPs; every method here is single-threaded): the machine is shared, and wall
+time there measures the neighbours. The wall time is reported beside it. The cap is a CPU-time limit
+(`RLIMIT_CPU`) on the child process.
 
 - `LinearSVMQP`: Clarabel on the primal and on the dual at tol 1e-9; OSQP on the primal at tol 1e-6 (polished).
 - `SVC(kernel="linear")` at its default tol 1e-3 (what a user runs), and at tol 1e-5 up to 10,000 samples (the
@@ -63,7 +65,8 @@ def _model(method: str):
     return LinearSVC(loss="hinge", C=C, tol=1e-4, max_iter=200_000, intercept_scaling=10.0)
 
 
-def _fit_child(method: str, n: int, queue) -> None:
+def _fit_child(method: str, n: int, cap_s: float, queue) -> None:
+    import resource
     import warnings
 
     from threadpoolctl import threadpool_limits
@@ -73,28 +76,34 @@ def _fit_child(method: str, n: int, queue) -> None:
         Xw, yw = data(200, seed=SEED + 1)
         _model(method).fit(Xw, yw)  # warm-up: imports, first-call costs
         X, y = data(n)
-        start = time.perf_counter()
+        used = time.process_time()
+        resource.setrlimit(resource.RLIMIT_CPU, (int(used + cap_s) + 1, resource.RLIM_INFINITY))  # SIGXCPU
+        start, cpu = time.perf_counter(), time.process_time()
         model = _model(method).fit(X, y)
-        elapsed = time.perf_counter() - start
+        elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     extra = {}
     if hasattr(model, "n_iter_"):
         extra["iterations"] = int(np.max(np.atleast_1d(model.n_iter_)))
     if hasattr(model, "solver_status_"):
         extra["status"] = model.solver_status_[0]
-    queue.put({"time_s": elapsed, "coef": model.coef_.ravel().copy(), "intercept": float(model.intercept_[0]),
-               "pred": model.predict(X), **extra})
+    queue.put({"time_s": cpu, "wall_s": elapsed, "coef": model.coef_.ravel().copy(),
+               "intercept": float(model.intercept_[0]), "pred": model.predict(X), **extra})
 
 
 def measure(method: str, n: int, cap_s: float) -> dict | None:
-    """Fit `method` on `n` samples in a child process; None if it ran past `cap_s`."""
+    """Fit `method` on `n` samples in a child process; None if it used more than `cap_s` of CPU time."""
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    proc = ctx.Process(target=_fit_child, args=(method, n, queue))
+    proc = ctx.Process(target=_fit_child, args=(method, n, cap_s, queue))
     proc.start()
-    try:
-        result = queue.get(timeout=cap_s + 60.0)  # + the child's start-up and warm-up
-    except Exception:
-        result = None
+    result = None
+    deadline = time.monotonic() + 20 * cap_s + 600.0  # wall-clock backstop on a crowded machine
+    while result is None and time.monotonic() < deadline:
+        try:
+            result = queue.get(timeout=5.0)
+        except Exception:  # queue.Empty: still running, unless the CPU limit killed it
+            if not proc.is_alive():
+                break
     if proc.is_alive():
         proc.terminate()
     proc.join()
@@ -114,7 +123,7 @@ def run() -> str:
             r = results[m]
             if r is None:
                 cap = SVC_CAP_S if m.startswith("SVC") else OTHER_CAP_S
-                rows.append(f"| {n:,} | {m} | > {cap:.0f} (capped) | — | — | — | — |")
+                rows.append(f"| {n:,} | {m} | > {cap:.0f} (capped) | — | — | — | — | — |")
                 continue
             if ref is not None:
                 dw = np.max(np.abs(r["coef"] - ref["coef"])) / np.max(np.abs(ref["coef"]))
@@ -125,7 +134,7 @@ def run() -> str:
                 agree = "— | — | —"
             info = ", ".join(([r["status"]] if "status" in r else [])
                              + ([f"{r['iterations']} it"] if "iterations" in r else []))
-            rows.append(f"| {n:,} | {m} | {r['time_s']:.2f} | {agree} | {info} |")
+            rows.append(f"| {n:,} | {m} | {r['time_s']:.2f} | {r['wall_s']:.2f} | {agree} | {info} |")
         svc = results["SVC"]
         for m in ("qp-clarabel-primal", "qp-clarabel-dual", "qp-osqp-primal"):
             qp = results[m]
@@ -142,17 +151,19 @@ def run() -> str:
         "## svm: LinearSVMQP (cvxpy QP) against SVC(kernel='linear') and LinearSVC",
         "",
         f"Two overlapping Gaussian classes, {N_FEATURES} features, C = {C:g}, seed {SEED}; one fit per cell in a "
-        "fresh process on one BLAS thread after a warm-up fit; wall time of `fit` (cvxpy's canonicalisation "
-        "included). Agreement against the Clarabel primal optimum: largest coefficient difference / largest "
+        "fresh process on one BLAS thread after a warm-up fit; CPU time of `fit` (cvxpy's canonicalisation "
+        "included; all single-threaded; the machine is shared, so wall time is given only beside it). "
+        "Agreement against the Clarabel primal optimum: largest coefficient difference / largest "
         "coefficient, intercept difference, training samples predicted differently. SVC at its default "
         "tol 1e-3 (and at 1e-5 up to 10k samples); LinearSVC (hinge, tol 1e-4) regularises its intercept, so it "
-        f"solves a slightly different problem. Caps: SVC {SVC_CAP_S:.0f} s, others {OTHER_CAP_S:.0f} s.",
+        f"solves a slightly different problem. CPU-time caps: SVC {SVC_CAP_S:.0f} s, others {OTHER_CAP_S:.0f} s.",
         "",
-        "| samples | method | fit time (s) | rel. coef diff | intercept diff | predictions differing | status |",
-        "|---:|---|---:|---:|---:|---:|---|",
+        "| samples | method | fit CPU (s) | fit wall (s) | rel. coef diff | intercept diff "
+        "| predictions differing | status |",
+        "|---:|---|---:|---:|---:|---:|---:|---|",
         *rows,
         "",
-        "Speed-up of each QP: SVC time / QP time, and LinearSVC time / QP time (target in issue 17: the QP at "
+        "Speed-up of each QP (CPU time): SVC / QP and LinearSVC / QP (target in issue 17: the QP at "
         "least 2x faster than SVC from 10k samples up).",
         "",
         "| samples | QP | SVC / QP | LinearSVC / QP |",
