@@ -7,6 +7,8 @@ one and stated choices where it does not:
     [diagnose]
     baseline = "actuator"     # each actuator's own first flight hours ("fleet": those of every actuator pooled)
     baseline_fh = 50.0        # flight hours of the baseline (the seed: "the first flight-hours")
+    baseline_by_phase = true  # one baseline per flight phase (the features' healthy levels differ by phase)
+    min_baseline = 5          # fewest baseline windows per feature and group (one window per phase and flight)
     quantile = 0.95           # threshold = this quantile of the baseline (the seed: 95th percentile)
     alarm_fraction = 0.95     # alarm when this fraction of the running distribution is beyond (the seed: 95 %)
     running_window = 5        # length of the running distribution ...
@@ -45,6 +47,7 @@ class DiagnoseConfig(BaseModel):
 
     baseline: Literal["actuator", "fleet"] = "actuator"
     baseline_fh: float = Field(50.0, gt=0)
+    baseline_by_phase: bool = True
     quantile: float = Field(0.95, ge=0.5, lt=1)
     alarm_fraction: float = Field(0.95, ge=0.5, lt=1)
     running_window: int = Field(5, ge=1)
@@ -56,7 +59,7 @@ class DiagnoseConfig(BaseModel):
     solver: Literal["clarabel", "osqp"] = "clarabel"
     formulation: Literal["auto", "primal", "dual"] = "auto"
     cv_folds: int = Field(5, ge=2)
-    min_baseline: int = Field(20, ge=1)
+    min_baseline: int = Field(5, ge=2)
     leakage_mode: str = "internal_leakage"
     leakage_levels_lpm_270bar: list[float] = Field(default_factory=list)
 

@@ -9,13 +9,17 @@ What is done, in order (Section 5.1 of the seed; the choices the seed leaves ope
 1. **Baseline.** Per actuator, the windows of its wear-campaign flights that end within its first
    `baseline_fh` flight hours (``baseline="actuator"``, the seed's "first flight-hours"); with
    ``baseline="fleet"`` those windows of every actuator pooled. An actuator without wear-campaign flights is
-   compared with the pooled baseline. Thresholds per feature: the 95th (and, for lower tails, 5th) percentile.
+   compared with the pooled baseline. With ``baseline_by_phase`` (the default) one baseline per flight phase:
+   in the fleet's features the healthy level of `f_HALeak` differs about tenfold between cruise and landing, more
+   than a severe leakage moves it, so a baseline pooled over phases hides the fault. Thresholds per feature:
+   the 95th (and, for lower tails, 5th) percentile; each window is compared with its own group's thresholds.
 2. **Detection.** `phm.detection.BaselineDetector`: running distributions over the last `running_window`
    flights of each actuator's wear history; each flight of the fault database is an experiment of its own, so
    its running distribution is its own windows. Alarm vector and Eq. 8 confidence per flight.
-3. **Classification.** Input: the feature vector normalised by the actuator's baseline,
-   z = (y - median) / ((p95 - p05) / 2), multiplied element-wise by the alarm vector (the seed's input; the
-   normalisation takes out the production spread between actuators). `phm.classification.LinearSVMQP`, one-vs-rest
+3. **Classification.** Input: the per-flight feature vector in threshold units (the median over the flight's
+   windows of (y - m) / (y_th - m), m the baseline median and y_th the window's upper threshold above m or its
+   lower one below), multiplied element-wise by the alarm vector (the seed's input; the units take out the
+   production spread between actuators and the phase dependence). `phm.classification.LinearSVMQP`, one-vs-rest
    over the fault modes, trained on the alarmed flights of faulty truth (both campaigns). Split **by actuator**:
    `cv_folds` folds of actuators (sklearn's GroupKFold), every flight predicted by the model of the fold that
    did not train on its actuator. A flight without an alarm is `healthy`.
@@ -54,7 +58,8 @@ TRUTH_COLUMNS = ("actuator", "flight", "campaign", "fault_mode", "severity_level
 HEALTHY = "healthy"
 LEVELS = ("onset", "mild", "severe")
 WEAR = "wear"
-FLEET_GROUP = -1  # baseline-group label of the pooled baseline
+FLEET_GROUP = -1  # actuator label of the pooled baseline
+ALL_PHASES = "all"  # phase label of a baseline over every phase
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,11 +69,12 @@ class Diagnosis:
     Attributes
     ----------
     alarms : DataFrame
-        One row per (actuator, flight, campaign): `t_fh` (end of the flight), the per-flight features `f_*`,
-        `alarm_f_*`, `conf_f_*`, `any_alarm`, `predicted_mode`, `fold` (the fold whose model predicted it).
+        One row per (actuator, flight, campaign): `t_fh` (end of the flight), the per-flight features `f_*` (median
+        of the flight's windows), `alarm_f_*`, `conf_f_*`, `z_f_*` (threshold units, see 3. above), `any_alarm`,
+        `predicted_mode`, `fold` (the fold whose model predicted it).
     thresholds : DataFrame
-        One row per baseline group (`group`: actuator, or -1 for the pooled baseline) and feature: `lower`,
-        `median`, `upper`.
+        One row per baseline group (`actuator`, -1 for the pooled baseline; `phase`, "all" when not by phase)
+        and feature: `lower`, `median`, `upper`.
     confusion : dict of DataFrame
         "onset" and "mild": counts of flights, rows the true mode, columns the predicted one.
     summary : dict
@@ -187,21 +193,31 @@ def diagnose(
         raise BadInputError(where["features"], f"has no wear-campaign window within the first "
                                                f"{config.baseline_fh:g} flight hours (config key baseline_fh)")
     actuator = feats["actuator"].to_numpy()
-    pooled_X = X[in_baseline]
-    if config.baseline == "actuator":
-        base_X = np.vstack([X[in_baseline], pooled_X])
-        base_g = np.r_[actuator[in_baseline], np.full(len(pooled_X), FLEET_GROUP)]
-        with_baseline = np.unique(actuator[in_baseline])
+    if config.baseline_by_phase:
+        if "phase" not in feats.columns:
+            raise BadInputError(where["features"], "lacks the column phase (config key baseline_by_phase)")
+        phase = feats["phase"].astype(str).to_numpy()
     else:
-        base_X, base_g = pooled_X, np.full(len(pooled_X), FLEET_GROUP)
-        with_baseline = np.array([], dtype=actuator.dtype)
-    group = np.where(np.isin(actuator, with_baseline), actuator, FLEET_GROUP)
+        phase = np.full(len(feats), ALL_PHASES)
+    pooled_label = np.char.add(f"{FLEET_GROUP}|", phase.astype(str))
+    own_label = np.char.add(np.char.add(actuator.astype(str), "|"), phase.astype(str))
+    if config.baseline == "actuator":
+        base_X = np.vstack([X[in_baseline], X[in_baseline]])
+        base_g = np.r_[own_label[in_baseline], pooled_label[in_baseline]]
+    else:
+        base_X, base_g = X[in_baseline], pooled_label[in_baseline]
+    # each window against its actuator's (phase's) baseline, or the pooled one when its actuator has none
+    group = np.where(np.isin(own_label, base_g), own_label, pooled_label)
+    lacking = ~np.isin(group, base_g)
+    if lacking.any():
+        raise BadInputError(where["features"], f"phase {phase[lacking][0]!r} has no window in the baseline "
+                                               "(config keys baseline_fh, baseline_by_phase)")
     directions = [config.directions.get(f, config.direction) for f in names]
     detector = BaselineDetector(quantile=config.quantile, alarm_fraction=config.alarm_fraction,
                                 running_window=config.running_window, running_unit=config.running_unit,
                                 direction=directions, min_baseline=config.min_baseline)
     say(f"baseline: {int(in_baseline.sum())} windows of the first {config.baseline_fh:g} FH "
-        f"({config.baseline} baseline)")
+        f"({config.baseline} baseline{', per phase' if config.baseline_by_phase else ''})")
     try:
         detector.fit(base_X, groups=base_g)
     except BadInputError as err:
@@ -211,8 +227,16 @@ def diagnose(
     # 2. detection: wear histories per actuator; each fault-database flight on its own
     history = np.where(is_wear, feats["campaign"] + ":" + feats["actuator"].astype(str),
                        feats["campaign"] + ":" + feats["actuator"].astype(str) + ":" + feats["flight"].astype(str))
-    # a sortable flight label inside a history: the flight number
     det = detector.detect(X, feats["flight"].to_numpy(), history=history, baseline_groups=group)
+    # threshold units: 0 at the baseline median, +1 / -1 at the upper / lower threshold of the window's group
+    lower, median, upper = detector.thresholds_for(group)
+    tiny = 1e-12 * np.maximum(np.abs(median), np.finfo(float).tiny)
+    with np.errstate(invalid="ignore"):
+        U = np.where(np.greater_equal(X, median), (X - median) / np.maximum(upper - median, tiny),
+                     (X - median) / np.maximum(median - lower, tiny))
+    per_window = feats[list(KEYS)].copy()
+    per_window[names] = U
+    z_flight = per_window.groupby(list(KEYS), sort=False)[names].median()
     per_flight = feats.groupby(list(KEYS), sort=False).agg(t_fh=("t_fh", "max")).reset_index()
     per_flight["history"] = np.where(per_flight["campaign"] == WEAR,
                                      per_flight["campaign"] + ":" + per_flight["actuator"].astype(str),
@@ -223,15 +247,13 @@ def diagnose(
     per_flight = per_flight.reset_index(drop=True)
     rows = per_flight["_row"].to_numpy()
     feat_pf, conf, alarm = det.features[rows], det.confidence[rows], det.alarm[rows]
+    zf = z_flight.loc[pd.MultiIndex.from_frame(per_flight[list(KEYS)])].to_numpy(dtype=float)
     pf_actuator = per_flight["actuator"].to_numpy()
-    pf_group = np.where(np.isin(pf_actuator, with_baseline), pf_actuator, FLEET_GROUP)
-    lower, median, upper = detector.thresholds_for(pf_group)
     any_alarm = alarm.any(axis=1)
     say(f"detection: {int(any_alarm.sum())} of {len(per_flight)} flights alarmed")
 
-    # 3. classification, split by actuator
-    scale = np.where(upper - lower > 0, (upper - lower) / 2, 1.0)
-    Z = np.nan_to_num((feat_pf - median) / scale) * alarm
+    # 3. classification, split by actuator: the threshold-unit features times the alarm vector
+    Z = np.nan_to_num(zf) * alarm
     scored = per_flight[list(KEYS)].merge(truth, on=list(KEYS), how="left")
     true_mode = scored["true_mode"].to_numpy()
     healthy_truth = _healthy(scored)
@@ -276,6 +298,8 @@ def diagnose(
         alarms[f"alarm_{f}"] = alarm[:, j]
     for j, f in enumerate(names):
         alarms[f"conf_{f}"] = conf[:, j]
+    for j, f in enumerate(names):
+        alarms[f"z_{f}"] = zf[:, j]
     alarms["any_alarm"] = any_alarm
     alarms["predicted_mode"] = predicted.astype(str)
     alarms["fold"] = fold_of
@@ -357,9 +381,11 @@ def _healthy(table: pd.DataFrame) -> np.ndarray:
 def _threshold_table(detector: BaselineDetector, names: list[str]) -> pd.DataFrame:
     rows = []
     for g, label in enumerate(detector.groups_):
+        actuator, phase = str(label).split("|", 1)
         for j, f in enumerate(names):
-            rows.append({"group": int(label), "feature": f, "lower": float(detector.lower_threshold_[g, j]),
-                         "median": float(detector.median_[g, j]), "upper": float(detector.threshold_[g, j])})
+            rows.append({"actuator": int(actuator), "phase": phase, "feature": f,
+                         "lower": float(detector.lower_threshold_[g, j]), "median": float(detector.median_[g, j]),
+                         "upper": float(detector.threshold_[g, j])})
     return pd.DataFrame(rows)
 
 
@@ -436,8 +462,9 @@ def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
 
 
 def plot_feature_trends(diagnosis: Diagnosis):
-    """Per feature: the wear campaign's per-flight values per actuator against flight hours, each actuator's
-    upper (and lower, when watched) threshold dashed, and a marker at its first alarm of that feature."""
+    """Per feature: the wear campaign's per-flight values in threshold units (the median over the flight's windows
+    of (y - baseline median) / (threshold - baseline median), so +1 / -1 are the upper / lower thresholds of each
+    window's own baseline) per actuator against flight hours, and a marker at each actuator's first alarm."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -445,7 +472,6 @@ def plot_feature_trends(diagnosis: Diagnosis):
 
     names = diagnosis.features
     wear = diagnosis.alarms[diagnosis.alarms["campaign"] == WEAR]
-    thr = diagnosis.thresholds
     directions = diagnosis.summary.get("directions", {})
     cols = 2
     rows = int(np.ceil(len(names) / cols))
@@ -455,18 +481,15 @@ def plot_feature_trends(diagnosis: Diagnosis):
         ax = axes[j // cols][j % cols]
         for i, (a, hist) in enumerate(wear.groupby("actuator", sort=True)):
             c = colours(i % 10)
-            ax.plot(hist["t_fh"], hist[f], lw=0.8, color=c, label=f"actuator {a}")
-            t = thr[(thr["feature"] == f) & (thr["group"] == a)]
-            if t.empty:
-                t = thr[(thr["feature"] == f) & (thr["group"] == FLEET_GROUP)]
-            if directions.get(f, "upper") != "lower":
-                ax.axhline(float(t["upper"].iloc[0]), color=c, ls="--", lw=0.6)
-            if directions.get(f, "upper") != "upper":
-                ax.axhline(float(t["lower"].iloc[0]), color=c, ls=":", lw=0.6)
+            ax.plot(hist["t_fh"], hist[f"z_{f}"], lw=0.8, color=c, label=f"actuator {a}")
             first = hist[hist[f"alarm_{f}"]]
             if len(first):
-                ax.plot(first["t_fh"].iloc[0], first[f].iloc[0], "v", color=c, ms=7)
-        ax.set_title(f"{f}  (dashed: thresholds, triangle: first alarm)", fontsize=8)
+                ax.plot(first["t_fh"].iloc[0], first[f"z_{f}"].iloc[0], "v", color=c, ms=7)
+        if directions.get(f, "upper") != "lower":
+            ax.axhline(1.0, color="k", ls="--", lw=0.8)
+        if directions.get(f, "upper") != "upper":
+            ax.axhline(-1.0, color="k", ls=":", lw=0.8)
+        ax.set_title(f"{f} (threshold units; dashed: thresholds, triangle: first alarm)", fontsize=8)
         ax.tick_params(labelsize=7)
     for j in range(len(names), rows * cols):
         axes[j // cols][j % cols].axis("off")
@@ -474,7 +497,7 @@ def plot_feature_trends(diagnosis: Diagnosis):
         ax.set_xlabel("flight hours")
     if len(wear):
         axes[0][0].legend(fontsize=6, ncol=2)
-    fig.suptitle("Wear campaign: per-flight features (median of the windows)", fontsize=10)
+    fig.suptitle("Wear campaign: per-flight features against each actuator's healthy baseline", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -57,30 +57,34 @@ def test_the_folder_holds_the_readme_contract(folder, fleet):
 
 
 def test_confidences_recomputed_from_the_fleet_tables(folder, fleet):
-    """Eq. 8 by hand: the fraction of the running distribution's windows beyond the actuator's thresholds."""
+    """Eq. 8 by hand: the fraction of the running distribution's windows beyond their own phase's thresholds of
+    the actuator's baseline (two-sided: the larger of the two tails)."""
     windows = pd.read_parquet(fleet / "features.parquet")
     alarms = pd.read_parquet(folder / "alarms.parquet").set_index(["campaign", "actuator", "flight"])
-    thr = pd.read_parquet(folder / "thresholds.parquet").set_index(["group", "feature"])
+    thr = pd.read_parquet(folder / "thresholds.parquet").set_index(["actuator", "phase", "feature"])
     f = "f_HALeak"
     for a in (0, 3):
-        lo, hi = thr.loc[(a, f), "lower"], thr.loc[(a, f), "upper"]
-        # the per-actuator baseline: the windows of its wear flights ending within the first 50 FH
-        wear = windows[(windows.actuator == a) & (windows.campaign == "wear")]
+        mine = windows[windows.actuator == a].copy()
+        wear = mine[mine.campaign == "wear"]
         end = wear.groupby("flight")["t_fh"].transform("max")
-        base = wear.loc[end <= 50.0, f].to_numpy()
-        assert hi == pytest.approx(np.quantile(base, 0.95), rel=1e-12)
-        assert lo == pytest.approx(np.quantile(base, 0.05), rel=1e-12)
+        base = wear[end <= 50.0]  # the per-actuator baseline: wear flights ending within the first 50 FH
+        for phase, rows in base.groupby("phase"):
+            assert thr.loc[(a, phase, f), "upper"] == pytest.approx(np.quantile(rows[f], 0.95), rel=1e-12)
+            assert thr.loc[(a, phase, f), "lower"] == pytest.approx(np.quantile(rows[f], 0.05), rel=1e-12)
+        own = thr.xs((a, f), level=("actuator", "feature"))  # indexed by phase
+        hi = mine["phase"].map(own["upper"]).to_numpy()
+        lo = mine["phase"].map(own["lower"]).to_numpy()
+        mine["above"], mine["below"] = mine[f].to_numpy() > hi, mine[f].to_numpy() < lo
+        wear = mine[mine.campaign == "wear"]
         for k in (0, 3, 20, 39):  # wear: the windows of the last 5 flights
-            run = wear[(wear.flight <= k) & (wear.flight > k - 5)][f].to_numpy()
-            conf = max(np.mean(run > hi), np.mean(run < lo))
+            run = wear[(wear.flight <= k) & (wear.flight > k - 5)]
+            conf = max(run.above.mean(), run.below.mean())
             assert alarms.loc[("wear", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
             assert alarms.loc[("wear", a, k), f"alarm_{f}"] == (conf >= 0.95)
-        faults = windows[(windows.actuator == a) & (windows.campaign == "faults")]
-        for k, flight in faults.groupby("flight"):  # the fault database: each flight on its own windows
-            x = flight[f].to_numpy()
-            assert alarms.loc[("faults", a, k), f"conf_{f}"] == pytest.approx(
-                max(np.mean(x > hi), np.mean(x < lo)), abs=1e-12)
-            assert alarms.loc[("faults", a, k), f] == pytest.approx(np.median(x), rel=1e-12)
+        for k, flight in mine[mine.campaign == "faults"].groupby("flight"):  # each fault flight on its own
+            conf = max(flight.above.mean(), flight.below.mean())
+            assert alarms.loc[("faults", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
+            assert alarms.loc[("faults", a, k), f] == pytest.approx(np.median(flight[f]), rel=1e-12)
 
 
 def test_scores_match_the_tables_and_the_split_is_by_actuator(folder, fleet):
@@ -194,7 +198,8 @@ def test_a_config_file_reaches_the_diagnosis_and_a_rerun_replaces_it(fleet, fold
     out = tmp_path / "pooled"
     for _ in range(2):  # the second run replaces the first one's folder
         assert main(["-q", "phm", "diagnose", str(fleet), "--config", str(config), "--out", str(out)]) == 0
-    assert pd.read_parquet(out / "thresholds.parquet")["group"].unique().tolist() == [-1]  # one pooled baseline
+    thresholds = pd.read_parquet(out / "thresholds.parquet")
+    assert thresholds["actuator"].unique().tolist() == [-1]  # one pooled baseline (per phase)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["config"]["baseline"] == "fleet" and manifest["config"]["running_window"] == 3
     assert str(config) in manifest["inputs"]
