@@ -14,14 +14,20 @@ Dual (the same optimum; w = sum_i alpha_i y_i x_i, b the multiplier of the equal
     minimise   1/2 ||sum_i alpha_i y_i x_i||^2 - sum_i alpha_i
     subject to 0 <= alpha_i <= C s_i,   sum_i y_i alpha_i = 0
 
-`formulation="auto"` takes the primal when there are at least as many samples as features (always the case for
-the PHM features, ~10 of them against thousands of flights) and the dual otherwise. Reason: with a linear kernel
-both QPs hold the data as the same n x d block (cvxpy writes the dual's quadratic as ||X^T (y * alpha)||^2 with d
-auxiliary variables, never the dense n x n Gram matrix), so the interior-point KKT systems have about the same
-non-zeros; what differs is the count of variables, n + d + 1 with 2n inequalities for the primal against n + d
-with 2n bounds and one equality for the dual, and the intercept: the primal returns b as a variable, the dual
-only as a multiplier. With d << n the two cost about the same (measured in `benchmarks/bench_svm.py`), and the
-primal is preferred for its direct intercept; with d > n the dual has fewer variables.
+`formulation="auto"` takes the dual at every size, a measured choice (`benchmarks/bench_svm.py`, two classes,
+10 features, Clarabel at tol 1e-9, CPU time of the fit with cvxpy's canonicalisation): 1,000 samples, primal
+0.06 s / dual 0.05 s; 10,000, 0.62 / 0.44 s; 50,000, 3.75 / 2.65 s; the two optima agree to 1e-8. Why they are
+close: with a linear kernel both QPs hold the data as the same n x d block (cvxpy writes the dual's quadratic as
+||X^T (y * alpha)||^2 with d auxiliary variables, never the dense n x n Gram matrix), so the interior-point KKT
+systems have about the same non-zeros; the dual has one variable per sample (n + d against n + d + 1) and box
+bounds in place of the primal's n margin rows, and Clarabel takes fewer iterations on it (14 against 19 at
+50,000). Its intercept is the multiplier of the equality constraint, as accurate as the primal's variable.
+The primal stays available (``formulation="primal"``) as the cross-check the tests use.
+
+Solver: Clarabel is the default, measured: it reaches the optimum in 12-19 iterations at every size, where OSQP
+(ADMM, polished) needs 48,000 iterations and 47 s at 10,000 samples and passes its 150 s cap at 50,000. Against
+libsvm (`SVC(kernel="linear")`, default tol) the Clarabel QP is 0.5x as fast at 1,000 samples, 3.6-5.1x faster
+at 10,000 and 24-34x faster at 50,000 (benchmarks/RESULTS.md, section svm).
 """
 
 from __future__ import annotations
@@ -52,8 +58,8 @@ class LinearSVMQP(ClassifierMixin, BaseEstimator):
         QP solver. Clarabel (interior point) reaches 1e-8 optimality in a few tens of iterations; OSQP (ADMM)
         needs many thousands on this QP and is kept as a cross-check (`benchmarks/bench_svm.py`).
     formulation : {"auto", "primal", "dual"}, default "auto"
-        Which QP is handed to the solver; "auto" picks the primal when ``n_samples >= n_features`` and the dual
-        otherwise (see the module docstring for why).
+        Which QP is handed to the solver; "auto" is the dual, measured the faster at every size (see the module
+        docstring).
     multi_class : {"ovr"}, default "ovr"
         One-vs-rest: with k > 2 classes, k binary SVMs, each class against the others; the predicted class is
         the one of the largest decision value. With two classes one SVM, positive for ``classes_[1]``.
@@ -134,8 +140,7 @@ class LinearSVMQP(ClassifierMixin, BaseEstimator):
             only = np.asarray(self.classes_[0]).item()
             raise BadInputError("y",
                                 f"LinearSVMQP needs at least two classes to separate, got one class ({only!r})")
-        n, d = X.shape
-        self.formulation_ = self.formulation if self.formulation != "auto" else ("primal" if n >= d else "dual")
+        self.formulation_ = self.formulation if self.formulation != "auto" else "dual"
         targets = [1] if len(self.classes_) == 2 else range(len(self.classes_))
         start = time.perf_counter()
         coefs, intercepts, self.solver_status_, self.n_iter_ = [], [], [], []

@@ -74,7 +74,7 @@ def test_sample_weights_agree_with_libsvm():
     _assert_same_model(model, ref.coef_, ref.intercept_, X, ref.predict(X))
 
 
-def test_auto_takes_the_primal_for_tall_data_and_the_dual_for_wide_data():
+def test_auto_is_the_dual_and_solves_wide_data_too():
     rng = np.random.default_rng(4)
     X, y = _blobs(rng, 10, np.array([np.zeros(30), np.full(30, 0.4)]))  # 20 samples, 30 features
     wide = LinearSVMQP().fit(X, y)
@@ -82,7 +82,8 @@ def test_auto_takes_the_primal_for_tall_data_and_the_dual_for_wide_data():
     ref = SVC(kernel="linear", C=1.0, tol=SVC_TOL).fit(X, y)
     np.testing.assert_allclose(wide.coef_, ref.coef_, rtol=RTOL, atol=RTOL * np.abs(ref.coef_).max())
     np.testing.assert_allclose(wide.intercept_, ref.intercept_, rtol=RTOL, atol=RTOL * np.abs(ref.coef_).max())
-    assert LinearSVMQP().fit(X[:, :5], y).formulation_ == "primal"
+    primal = LinearSVMQP(formulation="primal").fit(X, y)
+    np.testing.assert_allclose(primal.coef_, wide.coef_, rtol=RTOL, atol=RTOL * np.abs(ref.coef_).max())
 
 
 def test_clone_pipeline_and_grid_search():
@@ -109,7 +110,7 @@ def test_one_class_is_bad_input_with_its_message():
 def test_an_unsolved_qp_is_a_computation_error_not_a_model():
     rng = np.random.default_rng(6)
     X, y = _blobs(rng, 50, np.array([[0.0, 0.0], [1.0, 1.0]]))
-    model = LinearSVMQP(solver="osqp", max_iter=5)
+    model = LinearSVMQP(solver="osqp", formulation="primal", max_iter=5)
     with pytest.raises(ComputationError) as err:
         model.fit(X, y)
     assert str(err.value) == ("LinearSVMQP: the primal QP was not solved to optimality by osqp (status "
