@@ -314,6 +314,9 @@ def diagnose(
         "solver_iterations": iterations,
         "solver_time_s": solve_time,
         "qp_formulation": sorted(formulations),
+        "solver_choice": ("Clarabel (interior point) is the default: measured in benchmarks/bench_svm.py, 12-19 "
+                          "iterations at 1k-50k samples against OSQP's ~48,000 (47 s) at 10k; the dual QP, "
+                          "measured 1.4x faster than the primal at 10k-50k samples"),
         "classifier": {"estimator": "phm.classification.LinearSVMQP", "C": config.C, "multi_class": "ovr",
                        "input": "baseline-normalised features times the alarm vector",
                        "split": f"GroupKFold by actuator, {n_folds} folds"},
@@ -450,7 +453,8 @@ def _score(alarms: pd.DataFrame, truth: pd.DataFrame, names: list[str],
         if lvl in ("onset", "mild"):
             counts = pd.crosstab(sel["true_mode"], sel["predicted_mode"])
             true_modes = [m for m in modes if m != HEALTHY and m in set(sel["true_mode"])]
-            confusion[lvl] = counts.reindex(index=true_modes, columns=modes, fill_value=0).astype(int)
+            columns = true_modes + [m for m in modes if m not in true_modes and m != HEALTHY] + [HEALTHY]
+            confusion[lvl] = counts.reindex(index=true_modes, columns=columns, fill_value=0).astype(int)
     summary["leakage_levels_lpm_270bar"] = truth.attrs.get("leakage_levels_lpm_270bar")
     summary["severity_levels"] = (
         "onset, mild, severe: the fleet's severity_level of each fault-database flight; a wear-campaign flight "
