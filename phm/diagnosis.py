@@ -36,7 +36,6 @@ What is done, in order (Section 5.1 of the seed; the choices the seed leaves ope
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -533,6 +532,7 @@ def diagnose_to_folder(
     config: DiagnoseConfig | Mapping[str, Any] | str | Path | None = None,
     *,
     progress: Callable[[str], None] | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Diagnose the `phm-fleet` folder `fleet_dir` and write a `phm-diagnosis` result folder `out`.
 
@@ -542,36 +542,27 @@ def diagnose_to_folder(
     `confusion_mild.parquet`, the figures `feature_trends`, `confusion_onset`, `confusion_mild` (SVG and PNG)
     and `summary.json` (the keys of phm/README.md and the detail of `diagnose`). Returns the summary.
     """
-    from workbench.results import MANIFEST, ResultFolder
+    from bench_data.results import ResultFolder
 
     if isinstance(config, (str, Path)):
         cfg, config_file = load_diagnose_config(config), Path(config)
     else:
         cfg = config if isinstance(config, DiagnoseConfig) else config_from_dict(dict(config or {}))
         config_file = None
-    out = Path(out)
-    if out.exists():  # replace only an earlier diagnosis (never the fleet folder, nor any other folder)
-        if not (out / MANIFEST).is_file():
-            raise BadInputError(str(out), "exists and is not a result folder (no manifest.json): not replacing it")
-        try:
-            kind = json.loads((out / MANIFEST).read_text(encoding="utf-8")).get("kind")
-        except (OSError, ValueError, AttributeError):
-            kind = None
-        if kind != "phm-diagnosis":
-            raise BadInputError(str(out),
-                                f"is a result folder of kind {kind!r}, not phm-diagnosis: not replacing it")
     fleet_dir = Path(fleet_dir)
-    features, truth = read_fleet(fleet_dir)
     paths = {"features": str(fleet_dir / FEATURES_FILE), "truth": str(fleet_dir / TRUTH_FILE)}
+    inputs = [paths["features"], paths["truth"]] + ([str(config_file)] if config_file else [])
+    # the one output policy, before any work: never the fleet folder, an earlier result only with `overwrite`
+    folder = ResultFolder(out, command="phm diagnose", config=cfg.model_dump(), inputs=inputs,
+                          kind="phm-diagnosis", overwrite=overwrite)
+    features, truth = read_fleet(fleet_dir)
     result = diagnose(features, truth, cfg, where=paths, progress=progress)
     summary = {
         **result.summary,
         "fleet": {"folder": str(fleet_dir), FEATURES_FILE: sha256_file(paths["features"]),
                   TRUTH_FILE: sha256_file(paths["truth"])},
     }
-    inputs = [paths["features"], paths["truth"]] + ([str(config_file)] if config_file else [])
-    with ResultFolder(out, command="phm diagnose", config=cfg.model_dump(), inputs=inputs,
-                      kind="phm-diagnosis") as rf:
+    with folder as rf:
         import matplotlib.pyplot as plt
 
         rf.write_table("alarms", {c: result.alarms[c].to_numpy() for c in result.alarms.columns})

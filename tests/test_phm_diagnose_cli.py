@@ -180,7 +180,7 @@ def test_an_out_folder_that_is_not_a_result_is_never_replaced(fleet, tmp_path, c
     (mine / "notes.txt").write_text("keep me")
     assert main(["phm", "diagnose", str(fleet), "--out", str(mine)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"error: {mine}: exists and is not a result folder (no manifest.json): not replacing it"
+    assert err == f"error: {mine}: exists and is not a result folder of the workbench; refusing to touch it"
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
 
 
@@ -188,7 +188,8 @@ def test_the_fleet_folder_is_never_replaced_by_its_diagnosis(fleet, capsys):
     before = sorted(p.name for p in fleet.iterdir())
     assert main(["phm", "diagnose", str(fleet), "--out", str(fleet)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"error: {fleet}: is a result folder of kind 'phm-fleet', not phm-diagnosis: not replacing it"
+    assert err == (f"error: {fleet}: contains the input {str(fleet / 'features.parquet')!r}; name another folder "
+                   "to write")
     assert sorted(p.name for p in fleet.iterdir()) == before
 
 
@@ -196,8 +197,9 @@ def test_a_config_file_reaches_the_diagnosis_and_a_rerun_replaces_it(fleet, fold
     config = tmp_path / "diagnose.toml"
     config.write_text('[diagnose]\nbaseline = "fleet"\nrunning_window = 3\n', encoding="utf-8")
     out = tmp_path / "pooled"
-    for _ in range(2):  # the second run replaces the first one's folder
-        assert main(["-q", "phm", "diagnose", str(fleet), "--config", str(config), "--out", str(out)]) == 0
+    for extra in ([], ["--overwrite"]):  # the second run replaces the first one's folder
+        assert main(["-q", "phm", "diagnose", str(fleet), "--config", str(config), "--out", str(out),
+                     *extra]) == 0
     thresholds = pd.read_parquet(out / "thresholds.parquet")
     assert thresholds["actuator"].unique().tolist() == [-1]  # one pooled baseline (per phase)
     manifest = json.loads((out / "manifest.json").read_text())

@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
 
 HEADLINE = ("false_alarms", "healthy_flights", "missed_detections", "mean_leakage_at_detection_lpm_270bar",
             "classification_rate_onset", "classification_rate_mild", "solver", "solver_status")
@@ -26,12 +26,13 @@ def diagnose_command(
     out: Annotated[Path, typer.Option("--out", help="Result folder to write (kind phm-diagnosis).")],
     config: Annotated[Path | None, typer.Option("--config", help="Diagnosis settings, TOML ([diagnose] "
                                                 "table; see phm/diagnose_config.py).")] = None,
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Detect faults against each actuator's healthy baseline, name them with the QP linear SVM, score them."""
     from phm.diagnosis import diagnose_to_folder
 
-    summary = diagnose_to_folder(fleet_dir, out, config, progress=info)
+    summary = diagnose_to_folder(fleet_dir, out, config, progress=info, overwrite=overwrite)
     headline = {k: summary.get(k) for k in HEADLINE}
     headline["out"] = str(out)
     emit(headline if not as_json else {**summary, "out": str(out)}, as_json, _render)
