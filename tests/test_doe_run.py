@@ -213,3 +213,23 @@ def test_48_point_bench_grid_completes_when_a_worker_is_killed(tmp_path):
     for i in (0, 47):
         ref = evaluate_point(**pts[i])
         assert t["f_HALeak"][i] == pytest.approx(ref["f_HALeak"], rel=1e-9)
+
+
+def test_signals_are_kept_per_point_and_give_the_response_again(tmp_path, capsys):
+    fs = [make_factor("load", unit="%"), make_factor("leakage", unit="L/min")]
+    sweep = make_sweep(designs.explicit_points(fs, [[30, 0], [30, 3]]), ["tracking_error"], duration_s=2.0,
+                       signals=["rod_position", "position_command"])
+    out = tmp_path / "sig"
+    run_doe_to_folder(sweep, out, scheduler="inline", progress=False)
+    sig = pd.read_parquet(out / "signals.parquet")
+    pts = read_points(out)
+    assert sorted(set(sig["point"])) == [0, 1] and len(sig) == 2 * 2001  # 2 s at 1 kHz, both ends
+    for i in (0, 1):
+        s = sig[(sig["point"] == i) & (sig["time"] >= 1.0)]  # settle_s = 1 s
+        rms = float(np.sqrt(np.mean((s["rod_position"] - s["position_command"]) ** 2)))
+        assert pts["tracking_error"][i] == pytest.approx(rms, rel=1e-12)
+    assert main(["doe", "status", str(out), "--json"]) == 0
+    status = json.loads(capsys.readouterr().out)
+    assert (status["state"], status["points"], status["done"], status["remaining"]) == ("complete", 2, 2, 0)
+    with pytest.raises(BadInputError, match=r"^setup.signals.rod_positon: not an output of the model$"):
+        make_sweep(sweep.design, ["tracking_error"], signals=["rod_positon"])

@@ -41,7 +41,7 @@ def cluster():
     """One LocalCluster of two worker processes shared by the tests that only need a cluster."""
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       memory_limit=0) as c:
         yield c.scheduler_address
 

@@ -47,8 +47,9 @@ from bench_data.errors import BadInputError, ComputationError
 
 #: Format tag of every stored point.
 STORE_FORMAT = "ehsa-sweep-point/1"
-#: Submissions kept in flight per worker thread (enough to keep workers busy, few enough to keep memory flat).
-IN_FLIGHT_PER_THREAD = 2
+#: Submissions kept in flight per worker thread (enough to hide the round trip of a result to the driver and of
+#: the next submission to the worker, few enough to keep the driver's memory flat).
+IN_FLIGHT_PER_THREAD = 4
 #: Seconds to wait for the scheduler at `scheduler=ADDRESS` to answer.
 CONNECT_TIMEOUT_S = 10.0
 #: Seconds between the plain progress lines written when the output is not a terminal.
@@ -125,10 +126,11 @@ def store_path(store: str | Path, key: str) -> Path:
 
 def _write_atomic(path: Path, record: Mapping[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    # No fsync: the rename is atomic for any process crash (kill -9 included); after a power loss a file may be
+    # empty or torn, and `_read_record` then treats the point as not done (it runs again). fsync cost ~7 ms a
+    # point here (benchmarks/bench_sweep.py).
     with open(tmp, "wb") as fh:
         pickle.dump(dict(record), fh, protocol=pickle.HIGHEST_PROTOCOL)
-        fh.flush()
-        os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
@@ -313,9 +315,10 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
 
     if scheduler is None:
         n = workers or default_workers()
+        # The workers' statistical profiler samples every thread each 10 ms (the GIL): off, nobody looks at it.
         with dask.config.set({"distributed.scheduler.allowed-failures": retries,
-                              "distributed.worker.daemon": True}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                              "distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, memory_limit=0)
             try:
                 with Client(cluster, set_as_default=False) as client:
@@ -479,7 +482,8 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
         limit = max(2, IN_FLIGHT_PER_THREAD * threads)
         queue = iter(todo)
         meta: dict[str, tuple[str, Mapping[str, Any], int]] = {}  # dask key -> key, point, attempt
-        pending = as_completed(loop=client.loop)
+        # Results gathered in the background as futures finish; errors handed over, not raised.
+        pending = as_completed(loop=client.loop, with_results=True, raise_errors=False)
         start()
 
         def submit(key: str, point: Mapping[str, Any], attempt: int) -> None:
@@ -492,10 +496,12 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
             submit(key, point, 1)
             if len(meta) >= limit:
                 break
-        for fut in pending:
+        for fut, outcome in pending:
             key, point, attempt = meta.pop(fut.key)
             try:
-                value, elapsed, pid = fut.result()
+                if fut.status == "error":
+                    raise outcome[1].with_traceback(outcome[2])
+                value, elapsed, pid = outcome
             except Exception as err:  # noqa: BLE001 - the task raised, or its worker died (KilledWorker)
                 fut.release()
                 if isinstance(err, KilledWorker):
