@@ -49,6 +49,8 @@ def _steady_rate(times: list[float]) -> float:
 
 
 def _real_model(tmp: Path) -> dict:
+    from threadpoolctl import threadpool_limits
+
     from workbench.doe.responses import evaluate_point
     from workbench.sweep import run_sweep
 
@@ -61,6 +63,14 @@ def _real_model(tmp: Path) -> dict:
         serial_values.append(evaluate_point(**p)["f_HALeak"])
         serial_times.append(time.perf_counter() - t0)
     serial_wall = serial_times[-1]
+    # The same loop with BLAS/OpenMP held to one thread, as in each dask worker (the nanny sets
+    # OMP_NUM_THREADS=1): the loop above already spreads part of each point over both cores.
+    one_times = []
+    with threadpool_limits(1):
+        t0 = time.perf_counter()
+        for p in points:
+            evaluate_point(**p)
+            one_times.append(time.perf_counter() - t0)
     par_times: list[float] = []
     t0 = time.perf_counter()
     res = run_sweep(evaluate_point, points, tmp / "real", workers=WORKERS,
@@ -68,6 +78,7 @@ def _real_model(tmp: Path) -> dict:
     par_wall = time.perf_counter() - t0
     same = all(o.value["f_HALeak"] == v for o, v in zip(res, serial_values, strict=True))
     return {"n": n, "serial_wall": serial_wall, "par_wall": par_wall, "serial_steady": _steady_rate(serial_times),
+            "one_wall": one_times[-1], "one_steady": _steady_rate(one_times),
             "par_steady": _steady_rate(par_times), "first_serial": serial_times[0], "first_par": par_times[0],
             "failed": res.failed, "same": same}
 
@@ -113,6 +124,7 @@ def run() -> str:
     load_end = os.getloadavg()
     e2e = real["serial_wall"] / real["par_wall"]
     steady = real["par_steady"] / real["serial_steady"]
+    steady_one = real["par_steady"] / real["one_steady"]
     verdict = "meets" if steady >= TARGET_SPEEDUP else "misses"
     ppm_serial, ppm_par = real["n"] / real["serial_wall"] * 60, real["n"] / real["par_wall"] * 60
     mem_rows = "\n".join(f"| {k} | {rss:.1f} |" for k, rss in mem)
@@ -133,9 +145,12 @@ loop's: {real['same']}; failed: {real['failed']}):
 | {steady:.2f}x |
 | first point done after | {real['first_serial']:.1f} s (model build) | {real['first_par']:.1f} s \
 (cluster + builds) | |
+| serial loop held to 1 BLAS/OpenMP thread: points per minute, steady | {real['one_steady']:.0f} \
+| {real['par_steady']:.0f} | {steady_one:.2f}x |
 
-Steady-state speed-up {steady:.2f}x: {verdict} the {TARGET_SPEEDUP}x target. End to end the cluster's start and the
-two workers' model builds weigh on a sweep this short.
+Steady-state speed-up over the plain serial loop {steady:.2f}x: {verdict} the {TARGET_SPEEDUP}x target
+({steady_one:.2f}x over the one-thread loop, the parallel efficiency of the 2 workers). End to end the cluster's
+start and the two workers' model builds weigh on a sweep this short.
 
 **Scheduling overhead** ({N_CHEAP} points of a task that returns at once): {over['dask_per_point'] * 1e3:.2f} ms
 per point on {WORKERS} workers in the steady state ({over['dask_wall']:.1f} s in all, cluster start included);

@@ -111,7 +111,7 @@ type = "full-factorial"
 def test_doe_folder_table_status_rerun_and_analysis(tmp_path):
     from workbench.doe import load_sweep
     from workbench.doe.responses import evaluate_point as task
-    from workbench.sweep import run_sweep
+    from workbench.sweep import point_key, run_sweep
 
     path = tmp_path / "s.toml"
     path.write_text(SWEEP)
@@ -119,9 +119,12 @@ def test_doe_folder_table_status_rerun_and_analysis(tmp_path):
     out = tmp_path / "out"
     # an interrupted earlier run stored the first point: the run skips it
     run_sweep(task, sweep.points()[:1], store_for(out), scheduler="inline", progress=False)
-    (store_for(out) / "sweep.json").write_text(json.dumps({"points": 4, "sweep": {"name": "small"}}))
-    assert doe_status(out) == {"folder": str(out), "state": "incomplete", "points": 4, "done": 1, "failed": 0,
-                               "remaining": 3, "name": "small"}
+    run_sweep(task, [{**sweep.points()[0], "x": {"supply": 0.9, "leakage": LPM}}], store_for(out),
+              scheduler="inline", progress=False)  # a point of another sweep: not counted
+    keys = [point_key(p, task) for p in sweep.points()]
+    (store_for(out) / "sweep.json").write_text(json.dumps({"points": 4, "keys": keys, "sweep": {"name": "small"}}))
+    assert doe_status(out) == {"folder": str(out), "state": "incomplete", "points": 4, "distinct": 4, "done": 1,
+                               "failed": 0, "remaining": 3, "name": "small"}
     summary = run_doe_to_folder(sweep, out, scheduler="inline", progress=False)
     assert (summary["points"], summary["done"], summary["skipped"], summary["computed"]) == (4, 4, 1, 3)
     assert not store_for(out).exists()

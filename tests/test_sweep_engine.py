@@ -21,7 +21,7 @@ from sweep_tasks import count_tasks, die_once, fail_on, flaky, not_a_mapping, sq
 from bench_data.errors import BadInputError
 from workbench import __version__
 from workbench.sweep import (
-    IN_FLIGHT_PER_THREAD,
+    MIN_IN_FLIGHT,
     ProgressPrinter,
     SweepProgress,
     canonical_json,
@@ -211,10 +211,11 @@ def test_dask_retries_a_raising_task_and_records_the_one_that_keeps_failing(clus
 
 
 def test_submissions_in_flight_are_bounded(cluster, tmp_path):
-    res = run_sweep(count_tasks, [{"x": float(i)} for i in range(40)], tmp_path, scheduler=cluster,
+    res = run_sweep(count_tasks, [{"x": float(i)} for i in range(60)], tmp_path, scheduler=cluster,
                     progress=False)
     most = max(o.value["tasks"] for o in res)
-    assert res.done == 40 and most <= IN_FLIGHT_PER_THREAD * 2 + 1  # 2 workers x 1 thread (+1 just released)
+    # 2 workers x 1 thread x 4 < 16: at most MIN_IN_FLIGHT tasks known to the scheduler (+1 being released)
+    assert res.done == 60 and MIN_IN_FLIGHT // 2 < most <= MIN_IN_FLIGHT + 1
 
 
 def test_a_crashed_worker_point_is_retried_on_a_local_cluster(tmp_path):

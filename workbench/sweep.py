@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import json
 import logging
 import math
@@ -50,6 +51,8 @@ STORE_FORMAT = "ehsa-sweep-point/1"
 #: Submissions kept in flight per worker thread (enough to hide the round trip of a result to the driver and of
 #: the next submission to the worker, few enough to keep the driver's memory flat).
 IN_FLIGHT_PER_THREAD = 4
+#: ... and at least this many in all (a small cluster on a busy machine waits long for each round trip).
+MIN_IN_FLIGHT = 16
 #: Seconds to wait for the scheduler at `scheduler=ADDRESS` to answer.
 CONNECT_TIMEOUT_S = 10.0
 #: Seconds between the plain progress lines written when the output is not a terminal.
@@ -316,8 +319,14 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
     if scheduler is None:
         n = workers or default_workers()
         # The workers' statistical profiler samples every thread each 10 ms (the GIL): off, nobody looks at it.
+        # dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which also pins glibc's mmap threshold:
+        # every large NumPy temporary is then mmapped and page-faulted afresh (a real-model point took ~10,800
+        # page faults and 1.5x the CPU time in a worker, measured): left out, one BLAS/OpenMP thread kept.
+        environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+                   if k != "MALLOC_TRIM_THRESHOLD_"}
         with dask.config.set({"distributed.scheduler.allowed-failures": retries,
-                              "distributed.worker.profile.enabled": False}):
+                              "distributed.worker.profile.enabled": False,
+                              "distributed.nanny.pre-spawn-environ": environ}):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, memory_limit=0)
             try:
@@ -479,7 +488,7 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
 
     with _client(scheduler, workers, retries) as client:
         threads = sum(client.nthreads().values()) or (workers or default_workers())
-        limit = max(2, IN_FLIGHT_PER_THREAD * threads)
+        limit = max(MIN_IN_FLIGHT, IN_FLIGHT_PER_THREAD * threads)
         queue = iter(todo)
         meta: dict[str, tuple[str, Mapping[str, Any], int]] = {}  # dask key -> key, point, attempt
         # Results gathered in the background as futures finish; errors handed over, not raised.
@@ -492,10 +501,21 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
             meta[dkey] = (key, point, attempt)
             pending.add(fut)
 
-        for key, point in queue:
-            submit(key, point, 1)
-            if len(meta) >= limit:
-                break
+        def refill() -> None:
+            """Top the submissions up to `limit` in one message once half of them have finished."""
+            if len(meta) > limit // 2:
+                return
+            batch = list(itertools.islice(queue, limit - len(meta)))
+            if not batch:
+                return
+            dkeys = [f"sweep-{k[:16]}-1-{os.getpid()}" for k, _ in batch]
+            futs = client.map(_call_task, [task] * len(batch), [p for _, p in batch], key=dkeys, pure=False,
+                              retries=0)
+            for dkey, (k, p), fut in zip(dkeys, batch, futs, strict=True):
+                meta[dkey] = (k, p, 1)
+                pending.add(fut)
+
+        refill()
         for fut, outcome in pending:
             key, point, attempt = meta.pop(fut.key)
             try:
@@ -518,9 +538,6 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
                 finished(key, _record(key, point, name, version, "done", value, None, None, attempt,
                                       elapsed, pid))
             del fut
-            for nkey, npoint in queue:
-                submit(nkey, npoint, 1)
-                if len(meta) >= limit:
-                    break
+            refill()
     if meta:  # pragma: no cover - as_completed drains every submitted future
         raise ComputationError(f"{len(meta)} points of the sweep never completed")

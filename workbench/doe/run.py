@@ -85,7 +85,7 @@ def run_doe_to_folder(
     """
     from workbench.doe.responses import evaluate_point
     from workbench.results import ResultFolder
-    from workbench.sweep import run_sweep
+    from workbench.sweep import point_key, run_sweep
 
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
@@ -93,11 +93,13 @@ def run_doe_to_folder(
     check_destination(out, overwrite)
     store = store_for(out)
     store.mkdir(exist_ok=True)
-    info = {"sweep": sweep.describe(), "points": len(sweep.design), "out": str(out)}
+    points = sweep.points()
+    keys = sorted({point_key(p, evaluate_point) for p in points})
+    info = {"sweep": sweep.describe(), "points": len(sweep.design), "keys": keys, "out": str(out)}
     tmp = store / f".{STORE_INFO}.tmp"
     tmp.write_text(json.dumps(info, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
     os.replace(tmp, store / STORE_INFO)
-    result = run_sweep(evaluate_point, sweep.points(), store, scheduler=scheduler, workers=workers,
+    result = run_sweep(evaluate_point, points, store, scheduler=scheduler, workers=workers,
                        retries=retries, progress=progress)
     columns, signals = _table(sweep, result)
     summary = _summary(sweep, result, columns)
@@ -191,10 +193,11 @@ def doe_status(folder: str | Path) -> dict[str, Any]:
     store = store_for(folder)
     if store.is_dir() and (store / STORE_INFO).exists():
         info = json.loads((store / STORE_INFO).read_text(encoding="utf-8"))
-        statuses = [r["status"] for r in read_store(store)]
-        return {"folder": str(folder), "state": "incomplete", "points": info["points"],
+        mine = set(info["keys"])  # a store may hold points of an earlier, different sweep to the same folder
+        statuses = [r["status"] for r in read_store(store) if r["key"] in mine]
+        return {"folder": str(folder), "state": "incomplete", "points": info["points"], "distinct": len(mine),
                 "done": statuses.count("done"), "failed": statuses.count("failed"),
-                "remaining": info["points"] - len(statuses), "name": info["sweep"]["name"]}
+                "remaining": len(mine) - len(statuses), "name": info["sweep"]["name"]}
     if _is_doe_folder(folder):
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
         return {"folder": str(folder), "state": "complete", "points": summary["points"], "done": summary["done"],
