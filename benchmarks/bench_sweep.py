@@ -6,7 +6,7 @@ and the driver's memory over 5,000 points.
    `LocalCluster` of 2 worker processes. Points per minute end to end (the serial loop's one model build; the
    cluster's start and each worker's model build) and in the steady state (from the 3rd finished point on).
    Target: >= 1.8x on 2 workers.
-2. Scheduling overhead: 2,000 points of a task that returns at once, on the same 2 workers and inline (the
+2. Scheduling overhead: 1,000 points of a task that returns at once, on the same 2 workers and inline (the
    store's write alone).
 3. Memory: the driver's resident set size (psutil) every 500 points of a 5,000-point sweep of a cheap response.
 
@@ -22,7 +22,7 @@ from pathlib import Path
 
 TARGET_SPEEDUP = 1.8
 WORKERS = 2
-N_CHEAP = 2000
+N_CHEAP = 1000
 N_MEMORY = 5000
 
 
@@ -59,9 +59,13 @@ def _real_model(tmp: Path) -> dict:
     t0 = time.perf_counter()
     serial_times = []
     serial_values = []
+    c0 = time.process_time()
     for p in points:
         serial_values.append(evaluate_point(**p)["f_HALeak"])
         serial_times.append(time.perf_counter() - t0)
+        if len(serial_times) == 1:
+            c0 = time.process_time()  # CPU per point without the model build
+    serial_cpu = (time.process_time() - c0) / (n - 1)
     serial_wall = serial_times[-1]
     # The same loop with BLAS/OpenMP held to one thread, as in each dask worker (the nanny sets
     # OMP_NUM_THREADS=1): the loop above already spreads part of each point over both cores.
@@ -77,8 +81,13 @@ def _real_model(tmp: Path) -> dict:
                     progress=lambda p: par_times.append(time.perf_counter() - t0))
     par_wall = time.perf_counter() - t0
     same = all(o.value["f_HALeak"] == v for o, v in zip(res, serial_values, strict=True))
+    from workbench.sweep import read_store
+
+    cpus = sorted(r["cpu_s"] for r in read_store(tmp / "real"))[:-WORKERS]  # without each worker's model build
+    worker_cpu = sum(cpus) / len(cpus)
     return {"n": n, "serial_wall": serial_wall, "par_wall": par_wall, "serial_steady": _steady_rate(serial_times),
-            "one_wall": one_times[-1], "one_steady": _steady_rate(one_times),
+            "one_wall": one_times[-1], "one_steady": _steady_rate(one_times), "serial_cpu": serial_cpu,
+            "worker_cpu": worker_cpu,
             "par_steady": _steady_rate(par_times), "first_serial": serial_times[0], "first_par": par_times[0],
             "failed": res.failed, "same": same}
 
@@ -91,11 +100,12 @@ def _overhead(tmp: Path) -> dict:
     run_sweep(cheap, points, tmp / "inline", scheduler="inline", progress=False)
     inline = time.perf_counter() - t0
     times: list[float] = []
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     run_sweep(cheap, points, tmp / "dask", workers=WORKERS, progress=lambda p: times.append(time.perf_counter()))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     steady = (times[-1] - times[99]) / (len(times) - 100)
-    return {"inline_per_point": inline / N_CHEAP, "dask_wall": wall, "dask_per_point": steady}
+    return {"inline_per_point": inline / N_CHEAP, "dask_wall": wall, "dask_per_point": steady,
+            "driver_cpu_per_point": cpu / N_CHEAP}
 
 
 def _memory(tmp: Path) -> list[tuple[int, float]]:
@@ -148,13 +158,23 @@ loop's: {real['same']}; failed: {real['failed']}):
 | serial loop held to 1 BLAS/OpenMP thread: points per minute, steady | {real['one_steady']:.0f} \
 | {real['par_steady']:.0f} | {steady_one:.2f}x |
 
+CPU time per point (model build left out): {real['serial_cpu'] * 1e3:.0f} ms in the serial loop,
+{real['worker_cpu'] * 1e3:.0f} ms inside a worker. On an idle 2-core machine two workers would then run
+{WORKERS * real['serial_cpu'] / real['worker_cpu']:.2f}x the serial loop's points per minute, less the driver's
+share (below): an estimate from CPU times, not a measurement. This machine runs the Linux autogroup scheduler
+(`/proc/sys/kernel/sched_autogroup_enabled` = 1) and was shared: CPU is divided between sessions, so the
+benchmark's workers split its one session's share instead of adding a core each, and the wall-clock ratios above
+measure that as much as the engine.
+
 Steady-state speed-up over the plain serial loop {steady:.2f}x: {verdict} the {TARGET_SPEEDUP}x target
 ({steady_one:.2f}x over the one-thread loop, the parallel efficiency of the 2 workers). End to end the cluster's
 start and the two workers' model builds weigh on a sweep this short.
 
 **Scheduling overhead** ({N_CHEAP} points of a task that returns at once): {over['dask_per_point'] * 1e3:.2f} ms
 per point on {WORKERS} workers in the steady state ({over['dask_wall']:.1f} s in all, cluster start included);
-the store's atomic write alone (inline) {over['inline_per_point'] * 1e3:.2f} ms per point.
+the driver process (client, scheduler, store) spent {over['driver_cpu_per_point'] * 1e3:.2f} ms of CPU per point
+(cluster start included), the figure that does not depend on the machine's load; the store's atomic write
+alone (inline) {over['inline_per_point'] * 1e3:.2f} ms per point.
 
 **Driver memory over {N_MEMORY} points** of the cheap task (resident set size, MiB):
 

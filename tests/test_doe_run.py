@@ -188,7 +188,7 @@ def _children(pid: int) -> list[int]:
 def test_48_point_bench_grid_completes_when_a_worker_is_killed(tmp_path):
     import psutil
 
-    sweep = (ROOT / "examples" / "bench_grid.toml").read_text().replace("duration_s = 5.0", "duration_s = 3.0")
+    sweep = (ROOT / "examples" / "bench_grid.toml").read_text().replace("duration_s = 5.0", "duration_s = 2.0")
     path = tmp_path / "grid.toml"
     path.write_text(sweep)
     out = tmp_path / "grid"

@@ -16,10 +16,13 @@
   worker); a point that fails `retries + 1` times is stored as a failure with its error text and the sweep
   goes on.
 - `scheduler=None` starts a `LocalCluster` of worker processes inside the driver (sized to the machine, or
-  `workers` processes of one thread each); its workers die with the driver, even on `kill -9` (each worker
-  process watches its parent). `scheduler="tcp://HOST:PORT"` uses an existing cluster (`dask scheduler` +
-  `dask worker`; the workers must import the task's module); `scheduler="inline"` runs the points one after
-  the other in this process (debugging, and the serial baseline).
+  `workers` processes of one thread each); its workers die with the driver, even on `kill -9` (dask's
+  `AsyncProcess` gives each worker the read end of a pipe from its parent and exits when it closes; tested).
+  `scheduler="tcp://HOST:PORT"` uses an existing cluster (`dask scheduler` + `dask worker`; the workers must
+  import the task's module); `scheduler="inline"` runs the points one after the other in this process
+  (debugging, and the serial baseline).
+- Submissions are topped up in batches (one `client.map` once half of them have finished): at least
+  `MIN_IN_FLIGHT`, or `IN_FLIGHT_PER_THREAD` per worker thread, are in flight.
 
 Only the driver touches the store, so the workers of a remote cluster need no shared file system.
 """
@@ -267,13 +270,14 @@ class ProgressPrinter:
 # --- the engine --------------------------------------------------------------------------------------------
 
 
-def _call_task(task: Callable[..., Any], point: Mapping[str, Any]) -> tuple[dict[str, Any], float, int]:
-    """Run the task on one point (on a worker): its mapping, the seconds it took and the worker's process id."""
-    t0 = time.perf_counter()
+def _call_task(task: Callable[..., Any], point: Mapping[str, Any]) -> tuple[dict[str, Any], tuple[float, float],
+                                                                          int]:
+    """Run the task on one point (on a worker): its mapping, (wall, CPU) seconds and the worker's process id."""
+    t0, c0 = time.perf_counter(), time.process_time()
     value = task(**point)
     if not isinstance(value, Mapping):
         raise TypeError(f"the task returned {type(value).__name__}, not a mapping of values")
-    return dict(value), time.perf_counter() - t0, os.getpid()
+    return dict(value), (time.perf_counter() - t0, time.process_time() - c0), os.getpid()
 
 
 def _error_text(error: BaseException) -> str:
@@ -282,11 +286,12 @@ def _error_text(error: BaseException) -> str:
 
 
 def _record(key: str, point: Mapping[str, Any], name: str, version: str, status: str, value: Any,
-            error: str | None, tb: str | None, attempts: int, elapsed: float | None,
+            error: str | None, tb: str | None, attempts: int, elapsed: tuple[float, float] | None,
             pid: int | None = None) -> dict[str, Any]:
+    wall, cpu = elapsed if elapsed is not None else (None, None)
     return {"format": STORE_FORMAT, "key": key, "point": dict(point), "task": name, "version": version,
             "status": status, "value": value, "error": error, "traceback": tb, "attempts": attempts,
-            "elapsed_s": elapsed, "worker_pid": pid}
+            "elapsed_s": wall, "cpu_s": cpu, "worker_pid": pid}
 
 
 def _check_args(points: Any, workers: int | None, retries: int) -> list[Mapping[str, Any]]:
