@@ -111,7 +111,7 @@ type = "full-factorial"
 def test_doe_folder_table_status_rerun_and_analysis(tmp_path):
     from workbench.doe import load_sweep
     from workbench.doe.responses import evaluate_point as task
-    from workbench.sweep import run_sweep
+    from workbench.sweep import point_key, run_sweep
 
     path = tmp_path / "s.toml"
     path.write_text(SWEEP)
@@ -119,9 +119,12 @@ def test_doe_folder_table_status_rerun_and_analysis(tmp_path):
     out = tmp_path / "out"
     # an interrupted earlier run stored the first point: the run skips it
     run_sweep(task, sweep.points()[:1], store_for(out), scheduler="inline", progress=False)
-    (store_for(out) / "sweep.json").write_text(json.dumps({"points": 4, "sweep": {"name": "small"}}))
-    assert doe_status(out) == {"folder": str(out), "state": "incomplete", "points": 4, "done": 1, "failed": 0,
-                               "remaining": 3, "name": "small"}
+    run_sweep(task, [{**sweep.points()[0], "x": {"supply": 0.9, "leakage": LPM}}], store_for(out),
+              scheduler="inline", progress=False)  # a point of another sweep: not counted
+    keys = [point_key(p, task) for p in sweep.points()]
+    (store_for(out) / "sweep.json").write_text(json.dumps({"points": 4, "keys": keys, "sweep": {"name": "small"}}))
+    assert doe_status(out) == {"folder": str(out), "state": "incomplete", "points": 4, "distinct": 4, "done": 1,
+                               "failed": 0, "remaining": 3, "name": "small"}
     summary = run_doe_to_folder(sweep, out, scheduler="inline", progress=False)
     assert (summary["points"], summary["done"], summary["skipped"], summary["computed"]) == (4, 4, 1, 3)
     assert not store_for(out).exists()
@@ -185,7 +188,7 @@ def _children(pid: int) -> list[int]:
 def test_48_point_bench_grid_completes_when_a_worker_is_killed(tmp_path):
     import psutil
 
-    sweep = (ROOT / "examples" / "bench_grid.toml").read_text().replace("duration_s = 5.0", "duration_s = 3.0")
+    sweep = (ROOT / "examples" / "bench_grid.toml").read_text().replace("duration_s = 5.0", "duration_s = 2.0")
     path = tmp_path / "grid.toml"
     path.write_text(sweep)
     out = tmp_path / "grid"
@@ -213,3 +216,23 @@ def test_48_point_bench_grid_completes_when_a_worker_is_killed(tmp_path):
     for i in (0, 47):
         ref = evaluate_point(**pts[i])
         assert t["f_HALeak"][i] == pytest.approx(ref["f_HALeak"], rel=1e-9)
+
+
+def test_signals_are_kept_per_point_and_give_the_response_again(tmp_path, capsys):
+    fs = [make_factor("load", unit="%"), make_factor("leakage", unit="L/min")]
+    sweep = make_sweep(designs.explicit_points(fs, [[30, 0], [30, 3]]), ["tracking_error"], duration_s=2.0,
+                       signals=["rod_position", "position_command"])
+    out = tmp_path / "sig"
+    run_doe_to_folder(sweep, out, scheduler="inline", progress=False)
+    sig = pd.read_parquet(out / "signals.parquet")
+    pts = read_points(out)
+    assert sorted(set(sig["point"])) == [0, 1] and len(sig) == 2 * 2001  # 2 s at 1 kHz, both ends
+    for i in (0, 1):
+        s = sig[(sig["point"] == i) & (sig["time"] >= 1.0)]  # settle_s = 1 s
+        rms = float(np.sqrt(np.mean((s["rod_position"] - s["position_command"]) ** 2)))
+        assert pts["tracking_error"][i] == pytest.approx(rms, rel=1e-12)
+    assert main(["doe", "status", str(out), "--json"]) == 0
+    status = json.loads(capsys.readouterr().out)
+    assert (status["state"], status["points"], status["done"], status["remaining"]) == ("complete", 2, 2, 0)
+    with pytest.raises(BadInputError, match=r"^setup.signals.rod_positon: not an output of the model$"):
+        make_sweep(sweep.design, ["tracking_error"], signals=["rod_positon"])

@@ -16,10 +16,13 @@
   worker); a point that fails `retries + 1` times is stored as a failure with its error text and the sweep
   goes on.
 - `scheduler=None` starts a `LocalCluster` of worker processes inside the driver (sized to the machine, or
-  `workers` processes of one thread each); its workers die with the driver, even on `kill -9` (each worker
-  process watches its parent). `scheduler="tcp://HOST:PORT"` uses an existing cluster (`dask scheduler` +
-  `dask worker`; the workers must import the task's module); `scheduler="inline"` runs the points one after
-  the other in this process (debugging, and the serial baseline).
+  `workers` processes of one thread each); its workers die with the driver, even on `kill -9` (dask's
+  `AsyncProcess` gives each worker the read end of a pipe from its parent and exits when it closes; tested).
+  `scheduler="tcp://HOST:PORT"` uses an existing cluster (`dask scheduler` + `dask worker`; the workers must
+  import the task's module); `scheduler="inline"` runs the points one after the other in this process
+  (debugging, and the serial baseline).
+- Submissions are topped up in batches (one `client.map` once half of them have finished): at least
+  `MIN_IN_FLIGHT`, or `IN_FLIGHT_PER_THREAD` per worker thread, are in flight.
 
 Only the driver touches the store, so the workers of a remote cluster need no shared file system.
 """
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import json
 import logging
 import math
@@ -47,8 +51,11 @@ from bench_data.errors import BadInputError, ComputationError
 
 #: Format tag of every stored point.
 STORE_FORMAT = "ehsa-sweep-point/1"
-#: Submissions kept in flight per worker thread (enough to keep workers busy, few enough to keep memory flat).
-IN_FLIGHT_PER_THREAD = 2
+#: Submissions kept in flight per worker thread (enough to hide the round trip of a result to the driver and of
+#: the next submission to the worker, few enough to keep the driver's memory flat).
+IN_FLIGHT_PER_THREAD = 4
+#: ... and at least this many in all (a small cluster on a busy machine waits long for each round trip).
+MIN_IN_FLIGHT = 16
 #: Seconds to wait for the scheduler at `scheduler=ADDRESS` to answer.
 CONNECT_TIMEOUT_S = 10.0
 #: Seconds between the plain progress lines written when the output is not a terminal.
@@ -125,10 +132,11 @@ def store_path(store: str | Path, key: str) -> Path:
 
 def _write_atomic(path: Path, record: Mapping[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    # No fsync: the rename is atomic for any process crash (kill -9 included); after a power loss a file may be
+    # empty or torn, and `_read_record` then treats the point as not done (it runs again). fsync cost ~7 ms a
+    # point here (benchmarks/bench_sweep.py).
     with open(tmp, "wb") as fh:
         pickle.dump(dict(record), fh, protocol=pickle.HIGHEST_PROTOCOL)
-        fh.flush()
-        os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
@@ -262,13 +270,14 @@ class ProgressPrinter:
 # --- the engine --------------------------------------------------------------------------------------------
 
 
-def _call_task(task: Callable[..., Any], point: Mapping[str, Any]) -> tuple[dict[str, Any], float, int]:
-    """Run the task on one point (on a worker): its mapping, the seconds it took and the worker's process id."""
-    t0 = time.perf_counter()
+def _call_task(task: Callable[..., Any], point: Mapping[str, Any]) -> tuple[dict[str, Any], tuple[float, float],
+                                                                          int]:
+    """Run the task on one point (on a worker): its mapping, (wall, CPU) seconds and the worker's process id."""
+    t0, c0 = time.perf_counter(), time.process_time()
     value = task(**point)
     if not isinstance(value, Mapping):
         raise TypeError(f"the task returned {type(value).__name__}, not a mapping of values")
-    return dict(value), time.perf_counter() - t0, os.getpid()
+    return dict(value), (time.perf_counter() - t0, time.process_time() - c0), os.getpid()
 
 
 def _error_text(error: BaseException) -> str:
@@ -277,11 +286,12 @@ def _error_text(error: BaseException) -> str:
 
 
 def _record(key: str, point: Mapping[str, Any], name: str, version: str, status: str, value: Any,
-            error: str | None, tb: str | None, attempts: int, elapsed: float | None,
+            error: str | None, tb: str | None, attempts: int, elapsed: tuple[float, float] | None,
             pid: int | None = None) -> dict[str, Any]:
+    wall, cpu = elapsed if elapsed is not None else (None, None)
     return {"format": STORE_FORMAT, "key": key, "point": dict(point), "task": name, "version": version,
             "status": status, "value": value, "error": error, "traceback": tb, "attempts": attempts,
-            "elapsed_s": elapsed, "worker_pid": pid}
+            "elapsed_s": wall, "cpu_s": cpu, "worker_pid": pid}
 
 
 def _check_args(points: Any, workers: int | None, retries: int) -> list[Mapping[str, Any]]:
@@ -313,9 +323,16 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
 
     if scheduler is None:
         n = workers or default_workers()
+        # The workers' statistical profiler samples every thread each 10 ms (the GIL): off, nobody looks at it.
+        # dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which also pins glibc's mmap threshold:
+        # every large NumPy temporary is then mmapped and page-faulted afresh (a real-model point took ~10,800
+        # page faults and 1.5x the CPU time in a worker, measured): left out, one BLAS/OpenMP thread kept.
+        environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+                   if k != "MALLOC_TRIM_THRESHOLD_"}
         with dask.config.set({"distributed.scheduler.allowed-failures": retries,
-                              "distributed.worker.daemon": True}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                              "distributed.worker.profile.enabled": False,
+                              "distributed.nanny.pre-spawn-environ": environ}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, memory_limit=0)
             try:
                 with Client(cluster, set_as_default=False) as client:
@@ -476,10 +493,11 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
 
     with _client(scheduler, workers, retries) as client:
         threads = sum(client.nthreads().values()) or (workers or default_workers())
-        limit = max(2, IN_FLIGHT_PER_THREAD * threads)
+        limit = max(MIN_IN_FLIGHT, IN_FLIGHT_PER_THREAD * threads)
         queue = iter(todo)
         meta: dict[str, tuple[str, Mapping[str, Any], int]] = {}  # dask key -> key, point, attempt
-        pending = as_completed(loop=client.loop)
+        # Results gathered in the background as futures finish; errors handed over, not raised.
+        pending = as_completed(loop=client.loop, with_results=True, raise_errors=False)
         start()
 
         def submit(key: str, point: Mapping[str, Any], attempt: int) -> None:
@@ -488,14 +506,27 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
             meta[dkey] = (key, point, attempt)
             pending.add(fut)
 
-        for key, point in queue:
-            submit(key, point, 1)
-            if len(meta) >= limit:
-                break
-        for fut in pending:
+        def refill() -> None:
+            """Top the submissions up to `limit` in one message once half of them have finished."""
+            if len(meta) > limit // 2:
+                return
+            batch = list(itertools.islice(queue, limit - len(meta)))
+            if not batch:
+                return
+            dkeys = [f"sweep-{k[:16]}-1-{os.getpid()}" for k, _ in batch]
+            futs = client.map(_call_task, [task] * len(batch), [p for _, p in batch], key=dkeys, pure=False,
+                              retries=0)
+            for dkey, (k, p), fut in zip(dkeys, batch, futs, strict=True):
+                meta[dkey] = (k, p, 1)
+                pending.add(fut)
+
+        refill()
+        for fut, outcome in pending:
             key, point, attempt = meta.pop(fut.key)
             try:
-                value, elapsed, pid = fut.result()
+                if fut.status == "error":
+                    raise outcome[1].with_traceback(outcome[2])
+                value, elapsed, pid = outcome
             except Exception as err:  # noqa: BLE001 - the task raised, or its worker died (KilledWorker)
                 fut.release()
                 if isinstance(err, KilledWorker):
@@ -512,9 +543,6 @@ def _run_dask(task: Callable[..., Any], todo: list[tuple[str, Mapping[str, Any]]
                 finished(key, _record(key, point, name, version, "done", value, None, None, attempt,
                                       elapsed, pid))
             del fut
-            for nkey, npoint in queue:
-                submit(nkey, npoint, 1)
-                if len(meta) >= limit:
-                    break
+            refill()
     if meta:  # pragma: no cover - as_completed drains every submitted future
         raise ComputationError(f"{len(meta)} points of the sweep never completed")
