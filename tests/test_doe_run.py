@@ -137,7 +137,7 @@ def test_doe_folder_table_status_rerun_and_analysis(tmp_path):
     assert set(t["status"]) == {"done"} and t["key"].is_unique
     assert read_points(out).equals(t)
     assert doe_status(out)["state"] == "complete"
-    with pytest.raises(BadInputError, match="holds a finished doe result"):
+    with pytest.raises(BadInputError, match="holds an earlier result"):
         run_doe_to_folder(sweep, out, scheduler="inline", progress=False)
     assert main(["-q", "doe", "analyze", str(out)]) == 0
     result = json.loads((out / "analysis" / "analysis.json").read_text())

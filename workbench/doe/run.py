@@ -42,19 +42,6 @@ def _is_doe_folder(path: Path) -> bool:
         return False
 
 
-def check_destination(out: Path, overwrite: bool) -> None:
-    """`out` can take a doe folder: absent, empty, or (with `overwrite`) a doe folder written before."""
-    if out.exists() and not out.is_dir():
-        raise BadInputError(str(out), "exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        if not _is_doe_folder(out):
-            raise BadInputError(str(out), "exists and is not a doe result folder (choose another out)")
-        if not overwrite:
-            raise BadInputError(str(out), "holds a finished doe result (choose another out, or overwrite)")
-    if not out.resolve().parent.is_dir():
-        raise BadInputError(str(out), f"folder {str(out.resolve().parent)!r} does not exist")
-
-
 def run_doe_to_folder(
     sweep: Sweep | str | Path,
     out: str | Path,
@@ -90,7 +77,11 @@ def run_doe_to_folder(
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     out = Path(out)
-    check_destination(out, overwrite)
+    config = sweep.describe()
+    inputs = [sweep.source] if sweep.source is not None else []
+    # the one output policy, before any work
+    folder = ResultFolder(out, command="doe run", config=config, seed=sweep.seed, inputs=inputs, kind="doe",
+                          overwrite=overwrite)
     store = store_for(out)
     store.mkdir(exist_ok=True)
     points = sweep.points()
@@ -103,9 +94,7 @@ def run_doe_to_folder(
                        retries=retries, progress=progress)
     columns, signals = _table(sweep, result)
     summary = _summary(sweep, result, columns)
-    config = sweep.describe()
-    inputs = [sweep.source] if sweep.source is not None else []
-    with ResultFolder(out, command="doe run", config=config, seed=sweep.seed, inputs=inputs, kind="doe") as rf:
+    with folder as rf:
         rf.write_table("points", columns)
         if signals is not None:
             rf.write_table("signals", signals)
