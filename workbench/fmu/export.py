@@ -171,7 +171,8 @@ def explicit_functions(model, newton_steps: int = NEWTON_STEPS):
 
 
 def build_dae(params, *, standby: bool = False, newton_steps: int = NEWTON_STEPS):
-    """The `casadi.DaeBuilder` of the FMU for `params` (a ParameterSet) and the model it was built from."""
+    """The `casadi.DaeBuilder` of the FMU for `params` (a ParameterSet), the model it was built from and its
+    initial steady state (scaled states, as `EHSAModel.initial_state`)."""
     import casadi as ca
 
     from workbench.model.ehsa import INPUTS
@@ -199,7 +200,7 @@ def build_dae(params, *, standby: bool = False, newton_steps: int = NEWTON_STEPS
     for fmu_name, name in output_names(model):
         var = dae.add(fmu_name, "output", {"unit": model.output_units[name]})
         dae.eq(var, y[index[name]])
-    return dae, model
+    return dae, model, x0
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -232,12 +233,15 @@ _ORDER_BEFORE_VARIABLES = ("ModelExchange", "CoSimulation", "ScheduledExecution"
                            "TypeDefinitions", "LogCategories", "DefaultExperiment")
 
 
-def fix_model_description(xml_text: str, params, *, export_info: Mapping[str, str] | None = None) -> str:
+def fix_model_description(xml_text: str, params, *, state_starts: Mapping[str, float] | None = None,
+                          export_info: Mapping[str, str] | None = None) -> str:
     """CasADi's modelDescription.xml made valid for FMPy's validator and completed with the workbench's data.
 
     - local helper variables named `__assign__...__` that nothing in ModelStructure refers to are removed (the
       `__assign__der(x)__` names are illegal under the structured naming convention);
     - `UnitDefinitions` with the SI base-unit exponents of every unit used;
+    - the states named in `state_starts` get `initial="exact"` and that start value (CasADi writes them as
+      calculated without a start), so an importer can set them;
     - `ModelStructure/InitialUnknown` completed with every output, state derivative and calculated/approximate
       state that is missing (no `dependencies` attribute: depends on everything);
     - the production tolerance of every parameter in a per-variable annotation `TOLERANCE_ANNOTATION`, its
@@ -254,6 +258,12 @@ def fix_model_description(xml_text: str, params, *, export_info: Mapping[str, st
         if name.startswith("__assign__") and var.get("causality") in (None, "local") \
                 and var.get("valueReference") not in referenced:
             variables.remove(var)
+
+    starts = dict(state_starts or {})
+    for var in variables:
+        if var.get("name") in starts:
+            var.set("initial", "exact")
+            var.set("start", repr(float(starts[var.get("name")])))
 
     # parameters: bounds and tolerances
     for var in variables:
@@ -398,7 +408,7 @@ def export_fmu(
     times: dict[str, float] = {}
 
     start = time.perf_counter()
-    dae, model = build_dae(params, standby=standby, newton_steps=newton_steps)
+    dae, model, x0 = build_dae(params, standby=standby, newton_steps=newton_steps)
     times["build_dae_s"] = time.perf_counter() - start
     with tempfile.TemporaryDirectory(prefix="ehsa-fmu-") as tmp:
         work = Path(tmp)
@@ -415,8 +425,9 @@ def export_fmu(
         info = {"workbench_model": "ehsa", "standby": str(bool(standby)), "load": "bench",
                 "newton_steps": str(int(newton_steps)), "state_prefix": STATE_PREFIX,
                 "states_start": "steady state of the given parameters at the default inputs"}
-        md.write_text(fix_model_description(md.read_text(encoding="utf-8"), params, export_info=info),
-                      encoding="utf-8")
+        starts = dict(zip((STATE_PREFIX + n for n in model.state_names), model.to_si(x0), strict=True))
+        md.write_text(fix_model_description(md.read_text(encoding="utf-8"), params, state_starts=starts,
+                                            export_info=info), encoding="utf-8")
         start = time.perf_counter()
         plat = platform_tuple()
         binary = work / (MODEL_IDENTIFIER + _shared_suffix())
