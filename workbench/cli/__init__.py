@@ -19,7 +19,9 @@ from bench_data.errors import WorkbenchError
 from workbench.cli.common import Verbosity, error_line, stderr
 
 #: Modules of this package that register commands, in the order they appear in `--help`.
-COMMAND_MODULES: list[str] = ["demo", "bench", "bench_generate", "simulate", "fit", "linearize", "report", "doe"]
+COMMAND_MODULES: list[str] = [
+    "demo", "bench", "bench_generate", "simulate", "fit", "linearize", "report", "doe", "export_fmu",
+]
 
 app = typer.Typer(
     name="workbench",
