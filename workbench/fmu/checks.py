@@ -1,4 +1,4 @@
-"""Checks of an exported FMU under FMPy: its validator, agreement with `workbench.simulation.simulate`, the seal gap.
+"""Checks of an exported FMU under FMPy: the validator, agreement with `workbench.simulation.simulate`, seal gap.
 
 - `validation_problems`: `fmpy.validation.validate_fmu` (an empty list is a valid FMU).
 - `compare_scenario`: FMPy (CVode on the model-exchange FMU) and `simulate` (SUNDIALS IDA on the model's DAE

@@ -1,0 +1,145 @@
+"""The EHSA as an FMI 3.0 FMU (workbench.fmu, `workbench export-fmu`): valid for FMPy's validator, agreeing with
+`simulate`, with a tunable seal gap; bad input gives one line, exit 2 and nothing written.
+
+One FMU (EHSA A alone, a calibrated seal gap) is built per test session (~20 s of gcc on a loaded machine).
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+
+from workbench.cli import main  # noqa: E402
+from workbench.fmu import checks  # noqa: E402
+from workbench.fmu.export import export_fmu, find_compiler, fix_model_description  # noqa: E402
+from workbench.model.parameters import ParameterSet  # noqa: E402
+
+pytestmark = pytest.mark.skipif(os.environ.get("WORKBENCH_NO_JIT") == "1", reason="needs a C compiler")
+
+H_CAL = 8.5e-6  # m, a "calibrated" seal gap unlike the nominal 7.2 um
+
+
+@pytest.fixture(scope="module")
+def params() -> ParameterSet:
+    return ParameterSet.nominal().replace(h_leak=H_CAL)
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory, params):
+    try:
+        find_compiler()
+    except Exception as err:  # no compiler on this machine
+        pytest.skip(str(err))
+    return export_fmu(params, tmp_path_factory.mktemp("fmu") / "unit.fmu")
+
+
+def test_fmu_is_valid_and_complete(fmu, params):
+    assert checks.validation_problems(fmu.path) == []
+    names = zipfile.ZipFile(fmu.path).namelist()
+    assert f"binaries/{fmu.platform}/ehsa.so" in names or any(n.startswith(f"binaries/{fmu.platform}/")
+                                                              for n in names)
+    assert {"modelDescription.xml", "sources/ehsa.c", "sources/ehsa_wrap.c", "sources/buildDescription.xml"} \
+        <= set(names)
+    md = fmpy.read_model_description(str(fmu.path))
+    by_name = {v.name: v for v in md.modelVariables}
+    # every parameter tunable with its calibrated value, description and unit
+    for name in params.names:
+        v = by_name[name]
+        assert (v.causality, v.variability) == ("parameter", "tunable")
+        assert float(v.start) == pytest.approx(params[name], rel=1e-15)
+        assert v.description == params.spec(name).description
+        assert (v.unit.name if hasattr(v.unit, "name") else v.unit) == params.spec(name).unit
+    assert float(by_name["h_leak"].start) == H_CAL
+    for name, unit in (("rod_position", "m"), ("p1", "Pa"), ("spool_position", "m"), ("coil_current_1", "A")):
+        assert by_name[name].causality == "output"
+        assert (by_name[name].unit.name if hasattr(by_name[name].unit, "name") else by_name[name].unit) == unit
+    assert by_name["position_command"].causality == "input"
+    assert not any(n.startswith("__assign__") for n in by_name)
+    text = zipfile.ZipFile(fmu.path).read("modelDescription.xml").decode()
+    assert 'type="org.ehsa-workbench.tolerance"' in text
+    assert 'sigma="5e-07"' in text  # h_leak's production tolerance (parameters.py)
+
+
+def test_raw_casadi_description_is_what_the_fix_repairs(params):
+    """The fix-up removes the illegal helper names and completes the units and initial unknowns."""
+    raw = """<?xml version="1.0"?><fmiModelDescription fmiVersion="3.0" modelName="m"
+      instantiationToken="x" variableNamingConvention="structured"><ModelExchange modelIdentifier="m"/>
+      <ModelVariables><Float64 name="time" causality="independent" valueReference="0"/>
+      <Float64 name="x" initial="calculated" unit="N*m" valueReference="1"/>
+      <Float64 name="der(x)" derivative="1" valueReference="2"/>
+      <Float64 name="__assign__der(x)__" initial="calculated" valueReference="3"/>
+      <Float64 name="h_leak" causality="parameter" variability="tunable" start="7.2e-06" unit="m"
+        valueReference="4"/></ModelVariables>
+      <ModelStructure><ContinuousStateDerivative valueReference="2"/></ModelStructure></fmiModelDescription>"""
+    fixed = fix_model_description(raw, params, state_starts={"x": 0.5})
+    assert "__assign__" not in fixed
+    assert '<Unit name="N*m">' in fixed and '<BaseUnit kg="1" m="2" s="-2" />' in fixed
+    assert '<InitialUnknown valueReference="2" />' in fixed
+    assert 'initial="exact"' in fixed and 'start="0.5"' in fixed
+    assert 'min="1e-06"' in fixed and 'max="8e-05"' in fixed
+
+
+def test_fmu_agrees_with_simulate_and_the_seal_gap_is_tunable(fmu, params):
+    scen = checks.check_scenarios(params)
+    res = checks.compare_scenarios(fmu.path, params, scen)
+    for name, r in res.items():
+        for signal, err in r["errors"].items():
+            assert err < 1e-3, (name, signal, err)
+        assert r["range"]["p1"] > 1e6  # the scenarios move the chamber pressures by more than 10 bar
+    seal = checks.check_seal_gap(fmu.path, params)
+    assert seal["worst_relative_error"] < 1e-6
+    # laminar leak ~ h^3 at the same pressure difference (Eq. 5): doubling the gap gives ~8x (less: Couette,
+    # temperature-independent terms); the FMU follows the model, and it is far from "unchanged"
+    assert seal["fmu_ratio"] == pytest.approx(seal["model_ratio"], rel=1e-6)
+    assert 6.0 < seal["fmu_ratio"] < 8.5
+
+
+def test_a_wrong_reference_fails_the_agreement(fmu, params):
+    """The comparison can fail: the FMU (h_leak = 8.5 um, no fault) against a reference with a magnet fault."""
+    scen = {"step": checks.check_scenarios(params)["step"]}
+    res = checks.compare_scenarios(fmu.path, params.replace(fault_magnet=0.3), scen)
+    assert max(res["step"]["errors"].values()) > 1e-3
+
+
+def test_cli_bad_parameter_file_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    Path("bad.toml").write_text('[parameters]\nh_leak = "8 um"\nnot_a_param = "1"\n')
+    assert main(["export-fmu", "--params-file", "bad.toml", "--out", "u.fmu"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: bad.toml: not_a_param: unknown parameter"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_cli_missing_compiler_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    assert main(["export-fmu", "--out", "u.fmu"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: CC: the C compiler '/nonexistent/cc' named by the environment variable CC is not found"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_library_errors_name_arguments(tmp_path):
+    from bench_data.errors import BadInputError
+
+    with pytest.raises(BadInputError, match=r"^out: .* must end in \.fmu$"):
+        export_fmu(None, tmp_path / "unit.zip")
+    with pytest.raises(BadInputError, match="^compiler: C compiler 'no-such-cc' not found$"):
+        export_fmu(None, tmp_path / "unit.fmu", compiler="no-such-cc")
+    (tmp_path / "old.fmu").write_bytes(b"x")
+    with pytest.raises(BadInputError, match=r"^out: .* exists \(replaced only when overwrite=True\)$"):
+        export_fmu(None, tmp_path / "old.fmu")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.fmu"]
+
+
+def test_fmu_sha256_matches_file(fmu):
+    import hashlib
+
+    assert fmu.sha256 == hashlib.sha256(fmu.path.read_bytes()).hexdigest()
+    assert np.isfinite(fmu.times_s["compile_s"])
