@@ -7,17 +7,17 @@ One FMU (EHSA A alone, a calibrated seal gap) is built per test session (~20 s o
 from __future__ import annotations
 
 import os
+import types
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 fmpy = pytest.importorskip("fmpy")
 
 from workbench.cli import main  # noqa: E402
 from workbench.fmu import checks  # noqa: E402
-from workbench.fmu.export import export_fmu, find_compiler, fix_model_description  # noqa: E402
+from workbench.fmu.export import export_fmu, find_compiler, fix_model_description, platform_tuple  # noqa: E402
 from workbench.model.parameters import ParameterSet  # noqa: E402
 
 pytestmark = pytest.mark.skipif(os.environ.get("WORKBENCH_NO_JIT") == "1", reason="needs a C compiler")
@@ -31,12 +31,44 @@ def params() -> ParameterSet:
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory, params):
+def exported(tmp_path_factory, params):
+    """The FMU written by `workbench export-fmu --params-file cal.toml --out unit.fmu --no-check`."""
     try:
         find_compiler()
     except Exception as err:  # no compiler on this machine
         pytest.skip(str(err))
-    return export_fmu(params, tmp_path_factory.mktemp("fmu") / "unit.fmu")
+    folder = tmp_path_factory.mktemp("fmu")
+    params.to_toml(folder / "cal.toml")
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        rc = main(["-q", "export-fmu", "--params-file", "cal.toml", "--out", "unit.fmu", "--no-check"])
+    finally:
+        os.chdir(cwd)
+    assert rc == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def fmu(exported):
+    from workbench.fmu.export import sha256_of
+
+    path = exported / "unit.fmu"
+    return types.SimpleNamespace(path=path, sha256=sha256_of(path), platform=platform_tuple())
+
+
+def test_cli_writes_the_fmu_and_its_result_folder(exported):
+    from bench_data.results import read_json
+    from workbench.fmu.export import sha256_of
+
+    assert sorted(p.name for p in exported.iterdir()) == ["cal.toml", "unit-fmu", "unit.fmu"]
+    manifest = read_json(exported / "unit-fmu" / "manifest.json")
+    summary = read_json(exported / "unit-fmu" / "summary.json")
+    assert manifest["kind"] == "export-fmu"
+    assert manifest["inputs"] == {"cal.toml": sha256_of(exported / "cal.toml")}
+    assert summary["fmu_sha256"] == sha256_of(exported / "unit.fmu")
+    assert summary["checks"] is None and summary["passed"] is None  # --no-check
+    assert "## FMU export" in (exported / "unit-fmu" / "report_section.md").read_text()
 
 
 def test_fmu_is_valid_and_complete(fmu, params):
@@ -142,4 +174,17 @@ def test_fmu_sha256_matches_file(fmu):
     import hashlib
 
     assert fmu.sha256 == hashlib.sha256(fmu.path.read_bytes()).hexdigest()
-    assert np.isfinite(fmu.times_s["compile_s"])
+
+
+def test_report_section_states_the_verdicts():
+    from workbench.fmu.folder import report_section
+
+    fmu = {"path": "u.fmu", "sha256": "ab", "platform": "x86_64-linux", "n_states": 17, "n_inputs": 14,
+           "n_outputs": 51, "n_parameters": 108, "standby": False, "newton_steps": 8,
+           "times_s": {"total_s": 20.0, "compile_s": 19.0}}
+    res = {"errors": {"rod_position": 2e-3}, "passed": False}
+    checks_ = {"passed": False, "validation": {"problems": []},
+               "agreement": {"signals": ["rod_position"], "tolerance": 1e-3, "scenarios": {"step": res}},
+               "seal_gap": {"fmu_ratio": 7.7, "model_ratio": 7.7, "worst_relative_error": 1e-12}}
+    text = report_section({"fmu": fmu, "checks": checks_})
+    assert "Checks: **FAIL**" in text and "| step | 2.00e-03 | FAIL |" in text
