@@ -139,6 +139,20 @@ def test_a_wrong_reference_fails_the_agreement(fmu, params):
     assert max(res["step"]["errors"].values()) > 1e-3
 
 
+def test_fault_set_in_the_fmu_agrees_with_the_faulted_model(fmu, params):
+    """The fault parameters are tunable: fault_magnet = 0.3 set in FMPy reproduces simulate with that fault."""
+    faulted = params.replace(fault_magnet=0.3)
+    scen = {"step": checks.check_scenarios(params)["step"]}
+    res = checks.compare_scenarios(fmu.path, faulted, scen, tunable=["fault_magnet"])
+    assert max(res["step"]["errors"].values()) < 1e-3
+
+
+def test_seal_gap_check_fails_against_another_oil(fmu, params):
+    """The seal-gap verdict can fail: a reference with a 10 % more viscous oil leaks ~9 % less than the FMU."""
+    seal = checks.check_seal_gap(fmu.path, params.replace(oil_viscosity_40C=1.1 * params["oil_viscosity_40C"]))
+    assert seal["worst_relative_error"] > 0.05
+
+
 def test_cli_bad_parameter_file_one_line_exit_2(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     Path("bad.toml").write_text('[parameters]\nh_leak = "8 um"\nnot_a_param = "1"\n')

@@ -129,15 +129,26 @@ def _errors(reference, got: Mapping[str, np.ndarray], grid: np.ndarray, t: np.nd
 
 def compare_scenarios(fmu: str | Path, params, scenarios: Mapping[str, object], *, standby: bool = False,
                       signals_compared: Sequence[str] = COMPARED_SIGNALS, rate: float = 1000.0,
-                      driver: str = "continuous") -> dict:
-    """Errors of the FMU against `simulate` on each input history of `scenarios` ({name: InputSignals}):
-    {name: {"errors": {signal: max error / reference range}, "range", wall times (s)}}."""
-    from workbench.fmu.export import fmu_model
+                      driver: str = "continuous", tunable: Sequence[str] = ()) -> dict:
+    """Errors of the FMU against `simulate` of `params` on each input history of `scenarios` ({name:
+    InputSignals}): {name: {"errors": {signal: max error / reference range}, "range", wall times (s)}}.
+
+    `tunable`: parameter names set in the FMU to their values in `params` before each run (e.g. a fault
+    severity); the FMU's states then start at the model's steady state for `params` at the scenario's first
+    inputs (the FMU's built-in start is the steady state of the parameters it was exported with)."""
+    from workbench.fmu.export import STATE_PREFIX, fmu_model
     from workbench.simulation.simulate import simulate
 
     model = fmu_model(standby)
-    jobs = [fmpy_job(fmu, sig, output=signals_compared, rate=rate, driver=driver, rtol=FMU_RTOL)
-            for sig in scenarios.values()]
+    jobs = []
+    for sig in scenarios.values():
+        starts = {}
+        if tunable:
+            x0, _ = model.initial_state(params, sig.sample(sig.time[:1], model.input_names)[:, 0])
+            starts = {n: float(params[n]) for n in tunable}
+            starts.update({STATE_PREFIX + n: v for n, v in zip(model.state_names, model.to_si(x0), strict=True)})
+        jobs.append(fmpy_job(fmu, sig, output=signals_compared, rate=rate, driver=driver, rtol=FMU_RTOL,
+                             start_values=starts))
     fmu_runs = run_fmpy(jobs)
     out = {}
     for (name, sig), (got, fmu_wall) in zip(scenarios.items(), fmu_runs, strict=True):

@@ -46,7 +46,7 @@ from bench_data.errors import BadInputError, ComputationError
 MODEL_IDENTIFIER = "ehsa"
 #: Prefix of the state variables in the FMU (states share names with outputs: p1, p2, seal_wear).
 STATE_PREFIX = "state."
-#: Outputs renamed because a parameter has the same name.
+#: Outputs renamed because a parameter has the same name (EHSA B's `b_h_leak` likewise).
 OUTPUT_RENAMES = {"h_leak": "h_leak_effective"}
 #: Annotation type of the production tolerance of a parameter.
 TOLERANCE_ANNOTATION = "org.ehsa-workbench.tolerance"
@@ -153,7 +153,13 @@ def fmu_model(standby: bool = False):
 def output_names(model) -> list[tuple[str, str]]:
     """(FMU output name, model output name) of the outputs the FMU exposes, in model order."""
     inputs = set(model.input_names)
-    return [(OUTPUT_RENAMES.get(n, n), n) for n in model.output_names if n not in inputs]
+
+    def fmu_name(name: str) -> str:
+        prefix = "b_" if name.startswith("b_") else ""
+        bare = name.removeprefix(prefix)
+        return prefix + OUTPUT_RENAMES[bare] if bare in OUTPUT_RENAMES else name
+
+    return [(fmu_name(n), n) for n in model.output_names if n not in inputs]
 
 
 def explicit_functions(model, newton_steps: int = NEWTON_STEPS):
