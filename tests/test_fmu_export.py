@@ -7,6 +7,7 @@ One FMU (EHSA A alone, a calibrated seal gap) is built per test session (~20 s o
 from __future__ import annotations
 
 import os
+import shutil
 import types
 import zipfile
 from pathlib import Path
@@ -171,6 +172,19 @@ def test_cli_missing_compiler_one_line_exit_2(tmp_path, capsys, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_cli_failing_compiler_exit_1_nothing_written(tmp_path, capsys, monkeypatch):
+    """A compiler that fails (`false` exits 1 without output) gives one line, exit 1, and no FMU or folder."""
+    if not shutil.which("false"):
+        pytest.skip("no `false` program")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("CC", "false")
+    assert main(["-q", "export-fmu", "--out", "u.fmu"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("error: compiling the FMU failed (") and err[0].endswith("no output")
+    assert [p.name for p in tmp_path.iterdir()] == []
+
+
 def test_library_errors_name_arguments(tmp_path):
     from bench_data.errors import BadInputError
 
@@ -179,7 +193,7 @@ def test_library_errors_name_arguments(tmp_path):
     with pytest.raises(BadInputError, match="^compiler: C compiler 'no-such-cc' not found$"):
         export_fmu(None, tmp_path / "unit.fmu", compiler="no-such-cc")
     (tmp_path / "old.fmu").write_bytes(b"x")
-    with pytest.raises(BadInputError, match=r"^out: .* exists \(replaced only when overwrite=True\)$"):
+    with pytest.raises(BadInputError, match=r"^out: .* exists \(replaced only when overwriting is asked for\)$"):
         export_fmu(None, tmp_path / "old.fmu")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.fmu"]
 

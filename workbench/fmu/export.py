@@ -355,7 +355,7 @@ def check_fmu_path(out: str | Path, *, overwrite: bool = False) -> Path:
     if out.is_dir() or out.is_symlink():
         raise BadInputError("out", f"{str(out)!r} is a folder or a link; refusing to replace it")
     if out.exists() and not overwrite:
-        raise BadInputError("out", f"{str(out)!r} exists (replaced only when overwrite=True)")
+        raise BadInputError("out", f"{str(out)!r} exists (replaced only when overwriting is asked for)")
     parent = next(a for a in out.resolve().parents if a.exists())
     if not parent.is_dir():
         raise BadInputError("out", f"{str(parent)!r} is a file, not a folder to write into")
