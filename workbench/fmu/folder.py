@@ -62,7 +62,10 @@ def export_fmu_to_folder(params, out: str | Path, *, params_file: str | Path | N
         if check:
             progress("checking it under FMPy (validator, step/sine/load step against simulate, seal gap) ...")
             checks = check_fmu(fmu_path, params, standby=standby)
-        summary = {"fmu": result.to_dict(), "fmu_sha256": result.sha256,
+        method = {"fmi": "3.0 model exchange (CasADi DaeBuilder.export_fmu, gcc)", "standby": bool(standby),
+                  "leak_flow": f"{result.newton_steps} unrolled Newton steps (explicit ODE)",
+                  "checks": "FMPy validate_fmu; FMU via FMPy's FMI 3 calls + scipy Radau against simulate (IDA)"}
+        summary = {"fmu": result.to_dict(), "fmu_sha256": result.sha256, "method": method,
                    "params_file": str(params_file) if params_file else None, "checks": checks,
                    "passed": None if checks is None else checks["passed"]}
         with rf:
