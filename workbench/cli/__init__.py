@@ -19,7 +19,7 @@ from bench_data.errors import WorkbenchError
 from workbench.cli.common import Verbosity, stderr
 
 #: Modules of this package that register commands, in the order they appear in `--help`.
-COMMAND_MODULES: list[str] = ["demo", "bench", "bench_generate", "simulate", "fit", "linearize", "report"]
+COMMAND_MODULES: list[str] = ["demo", "bench", "bench_generate", "simulate", "fit", "linearize", "report", "phm"]
 
 app = typer.Typer(
     name="workbench",

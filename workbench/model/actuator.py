@@ -45,12 +45,14 @@ def end_stop_force(x_rel, P):
     return -k * (softplus(x_rel - s, 5e-5) - softplus(-x_rel - s, 5e-5))
 
 
-def mechanics(p1, p2, x, v, y, vy, F_link, P):
-    """Eq. 4 momentum balances. Returns (rod acceleration, cylinder acceleration, friction force, piston force)."""
+def mechanics(p1, p2, x, v, y, vy, F_link, P, z=0.0, vz=0.0):
+    """Eq. 4 momentum balances. Returns (rod acceleration, cylinder acceleration, friction force, piston force).
+    `z`, `vz`: the airframe attachment's displacement and velocity (Eq. 4's k_s (z - y) + c_s (z' - y'))."""
     x_rel, v_rel = x - y, v - vy
     f_piston = p1 * P["piston_area_extend"] - p2 * P["piston_area_retract"]
     f_fr = seal_friction(v_rel, p1, p2, P)
     f_int = f_piston - f_fr - P["actuator_viscous_friction"] * v_rel + end_stop_force(x_rel, P)
     a_rod = (f_int + F_link) / P["rod_mass"]
-    a_cyl = (-f_int - P["attachment_stiffness"] * y - P["attachment_damping"] * vy) / P["cylinder_mass"]
+    a_cyl = (-f_int + P["attachment_stiffness"] * (z - y) + P["attachment_damping"] * (vz - vy)) \
+        / P["cylinder_mass"]
     return a_rod, a_cyl, f_fr, f_piston

@@ -58,6 +58,10 @@ INPUTS: tuple[tuple[str, str, float], ...] = (
     # decays to zero current, the other lane carries on alone with half the torque-motor authority)
     ("lane_1_health", "dimensionless", 1.0),
     ("lane_2_health", "dimensionless", 1.0),
+    # airframe attachment motion z(t) of Eq. 4 and its rate (both units hang on the same structure); 0 on the
+    # bench, an airframe vibration in flight (workbench.model.airframe)
+    ("attachment_displacement", "m", 0.0),
+    ("attachment_velocity", "m/s", 0.0),
 )
 INPUT_NAMES: tuple[str, ...] = tuple(name for name, _, _ in INPUTS)
 
@@ -178,7 +182,8 @@ def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: 
     dp1, dp2 = actuator.pressure_derivatives(p1, p2, T, v1, v2, net1 - a1 * v_rel, net2 + a2 * v_rel, P)
     f_link = P["link_stiffness"] * (x_load - s["x_rod"]) + P["link_damping"] * (v_load - s["v_rod"])
     a_rod, a_cyl, f_fr, f_piston = actuator.mechanics(p1, p2, s["x_rod"], s["v_rod"], s["y_cyl"], s["v_cyl"],
-                                                      f_link, P)
+                                                      f_link, P, U["attachment_displacement"],
+                                                      U["attachment_velocity"])
     wear_rate = leakage.archard_rate(p1 - p2, v_rel, P)
 
     deriv = {
@@ -417,7 +422,8 @@ class EHSAModel(SymbolicDAE):
         ps, pr = U["supply_pressure"], U["return_pressure"]
         a1, a2 = P["piston_area_extend"], P["piston_area_retract"]
         force = U["load_force"] if self.config.load == "bench" else 0.0
-        x_rod = U["position_command"] - force / P["attachment_stiffness"]
+        z_att = U["attachment_displacement"]
+        x_rod = U["position_command"] + z_att - force / P["attachment_stiffness"]
         x_load = x_rod - force / P["link_stiffness"]
         for unit, _ in self._cache["commanded"]:
             sol = U["mode_solenoid_a" if unit == "" else "mode_solenoid_b"]
@@ -425,7 +431,7 @@ class EHSAModel(SymbolicDAE):
                 # p1 A1 - p2 A2 = F with p1 + p2 = ps + pr (a symmetric bridge near null)
                 p1 = (force + (ps + pr) * a2) / (a1 + a2)
                 p2 = ps + pr - p1
-                values = {"p1": p1, "p2": p2, "x_rod": x_rod, "y_cyl": -force / P["attachment_stiffness"]}
+                values = {"p1": p1, "p2": p2, "x_rod": x_rod, "y_cyl": z_att - force / P["attachment_stiffness"]}
             else:
                 values = {"p1": pr, "p2": pr, "x_rod": x_load}
             values["x_mode"] = sol * P["mode_valve_stroke"]

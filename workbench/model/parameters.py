@@ -228,8 +228,10 @@ def _design() -> list[Parameter]:
         # --- servo-valve second stage ------------------------------------------------------------------------
         _p("spool_mass", 0.008, "kg", "g", 0.0002, 0.003, 0.03, "servovalve", PLAUSIBLE + "3.5 mm steel spool",
            "spool mass m_s (Eq. 3)"),
-        _p("spool_end_area", 9.6e-6, "m^2", "mm^2", 0.05e-6, 3e-6, 6e-5, "servovalve",
-           "3.5 mm spool diameter; with the receiver flow gives ~110 Hz spool bandwidth",
+        _p("spool_end_area", 12.0e-6, "m^2", "mm^2", 0.05e-6, 3e-6, 6e-5, "servovalve",
+           "3.9 mm spool diameter (circumference 12.3 mm: the 11.8 mm metering ports cover 96 % of it, "
+           "workbench.model.consistency; the former 3.5 mm spool could not carry them); with the receiver flow "
+           "gives ~90 Hz spool bandwidth",
            "spool end (control-chamber) area A_s (Eq. 3)"),
         _p("spool_viscous_damping", 2.0, "N*s/m", "N*s/m", 0.2, 0.1, 50, "servovalve",
            PLAUSIBLE + "shear in the spool/sleeve clearance", "spool viscous damping c (Eq. 3)"),

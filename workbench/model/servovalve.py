@@ -18,6 +18,7 @@ import math
 import casadi as ca
 
 from workbench.model.smooth import ramp, sabs, sabs0, smax, softplus, ssat, ssign
+from workbench.model.supply import check_valve_drop
 
 MU0 = 4.0e-7 * math.pi  # H/m, vacuum permeability
 
@@ -128,9 +129,10 @@ def metering_flows(x_spool, ps, pr, p1, p2, rho, nu, P):
     F_f (positive = towards closing for x_s > 0, i.e. opposing +x_s). Lands P->1 and 2->R open with +x_s,
     lands 1->R and P->2 with -x_s; underlap u adds to every opening."""
     u = P["spool_underlap"]
-    q_p1, f_p1 = land(u + x_spool, ps - p1, rho, nu, P)
+    # supply lands behind the inlet check valve (supply.py): no flow from a chamber back into the supply line
+    q_p1, f_p1 = land(u + x_spool, check_valve_drop(ps - p1), rho, nu, P)
     q_1r, f_1r = land(u - x_spool, p1 - pr, rho, nu, P)
-    q_p2, f_p2 = land(u - x_spool, ps - p2, rho, nu, P)
+    q_p2, f_p2 = land(u - x_spool, check_valve_drop(ps - p2), rho, nu, P)
     q_2r, f_2r = land(u + x_spool, p2 - pr, rho, nu, P)
     flow_force = f_p1 + f_2r - f_1r - f_p2
     return q_p1 - q_1r, q_p2 - q_2r, flow_force

@@ -1,0 +1,583 @@
+"""The fleet database (seed sections 4 and 5.3): N actuators, their flight histories with the seal wearing to end
+of life, and the fault database of every Table-1 mode at known severities; written as a `phm-fleet` folder.
+
+    from phm.fleet import FleetConfig, fleet_to_folder
+    fleet_to_folder(FleetConfig.from_toml("phm/fleet_default.toml"), "out/fleet")
+
+**Actuators.** Unit k is `base.draw(rng_k)` (production tolerances of the parameter table), `base` the
+calibrated reference unit (`phm/reference_unit.toml`, see `reference_unit`) or any `calibrated.toml`. Each unit
+is EHSA A of an active/stand-by pair on an aileron-class surface (`ModelConfig(standby=True, load="aero")`); its
+twin B shares its design values and keeps its own drawn seal gap; A is active all flight.
+
+**Wear campaign.** Each actuator flies its own flights (`workbench.simulation.flight.draw_flight`, seed from
+(campaign seed, actuator, flight)) until `flight_hours` or its end of life, the leakage at 270 bar and 40 degC
+reaching `eol_leak_lpm_270bar`. Its Archard coefficient is k_a = k_mean exp(s N(0, 1)) (`wear.archard_mean`,
+`wear.archard_spread`), the "parameters of the Archard's law randomized for each EHSA around a common mean value"
+of the seed 5.3. The default mean is an **accelerated-wear setting**: the parameter table's 1.7e-9 needs
+thousands of flight hours to reach the seed's detection level, the seed's campaign fails inside ~500 FH; the
+default mean (fleet_default.toml) makes the default fleet reach end of life inside its 500 FH (benchmark table).
+
+**Two time scales.** Wear acts over hundreds of hours, the signals need millisecond dynamics. Each flight is
+simulated at full fidelity in `windows.per_phase` windows per phase of `windows.length_s` each (centred in equal
+slices of the phase); the seal gap is held during a window and advanced after it by Archard's law from the duty
+the window saw, scaled to its slice of the phase: dh = (seal_wear accumulated in the window) x (slice duration /
+window duration) (the model's `seal_wear` state integrates (k/H) p_c |x'| over the window). The benchmark
+`bench_fleet` checks that features do not depend on the window length and that this extrapolation matches a
+continuous simulation.
+
+**Fault database.** On `faults.actuators` actuators (the first ones of the fleet, at their healthy gap, no wear),
+`faults.healthy_flights` healthy flights and, for every Table-1 mode and each of its three levels (onset, mild,
+severe: `faults.levels`, in the fault's own unit), `faults.flights_per_level` flights with the fault injected.
+
+Execution runs on the sweep engine: one task per actuator of the wear campaign and one per (actuator, mode) of the
+fault database, stored as they finish in a hidden store next to the output (`.<out>.sweep/`), so a killed run
+resumes where it stopped and gives the same tables.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from bench_data.errors import BadInputError, ComputationError
+from phm.features import FEATURES, FeatureSpec, window_features
+
+LPM = 1.0e-3 / 60.0  # m^3/s per L/min
+DP_RATING = 270e5  # Pa, the seed's leakage rating pressure drop (section 5.3)
+T_RATING = 313.15  # K, 40 degC
+HERE = Path(__file__).resolve().parent
+DEFAULT_CONFIG = HERE / "fleet_default.toml"
+QUICK_CONFIG = HERE / "fleet_quick.toml"
+REFERENCE_UNIT = HERE / "reference_unit.toml"
+
+#: Table-1 fault modes: (truth-table name, parameter, unit of the severity in the config, SI factor).
+FAULT_MODES: dict[str, tuple[str, str, float]] = {
+    "feedback_spring": ("fault_feedback_spring", "fraction of k_fb lost", 1.0),
+    "magnets": ("fault_magnet", "fraction of magnet flux lost", 1.0),
+    "jet_pipe_distortion": ("fault_jet_pipe_distortion", "um of nozzle offset", 1e-6),
+    "jet_pipe_blockage": ("fault_jet_pipe_blockage", "fraction of jet area lost", 1.0),
+    "lvdt_short": ("fault_lvdt_short", "fraction of rod-LVDT secondary 1 shorted", 1.0),
+    "internal_leakage": ("h_leak", "L/min at 270 bar, 40 degC", LPM),
+    "standby_bypass_blockage": ("b_fault_bypass_blockage", "fraction of the stand-by damping orifice lost", 1.0),
+}
+LEVELS = ("onset", "mild", "severe")
+PHASE_NAMES = ("takeoff", "climb", "cruise", "descent", "approach", "landing")
+_CAMPAIGN_CODE = {"wear": 1, "faults": 2}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------------------------
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class WindowConfig(_Strict):
+    length_s: float = Field(default=4.0, gt=1.0, le=600.0)  # simulated seconds per window (> the 1 s RMS)
+    per_phase: int = Field(default=1, ge=1, le=100)
+    rate_hz: float = Field(default=1000.0, ge=100.0, le=20000.0)
+    rtol: float = Field(default=1e-4, gt=0.0, le=1e-2)
+    rod_speed_threshold_mm_s: float = Field(default=2.0, gt=0.0)
+    sensor_noise: bool = True
+
+
+class WearConfig(_Strict):
+    archard_mean: float = Field(default=1.7e-9, gt=0.0, le=1e-5)
+    archard_spread: float = Field(default=0.25, ge=0.0, le=2.0)  # sigma of ln k
+    eol_leak_lpm_270bar: float = Field(default=6.0, gt=0.0)
+
+
+class FaultConfig(_Strict):
+    actuators: int = Field(default=3, ge=0)
+    healthy_flights: int = Field(default=3, ge=0)
+    flights_per_level: int = Field(default=1, ge=0)
+    levels: dict[str, list[float]] = Field(default_factory=lambda: {
+        "feedback_spring": [0.1, 0.25, 0.5], "magnets": [0.1, 0.25, 0.5],
+        "jet_pipe_distortion": [5.0, 15.0, 30.0], "jet_pipe_blockage": [0.2, 0.4, 0.7],
+        "lvdt_short": [0.02, 0.05, 0.15], "internal_leakage": [1.0, 3.0, 6.0],
+        "standby_bypass_blockage": [0.3, 0.6, 0.9]})
+
+    @field_validator("levels")
+    @classmethod
+    def _levels(cls, v: dict[str, list[float]]) -> dict[str, list[float]]:
+        for mode, levels in v.items():
+            if mode not in FAULT_MODES:
+                raise ValueError(f"unknown fault mode {mode!r} (known: {', '.join(FAULT_MODES)})")
+            if len(levels) != 3 or not all(math.isfinite(x) for x in levels) or list(levels) != sorted(levels):
+                raise ValueError(f"{mode}: need three increasing severities (onset, mild, severe), got {levels}")
+        missing = [m for m in FAULT_MODES if m not in v]
+        if missing:
+            raise ValueError(f"missing fault mode {missing[0]!r}")
+        return v
+
+
+class FleetConfig(_Strict):
+    """The fleet campaign (TOML keys; engineering units in the names). See `phm/fleet_default.toml`."""
+
+    seed: int = Field(default=2021, ge=0)
+    actuators: int = Field(default=10, ge=1, le=1000)
+    flight_hours: float = Field(default=500.0, gt=0.0)
+    params: str = ""  # a calibrated.toml; "" = the reference unit (reference_unit.toml)
+    windows: WindowConfig = WindowConfig()
+    wear: WearConfig = WearConfig()
+    faults: FaultConfig = FaultConfig()
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **overrides: Any) -> FleetConfig:
+        """Read a config file; `overrides` (top-level keys) replace its values. Bad content -> BadInputError."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise BadInputError(str(path), "file not found") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+            raise BadInputError(str(path), f"not valid TOML ({err})") from None
+        data.update({k: v for k, v in overrides.items() if v is not None})
+        return cls.validated(data, str(path))
+
+    @classmethod
+    def validated(cls, data: Mapping[str, Any], where: str = "config") -> FleetConfig:
+        try:
+            return cls.model_validate(dict(data))
+        except ValidationError as err:
+            e = err.errors()[0]
+            loc = ".".join(str(p) for p in e["loc"])
+            msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"]
+            raise BadInputError(f"{where}: {loc}" if loc else where, msg) from None
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Units, seeds, severities
+# --------------------------------------------------------------------------------------------------------------
+
+def reference_unit():
+    """The base unit of the default fleet: the calibrated reference unit (`phm/reference_unit.toml` over the
+    nominal table) when that file exists, else the nominal unit."""
+    from workbench.model.parameters import ParameterSet
+
+    if REFERENCE_UNIT.exists():
+        return ParameterSet.from_toml(REFERENCE_UNIT)
+    return ParameterSet.nominal()
+
+
+def base_unit(config: FleetConfig):
+    from workbench.model.parameters import ParameterSet
+
+    return ParameterSet.from_toml(config.params) if config.params else reference_unit()
+
+
+def flight_seed(seed: int, campaign: str, actuator: int, flight: int) -> int:
+    """The seed of one flight: a pure function of (campaign seed, campaign, actuator, flight)."""
+    ss = np.random.SeedSequence([int(seed), _CAMPAIGN_CODE[campaign], int(actuator), int(flight)])
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def actuator_unit(base, seed: int, actuator: int, archard_mean: float, archard_spread: float):
+    """Actuator `actuator` of the fleet: the base unit drawn with production tolerances, with its own Archard
+    coefficient k_mean exp(s N(0,1)) (clipped to the parameter's bounds)."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), 99, int(actuator)])))
+    unit = base.draw(rng)
+    k = archard_mean * math.exp(archard_spread * rng.standard_normal())
+    spec = unit.spec("archard_wear_coefficient")
+    return unit.replace(archard_wear_coefficient=min(max(k, spec.lower), spec.upper))
+
+
+def leak_at_rating(params, gap: float | None = None) -> float:
+    """Leakage [m^3/s] at 270 bar and 40 degC through the gap (default: the unit's h_leak)."""
+    from workbench.model.leakage import leak_flow
+
+    return leak_flow(params["h_leak"] if gap is None else gap, DP_RATING, params, T_RATING)
+
+
+def gap_for_leak(params, leak: float) -> float:
+    from workbench.model.leakage import gap_for_leak_flow
+
+    return gap_for_leak_flow(leak, params, DP_RATING, T_RATING)
+
+
+def fault_updates(params, mode: str, severity: float) -> dict[str, float]:
+    """Parameter updates that inject `mode` at `severity` (config unit) into `params`."""
+    name, _, factor = FAULT_MODES[mode]
+    if mode == "internal_leakage":
+        return {"h_leak": gap_for_leak(params, severity * factor)}
+    return {name: severity * factor}
+
+
+def check_config(config: FleetConfig, base) -> None:
+    """Everything that can be refused before any simulation: severities inside each fault's range, the end-of-life
+    threshold above the base unit's healthy leakage, consistent geometry. Raises BadInputError."""
+    from workbench.model.consistency import require_consistent
+
+    require_consistent(base, "params")
+    healthy = leak_at_rating(base) / LPM
+    if config.wear.eol_leak_lpm_270bar <= healthy:
+        raise BadInputError("wear.eol_leak_lpm_270bar",
+                            f"{config.wear.eol_leak_lpm_270bar:g} L/min is not above the base unit's healthy "
+                            f"leakage ({healthy:.3g} L/min at 270 bar)")
+    for mode, levels in config.faults.levels.items():
+        name, unit, factor = FAULT_MODES[mode]
+        if mode == "internal_leakage":
+            spec = base.spec("h_leak")
+            lo, hi = healthy, leak_at_rating(base, spec.upper) / LPM
+        else:
+            spec = base.spec(name)
+            lo, hi = spec.lower / factor, spec.upper / factor
+        for lvl, value in zip(LEVELS, levels, strict=True):
+            if not (lo < value <= hi) or (mode != "internal_leakage" and value == 0):
+                raise BadInputError(f"faults.levels.{mode}", f"{lvl} severity {value:g} ({unit}) is outside the "
+                                                             f"fault's range ({lo:.3g}, {hi:.3g}]")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# One flight
+# --------------------------------------------------------------------------------------------------------------
+
+_NOISE_CHANNELS = {"spool_position": "spool_position", "delta_p": "delta_p", "rod_position": "rod_position",
+                   "coil_current_1": "coil_current_1", "coil_current_2": "coil_current_2",
+                   "rod_lvdt_v1": "rod_lvdt_v1", "rod_lvdt_v2": "rod_lvdt_v2", "b_rod_position": "rod_position",
+                   "b_delta_p": "delta_p"}
+
+
+def _sensors(result, rng: np.random.Generator | None) -> dict[str, np.ndarray]:
+    """The sensor channels of the features, with each sensor's white noise (the bench's sensor classes,
+    `bench_data.virtual_bench.acquisition.default_sensors`) when `rng` is given."""
+    out = {name: np.asarray(result[name], float) for name in _NOISE_CHANNELS}
+    if rng is not None:
+        from bench_data.virtual_bench.acquisition import default_sensors
+
+        specs = default_sensors()
+        for name, src in _NOISE_CHANNELS.items():
+            out[name] = out[name] + rng.normal(0.0, specs[src].noise, size=out[name].shape)
+    return out
+
+
+def window_starts(flight, per_phase: int, length: float) -> list[tuple[str, float, float]]:
+    """(phase, start time [s], slice duration [s]) of each full-fidelity window: `per_phase` windows per phase,
+    centred in equal slices of it (clipped inside the phase)."""
+    out = []
+    for ph in flight.phases:
+        slice_s = ph.duration / per_phase
+        for k in range(per_phase):
+            centre = ph.start + (k + 0.5) * slice_s
+            start = min(max(centre - 0.5 * length, ph.start), max(ph.end - length, ph.start))
+            out.append((ph.name, float(start), float(slice_s)))
+    return out
+
+
+def simulate_window(model, params, flight, t_start: float, windows: WindowConfig):
+    """One full-fidelity window: (SimulationResult). One retry with a 10x tighter tolerance on failure."""
+    from workbench.simulation import simulate
+
+    signals = flight.window_inputs(t_start, windows.length_s)
+    try:
+        return simulate(model, params, signals, rate=windows.rate_hz, rtol=windows.rtol)
+    except ComputationError:
+        return simulate(model, params, signals, rate=windows.rate_hz, rtol=windows.rtol * 0.1)
+
+
+def fly(model, params, flight, gap: float, windows: WindowConfig, spec: FeatureSpec, *, wear: bool
+        ) -> tuple[list[dict[str, Any]], float, list[float]]:
+    """Fly one flight at full fidelity in windows: (feature rows, gap after the flight, gap of each window).
+    With `wear`, the gap is advanced after each window by the window's Archard wear scaled to its slice."""
+    rows, gaps = [], []
+    for w, (phase, t0, slice_s) in enumerate(window_starts(flight, windows.per_phase, windows.length_s)):
+        unit = params.replace(h_leak=gap)
+        res = simulate_window(model, unit, flight, t0, windows)
+        rng = flight.window_rng(t0, 3) if windows.sensor_noise else None
+        feats = window_features(_sensors(res, rng), 1.0 / windows.rate_hz, spec)
+        rows.append({"window": w, "phase": phase, "t_s": t0, **feats})
+        gaps.append(gap)
+        if wear:
+            worn = float(res["seal_wear"][-1] - res["seal_wear"][0])
+            gap += worn * slice_s / res.duration
+    return rows, gap, gaps
+
+
+def _feature_spec(params, windows: WindowConfig) -> FeatureSpec:
+    return FeatureSpec(rod_speed_threshold=windows.rod_speed_threshold_mm_s * 1e-3,
+                       rated_current=float(params["current_limit"]),
+                       lvdt_sum_voltage=float(params["lvdt_sum_voltage"]))
+
+
+def _model():
+    from workbench.model.ehsa import ModelConfig, build_model
+
+    return build_model(ModelConfig(standby=True, load="aero"))
+
+
+def _empty_tables() -> dict[str, dict[str, list]]:
+    return {"features": {}, "flights": {}, "truth": {}}
+
+
+def _append(table: dict[str, list], row: Mapping[str, Any]) -> None:
+    for k, v in row.items():
+        table.setdefault(k, []).append(v)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Tasks (top-level, picklable; each returns plain columns)
+# --------------------------------------------------------------------------------------------------------------
+
+def wear_task(*, config: Mapping[str, Any], base: Mapping[str, float], actuator: int) -> dict[str, Any]:
+    """The run-to-failure history of one actuator (columns of the three tables and its end of life)."""
+    from workbench.model.parameters import ParameterSet
+    from workbench.simulation.flight import draw_flight
+
+    cfg = FleetConfig.validated(config)
+    base_set = ParameterSet.nominal().replace(dict(base))
+    params = actuator_unit(base_set, cfg.seed, actuator, cfg.wear.archard_mean, cfg.wear.archard_spread)
+    spec = _feature_spec(base_set, cfg.windows)
+    model = _model()
+    eol_gap = gap_for_leak(params, cfg.wear.eol_leak_lpm_270bar * LPM)
+    gap, t_fh, t_eol, flight = params["h_leak"], 0.0, None, 0
+    tables = _empty_tables()
+    while t_fh < cfg.flight_hours and t_eol is None:
+        fseed = flight_seed(cfg.seed, "wear", actuator, flight)
+        fl = draw_flight(fseed)
+        rows, gap_end, gaps = fly(model, params, fl, gap, cfg.windows, spec, wear=True)
+        _record(tables, "wear", actuator, flight, t_fh, fl, rows, gaps, params, "healthy", 0.0, "none")
+        if gap_end >= eol_gap:
+            t_eol = t_fh + fl.duration_h * (eol_gap - gap) / (gap_end - gap)
+        gap, t_fh, flight = gap_end, t_fh + fl.duration_h, flight + 1
+    return {**tables, "t_eol_fh": t_eol, "flown_fh": t_fh, "archard": params["archard_wear_coefficient"],
+            "gap_end_um": gap * 1e6}
+
+
+def fault_flight_plan(cfg: FleetConfig) -> list[tuple[str, str, float]]:
+    """The fault database's flights of one actuator in order: (mode, level, severity); healthy first."""
+    plan = [("healthy", "none", 0.0)] * cfg.faults.healthy_flights
+    for mode in FAULT_MODES:
+        for lvl, sev in zip(LEVELS, cfg.faults.levels[mode], strict=True):
+            plan += [(mode, lvl, float(sev))] * cfg.faults.flights_per_level
+    return plan
+
+
+def fault_task(*, config: Mapping[str, Any], base: Mapping[str, float], actuator: int, mode: str
+               ) -> dict[str, Any]:
+    """The fault-database flights of one actuator and one mode ('healthy' included)."""
+    from workbench.model.parameters import ParameterSet
+    from workbench.simulation.flight import draw_flight
+
+    cfg = FleetConfig.validated(config)
+    base_set = ParameterSet.nominal().replace(dict(base))
+    params = actuator_unit(base_set, cfg.seed, actuator, cfg.wear.archard_mean, cfg.wear.archard_spread)
+    spec = _feature_spec(base_set, cfg.windows)
+    model = _model()
+    tables = _empty_tables()
+    t_fh = 0.0
+    for flight, (m, lvl, sev) in enumerate(fault_flight_plan(cfg)):
+        fseed = flight_seed(cfg.seed, "faults", actuator, flight)
+        fl = draw_flight(fseed)
+        if m == mode:
+            unit = params.replace(fault_updates(params, m, sev)) if m != "healthy" else params
+            rows, _, gaps = fly(model, unit, fl, unit["h_leak"], cfg.windows, spec, wear=False)
+            _record(tables, "faults", actuator, flight, t_fh, fl, rows, gaps, unit, m, sev, lvl)
+        t_fh += fl.duration_h
+    return tables
+
+
+def _record(tables, campaign, actuator, flight, t_fh, fl, rows, gaps, params, mode, severity, level) -> None:
+    for row in rows:
+        _append(tables["features"], {"actuator": actuator, "flight": flight, "window": row["window"],
+                                     "phase": row["phase"], "t_fh": t_fh + row["t_s"] / 3600.0,
+                                     "campaign": campaign, **{f: row[f] for f in FEATURES}})
+    _append(tables["flights"], {"actuator": actuator, "flight": flight, "campaign": campaign,
+                                "t_fh_start": t_fh, "duration_h": fl.duration_h,
+                                "ground_temperature_c": fl.ground_temperature - 273.15, "seed": fl.seed,
+                                "cruise_altitude_m": fl.cruise_altitude,
+                                "supply_pressure_bar": (fl.supply_pressure - 101325.0) / 1e5})
+    gap = float(np.mean(gaps))
+    _append(tables["truth"], {"actuator": actuator, "flight": flight, "campaign": campaign, "fault_mode": mode,
+                              "severity": float(severity), "severity_level": level, "gap_um": gap * 1e6,
+                              "leak_lpm_270bar": leak_at_rating(params, gap) / LPM})
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The fleet
+# --------------------------------------------------------------------------------------------------------------
+
+def fleet_points(config: FleetConfig, base) -> list[tuple[Callable, dict[str, Any]]]:
+    """(task, point) of every task of the campaign: one per wear actuator, one per (fault actuator, mode)."""
+    cfg = config.model_dump(mode="json")
+    values = {n: float(v) for n, v in base.as_dict().items()}
+    pts: list[tuple[Callable, dict[str, Any]]] = [
+        (wear_task, {"config": cfg, "base": values, "actuator": a}) for a in range(config.actuators)]
+    modes = ["healthy"] * (config.faults.healthy_flights > 0) + \
+        list(FAULT_MODES) * (config.faults.flights_per_level > 0)
+    for a in range(min(config.faults.actuators, config.actuators)):
+        for mode in modes:
+            pts.append((fault_task, {"config": cfg, "base": values, "actuator": a, "mode": mode}))
+    return pts
+
+
+def _sweep():
+    try:
+        from workbench.sweep import run_sweep
+    except ImportError:  # until the sweep engine of branch doe is merged
+        from phm._sweep_standin import run_sweep
+    return run_sweep
+
+
+def run_fleet(config: FleetConfig, store: str | Path, *, base=None, scheduler: str | None = None,
+              workers: int | None = None, progress: Any = None) -> dict[str, Any]:
+    """Run the campaign's tasks on the sweep engine (resumable through `store`) and assemble the tables.
+
+    Returns
+    -------
+    dict
+        `features`, `flights`, `truth` (column dicts sorted by campaign, actuator, flight, window), `t_eol_fh`,
+        `flown_fh`, `archard` (per wear actuator) and `sweep` (counts).
+    """
+    base = base_unit(config) if base is None else base
+    check_config(config, base)
+    run_sweep = _sweep()
+    pts = fleet_points(config, base)
+    tables = _empty_tables()
+    eol, flown, archard = [None] * config.actuators, [0.0] * config.actuators, [0.0] * config.actuators
+    counts = {"done": 0, "skipped": 0, "failed": 0}
+    failures = []
+    for task in (wear_task, fault_task):
+        points = [p for t, p in pts if t is task]
+        if not points:
+            continue
+        res = run_sweep(task, points, store, scheduler=scheduler, workers=workers, progress=progress)
+        for k in counts:
+            counts[k] += int(getattr(res, k))
+        for outcome in res:
+            if not outcome.ok:
+                failures.append(f"{task.__name__} {outcome.point.get('actuator')} "
+                                f"{outcome.point.get('mode', '')}: {outcome.error}")
+                continue
+            value = outcome.value
+            for name in tables:
+                for col, vals in value[name].items():
+                    tables[name].setdefault(col, []).extend(vals)
+            if task is wear_task:
+                a = outcome.point["actuator"]
+                eol[a], flown[a], archard[a] = value["t_eol_fh"], value["flown_fh"], value["archard"]
+    if failures:
+        raise ComputationError(f"{len(failures)} fleet task(s) failed, first: {failures[0]}")
+    for name, table in tables.items():
+        tables[name] = _sorted(table, ("campaign", "actuator", "flight", "window") if name == "features"
+                               else ("campaign", "actuator", "flight"))
+    return {**tables, "t_eol_fh": eol, "flown_fh": flown, "archard": archard, "sweep": counts}
+
+
+def _sorted(table: dict[str, list], keys: Sequence[str]) -> dict[str, np.ndarray]:
+    if not table:
+        return {}
+    n = len(next(iter(table.values())))
+    order = sorted(range(n), key=lambda i: tuple(table[k][i] for k in keys))
+    out = {}
+    for col, vals in table.items():
+        arr = [vals[i] for i in order]
+        if col in ("actuator", "flight", "window", "seed"):
+            out[col] = np.asarray(arr, dtype=np.int64)
+        elif isinstance(arr[0], str):
+            out[col] = np.asarray(arr, dtype=object)
+        else:
+            out[col] = np.asarray(arr, dtype=np.float64)
+    return out
+
+
+def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, scheduler: str | None = None,
+                    workers: int | None = None, progress: Any = None, command: str = "phm fleet",
+                    inputs: Sequence[str | Path] = ()) -> dict[str, Any]:
+    """Run the fleet campaign and write the `phm-fleet` result folder `out` (phm/README.md contract).
+
+    Parameters
+    ----------
+    config : FleetConfig
+        The campaign.
+    out : path
+        Result folder to write (replaced atomically when complete).
+    base : ParameterSet, optional
+        The base unit (default: `config.params`, else the reference unit).
+    scheduler, workers, progress
+        Passed to `workbench.sweep.run_sweep`.
+    command, inputs
+        Recorded in the manifest.
+
+    Returns
+    -------
+    dict
+        The summary written to `summary.json`.
+    """
+    import shutil
+
+    from workbench.results import ResultFolder
+
+    out = Path(out)
+    base = base_unit(config) if base is None else base
+    check_config(config, base)
+    store = out.resolve().parent / f".{out.name}.sweep"
+    data = run_fleet(config, store, base=base, scheduler=scheduler, workers=workers, progress=progress)
+    summary = {
+        "actuators": config.actuators, "flight_hours_per_actuator": config.flight_hours,
+        "flown_fh": data["flown_fh"], "eol_leak_lpm_270bar": config.wear.eol_leak_lpm_270bar,
+        "t_eol_fh": data["t_eol_fh"], "features": list(FEATURES), "archard_coefficients": data["archard"],
+        "archard_mean": config.wear.archard_mean, "accelerated_wear_factor": config.wear.archard_mean / 1.7e-9,
+        "fault_levels": {m: dict(zip(LEVELS, v, strict=True)) for m, v in config.faults.levels.items()},
+        "fault_units": {m: u for m, (_, u, _) in FAULT_MODES.items()},
+        "windows": config.windows.model_dump(), "flights": int(len(data["flights"].get("flight", []))),
+        "rows": int(len(data["features"].get("window", []))),
+        "figures": [{"file": "feature_trend", "caption": "f_HALeak per flight along the wear campaign"},
+                    {"file": "leakage_growth", "caption": "Leakage at 270 bar along the wear campaign"}],
+    }
+    with ResultFolder(out, command=command, config=config.model_dump(mode="json"), seed=config.seed,
+                      inputs=[p for p in inputs if p], kind="phm-fleet") as rf:
+        rf.write_table("features", data["features"])
+        rf.write_table("flights", data["flights"])
+        rf.write_table("truth", data["truth"])
+        rf.write_summary(summary)
+        _figures(rf, data)
+    shutil.rmtree(store, ignore_errors=True)
+    return summary
+
+
+def _figures(rf, data) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    feats, truth = data["features"], data["truth"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if feats:
+        wear = feats["campaign"] == "wear"
+        for a in np.unique(feats["actuator"][wear]):
+            sel = wear & (feats["actuator"] == a)
+            flights = np.unique(feats["flight"][sel])
+            t = [np.mean(feats["t_fh"][sel & (feats["flight"] == f)]) for f in flights]
+            y = [np.nanmean(feats["f_HALeak"][sel & (feats["flight"] == f)]) for f in flights]
+            ax.plot(t, y, marker=".", label=f"actuator {a}")
+    ax.set_xlabel("flight hours")
+    ax.set_ylabel("f_HALeak (m/Pa), flight mean")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    rf.save_figure(fig, "feature_trend")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if truth:
+        wear = truth["campaign"] == "wear"
+        starts = data["flights"]["t_fh_start"]
+        for a in np.unique(truth["actuator"][wear]):
+            sel = wear & (truth["actuator"] == a)
+            ax.plot(starts[sel], truth["leak_lpm_270bar"][sel], marker=".", label=f"actuator {a}")
+    ax.set_xlabel("flight hours")
+    ax.set_ylabel("leakage at 270 bar (L/min)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    rf.save_figure(fig, "leakage_growth")
+    plt.close(fig)
+
+
+__all__ = ["FAULT_MODES", "FleetConfig", "LEVELS", "actuator_unit", "check_config", "fault_flight_plan",
+           "fleet_points", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet", "window_starts"]

@@ -1,0 +1,67 @@
+"""`workbench phm`: the prognostics commands. `phm fleet` writes the fleet database (a `phm-fleet` folder); the
+diagnosis and prognosis commands register themselves from their own modules (`register_phm(phm_app)`) when
+present."""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from workbench.cli.common import JSON_OPTION, emit, info, stdout
+
+phm_app = typer.Typer(name="phm", help="Prognostics and health management: fleet database, diagnosis, "
+                                       "prognosis.", no_args_is_help=True)
+
+#: Modules adding their commands to the `phm` group (`register_phm(phm_app)`), imported when they exist.
+PHM_MODULES: list[str] = ["workbench.cli.phm_diagnose", "workbench.cli.phm_prognose"]
+
+
+def register(app: typer.Typer) -> None:
+    phm_app.command("fleet")(fleet_command)
+    for name in PHM_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name != name:
+                raise
+            continue
+        module.register_phm(phm_app)
+    app.add_typer(phm_app, name="phm")
+
+
+def fleet_command(
+    out: Annotated[Path, typer.Option("--out", help="Result folder to write (a phm-fleet folder).")],
+    config: Annotated[Path | None, typer.Option("--config", help="Fleet config TOML (default: the shipped "
+                                                "phm/fleet_default.toml).")] = None,
+    params: Annotated[Path | None, typer.Option("--params", help="Base unit, a calibrated.toml (default: the "
+                                                "calibrated reference unit).")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Campaign seed.")] = None,
+    actuators: Annotated[int | None, typer.Option("--actuators", help="Number of actuators.")] = None,
+    flight_hours: Annotated[float | None, typer.Option("--flight-hours", help="Flight hours per actuator "
+                                                       "of the wear campaign.")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (local cluster).")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address "
+                                                  "tcp://HOST:PORT (default: a local cluster).")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="The reduced fleet of phm/fleet_quick.toml.")] = False,
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Simulate the fleet's flights (wear to end of life and the fault database) and write features.parquet,
+    flights.parquet, truth.parquet, summary.json and the trend figures."""
+    from phm.fleet import DEFAULT_CONFIG, QUICK_CONFIG, FleetConfig, fleet_to_folder
+
+    if quick and config is not None:
+        from bench_data.errors import BadInputError
+
+        raise BadInputError("--quick", "give either --quick or --config, not both")
+    path = config or (QUICK_CONFIG if quick else DEFAULT_CONFIG)
+    cfg = FleetConfig.from_toml(path, seed=seed, actuators=actuators, flight_hours=flight_hours,
+                                params=str(params) if params else None)
+    info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
+    summary = fleet_to_folder(cfg, out, scheduler=scheduler, workers=workers,
+                              inputs=[p for p in (config, params) if p])
+    emit(summary, as_json, lambda s: stdout.print(
+        f"wrote {out}: {s['rows']} feature windows of {s['flights']} flights; end of life (FH): "
+        + ", ".join("-" if t is None else f"{t:.0f}" for t in s["t_eol_fh"])))
