@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -403,25 +403,28 @@ def _record(tables, campaign, actuator, flight, t_fh, fl, rows, gaps, params, mo
 # The fleet
 # --------------------------------------------------------------------------------------------------------------
 
-def fleet_points(config: FleetConfig, base) -> list[tuple[Callable, dict[str, Any]]]:
-    """(task, point) of every task of the campaign: one per wear actuator, one per (fault actuator, mode)."""
+def fleet_task(*, kind: str, **point: Any) -> dict[str, Any]:
+    """The one task of the fleet's sweep: `kind` "wear" (`wear_task`) or "faults" (`fault_task`)."""
+    return wear_task(**point) if kind == "wear" else fault_task(**point)
+
+
+def fleet_points(config: FleetConfig, base) -> list[dict[str, Any]]:
+    """The points of the campaign's sweep (`fleet_task`): one per wear actuator (first: the longest tasks), one per
+    (fault actuator, mode)."""
     cfg = config.model_dump(mode="json")
     values = {n: float(v) for n, v in base.as_dict().items()}
-    pts: list[tuple[Callable, dict[str, Any]]] = [
-        (wear_task, {"config": cfg, "base": values, "actuator": a}) for a in range(config.actuators)]
+    pts = [{"kind": "wear", "config": cfg, "base": values, "actuator": a} for a in range(config.actuators)]
     modes = ["healthy"] * (config.faults.healthy_flights > 0) + \
         list(FAULT_MODES) * (config.faults.flights_per_level > 0)
     for a in range(min(config.faults.actuators, config.actuators)):
         for mode in modes:
-            pts.append((fault_task, {"config": cfg, "base": values, "actuator": a, "mode": mode}))
+            pts.append({"kind": "faults", "config": cfg, "base": values, "actuator": a, "mode": mode})
     return pts
 
 
 def _sweep():
-    try:
-        from workbench.sweep import run_sweep
-    except ImportError:  # until the sweep engine of branch doe is merged
-        from phm._sweep_standin import run_sweep
+    from workbench.sweep import run_sweep
+
     return run_sweep
 
 
@@ -438,35 +441,30 @@ def run_fleet(config: FleetConfig, store: str | Path, *, base=None, scheduler: s
     base = base_unit(config) if base is None else base
     check_config(config, base)
     run_sweep = _sweep()
-    pts = fleet_points(config, base)
+    points = fleet_points(config, base)
+    res = run_sweep(fleet_task, points, store, scheduler=scheduler, workers=workers, progress=progress)
     tables = _empty_tables()
     eol, flown, archard = [None] * config.actuators, [0.0] * config.actuators, [0.0] * config.actuators
-    counts = {"done": 0, "skipped": 0, "failed": 0}
     failures = []
-    for task in (wear_task, fault_task):
-        points = [p for t, p in pts if t is task]
-        if not points:
+    for outcome in res:
+        point = outcome.point
+        if not outcome.ok:
+            failures.append(f"{point['kind']} actuator {point['actuator']} {point.get('mode', '')}: "
+                            f"{outcome.error}")
             continue
-        res = run_sweep(task, points, store, scheduler=scheduler, workers=workers, progress=progress)
-        for k in counts:
-            counts[k] += int(getattr(res, k))
-        for outcome in res:
-            if not outcome.ok:
-                failures.append(f"{task.__name__} {outcome.point.get('actuator')} "
-                                f"{outcome.point.get('mode', '')}: {outcome.error}")
-                continue
-            value = outcome.value
-            for name in tables:
-                for col, vals in value[name].items():
-                    tables[name].setdefault(col, []).extend(vals)
-            if task is wear_task:
-                a = outcome.point["actuator"]
-                eol[a], flown[a], archard[a] = value["t_eol_fh"], value["flown_fh"], value["archard"]
+        value = outcome.value
+        for name in tables:
+            for col, vals in value[name].items():
+                tables[name].setdefault(col, []).extend(list(vals))
+        if point["kind"] == "wear":
+            a = point["actuator"]
+            eol[a], flown[a], archard[a] = value["t_eol_fh"], value["flown_fh"], value["archard"]
     if failures:
         raise ComputationError(f"{len(failures)} fleet task(s) failed, first: {failures[0]}")
     for name, table in tables.items():
         tables[name] = _sorted(table, ("campaign", "actuator", "flight", "window") if name == "features"
                                else ("campaign", "actuator", "flight"))
+    counts = {"done": int(res.done), "skipped": int(res.skipped), "failed": int(res.failed)}
     return {**tables, "t_eol_fh": eol, "flown_fh": flown, "archard": archard, "sweep": counts}
 
 
@@ -580,4 +578,4 @@ def _figures(rf, data) -> None:
 
 
 __all__ = ["FAULT_MODES", "FleetConfig", "LEVELS", "actuator_unit", "check_config", "fault_flight_plan",
-           "fleet_points", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet", "window_starts"]
+           "fleet_points", "fleet_task", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet", "window_starts"]

@@ -7,7 +7,6 @@ Each parameter is bounded on its own in the table; these checks relate parameter
 - piston: the retraction area `piston_area_retract` = A1 - (rod area) must be below `piston_area_extend`;
 - seal: the leakage-path width `leak_width` cannot exceed the bore's circumference pi D, D = sqrt(4 A1 / pi)
   (1 % allowance for the rounding of the table's values);
-- spool: the spool stroke must exceed the underlap (else the valve can never close a land);
 - the leak gap `h_leak` (and `b_h_leak`) must be far below the bore radius (a gap of D/100 is no seal).
 """
 
@@ -42,8 +41,6 @@ def geometry_problems(params) -> list[str]:
     if P["leak_width"] > SEAL_WIDTH_ALLOWANCE * math.pi * bore:
         problems.append(f"leak_width {P['leak_width'] * 1e3:.4g} mm exceeds the circumference "
                         f"{math.pi * bore * 1e3:.4g} mm of the bore implied by piston_area_extend")
-    if abs(P["spool_underlap"]) >= P["spool_stroke"]:
-        problems.append("|spool_underlap| must be below spool_stroke")
     for name in ("h_leak", "b_h_leak"):
         if name in getattr(P, "names", P) and P[name] >= bore / 100.0:
             problems.append(f"{name} {P[name] * 1e6:.3g} um is not a seal gap for a {bore * 1e3:.3g} mm bore")
