@@ -578,4 +578,5 @@ def _figures(rf, data) -> None:
 
 
 __all__ = ["FAULT_MODES", "FleetConfig", "LEVELS", "actuator_unit", "check_config", "fault_flight_plan",
-           "fleet_points", "fleet_task", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet", "window_starts"]
+           "fleet_points", "fleet_task", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet",
+           "window_starts"]

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from bench_data.errors import BadInputError
-from workbench.model import ModelConfig, ParameterSet, build_model
-from workbench.model import servovalve
+from workbench.model import ModelConfig, ParameterSet, build_model, servovalve
 from workbench.model.airframe import G0, attachment_vibration, displacement_variance
 from workbench.model.consistency import geometry_problems, require_consistent
 from workbench.simulation import InputSignals, simulate

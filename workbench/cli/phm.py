@@ -50,7 +50,7 @@ def fleet_command(
 ) -> None:
     """Simulate the fleet's flights (wear to end of life and the fault database) and write features.parquet,
     flights.parquet, truth.parquet, summary.json and the trend figures."""
-    from phm.fleet import DEFAULT_CONFIG, QUICK_CONFIG, FleetConfig, fleet_to_folder
+    from phm.fleet import DEFAULT_CONFIG, QUICK_CONFIG, FleetConfig, base_unit, check_config, fleet_to_folder
 
     if quick and config is not None:
         from bench_data.errors import BadInputError
@@ -59,8 +59,10 @@ def fleet_command(
     path = config or (QUICK_CONFIG if quick else DEFAULT_CONFIG)
     cfg = FleetConfig.from_toml(path, seed=seed, actuators=actuators, flight_hours=flight_hours,
                                 params=str(params) if params else None)
+    base = base_unit(cfg)
+    check_config(cfg, base)
     info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
-    summary = fleet_to_folder(cfg, out, scheduler=scheduler, workers=workers,
+    summary = fleet_to_folder(cfg, out, base=base, scheduler=scheduler, workers=workers,
                               inputs=[p for p in (config, params) if p])
     emit(summary, as_json, lambda s: stdout.print(
         f"wrote {out}: {s['rows']} feature windows of {s['flights']} flights; end of life (FH): "
