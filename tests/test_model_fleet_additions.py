@@ -117,10 +117,14 @@ def test_load_above_stall_holds_the_chamber_above_supply():
 
 def test_nominal_geometry_is_consistent_and_the_old_spool_was_not():
     assert geometry_problems(NOMINAL) == []
-    old = NOMINAL.replace(spool_end_area=9.6e-6)
+    # the former table: a spool whose diameter followed from its end area (3.5 mm) could not carry 11.8 mm ports
+    old = NOMINAL.replace(spool_diameter=math.sqrt(4 * NOMINAL["spool_end_area"] / math.pi))
     with pytest.raises(BadInputError, match=r"^p: impossible geometry: spool_port_width 11.8 mm exceeds the "
-                                            r"circumference 11 mm of the 3.5 mm spool implied by spool_end_area$"):
+                                            r"circumference 11 mm of the 3.5 mm spool \(spool_diameter\)$"):
         require_consistent(old, "p")
+    fat_ends = NOMINAL.replace(spool_diameter=3.4e-3, spool_port_width=10e-3)
+    assert geometry_problems(fat_ends) == [
+        "spool_end_area 9.6 mm^2 exceeds the cross-section 9.08 mm^2 of the 3.4 mm spool (spool_diameter)"]
 
 
 def test_geometry_checks_refuse_each_impossible_part():

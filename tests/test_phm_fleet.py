@@ -148,7 +148,7 @@ def test_quick_and_config_are_exclusive(tmp_path, capsys):
 
 
 def test_impossible_base_geometry_is_refused():
-    base = reference_unit().replace(spool_end_area=9.6e-6)
+    base = reference_unit().replace(spool_diameter=3.5e-3)
     with pytest.raises(BadInputError, match="params: impossible geometry: spool_port_width"):
         check_config(FleetConfig(), base)
 

@@ -3,7 +3,8 @@
 Each parameter is bounded on its own in the table; these checks relate parameters that describe the same part:
 
 - metering port: the area gradient `spool_port_width` of a land cannot exceed the circumference pi d of the
-  spool, d = sqrt(4 `spool_end_area` / pi) (a full annular port is the limit);
+  spool's lands, d = `spool_diameter` (a full annular port is the limit), and the spool's end (control-chamber)
+  area `spool_end_area` cannot exceed the lands' cross-section pi d^2 / 4 (a stepped spool has smaller ends);
 - piston: the retraction area `piston_area_retract` = A1 - (rod area) must be below `piston_area_extend`;
 - seal: the leakage-path width `leak_width` cannot exceed the bore's circumference pi D, D = sqrt(4 A1 / pi)
   (1 % allowance for the rounding of the table's values);
@@ -30,11 +31,14 @@ def geometry_problems(params) -> list[str]:
     """
     P = params
     problems = []
-    d_spool = math.sqrt(4.0 * P["spool_end_area"] / math.pi)
+    d_spool = P["spool_diameter"]
     if P["spool_port_width"] > math.pi * d_spool:
         problems.append(f"spool_port_width {P['spool_port_width'] * 1e3:.3g} mm exceeds the circumference "
-                        f"{math.pi * d_spool * 1e3:.3g} mm of the {d_spool * 1e3:.3g} mm spool implied by "
-                        f"spool_end_area")
+                        f"{math.pi * d_spool * 1e3:.3g} mm of the {d_spool * 1e3:.3g} mm spool (spool_diameter)")
+    if P["spool_end_area"] > math.pi * d_spool**2 / 4.0:
+        problems.append(f"spool_end_area {P['spool_end_area'] * 1e6:.3g} mm^2 exceeds the cross-section "
+                        f"{math.pi * d_spool**2 / 4.0 * 1e6:.3g} mm^2 of the {d_spool * 1e3:.3g} mm spool "
+                        f"(spool_diameter)")
     if P["piston_area_retract"] >= P["piston_area_extend"]:
         problems.append("piston_area_retract must be below piston_area_extend (the rod has an area)")
     bore = math.sqrt(4.0 * P["piston_area_extend"] / math.pi)

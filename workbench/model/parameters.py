@@ -228,10 +228,8 @@ def _design() -> list[Parameter]:
         # --- servo-valve second stage ------------------------------------------------------------------------
         _p("spool_mass", 0.008, "kg", "g", 0.0002, 0.003, 0.03, "servovalve", PLAUSIBLE + "3.5 mm steel spool",
            "spool mass m_s (Eq. 3)"),
-        _p("spool_end_area", 12.0e-6, "m^2", "mm^2", 0.05e-6, 3e-6, 6e-5, "servovalve",
-           "3.9 mm spool diameter (circumference 12.3 mm: the 11.8 mm metering ports cover 96 % of it, "
-           "workbench.model.consistency; the former 3.5 mm spool could not carry them); with the receiver flow "
-           "gives ~90 Hz spool bandwidth",
+        _p("spool_end_area", 9.6e-6, "m^2", "mm^2", 0.05e-6, 3e-6, 6e-5, "servovalve",
+           "3.5 mm spool diameter; with the receiver flow gives ~110 Hz spool bandwidth",
            "spool end (control-chamber) area A_s (Eq. 3)"),
         _p("spool_viscous_damping", 2.0, "N*s/m", "N*s/m", 0.2, 0.1, 50, "servovalve",
            PLAUSIBLE + "shear in the spool/sleeve clearance", "spool viscous damping c (Eq. 3)"),
@@ -540,7 +538,19 @@ class ParameterSet:
             raise BadInputError(f"{path}: {exc.where}", exc.what) from None
 
 
-_NOMINAL = ParameterSet(tuple(_design() + _health("", "EHSA A") + _health("b_", "EHSA B")))
+def _geometry() -> list[Parameter]:
+    """Geometry that only the consistency checks read (workbench.model.consistency). Last in the table, so that
+    adding them left every earlier parameter's production draw (ParameterSet.draw) unchanged."""
+    return [
+        _p("spool_diameter", 3.9e-3, "m", "mm", 0, 2e-3, 8e-3, "servovalve",
+           "the metering lands' diameter: circumference 12.3 mm, so the 11.8 mm ports (rated flow) cover 96 % of "
+           "it (a full-annulus port is the limit); the spool ends are a 3.5 mm pilot diameter (spool_end_area), "
+           "a stepped spool, which keeps the control chambers' area and so the spool's dynamics",
+           "diameter of the servo-valve spool's metering lands"),
+    ]
+
+
+_NOMINAL = ParameterSet(tuple(_design() + _health("", "EHSA A") + _health("b_", "EHSA B") + _geometry()))
 
 #: Names of the fault parameters of EHSA A (0 = healthy), in table order.
 FAULT_NAMES: tuple[str, ...] = tuple(n for n in _NOMINAL.group("fault") if not n.startswith("b_"))
