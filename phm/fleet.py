@@ -534,10 +534,92 @@ def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, schedule
         rf.write_table("features", data["features"])
         rf.write_table("flights", data["flights"])
         rf.write_table("truth", data["truth"])
+        if data["truth"] and np.any(data["truth"]["campaign"] == "faults"):
+            rf.write_table("sensitivity", sensitivity_table(data["features"], data["truth"]))
         rf.write_summary(summary)
         _figures(rf, data)
     shutil.rmtree(store, ignore_errors=True)
     return summary
+
+
+def sensitivity_table(features: Mapping[str, np.ndarray], truth: Mapping[str, np.ndarray]) -> dict[str, list]:
+    """The measured Table 1: for every fault mode and level of the fault database, the mean shift of each feature
+    from the same actuator's healthy windows of the same flight phase, in units of the healthy spread of that
+    phase pooled within actuators (z = (f - mean_healthy,actuator,phase) / std_healthy,phase, averaged over the
+    mode's windows): a per-unit baseline, as the seed's detection builds it from an actuator's first flight
+    hours. Healthy windows: the fault database's healthy flights and the wear campaign's flights while the
+    leakage is below 0.5 L/min.
+
+    Returns
+    -------
+    dict
+        Columns `fault_mode`, `severity_level`, `severity`, `windows`, then `z_<feature>` per feature.
+    """
+    key = {(truth["campaign"][i], int(truth["actuator"][i]), int(truth["flight"][i])): i
+           for i in range(len(truth["flight"]))}
+    rows = [key[(c, int(a), int(f))] for c, a, f in zip(features["campaign"], features["actuator"],
+                                                         features["flight"], strict=True)]
+    mode = np.asarray(truth["fault_mode"], dtype=object)[rows]
+    level = np.asarray(truth["severity_level"], dtype=object)[rows]
+    severity = np.asarray(truth["severity"], dtype=float)[rows]
+    leak = np.asarray(truth["leak_lpm_270bar"], dtype=float)[rows]
+    phase = np.asarray(features["phase"], dtype=object)
+    actuator = np.asarray(features["actuator"])
+    healthy = (mode == "healthy") & (leak < 0.5)
+    z = {}
+    for f in FEATURES:
+        vals = np.asarray(features[f], dtype=float)
+        zf = np.full(vals.shape, np.nan)
+        for ph in np.unique(phase):
+            # the actuator's own healthy mean, the spread pooled within actuators (a per-unit baseline, seed 5.1)
+            dev, shift = [], {}
+            for a in np.unique(actuator):
+                ref = vals[healthy & (phase == ph) & (actuator == a) & np.isfinite(vals)]
+                if ref.size:
+                    shift[a] = np.mean(ref)
+                    dev.append(ref - shift[a])
+            dev = np.concatenate(dev) if dev else np.zeros(0)
+            dof = dev.size - len(shift)
+            sd = math.sqrt(np.sum(dev**2) / dof) if dof > 0 else 0.0
+            for a, m0 in shift.items():
+                sel = (phase == ph) & (actuator == a)
+                if sd > 0:
+                    zf[sel] = (vals[sel] - m0) / sd
+        z[f] = zf
+    out: dict[str, list] = {"fault_mode": [], "severity_level": [], "severity": [], "windows": []}
+    out.update({f"z_{f}": [] for f in FEATURES})
+    in_db = np.asarray(features["campaign"], dtype=object) == "faults"
+    for m in ["healthy", *FAULT_MODES]:
+        for lvl in (["none"] if m == "healthy" else list(LEVELS)):
+            sel = in_db & (mode == m) & (level == lvl)
+            if not np.any(sel):
+                continue
+            out["fault_mode"].append(m)
+            out["severity_level"].append(lvl)
+            out["severity"].append(float(severity[sel][0]))
+            out["windows"].append(int(sel.sum()))
+            for f in FEATURES:
+                out[f"z_{f}"].append(float(np.nanmean(z[f][sel])))
+    return out
+
+
+def sensitivity_markdown(table: Mapping[str, list]) -> str:
+    """`sensitivity_table` as a Markdown table (own feature of each mode in bold)."""
+    from phm.features import FEATURE_MODE
+
+    own = {m: f for f, m in FEATURE_MODE.items()}
+    lines = ["| fault mode | level | severity | windows | " + " | ".join(FEATURES) + " |",
+             "|---|---|---|---|" + "---|" * len(FEATURES)]
+    for i, m in enumerate(table["fault_mode"]):
+        cells = []
+        for f in FEATURES:
+            v = table[f"z_{f}"][i]
+            text = f"{v:+.1f}" if np.isfinite(v) else "-"
+            cells.append(f"**{text}**" if own.get(m) == f else text)
+        unit = "" if m == "healthy" else FAULT_MODES[m][1]
+        lines.append(f"| {m} | {table['severity_level'][i]} | {table['severity'][i]:g} {unit} | "
+                     f"{table['windows'][i]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _figures(rf, data) -> None:
@@ -579,4 +661,4 @@ def _figures(rf, data) -> None:
 
 __all__ = ["FAULT_MODES", "FleetConfig", "LEVELS", "actuator_unit", "check_config", "fault_flight_plan",
            "fleet_points", "fleet_task", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet",
-           "window_starts"]
+           "sensitivity_markdown", "sensitivity_table", "window_starts"]

@@ -14,9 +14,11 @@ is S_z(f) = S_a g0^2 / (2 pi f)^4 and its variance
 
 The levels (in `workbench.simulation.flight`) are plausible estimates for the relative motion: 2e-5 g^2/Hz in
 cruise (sigma_z ~ 20 um) up to 2e-4 g^2/Hz on the runway (~ 64 um), far below DO-160's qualification levels, which
-are absolute accelerations of the equipment. The band is 10-150 Hz: below 10 Hz the wing's modes move hinge and
-attachment together; above 150 Hz the displacement is below 0.1 um and beyond every mode of the actuator but the
-first-stage and hydraulic ones, which it would only make the integrator resolve.
+are absolute accelerations of the equipment. The band is 10-60 Hz: below 10 Hz the wing's modes move hinge and
+attachment together; above 60 Hz the displacement is below 5 um rms at these levels (7 % of the band's: the PSD
+of z falls as f^-4), and each octave more makes the integrator resolve the seal friction's stick-slip at every
+zero crossing of the rod-cylinder velocity (measured: 10-150 Hz took 35 % more steps than 10-60 Hz at equal
+sigma_z).
 
 A realisation is a sum of cosines (Rice's method) on log-spaced lines with random phases: z and z' are then exact
 analytic functions of time, so any window of a flight can be evaluated on its own and a longer window extends a
@@ -63,7 +65,7 @@ class AttachmentVibration:
 
 
 def attachment_vibration(rng: np.random.Generator, psd_g2_per_hz: float, f_low: float = 10.0,
-                         f_high: float = 150.0, lines: int = 64) -> AttachmentVibration:
+                         f_high: float = 60.0, lines: int = 32) -> AttachmentVibration:
     """A realisation of the attachment vibration with a flat acceleration PSD [g^2/Hz] on [f_low, f_high] Hz.
 
     Parameters

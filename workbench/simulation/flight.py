@@ -28,7 +28,7 @@ What a flight is (numbers with their source or reasoning; everything SI inside):
 - **Dryden gusts** (MIL-F-8785C, `workbench.model.aero.dryden_vertical_gust`): sigma_w per phase (light turbulence
   at low altitude, 1-1.5 m/s; 0.5 m/s in cruise, MIL-F-8785C's "light" exceedance level above 10 km), scale
   L_w = h below 533 m and 533 m (1750 ft) above.
-- **Airframe vibration** z(t) per phase (`workbench.model.airframe`): flat acceleration PSD on 10-150 Hz.
+- **Airframe vibration** z(t) per phase (`workbench.model.airframe`): flat acceleration PSD on 10-60 Hz.
 - **Ground temperature** N(15 degC, 12 K) clipped to [-30, 45] degC per flight (ISA sea level +- the spread of
   the world's airports over a year, plausible). **Supply pressure** U(0.92, 1.0) x 345 bar per flight (pump
   compensator setting and line losses; the seed's bench spans 85-100 %).
@@ -289,10 +289,13 @@ class Flight:
         key = int(round(t_start * 1000.0))
         return np.random.Generator(np.random.PCG64(np.random.SeedSequence(self.seed, spawn_key=(1, key, stream))))
 
-    def window_inputs(self, t_start: float, length: float, knot_spacing: float = 5e-4):
+    def window_inputs(self, t_start: float, length: float, knot_spacing: float = 5e-4, *,
+                      hold_slow: bool = True):
         """The model inputs (aero load, unit A active, B in stand-by) over [t_start, t_start + length] s of the
-        flight, as `InputSignals` whose time starts at 0. Slow quantities (q, V, alpha, oil temperature, supply)
-        are held at their value at the window's start (they change by < 1 % over a window of seconds)."""
+        flight, as `InputSignals` whose time starts at 0. With `hold_slow` (the full-fidelity windows) the slow
+        quantities (q, V, alpha, oil temperature) are held at their value at the window's start (they change by
+        < 1 % over a window of seconds); without it they follow the flight's schedules (long continuous spans,
+        inside one phase: the activity statistics are those of the phase at `t_start`)."""
         from workbench.model.aero import dryden_vertical_gust
         from workbench.model.airframe import attachment_vibration
         from workbench.simulation.inputs import InputSignals, knot_grid
@@ -312,14 +315,22 @@ class Flight:
         gust = _spanwise_average(gust, dt, v, self.config.surface_span)
         vib = attachment_vibration(self.window_rng(t_start, 1), prof.vibration_g2_per_hz)
         cmd = self.command(tau, t_start, length, gust, v)
+        if hold_slow:
+            slow = {"oil_temperature": float(self.oil_temperature(t_start)),
+                    "dynamic_pressure": float(self.dynamic_pressure(t_start)), "true_airspeed": max(v, 1.0),
+                    "angle_of_attack": float(self.angle_of_attack(t_start))}
+        else:
+            t_abs = t_start + tau
+            coarse = t_start + np.arange(0.0, length + 1.0, 1.0)
+            slow = {"oil_temperature": np.interp(t_abs, coarse, self.oil_temperature(coarse)),
+                    "dynamic_pressure": np.interp(t_abs, coarse, self.dynamic_pressure(coarse)),
+                    "true_airspeed": np.maximum(np.interp(t_abs, coarse, self.true_airspeed(coarse)), 1.0),
+                    "angle_of_attack": np.interp(t_abs, coarse, self.angle_of_attack(coarse))}
         values = {
             "position_command": cmd,
             "supply_pressure": self.supply_pressure,
             "return_pressure": self.config.return_pressure,
-            "oil_temperature": float(self.oil_temperature(t_start)),
-            "dynamic_pressure": float(self.dynamic_pressure(t_start)),
-            "true_airspeed": max(v, 1.0),
-            "angle_of_attack": float(self.angle_of_attack(t_start)),
+            **slow,
             "gust_velocity": gust,
             "mode_solenoid_a": 1.0, "mode_solenoid_b": 0.0,
             "attachment_displacement": vib.displacement(tau),

@@ -1,0 +1,142 @@
+"""Benchmark: the fleet database (`workbench phm fleet`) and its two time-scale checks (issue 16, item 4).
+
+1. **Window-length convergence**: the Table-1 features of the same flight windows (two flights, one window per
+   phase, all lengths starting at the same instant, so a shorter window is a prefix of a longer one) for window
+   lengths of 2-16 s: the mean over the 12 windows and its deviation from the 16 s value, in units of the
+   standard error of the mean over the windows.
+2. **Wear extrapolation**: the Archard wear of a continuous simulation of a long span of a climb (slow
+   quantities following the schedules) against the fleet's extrapolation from 1, 3 and 10 windows of 4 s
+   (wear in the window x slice / window length). A continuous 6 h flight is not affordable here (its measured
+   cost is extrapolated in the table); the span is the longest continuous simulation run.
+3. **The default campaign**: `phm/fleet_default.toml` (10 actuators x 500 FH, the fault database on 3) on 2
+   workers: wall time (target <= 10 min, aim 5), flights, end of life per actuator.
+
+`run()` returns the Markdown section (`python -m benchmarks.run fleet`). Run once: the campaign is minutes of CPU.
+The folder of part 3 is kept in `$FLEET_BENCH_OUT` if that is set (for the sensitivity table of docs/FLEET.md).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+LENGTHS = (2.0, 3.0, 4.0, 8.0, 16.0)
+FLIGHTS = (101, 102)
+SPAN_S = 600.0
+WORKERS = 2
+TARGET_S = 600.0
+
+
+def _features(result, spec):
+    from phm.features import CHANNELS_USED, window_features
+
+    return window_features({c: result[c] for c in CHANNELS_USED}, 1e-3, spec)
+
+
+def convergence() -> str:
+    from phm.features import FEATURES, FeatureSpec
+    from phm.fleet import _model, reference_unit
+    from workbench.simulation import simulate
+    from workbench.simulation.flight import draw_flight
+
+    model, params = _model(), reference_unit()
+    spec = FeatureSpec(rated_current=params["current_limit"], lvdt_sum_voltage=params["lvdt_sum_voltage"])
+    rows = {L: [] for L in LENGTHS}
+    cpu = {L: 0.0 for L in LENGTHS}
+    for seed in FLIGHTS:
+        fl = draw_flight(seed)
+        for ph in fl.phases:
+            t0 = ph.start + 0.5 * ph.duration - 0.5 * max(LENGTHS)
+            for L in LENGTHS:
+                start = time.process_time()
+                res = simulate(model, params, fl.window_inputs(t0, L), rtol=1e-4)
+                cpu[L] += time.process_time() - start
+                rows[L].append(_features(res, spec))
+    ref = {f: np.array([r[f] for r in rows[max(LENGTHS)]]) for f in FEATURES}
+    lines = ["| window (s) | CPU per window (s) | " + " | ".join(FEATURES) + " |",
+             "|---|---|" + "---|" * len(FEATURES)]
+    for L in LENGTHS:
+        cells = []
+        for f in FEATURES:
+            vals = np.array([r[f] for r in rows[L]])
+            ok = np.isfinite(vals) & np.isfinite(ref[f])
+            rel = np.mean(vals[ok]) / np.mean(ref[f][ok]) - 1.0
+            se = np.std(ref[f][ok]) / np.sqrt(ok.sum()) / abs(np.mean(ref[f][ok]))
+            cells.append(f"{100 * rel:+.1f} % ({rel / se:+.1f} SE)" if se > 0 else f"{100 * rel:+.1f} %")
+        lines.append(f"| {L:g} | {cpu[L] / len(rows[L]):.2f} | " + " | ".join(cells) + " |")
+    return ("Mean of each feature over 12 windows (2 flights x 6 phases) relative to the 16 s windows (in "
+            "brackets: that difference over the standard error of the 16 s mean across the windows):\n\n"
+            + "\n".join(lines) + "\n")
+
+
+def extrapolation() -> str:
+    from phm.fleet import _model, reference_unit
+    from workbench.simulation import simulate
+    from workbench.simulation.flight import draw_flight
+
+    model, params = _model(), reference_unit()
+    fl = draw_flight(103)
+    climb = fl.phase("climb")
+    t0 = climb.start + 30.0
+    start = time.process_time()
+    cont = simulate(model, params, fl.window_inputs(t0, SPAN_S, hold_slow=False), rtol=1e-4, rate=100.0)
+    cpu_cont = time.process_time() - start
+    worn_cont = float(cont["seal_wear"][-1] - cont["seal_wear"][0])
+    lines = ["| estimate | windows | wear (nm) | vs continuous | CPU (s) |", "|---|---|---|---|---|",
+             f"| continuous {SPAN_S:g} s of climb | - | {worn_cont * 1e9:.3f} | - | {cpu_cont:.1f} |"]
+    for n in (1, 3, 10):
+        slice_s = SPAN_S / n
+        est, cpu = 0.0, 0.0
+        for k in range(n):
+            ts = t0 + (k + 0.5) * slice_s - 2.0
+            start = time.process_time()
+            res = simulate(model, params, fl.window_inputs(ts, 4.0), rtol=1e-4)
+            cpu += time.process_time() - start
+            est += float(res["seal_wear"][-1] - res["seal_wear"][0]) * slice_s / res.duration
+        lines.append(f"| windows of 4 s | {n} | {est * 1e9:.3f} | {100 * (est / worn_cont - 1):+.1f} % | "
+                     f"{cpu:.1f} |")
+    six_h = cpu_cont * 6 * 3600 / SPAN_S
+    return (f"Archard wear (model state `seal_wear`) of {SPAN_S:g} s of the climb of flight seed 103, simulated "
+            f"continuously (slow quantities following the schedules, its own gust and manoeuvre realisation) "
+            f"and extrapolated from 4 s windows as the fleet does:\n\n" + "\n".join(lines)
+            + f"\n\nA continuous 6 h flight would take ~{six_h / 60:.0f} min of CPU at this rate (extrapolated "
+            "from the span), which the benchmark does not spend.\n")
+
+
+def campaign() -> str:
+    from phm.fleet import DEFAULT_CONFIG, FleetConfig, fleet_to_folder
+
+    cfg = FleetConfig.from_toml(DEFAULT_CONFIG)
+    keep = os.environ.get("FLEET_BENCH_OUT")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(keep) if keep else Path(tmp) / "fleet"
+        load = os.getloadavg()
+        start = time.perf_counter()
+        summary = fleet_to_folder(cfg, out, workers=WORKERS, progress=False)
+        wall = time.perf_counter() - start
+    eol = summary["t_eol_fh"]
+    reached = [t for t in eol if t is not None]
+    verdict = "PASS" if wall <= TARGET_S else "FAIL"
+    return (f"Default campaign (`workbench phm fleet --out DIR`, phm/fleet_default.toml) on {WORKERS} workers: "
+            f"**{wall / 60:.1f} min** wall (target <= {TARGET_S / 60:.0f} min: {verdict}; load average before "
+            f"the run {load[0]:.1f}), {summary['flights']} flights, {summary['rows']} feature windows; "
+            f"{len(reached)} of {cfg.actuators} actuators reached end of life "
+            f"({cfg.wear.eol_leak_lpm_270bar:g} L/min at 270 bar) at "
+            + ", ".join("-" if t is None else f"{t:.0f}" for t in eol) + " FH (Archard mean "
+            f"{cfg.wear.archard_mean:.3g}, {summary['accelerated_wear_factor']:.0f}x the table's).\n")
+
+
+def run() -> str:
+    parts = ["## Fleet database (`workbench phm fleet`)\n",
+             "### Window-length convergence\n", convergence(),
+             "\n### Wear extrapolated from windows against a continuous simulation\n", extrapolation(),
+             "\n### Default campaign\n", campaign()]
+    return "\n".join(parts)
+
+
+if __name__ == "__main__":
+    print(run())
