@@ -27,8 +27,8 @@ from phm.fleet import (
 )
 from workbench.cli import main
 
-#: A tiny campaign: one actuator, one flight of short windows, the fault database off (2 s per flight).
-TINY = {"seed": 5, "actuators": 1, "flight_hours": 1.0, "windows": {"length_s": 1.5},
+#: A tiny campaign: one actuator, one flight of 1.2 s windows, the fault database off (~1 s per flight).
+TINY = {"seed": 5, "actuators": 1, "flight_hours": 1.0, "windows": {"length_s": 1.2},
         "faults": {"actuators": 0}}
 
 
