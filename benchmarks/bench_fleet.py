@@ -18,6 +18,7 @@ The folder of part 3 is kept in `$FLEET_BENCH_OUT` if that is set (for the sensi
 from __future__ import annotations
 
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -116,14 +117,20 @@ def campaign() -> str:
         out = Path(keep) if keep else Path(tmp) / "fleet"
         load = os.getloadavg()
         start = time.perf_counter()
-        summary = fleet_to_folder(cfg, out, workers=WORKERS, progress=False)
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        summary = fleet_to_folder(cfg, out, workers=WORKERS, progress=None)
         wall = time.perf_counter() - start
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+        load_after = os.getloadavg()
     eol = summary["t_eol_fh"]
     reached = [t for t in eol if t is not None]
     verdict = "PASS" if wall <= TARGET_S else "FAIL"
     return (f"Default campaign (`workbench phm fleet --out DIR`, phm/fleet_default.toml) on {WORKERS} workers: "
-            f"**{wall / 60:.1f} min** wall (target <= {TARGET_S / 60:.0f} min: {verdict}; load average before "
-            f"the run {load[0]:.1f}), {summary['flights']} flights, {summary['rows']} feature windows; "
+            f"**{wall / 60:.1f} min** wall (target <= {TARGET_S / 60:.0f} min: {verdict}), {cpu / 60:.1f} min of "
+            f"worker CPU, i.e. {cpu / WORKERS / 60:.1f} min on {WORKERS} cores of our own (the machine is shared: "
+            f"load average {load[0]:.1f} before and {load_after[0]:.1f} after the run); {summary['flights']} "
+            f"flights, {summary['rows']} feature windows; "
             f"{len(reached)} of {cfg.actuators} actuators reached end of life "
             f"({cfg.wear.eol_leak_lpm_270bar:g} L/min at 270 bar) at "
             + ", ".join("-" if t is None else f"{t:.0f}" for t in eol) + " FH (Archard mean "
