@@ -513,7 +513,10 @@ def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, schedule
     from workbench.results import ResultFolder
 
     out = Path(out)
-    base = base_unit(config) if base is None else base
+    inputs = [p for p in inputs if p]
+    if base is None:
+        base = base_unit(config)
+        inputs.append(Path(config.params) if config.params else REFERENCE_UNIT)
     check_config(config, base)
     store = out.resolve().parent / f".{out.name}.sweep"
     data = run_fleet(config, store, base=base, scheduler=scheduler, workers=workers, progress=progress)
@@ -530,7 +533,7 @@ def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, schedule
                     {"file": "leakage_growth", "caption": "Leakage at 270 bar along the wear campaign"}],
     }
     with ResultFolder(out, command=command, config=config.model_dump(mode="json"), seed=config.seed,
-                      inputs=[p for p in inputs if p], kind="phm-fleet") as rf:
+                      inputs=list(dict.fromkeys(Path(p) for p in inputs)), kind="phm-fleet") as rf:
         rf.write_table("features", data["features"])
         rf.write_table("flights", data["flights"])
         rf.write_table("truth", data["truth"])

@@ -50,7 +50,15 @@ def fleet_command(
 ) -> None:
     """Simulate the fleet's flights (wear to end of life and the fault database) and write features.parquet,
     flights.parquet, truth.parquet, summary.json and the trend figures."""
-    from phm.fleet import DEFAULT_CONFIG, QUICK_CONFIG, FleetConfig, base_unit, check_config, fleet_to_folder
+    from phm.fleet import (
+        DEFAULT_CONFIG,
+        QUICK_CONFIG,
+        REFERENCE_UNIT,
+        FleetConfig,
+        base_unit,
+        check_config,
+        fleet_to_folder,
+    )
 
     if quick and config is not None:
         from bench_data.errors import BadInputError
@@ -62,8 +70,9 @@ def fleet_command(
     base = base_unit(cfg)
     check_config(cfg, base)
     info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
+    unit_file = Path(cfg.params) if cfg.params else REFERENCE_UNIT
     summary = fleet_to_folder(cfg, out, base=base, scheduler=scheduler, workers=workers,
-                              inputs=[p for p in (config, params) if p])
+                              inputs=[p for p in (config, unit_file) if p])
     emit(summary, as_json, lambda s: stdout.print(
         f"wrote {out}: {s['rows']} feature windows of {s['flights']} flights; end of life (FH): "
         + ", ".join("-" if t is None else f"{t:.0f}" for t in s["t_eol_fh"])))
