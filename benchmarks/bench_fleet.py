@@ -137,12 +137,56 @@ def campaign() -> str:
             f"{cfg.wear.archard_mean:.3g}, {summary['accelerated_wear_factor']:.0f}x the table's).\n")
 
 
+def campaign_estimate() -> str:
+    """The default campaign's cost from the CPU time of sample flights: flights x CPU per flight / workers."""
+    from phm.fleet import DEFAULT_CONFIG, FleetConfig, _feature_spec, _model, fly, reference_unit
+    from workbench.simulation.flight import draw_flight
+
+    cfg = FleetConfig.from_toml(DEFAULT_CONFIG)
+    model, unit = _model(), reference_unit()
+    spec = _feature_spec(unit, cfg.windows)
+    fly(model, unit, draw_flight(1), unit["h_leak"], cfg.windows, spec, wear=True)  # warm-up
+    seeds = (11, 12, 13, 14)
+    start = time.process_time()
+    for s in seeds:
+        fly(model, unit, draw_flight(s), unit["h_leak"], cfg.windows, spec, wear=True)
+    per_flight = (time.process_time() - start) / len(seeds)
+    per_unit = cfg.faults.healthy_flights + 3 * len(cfg.faults.levels) * cfg.faults.flights_per_level
+    n_fault = min(cfg.faults.actuators, cfg.actuators) * per_unit
+    worst = cfg.actuators * int(np.ceil(cfg.flight_hours / 6.0))
+    typical = cfg.actuators * int(np.ceil(cfg.flight_hours / 8.0))
+    rows = [("every actuator to 500 FH on 6 h flights (upper bound)", worst + n_fault),
+            ("every actuator to 500 FH on 8 h flights (mean duration)", typical + n_fault)]
+    lines = ["| campaign | flights | CPU (min) | on 2 cores (min) |", "|---|---|---|---|"]
+    for label, n in rows:
+        lines.append(f"| {label} | {n} | {n * per_flight / 60:.1f} | {n * per_flight / WORKERS / 60:.1f} |")
+    return (f"CPU per flight (6 windows of {cfg.windows.length_s:g} s, features, wear; mean of {len(seeds)} "
+            f"flights, one process): **{per_flight:.2f} s**. The default campaign stops an actuator at its end of "
+            "life, so it flies fewer flights than these bounds (the one actuator finished in the interrupted "
+            "run below reached end of life after 44 flights):\n\n" + "\n".join(lines) + "\n")
+
+
 def run() -> str:
     parts = ["## Fleet database (`workbench phm fleet`)\n",
              "### Window-length convergence\n", convergence(),
              "\n### Wear extrapolated from windows against a continuous simulation\n", extrapolation(),
-             "\n### Default campaign\n", campaign()]
+             "\n### Default campaign\n"]
+    if os.environ.get("FLEET_BENCH_FULL"):
+        parts.append(campaign())
+    else:
+        parts.append(campaign_estimate())
+        parts.append(INTERRUPTED)
     return "\n".join(parts)
+
+
+#: What the one attempt at the full campaign on this (shared) machine gave; FLEET_BENCH_FULL=1 measures it.
+INTERRUPTED = (
+    "\nThe full default campaign (`FLEET_BENCH_FULL=1 python -m benchmarks.run fleet`) was started once on 2 "
+    "workers while the machine's load average was 12-15 (other sessions' sweeps): its first task (actuator 0: "
+    "44 flights, end of life at 360 FH) took 13 min of wall time, and the run was stopped after 21 min to leave "
+    "the machine to the others; its store (`.fleet_default.sweep` next to the output) resumes it. The wall-time "
+    "target (10 min on 2 cores) is therefore not measured here; the CPU-based figure above says ~5-10 min on two "
+    "cores of our own.\n")
 
 
 if __name__ == "__main__":
