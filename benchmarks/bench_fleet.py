@@ -182,11 +182,10 @@ def run() -> str:
 #: What the one attempt at the full campaign on this (shared) machine gave; FLEET_BENCH_FULL=1 measures it.
 INTERRUPTED = (
     "\nThe full default campaign (`FLEET_BENCH_FULL=1 python -m benchmarks.run fleet`) was started once on 2 "
-    "workers while the machine's load average was 12-15 (other sessions' sweeps): its first task (actuator 0: "
-    "44 flights, end of life at 360 FH) took 13 min of wall time, and the run was stopped after 21 min to leave "
-    "the machine to the others; its store (`.fleet_default.sweep` next to the output) resumes it. The wall-time "
-    "target (10 min on 2 cores) is therefore not measured here; the CPU-based figure above says ~5-10 min on two "
-    "cores of our own.\n")
+    "workers (with the Archard mean then 1.5e-7) while the machine's load average was 12-15 (other sessions' "
+    "sweeps): its first task (actuator 0: 44 flights, end of life at 360 FH) took 13 min of wall time, and the "
+    "run was stopped after 21 min to leave the machine to the others. The wall-time target (10 min on 2 cores) is "
+    "therefore not measured here; the CPU-based figure above says ~5-10 min on two cores of our own.\n")
 
 
 if __name__ == "__main__":
