@@ -12,7 +12,7 @@ import importlib
 import typer
 
 #: Modules of this package that register `phm` sub-commands, in the order they appear in `phm --help`.
-PHM_MODULES: list[str] = ["phm_diagnose", "phm_prognose"]
+PHM_MODULES: list[str] = ["phm_fleet", "phm_diagnose", "phm_prognose"]
 
 phm_app = typer.Typer(
     help="Prognostics and health management: fleet database, diagnosis (detection and classification), "

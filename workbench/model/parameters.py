@@ -479,7 +479,19 @@ class ParameterSet:
             raise BadInputError(f"{path}: {exc.where}", exc.what) from None
 
 
-_NOMINAL = ParameterSet(tuple(_design() + _health("", "EHSA A") + _health("b_", "EHSA B")))
+def _geometry() -> list[Parameter]:
+    """Geometry that only the consistency checks read (workbench.model.consistency). Last in the table, so that
+    adding them left every earlier parameter's production draw (ParameterSet.draw) unchanged."""
+    return [
+        _p("spool_diameter", 3.9e-3, "m", "mm", 0, 2e-3, 8e-3, "servovalve",
+           "the metering lands' diameter: circumference 12.3 mm, so the 11.8 mm ports (rated flow) cover 96 % of "
+           "it (a full-annulus port is the limit); the spool ends are a 3.5 mm pilot diameter (spool_end_area), "
+           "a stepped spool, which keeps the control chambers' area and so the spool's dynamics",
+           "diameter of the servo-valve spool's metering lands"),
+    ]
+
+
+_NOMINAL = ParameterSet(tuple(_design() + _health("", "EHSA A") + _health("b_", "EHSA B") + _geometry()))
 
 #: Names of the fault parameters of EHSA A (0 = healthy), in table order.
 FAULT_NAMES: tuple[str, ...] = tuple(n for n in _NOMINAL.group("fault") if not n.startswith("b_"))
