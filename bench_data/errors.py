@@ -29,3 +29,14 @@ class ComputationError(WorkbenchError, RuntimeError):
     """A computation (solver, integrator) failed on valid input. Exit code 1."""
 
     exit_code = 1
+
+
+class EnvironmentProblem(WorkbenchError):  # noqa: N818 (a problem of the machine, not an error of the user)
+    """The machine stopped a valid command: a full or read-only disk, a missing compiler. Exit code 1."""
+
+    exit_code = 1
+
+    def __init__(self, where: str, what: str):
+        self.where = str(where)
+        self.what = what
+        super().__init__(f"{self.where}: {what}")

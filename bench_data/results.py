@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import errno
 import json
 import math
 import os
@@ -28,7 +29,7 @@ import numpy as np
 
 from bench_data.atomic import write_text_atomic
 from bench_data.checksums import SELF_DIGEST_KEY, manifest_digest, sha256_file
-from bench_data.errors import BadInputError
+from bench_data.errors import BadInputError, EnvironmentProblem
 
 #: Distributions whose versions go into every manifest (and `workbench --version`).
 TRACKED_DISTRIBUTIONS = (
@@ -158,6 +159,14 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), *, overwrit
     return out
 
 
+def _environment(out: Path, err: OSError) -> EnvironmentProblem:
+    """One line for a disk that refused the result: full, read-only, no permission."""
+    reason = {errno.ENOSPC: "the disk is full", errno.EROFS: "the disk is read-only",
+              errno.EACCES: "permission denied", errno.EDQUOT: "the disk quota is exceeded"}
+    what = reason.get(err.errno or 0, err.strerror or type(err).__name__)
+    return EnvironmentProblem(str(out), f"cannot write the result folder ({what}); nothing was written")
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -274,12 +283,18 @@ class ResultFolder:
     def __enter__(self) -> ResultFolder:
         check_output(self.out, self.inputs, overwrite=self.overwrite)
         parent = self.out.resolve().parent
-        parent.mkdir(parents=True, exist_ok=True)
-        self._lock.acquire()
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            self._lock.acquire()
+        except OSError as err:
+            raise _environment(self.out, err) from None
         try:
             clean_stale(self.out)
             self.path = Path(tempfile.mkdtemp(prefix=f".{self.out.name}{_TMP_TAG}{os.getpid()}-", dir=parent))
             os.chmod(self.path, _umask_mode())  # mkdtemp's 0700 would hide results from colleagues
+        except OSError as err:
+            self._lock.release()
+            raise _environment(self.out, err) from None
         except BaseException:
             self._lock.release()
             raise
@@ -290,12 +305,17 @@ class ResultFolder:
         try:
             if exc_type is not None:
                 shutil.rmtree(self.path, ignore_errors=True)
+                if issubclass(exc_type, OSError):
+                    raise _environment(self.out, exc) from None  # e.g. a full disk while writing the results
                 return
             try:
                 manifest = to_jsonable(self.manifest())
                 manifest[SELF_DIGEST_KEY] = manifest_digest(manifest)  # reports.evidence checks it
                 write_json(self.path / MANIFEST, manifest)
                 replace_folder(self.path, self.out)
+            except OSError as err:
+                shutil.rmtree(self.path, ignore_errors=True)
+                raise _environment(self.out, err) from None
             except BaseException:
                 shutil.rmtree(self.path, ignore_errors=True)
                 raise

@@ -247,10 +247,10 @@ _NOISE_CHANNELS = {"spool_position": "spool_position", "delta_p": "delta_p", "ro
 
 def _sensors(result, rng: np.random.Generator | None) -> dict[str, np.ndarray]:
     """The sensor channels of the features, with each sensor's white noise (the bench's sensor classes,
-    `bench_data.virtual_bench.acquisition.default_sensors`) when `rng` is given."""
+    `workbench.virtual_bench.acquisition.default_sensors`) when `rng` is given."""
     out = {name: np.asarray(result[name], float) for name in _NOISE_CHANNELS}
     if rng is not None:
-        from bench_data.virtual_bench.acquisition import default_sensors
+        from workbench.virtual_bench.acquisition import default_sensors
 
         specs = default_sensors()
         for name, src in _NOISE_CHANNELS.items():
