@@ -82,12 +82,30 @@ on the virtual test bench of `workbench.virtual_bench` (the seed's modified prod
 - anti-alias filter: Butterworth of order {acq.anti_alias_order} at {acq.anti_alias_cutoff * acq.sample_rate:g} Hz;
   16-bit ADCs; sensor noise and ADC step of each channel in the run metadata (`noise_*`, `adc_lsb_*`).
 
-Regenerate it, bit for bit, with
+Regenerate it with
 
     {COMMAND}
 
-(the same files for any `--workers`, given the same software versions, listed in `campaign.json`, and the same
-C compiler for the simulation's generated code).
+Which promise holds where:
+
+- **Same machine, same software** (the versions listed in `campaign.json`, the same C compiler): the same files,
+  bit for bit, for any `--workers` (tested by `tests/test_virtual_bench_campaign.py`).
+- **Another machine**: the same numbers within a stated tolerance, not the same bytes. Every sample of an
+  acquired channel lies within one ADC step (`adc_lsb_*` in the run metadata, with 1 % for the float32
+  rounding of the stored value) of the shipped one, and at most 5 % of a channel's samples differ at all;
+  unquantised channels agree to 1e-9 of their range (`tests/test_simulation_lanes.py` regenerates the first
+  run and checks this; the run metadata's steady readings, means of quantised channels, move by a fraction of
+  an ADC step: 7 Pa of delta p here, against a 1221 Pa step). Measured on the machine this
+  was written on against the shipped files: 0.01-1.9 % of the samples of the acquired channels differ by one ADC
+  step (p1, p2, delta_p the most), the position command by ~1e-20 m.
+
+What differs between machines and what is pinned: OpenBLAS picks its kernels by CPU (`OPENBLAS_CORETYPE=Haswell`
+and `=Prescott` gave different runs here, through the `lstsq` of the flowmeter fit, now solved in closed form
+with exactly rounded sums, so no BLAS call remains in the data path); the generated C code is compiled with
+`-ffp-contract=off` and never with `-march` or `-ffast-math` (`workbench/simulation/compile.py`), so no fused
+multiply-add appears where the CPU has one. numpy's SIMD kernels for `sin`/`cos`/`exp` (AVX-512 machines use
+other ones) and libm cannot be pinned from inside the workbench: to reproduce the bytes elsewhere, regenerate on
+a machine of the same CPU features (numpy's `NPY_DISABLE_CPU_FEATURES` can switch newer ones off).
 
 - `run_*.parquet`: one run each, channels in SI units, the settings and the procedure's phase times in the run
   metadata (`workbench bench inspect bench_data/reference` shows them).
