@@ -6,7 +6,8 @@ of life, and the fault database of every Table-1 mode at known severities; writt
 
 **Actuators.** Unit k is `base.draw(rng_k)` (production tolerances of the parameter table), `base` the
 calibrated reference unit (`phm/reference_unit.toml`, see `reference_unit`) or any `calibrated.toml`. Each unit
-is EHSA A of an active/stand-by pair on an aileron-class surface (`ModelConfig(standby=True, load="aero")`); its
+is EHSA A of an active/stand-by pair on an aileron-class surface (`ModelConfig(standby=True, load="aero",
+supply_check_valve=True)`); its
 twin B shares its design values and keeps its own drawn seal gap; A is active all flight.
 
 **Wear campaign.** Each actuator flies its own flights (`workbench.simulation.flight.draw_flight`, seed from
@@ -309,7 +310,7 @@ def _feature_spec(params, windows: WindowConfig) -> FeatureSpec:
 def _model():
     from workbench.model.ehsa import ModelConfig, build_model
 
-    return build_model(ModelConfig(standby=True, load="aero"))
+    return build_model(ModelConfig(standby=True, load="aero", supply_check_valve=True))
 
 
 def _empty_tables() -> dict[str, dict[str, list]]:

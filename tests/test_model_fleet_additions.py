@@ -66,7 +66,7 @@ def test_vibration_spectrum_variance_by_hand():
 
 def _metering(x_spool, p1, p2, ps=346e5, pr=5e5):
     rho, nu = 845.0, 14.3e-6
-    q1, q2, _ = servovalve.metering_flows(x_spool, ps, pr, p1, p2, rho, nu, NOMINAL)
+    q1, q2, _ = servovalve.metering_flows(x_spool, ps, pr, p1, p2, rho, nu, NOMINAL, check_valve=True)
     return float(q1), float(q2)
 
 
@@ -86,12 +86,16 @@ def test_check_valve_blocks_backflow_into_supply():
     reverse = cd * area * math.sqrt(2 * 20e5 / 845.0)
     q_1r, _ = servovalve.land(NOMINAL["spool_underlap"] - x, 366e5 - 5e5, 845.0, 14.3e-6, NOMINAL)
     assert q_back == pytest.approx(-float(q_1r), rel=1e-6, abs=1e-4 * reverse)
+    # without the check valve (the model's default structure) the open land does return that flow
+    rho, nu = 845.0, 14.3e-6
+    q_open, _, _ = servovalve.metering_flows(x, 346e5, 5e5, 366e5, 100e5, rho, nu, NOMINAL)
+    assert float(q_open) + float(q_1r) == pytest.approx(-reverse, rel=0.05)
 
 
 def test_load_above_stall_holds_the_chamber_above_supply():
     """A bench load of 1.3 x stall pushes the rod in: chamber 1 rises above supply and holds (no flow into
     the supply line); the rod only creeps back by the leakage."""
-    model = build_model(ModelConfig(standby=False, load="bench"))
+    model = build_model(ModelConfig(standby=False, load="bench", supply_check_valve=True))
     ps = NOMINAL.spec("piston_area_extend").value * 345e5
     t = np.linspace(0.0, 1.5, 3001)
     load = np.interp(t, [0.0, 0.2, 0.5, 1.5], [0.0, 0.0, 1.3 * ps, 1.3 * ps])

@@ -119,6 +119,10 @@ class ModelConfig:
     standby: bool = True
     load: Literal["bench", "aero"] = "bench"
     spool_inertia: bool = True
+    #: the inlet check valve in series with the supply lands (`supply.py`): a chamber pushed above supply cannot
+    #: return oil into the supply line. Off by default: the blocked-port statics' Newton (statics.py) does not
+    #: converge with it from its guess; the flight simulations of the fleet switch it on.
+    supply_check_valve: bool = False
 
     def __post_init__(self) -> None:
         if self.load not in ("bench", "aero"):
@@ -139,7 +143,7 @@ class _UnitParams:
 # One EHSA
 # ------------------------------------------------------------------------------------------------------------
 
-def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: bool):
+def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: bool, check_valve: bool = False):
     """Derivatives (SI, by state name), algebraic residuals (by name), outputs and link force of one EHSA.
     `s` holds the SI values of the unit's states and algebraic variables (leak_flow, and v_spool when the
     spool inertia is neglected)."""
@@ -161,7 +165,7 @@ def _ehsa_unit(s: Mapping, U: Mapping, P, solenoid, x_load, v_load, restrictor: 
 
     # second stage (Eq. 3) through the mode valve
     dp_ctrl = servovalve.control_pressure_difference(y_n, s["v_spool"], ps, pr, rho, P)
-    q1_sv, q2_sv, f_flow = servovalve.metering_flows(s["x_spool"], ps, pr, p1, p2, rho, nu, P)
+    q1_sv, q2_sv, f_flow = servovalve.metering_flows(s["x_spool"], ps, pr, p1, p2, rho, nu, P, check_valve)
     q1, q2, f_flow = active * q1_sv, active * q2_sv, active * f_flow
     f_spool = servovalve.spool_force(dp_ctrl, f_fb, s["x_spool"], s["v_spool"], f_flow, P)
 
@@ -485,7 +489,8 @@ def build_model(config: ModelConfig = ModelConfig()) -> EHSAModel:  # noqa: B008
         P = _UnitParams(P_all, prefix, health)
         s = {n: S[prefix + n] for n, _, _ in unit_states} | {"leak_flow": Z[prefix + "leak_flow"]}
         s["v_spool"] = S[prefix + "v_spool"] if config.spool_inertia else Z[prefix + "spool_velocity"]
-        d, res, out, f_link = _ehsa_unit(s, U, P, solenoid, S["x_load"], S["v_load"], prefix == "")
+        d, res, out, f_link = _ehsa_unit(s, U, P, solenoid, S["x_load"], S["v_load"], prefix == "",
+                                         config.supply_check_valve)
         deriv.update({prefix + n: v for n, v in d.items()})
         outputs.update({prefix + n: v for n, v in out.items()})
         links.append(f_link)

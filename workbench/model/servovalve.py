@@ -124,15 +124,16 @@ def land(opening, dp, rho, nu, P):
     return q, force
 
 
-def metering_flows(x_spool, ps, pr, p1, p2, rho, nu, P):
+def metering_flows(x_spool, ps, pr, p1, p2, rho, nu, P, check_valve: bool = False):
     """Four-land critical-centre spool: flows Q1, Q2 into the control ports 1 and 2 and the steady flow force
     F_f (positive = towards closing for x_s > 0, i.e. opposing +x_s). Lands P->1 and 2->R open with +x_s,
-    lands 1->R and P->2 with -x_s; underlap u adds to every opening."""
+    lands 1->R and P->2 with -x_s; underlap u adds to every opening. `check_valve`: the supply lands sit behind
+    the inlet check valve (supply.py), so no flow goes from a chamber back into the supply line."""
     u = P["spool_underlap"]
-    # supply lands behind the inlet check valve (supply.py): no flow from a chamber back into the supply line
-    q_p1, f_p1 = land(u + x_spool, check_valve_drop(ps - p1), rho, nu, P)
+    inlet = check_valve_drop if check_valve else (lambda dp: dp)
+    q_p1, f_p1 = land(u + x_spool, inlet(ps - p1), rho, nu, P)
     q_1r, f_1r = land(u - x_spool, p1 - pr, rho, nu, P)
-    q_p2, f_p2 = land(u - x_spool, check_valve_drop(ps - p2), rho, nu, P)
+    q_p2, f_p2 = land(u - x_spool, inlet(ps - p2), rho, nu, P)
     q_2r, f_2r = land(u + x_spool, p2 - pr, rho, nu, P)
     flow_force = f_p1 + f_2r - f_1r - f_p2
     return q_p1 - q_1r, q_p2 - q_2r, flow_force
