@@ -488,7 +488,7 @@ def _sorted(table: dict[str, list], keys: Sequence[str]) -> dict[str, np.ndarray
 
 def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, scheduler: str | None = None,
                     workers: int | None = None, progress: Any = None, command: str = "phm fleet",
-                    inputs: Sequence[str | Path] = ()) -> dict[str, Any]:
+                    inputs: Sequence[str | Path] = (), overwrite: bool = False) -> dict[str, Any]:
     """Run the fleet campaign and write the `phm-fleet` result folder `out` (phm/README.md contract).
 
     Parameters
@@ -503,6 +503,8 @@ def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, schedule
         Passed to `workbench.sweep.run_sweep`.
     command, inputs
         Recorded in the manifest.
+    overwrite
+        Replace an earlier result folder of the workbench at `out` (`bench_data.results.check_output`).
 
     Returns
     -------
@@ -519,6 +521,10 @@ def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, schedule
         base = base_unit(config)
         inputs.append(Path(config.params) if config.params else REFERENCE_UNIT)
     check_config(config, base)
+    # the one output policy, before any flight is simulated
+    folder = ResultFolder(out, command=command, config=config.model_dump(mode="json"), seed=config.seed,
+                          inputs=list(dict.fromkeys(Path(p) for p in inputs)), kind="phm-fleet",
+                          overwrite=overwrite)
     store = out.resolve().parent / f".{out.name}.sweep"
     data = run_fleet(config, store, base=base, scheduler=scheduler, workers=workers, progress=progress)
     summary = {
@@ -533,8 +539,7 @@ def fleet_to_folder(config: FleetConfig, out: str | Path, *, base=None, schedule
         "figures": [{"file": "feature_trend", "caption": "f_HALeak per flight along the wear campaign"},
                     {"file": "leakage_growth", "caption": "Leakage at 270 bar along the wear campaign"}],
     }
-    with ResultFolder(out, command=command, config=config.model_dump(mode="json"), seed=config.seed,
-                      inputs=list(dict.fromkeys(Path(p) for p in inputs)), kind="phm-fleet") as rf:
+    with folder as rf:
         rf.write_table("features", data["features"])
         rf.write_table("flights", data["flights"])
         rf.write_table("truth", data["truth"])

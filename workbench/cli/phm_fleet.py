@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
 
 
 def register_phm(phm_app: typer.Typer) -> None:
@@ -32,6 +32,7 @@ def fleet_command(
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address "
                                                   "tcp://HOST:PORT (default: a local cluster).")] = None,
     quick: Annotated[bool, typer.Option("--quick", help="The reduced fleet of phm/fleet_quick.toml.")] = False,
+    overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Simulate the fleet's flights (wear to end of life and the fault database) and write features.parquet,
@@ -58,7 +59,7 @@ def fleet_command(
     info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
     unit_file = Path(cfg.params) if cfg.params else REFERENCE_UNIT
     summary = fleet_to_folder(cfg, out, base=base, scheduler=scheduler, workers=workers,
-                              inputs=[p for p in (config, unit_file) if p])
+                              inputs=[p for p in (config, unit_file) if p], overwrite=overwrite)
     emit(summary, as_json, lambda s: stdout.print(
         f"wrote {out}: {s['rows']} feature windows of {s['flights']} flights; end of life (FH): "
         + ", ".join("-" if t is None else f"{t:.0f}" for t in s["t_eol_fh"])))
