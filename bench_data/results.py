@@ -391,3 +391,21 @@ def _workbench_version() -> str:
         return metadata.version("ehsa-workbench")
     except metadata.PackageNotFoundError:
         return "unknown"
+
+
+def read_table(path: str | Path, columns: Iterable[str] = ()) -> Any:
+    """A Parquet table of a result folder as a pandas DataFrame, with `columns` required; a missing, damaged or
+    incomplete table is a one-line `BadInputError` naming the file."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise BadInputError(str(path), "not found")
+    try:
+        table = pd.read_parquet(path)
+    except Exception as err:  # pyarrow raises several types for a damaged file
+        raise BadInputError(str(path), f"not a readable Parquet file ({type(err).__name__})") from None
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise BadInputError(str(path), f"missing column(s) {', '.join(missing)}")
+    return table

@@ -29,13 +29,13 @@ one and stated choices where it does not:
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml
 
 Direction = Literal["upper", "lower", "two-sided"]
 
@@ -76,13 +76,7 @@ def load_diagnose_config(path: str | Path | None) -> DiagnoseConfig:
     if path is None:
         return DiagnoseConfig()
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInputError(str(path), "no such configuration file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise BadInputError(str(path), f"not valid TOML ({exc})") from None
-    return config_from_dict(data, str(path))
+    return config_from_dict(read_toml(path, what="configuration"), str(path))
 
 
 def config_from_dict(data: dict, where: str = "config") -> DiagnoseConfig:

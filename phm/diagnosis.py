@@ -45,6 +45,7 @@ import pandas as pd
 
 from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
+from bench_data.results import read_table
 from phm.classification import LinearSVMQP
 from phm.detection import BaselineDetector
 from phm.diagnose_config import DiagnoseConfig, config_from_dict, load_diagnose_config
@@ -103,14 +104,7 @@ def read_fleet(fleet_dir: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
         if not path.is_file():
             raise BadInputError(str(path),
                                 "not found: a phm-fleet folder holds features.parquet and truth.parquet")
-        try:
-            table = pd.read_parquet(path)
-        except Exception as exc:  # pyarrow raises several types for a damaged file
-            raise BadInputError(str(path), f"not a readable Parquet table ({type(exc).__name__})") from None
-        missing = [c for c in required if c not in table.columns]
-        if missing:
-            raise BadInputError(str(path), f"lacks the column(s) {', '.join(missing)}")
-        tables.append(table)
+        tables.append(read_table(path, required))
     return tables[0], tables[1]
 
 

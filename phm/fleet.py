@@ -38,7 +38,6 @@ resumes where it stopped and gives the same tables.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -47,6 +46,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from bench_data.errors import BadInputError, ComputationError
+from bench_data.tomlfile import read_toml
 from phm.features import FEATURES, FeatureSpec, window_features
 
 LPM = 1.0e-3 / 60.0  # m^3/s per L/min
@@ -134,12 +134,7 @@ class FleetConfig(_Strict):
     def from_toml(cls, path: str | Path, **overrides: Any) -> FleetConfig:
         """Read a config file; `overrides` (top-level keys) replace its values. Bad content -> BadInputError."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise BadInputError(str(path), "file not found") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-            raise BadInputError(str(path), f"not valid TOML ({err})") from None
+        data = read_toml(path, what="fleet configuration")
         data.update({k: v for k, v in overrides.items() if v is not None})
         return cls.validated(data, str(path))
 

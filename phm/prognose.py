@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from bench_data.errors import BadInputError
+from bench_data.results import read_table
 from phm import metrics
 
 __all__ = ["PrognoseSettings", "fleet_folder_of", "prognose", "prognose_to_folder"]
@@ -141,21 +142,6 @@ def fleet_folder_of(diagnosis_dir: str | Path) -> Path:
     return folder
 
 
-def _read_parquet(path: Path, columns: tuple[str, ...]):
-    import pandas as pd
-
-    if not path.is_file():
-        raise BadInputError(str(path), "not found")
-    try:
-        table = pd.read_parquet(path)
-    except Exception as err:  # pyarrow raises several types for a damaged file
-        raise BadInputError(str(path), f"not a readable Parquet file ({type(err).__name__})") from None
-    missing = [c for c in columns if c not in table.columns]
-    if missing:
-        raise BadInputError(str(path), f"missing column(s) {', '.join(missing)}")
-    return table
-
-
 @dataclass
 class _Inputs:
     fleet: Path
@@ -175,8 +161,8 @@ def _read_inputs(diagnosis_dir: Path, settings: PrognoseSettings) -> _Inputs:
     x_eol = fleet_summary.get("eol_leak_lpm_270bar") if isinstance(fleet_summary, dict) else None
     if not isinstance(x_eol, (int, float)) or not x_eol > 0:
         raise BadInputError(where, f"eol_leak_lpm_270bar must be a positive number, got {x_eol!r}")
-    feats = _read_parquet(fleet / FEATURES_FILE, ("actuator", "flight", "t_fh", "campaign", settings.feature))
-    truth = _read_parquet(fleet / TRUTH_FILE, ("actuator", "flight", "campaign", "fault_mode", "leak_lpm_270bar"))
+    feats = read_table(fleet / FEATURES_FILE, ("actuator", "flight", "t_fh", "campaign", settings.feature))
+    truth = read_table(fleet / TRUTH_FILE, ("actuator", "flight", "campaign", "fault_mode", "leak_lpm_270bar"))
     per_flight = (feats.groupby(["campaign", "actuator", "flight"], sort=True)
                   .agg(t_fh=("t_fh", "mean"), y=(settings.feature, "mean")).reset_index())
     if not np.all(np.isfinite(per_flight["y"].to_numpy(float))):

@@ -29,7 +29,6 @@ A sweep file (unknown keys are an error; everything is validated before anything
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +38,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench_data.errors import BadInputError
+from bench_data.tomlfile import read_toml
 from workbench.doe.designs import DESIGNS, Design
 from workbench.doe.factors import Factor, make_factor
 
@@ -253,12 +253,7 @@ def sweep_from_dict(data: Mapping[str, Any], source: Path | None = None) -> Swee
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file. Any problem -> one-line `BadInputError` naming the file and the key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInputError(str(path), "file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise BadInputError(str(path), f"not valid TOML ({err})") from None
+    data = read_toml(path, what="sweep")
     try:
         return sweep_from_dict(data, path)
     except BadInputError as err:
