@@ -216,3 +216,33 @@ def test_report_section_states_the_verdicts():
                "seal_gap": {"fmu_ratio": 7.7, "model_ratio": 7.7, "worst_relative_error": 1e-12}}
     text = report_section({"fmu": fmu, "checks": checks_})
     assert "Checks: **FAIL**" in text and "| step | 2.00e-03 | FAIL |" in text
+
+
+def test_the_report_has_an_fmu_section_from_the_real_folder(exported, monkeypatch):
+    """`workbench report` on the export-fmu folder renders the FMU section: the file, its SHA-256 as recorded,
+    and that it was exported without checks (`--no-check`)."""
+    import pypdf
+
+    from bench_data.results import read_json
+
+    monkeypatch.chdir(exported)  # the manifest names its input relative to where the command ran
+    assert main(["-q", "report", "unit-fmu", "--out", "report.pdf"]) == 0
+    text = " ".join(p.extract_text() for p in pypdf.PdfReader("report.pdf").pages).replace("\u200b", "")
+    flat = " ".join(text.split())
+    assert "FMU export" in flat and "unit.fmu" in flat
+    assert read_json(exported / "unit-fmu" / "summary.json")["fmu_sha256"] in text.replace("\n", "")
+    assert "exported without checks" in flat
+
+
+def test_the_fmu_section_states_each_check_verdict():
+    from reports.sections.fmu import _checks
+
+    res_ok, res_bad = {"errors": {"rod_position": 2e-4}, "passed": True}, {"errors": {"rod_position": 2e-3},
+                                                                            "passed": False}
+    checks_ = {"passed": False, "validation": {"problems": []},
+               "agreement": {"signals": ["rod_position"], "tolerance": 1e-3,
+                             "scenarios": {"step": res_ok, "sine": res_bad}},
+               "seal_gap": {"fmu_ratio": 7.7, "model_ratio": 7.7, "worst_relative_error": 1e-12}}
+    blocks = _checks("unit-fmu", checks_)
+    assert blocks[0].text.startswith("Checks of unit-fmu: FAIL.")
+    assert blocks[1].rows == (("step", "2.00e-04", "PASS"), ("sine", "2.00e-03", "FAIL"))
