@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from tmpfs import mounted_tmpfs
 
 from bench_data.errors import BadInputError
 from bench_data.results import MANIFEST, ResultFolder, check_output, clean_stale, is_result_folder
@@ -197,12 +198,7 @@ def test_a_defaulted_supply_pressure_is_a_recorded_warning(tmp_path, metadata, w
 
 
 def test_a_full_disk_is_one_line_exit_1_and_leaves_nothing(tmp_path):
-    mount = tmp_path / "small"
-    mount.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True)
-    if made.returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here (needs root)")
-    try:
+    with mounted_tmpfs(tmp_path / "small", "size=64k") as mount:
         out = mount / "sim"
         done = _cli("simulate", "--scenario", "step", "--duration", "0.2 s", "--out", str(out), cwd=tmp_path)
         assert done.returncode == 1
@@ -210,20 +206,11 @@ def test_a_full_disk_is_one_line_exit_1_and_leaves_nothing(tmp_path):
             f"error: {out}: cannot write the result folder (the disk is full); nothing was written")
         assert "Traceback" not in done.stderr
         assert list(mount.iterdir()) == []
-    finally:
-        subprocess.run(["umount", str(mount)], check=False)
 
 
 def test_a_read_only_disk_is_one_line_exit_1(tmp_path):
-    mount = tmp_path / "ro"
-    mount.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(mount)], capture_output=True)
-    if made.returncode != 0:
-        pytest.skip("cannot mount a read-only tmpfs here (needs root)")
-    try:
+    with mounted_tmpfs(tmp_path / "ro", "size=1m,ro") as mount:
         done = _cli("bench", "inspect", str(SAMPLE), "--out", str(mount / "inspect"), cwd=tmp_path)
         assert (done.returncode, done.stderr.strip().splitlines()[-1]) == (
             1, f"error: {mount / 'inspect'}: cannot write the result folder (the disk is read-only); nothing was "
                "written")
-    finally:
-        subprocess.run(["umount", str(mount)], check=False)

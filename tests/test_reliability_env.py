@@ -16,6 +16,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from tmpfs import mounted_tmpfs
 
 from bench_data.limits import MEMORY_BUDGET_BYTES
 
@@ -97,12 +98,7 @@ def test_generated_code_is_compiled_without_fused_multiply_add(tmp_path):
 
 @needs_cc
 def test_a_full_cache_disk_leaves_no_temporary_library(tmp_path):
-    mount = tmp_path / "small"
-    mount.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True)
-    if made.returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here (needs root)")
-    try:
+    with mounted_tmpfs(tmp_path / "small", "size=64k") as mount:
         filler = mount / "filler"
         with open(filler, "wb", buffering=0) as fh:  # fill the disk, leaving no room for a library
             try:
@@ -115,8 +111,6 @@ def test_a_full_cache_disk_leaves_no_temporary_library(tmp_path):
         assert done.returncode == 0, done.stderr
         assert done.stdout.split() == ["True", "0.0"]  # compiled, loaded from the scratch folder
         assert sorted(p.name for p in mount.iterdir()) == ["filler"]
-    finally:
-        subprocess.run(["umount", str(mount)], check=False)
 
 
 @pytest.mark.parametrize("args, line", [
