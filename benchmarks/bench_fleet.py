@@ -8,6 +8,9 @@
    quantities following the schedules) against the fleet's extrapolation from 1, 3 and 10 windows of 4 s
    (wear in the window x slice / window length). A continuous 6 h flight is not affordable here (its measured
    cost is extrapolated in the table); the span is the longest continuous simulation run.
+   With `FLEET_BENCH_SIX_H=1`, a whole 6 h flight is also simulated continuously (`six_hour_flight`): phase by
+   phase in consecutive chunks of at most 600 s, each starting from the state the previous one ended in, the
+   slow quantities following the schedules; its wear against the fleet's extrapolation from its windows.
 3. **The default campaign**: `phm/fleet_default.toml` (10 actuators x 500 FH, the fault database on 3) on 2
    workers: wall time (target <= 10 min, aim 5), flights, end of life per actuator.
 
@@ -108,6 +111,61 @@ def extrapolation() -> str:
             "from the span), which the benchmark does not spend.\n")
 
 
+#: The continuous flight of `six_hour_flight`: the seed whose drawn duration is closest to 6 h among 100-199.
+CHUNK_S = 600.0
+
+
+def _six_hour_seed() -> int:
+    from workbench.simulation.flight import draw_flight
+
+    return min(range(100, 200), key=lambda s: abs(draw_flight(s).duration - 6 * 3600.0))
+
+
+def six_hour_flight() -> str:
+    """Wear of one whole ~6 h flight simulated continuously against the fleet's window extrapolation."""
+    from phm.fleet import WindowConfig, _model, fly, reference_unit
+    from phm.features import FeatureSpec
+    from workbench.simulation import simulate
+    from workbench.simulation.flight import draw_flight
+
+    model, params = _model(), reference_unit()
+    names = list(model.state_names)
+    scales = np.asarray(getattr(model, "state_scales", np.ones(len(names))), dtype=float)
+    seed = _six_hour_seed()
+    fl = draw_flight(seed)
+    start_cpu, initial, worn, per_phase = time.process_time(), None, 0.0, {}
+    for ph in fl.phases:
+        t, phase_wear = ph.start, 0.0
+        while t < ph.end - 1e-9:
+            length = min(CHUNK_S, ph.end - t)
+            res = simulate(model, params, fl.window_inputs(t, length, hold_slow=False), rtol=1e-4, rate=10.0,
+                           initial=initial)
+            x_end = np.array([res.states[n][-1] for n in names]) / scales
+            z_end = np.array([res.algebraic[n][-1] for n in model.alg_names])
+            initial = (x_end, z_end)
+            phase_wear += float(res["seal_wear"][-1] - res["seal_wear"][0])
+            t += length
+        per_phase[ph.name] = phase_wear
+        worn += phase_wear
+    cpu_cont = time.process_time() - start_cpu
+    spec = FeatureSpec(rated_current=params["current_limit"], lvdt_sum_voltage=params["lvdt_sum_voltage"])
+    lines = ["| estimate | windows per phase | wear (nm) | vs continuous | CPU (s) |", "|---|---|---|---|---|",
+             f"| continuous, {fl.duration / 3600:.2f} h | - | {worn * 1e9:.3f} | - | {cpu_cont:.0f} |"]
+    for per in (1, 3):
+        start = time.process_time()
+        _, gap_after, _ = fly(model, params, fl, params["h_leak"], WindowConfig(length_s=3.0, per_phase=per),
+                              spec, wear=True)
+        est = gap_after - params["h_leak"]
+        lines.append(f"| windows of 3 s | {per} | {est * 1e9:.3f} | {100 * (est / worn - 1):+.1f} % | "
+                     f"{time.process_time() - start:.1f} |")
+    phases = ", ".join(f"{k} {v * 1e9:.3f} nm" for k, v in per_phase.items())
+    return (f"Flight seed {seed} ({fl.duration / 3600:.2f} h, the drawn duration closest to 6 h among seeds "
+            f"100-199), simulated continuously phase by phase in chunks of <= {CHUNK_S:g} s carried over state to "
+            f"state, against the fleet's extrapolation from its 3 s windows (the reference unit, wear not fed "
+            f"back into the gap over one flight):\n\n" + "\n".join(lines)
+            + f"\n\nContinuous wear per phase: {phases}.\n")
+
+
 def campaign() -> str:
     from phm.fleet import DEFAULT_CONFIG, FleetConfig, fleet_to_folder
 
@@ -169,7 +227,10 @@ def run() -> str:
     parts = ["## Fleet database (`workbench phm fleet`)\n",
              "### Window-length convergence\n", convergence(),
              "\n### Wear extrapolated from windows against a continuous simulation\n", extrapolation(),
-             "\n### Default campaign\n"]
+             ]
+    if os.environ.get("FLEET_BENCH_SIX_H"):
+        parts += ["\n### A whole flight simulated continuously\n", six_hour_flight()]
+    parts.append("\n### Default campaign\n")
     if os.environ.get("FLEET_BENCH_FULL"):
         parts.append(campaign())
     else:

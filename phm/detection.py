@@ -26,6 +26,7 @@ distributions.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -76,7 +77,9 @@ class BaselineDetector(BaseEstimator):
     direction : {"upper", "lower", "two-sided"} or sequence of them (one per feature), default "upper"
         Which tail of the baseline a fault moves the feature into.
     min_baseline : int, default 20
-        Fewest defined baseline windows per feature (and group) accepted in `fit`.
+        Fewest defined baseline windows per feature (and group) accepted in `fit`. A feature with no defined
+        window at all in a group (e.g. one watched only in some flight phases) gets NaN thresholds there: it is
+        not monitored in that group, and its windows there never count in a running distribution.
 
     Attributes
     ----------
@@ -159,12 +162,15 @@ class BaselineDetector(BaseEstimator):
         stats = []
         for g, block in enumerate(rows):
             counts = np.sum(~np.isnan(block), axis=0)
-            if counts.min() < self.min_baseline:
-                j = int(np.argmin(counts))
+            short = (counts > 0) & (counts < self.min_baseline)
+            if short.any() or not counts.any():
+                j = int(np.argmax(short)) if short.any() else 0
                 label = "" if self.groups_ is None else f" of group {np.asarray(self.groups_[g]).item()!r}"
                 raise BadInputError("X", f"the baseline{label} has {int(counts[j])} defined windows of feature "
                                          f"{j}, fewer than min_baseline={self.min_baseline}")
-            stats.append(np.nanquantile(block, [1 - self.quantile, 0.5, self.quantile], axis=0))
+            with warnings.catch_warnings():  # a feature never defined in a group: NaN, not monitored there
+                warnings.simplefilter("ignore", RuntimeWarning)
+                stats.append(np.nanquantile(block, [1 - self.quantile, 0.5, self.quantile], axis=0))
         stats = np.array(stats)  # (n_groups, 3, n_features)
         pick = (lambda a: a[0]) if self.groups_ is None else (lambda a: a)
         self.lower_threshold_ = pick(stats[:, 0, :])
@@ -220,7 +226,8 @@ class BaselineDetector(BaseEstimator):
         if lower.shape[0] == 1:
             lower, upper = np.broadcast_to(lower, X.shape), np.broadcast_to(upper, X.shape)
         directions = np.array(self.directions_)
-        defined = ~np.isnan(X)
+        # a window counts where the feature and its group's threshold are defined (NaN: not monitored there)
+        defined = ~np.isnan(X) & ~np.isnan(upper) & ~np.isnan(lower)
         with np.errstate(invalid="ignore"):
             above = np.greater(X, upper) & defined & (directions != "lower")
             below = np.less(X, lower) & defined & (directions != "upper")

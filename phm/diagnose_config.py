@@ -25,6 +25,16 @@ one and stated choices where it does not:
 
     [diagnose.directions]     # per-feature overrides of `direction`
     f_HALeak = "upper"
+
+    [diagnose.phases]         # per feature, the flight phases whose windows it is monitored in (default below;
+    f_HALeak = ["cruise", "descent"]   # a feature not listed is monitored in every phase)
+
+Why `f_HALeak` is watched in cruise and descent only: the feature is the spool opening that feeds the leak
+while the rod holds a load (seed 4.1, rod speed below x'_thr), so it needs long stretches of steady holding. The
+other phases are manoeuvre-dominated (take-off rotation, climb and approach re-trimming, landing flare): few
+slow samples, each inside 1 s of a transient, so the per-window value scatters 3-5x more about its healthy level
+while the leakage moves it no more (docs/FLEET.md, "Where the leakage shows": the per-phase sensitivity measured
+on the default fleet). Pooling them into the running distribution made the 95 % rule wait for the noisy phases.
 """
 
 from __future__ import annotations
@@ -55,6 +65,7 @@ class DiagnoseConfig(BaseModel):
     direction: Direction = "two-sided"
     directions: dict[str, Direction] = Field(default_factory=dict)
     features: list[str] = Field(default_factory=list)
+    phases: dict[str, list[str]] = Field(default_factory=lambda: {"f_HALeak": ["cruise", "descent"]})
     C: float = Field(1.0, gt=0)
     solver: Literal["clarabel", "osqp"] = "clarabel"
     formulation: Literal["auto", "primal", "dual"] = "auto"
@@ -68,6 +79,14 @@ class DiagnoseConfig(BaseModel):
     def _three_increasing(cls, v: list[float]) -> list[float]:
         if v and (len(v) != 3 or not all(a < b for a, b in zip(v, v[1:], strict=False)) or v[0] <= 0):
             raise ValueError("needs three increasing positive leakages (onset, mild, severe), L/min at 270 bar")
+        return v
+
+    @field_validator("phases")
+    @classmethod
+    def _some_phases(cls, v: dict[str, list[str]]) -> dict[str, list[str]]:
+        for feature, phases in v.items():
+            if not phases:
+                raise ValueError(f"{feature}: needs at least one phase")
         return v
 
 

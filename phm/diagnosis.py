@@ -119,11 +119,30 @@ def _feature_names(features: pd.DataFrame, config: DiagnoseConfig, where: str) -
         names = available
     if not names:
         raise BadInputError(where, "has no feature column (f_*)")
-    for key in config.directions:
-        if key not in names:
-            raise BadInputError("config: diagnose.directions",
-                                f"{key!r} is not a feature used ({', '.join(names)})")
+    for table in ("directions", "phases"):
+        for key in getattr(config, table):
+            if key not in names:
+                raise BadInputError(f"config: diagnose.{table}",
+                                    f"{key!r} is not a feature used ({', '.join(names)})")
     return names
+
+
+def _mask_phases(X: np.ndarray, feats: pd.DataFrame, names: list[str], config: DiagnoseConfig,
+                 where: str) -> np.ndarray:
+    """`X` with each feature's windows outside its `phases` set to NaN (left out of baseline and detection)."""
+    if not config.phases:
+        return X
+    if "phase" not in feats.columns:
+        raise BadInputError(where, "lacks the column phase (config key phases)")
+    phase = feats["phase"].astype(str).to_numpy()
+    X = X.copy()
+    for feature, phases in config.phases.items():
+        unknown = sorted(set(phases) - set(phase))
+        if unknown:
+            raise BadInputError(f"config: diagnose.phases.{feature}",
+                                f"phase {unknown[0]!r} is not in {where} ({', '.join(sorted(set(phase)))})")
+        X[~np.isin(phase, phases), names.index(feature)] = np.nan
+    return X
 
 
 def diagnose(
@@ -178,7 +197,7 @@ def diagnose(
     # 1. baseline
     feats = features.sort_values(["campaign", "actuator", "flight", "window"], kind="stable")
     feats = feats.reset_index(drop=True)
-    X = feats[names].to_numpy(dtype=float)
+    X = _mask_phases(feats[names].to_numpy(dtype=float), feats, names, config, where["features"])
     flight_end = feats.groupby(list(KEYS))["t_fh"].transform("max").to_numpy()
     is_wear = (feats["campaign"] == WEAR).to_numpy()
     in_baseline = is_wear & (flight_end <= config.baseline_fh)
