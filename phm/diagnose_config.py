@@ -45,7 +45,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from bench_data.errors import BadInputError
-from bench_data.tomlfile import read_toml
+from bench_data.tomlfile import error_location, read_toml
 
 Direction = Literal["upper", "lower", "two-sided"]
 
@@ -111,6 +111,6 @@ def config_from_dict(data: dict, where: str = "config") -> DiagnoseConfig:
         return DiagnoseConfig(**table)
     except ValidationError as exc:
         err = exc.errors()[0]
-        key = ".".join(str(x) for x in err["loc"]) or "diagnose"
-        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+        key = error_location(err["loc"]) or "diagnose"
+        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
         raise BadInputError(f"{where}: {prefix}{key}", msg) from None

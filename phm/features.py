@@ -23,8 +23,11 @@ quantity below. The exact definitions (where Table 1 gives only f(.)):
   the static one, while a magnet or spring fault scales both alike.
 - `f_LVDT` (winding short): 1 - (V1 + V2) / V_sum, V_sum the specified excitation sum (the V1 + V2 = const
   monitor of a ratiometric LVDT).
-- `f_HALeak` (internal leakage): RMS_1s[x_sv] / RMS_1s[dP] at the samples where the rod speed |x'| <= x'_thr
-  [m/Pa], x' from the rod LVDT by a central difference over 20 ms; NaN when no sample of the window is slow.
+- `f_HALeak` (internal leakage): RMS_1s[x_sv] / RMS_1s[dP] at the samples whose whole 1 s RMS window is slow,
+  rod speed |x'| <= x'_thr throughout [m/Pa], x' from the rod LVDT by a central difference over 20 ms; NaN when
+  no sample qualifies. Why the whole window: the feature is the spool opening that feeds the leak while the rod
+  holds its load (seed 4.1), and one manoeuvre inside the 1 s window sets its RMS: on the default fleet a single
+  descent window with a re-trim scattered the healthy value 20x (docs/FLEET.md).
 - `f_HAsb` (stand-by by-pass blockage): mean RMS_1s[dP_sby] / (mean RMS_1s[x'_sby])^2 [Pa s^2/m^2], the
   stand-by unit's damping-orifice law dP = k x'^2 with k ~ 1 / (orifice area)^2; x'_sby from its rod LVDT.
 """
@@ -168,8 +171,9 @@ def window_features(signals: Mapping[str, np.ndarray], dt: float, spec: FeatureS
         out["f_SVjpo"] = float("nan")
     v_sum = np.asarray(signals["rod_lvdt_v1"], float) + np.asarray(signals["rod_lvdt_v2"], float)
     out["f_LVDT"] = float(np.mean(1.0 - v_sum[tail] / spec.lvdt_sum_voltage))
-    speed = central_speed(np.asarray(signals["rod_position"], float), dt, spec.speed_diff_s)[tail]
-    slow = np.abs(speed) <= spec.rod_speed_threshold
+    speed = central_speed(np.asarray(signals["rod_position"], float), dt, spec.speed_diff_s)
+    fast = (np.abs(speed) > spec.rod_speed_threshold).astype(float)
+    slow = moving_rms(fast, n) == 0.0  # no fast sample in the trailing RMS window (exact: sums of 0s and 1s)
     ratio = r_x / np.maximum(r_dp, tiny)
     out["f_HALeak"] = float(np.mean(ratio[slow])) if np.any(slow) else float("nan")
     v_sby = central_speed(np.asarray(signals["b_rod_position"], float), dt, spec.speed_diff_s)

@@ -82,7 +82,19 @@ class _Strict(BaseModel):
 
 class WindowConfig(_Strict):
     length_s: float = Field(default=4.0, gt=1.0, le=600.0)  # simulated seconds per window (> the 1 s RMS)
-    per_phase: int = Field(default=1, ge=1, le=100)
+    # windows per phase: one count for every phase, or a table phase -> count (a phase not named: 1)
+    per_phase: int | dict[str, int] = 1
+
+    @field_validator("per_phase")
+    @classmethod
+    def _counts(cls, v: int | dict[str, int]) -> int | dict[str, int]:
+        for phase, n in (v.items() if isinstance(v, dict) else [("", v)]):
+            if phase and phase not in PHASE_NAMES:
+                raise ValueError(f"unknown phase {phase!r} (phases: {', '.join(PHASE_NAMES)})")
+            if not 1 <= n <= 100:
+                raise ValueError(f"{phase + ': ' if phase else ''}needs 1 to 100 windows, got {n}")
+        return v
+
     rate_hz: float = Field(default=1000.0, ge=100.0, le=20000.0)
     rtol: float = Field(default=1e-4, gt=0.0, le=1e-2)
     rod_speed_threshold_mm_s: float = Field(default=2.0, gt=0.0)
@@ -254,13 +266,15 @@ def _sensors(result, rng: np.random.Generator | None) -> dict[str, np.ndarray]:
     return out
 
 
-def window_starts(flight, per_phase: int, length: float) -> list[tuple[str, float, float]]:
-    """(phase, start time [s], slice duration [s]) of each full-fidelity window: `per_phase` windows per phase,
-    centred in equal slices of it (clipped inside the phase)."""
+def window_starts(flight, per_phase: int | Mapping[str, int], length: float) -> list[tuple[str, float, float]]:
+    """(phase, start time [s], slice duration [s]) of each full-fidelity window: `per_phase` windows per phase
+    (one count, or phase -> count with 1 for a phase not named), centred in equal slices of it (clipped inside
+    the phase)."""
     out = []
     for ph in flight.phases:
-        slice_s = ph.duration / per_phase
-        for k in range(per_phase):
+        n = per_phase.get(ph.name, 1) if isinstance(per_phase, Mapping) else per_phase
+        slice_s = ph.duration / n
+        for k in range(n):
             centre = ph.start + (k + 0.5) * slice_s
             start = min(max(centre - 0.5 * length, ph.start), max(ph.end - length, ph.start))
             out.append((ph.name, float(start), float(slice_s)))

@@ -47,10 +47,13 @@ def write_synthetic_fleet(
     healthy_fault_flights: int = 3,
     modes: dict[str, str] | None = None,
     wear: bool = True,
+    leak_phases: tuple[str, ...] | None = None,
 ) -> Path:
     """Write `features.parquet`, `flights.parquet`, `truth.parquet` and `summary.json` into `out`.
 
     `wear=False`: the seals do not wear (the leakage stays at its value when new), so no flight is faulty.
+    `leak_phases`: the leakage raises `f_HALeak` in these phases only, and in the others its noise is 4x larger
+    (the real fleet's manoeuvre-dominated phases); default: every phase alike.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -67,6 +70,11 @@ def write_synthetic_fleet(
         values = base[a] * (1.0 + NOISE * (shift + rng.standard_normal((windows, len(FEATURES)))))
         leak_t = leak0[a] + rate[a] * t if campaign == "wear" else np.full(windows, leak)  # grows within a flight
         rise = (1.0 + HALEAK_PER_LPM * leak_t) / (1.0 + HALEAK_PER_LPM * leak0[a])
+        if leak_phases is not None:
+            quiet = np.array([PHASES[w % len(PHASES)] not in leak_phases for w in range(windows)])
+            rise = np.where(quiet, 1.0, rise)
+            j = FEATURES.index("f_HALeak")
+            values[quiet, j] = base[a, j] * (1.0 + 4.0 * NOISE * rng.standard_normal(quiet.sum()))
         values[:, FEATURES.index("f_HALeak")] *= rise
         for w in range(windows):
             feats.append({"actuator": a, "flight": k, "window": w, "phase": PHASES[w % len(PHASES)],

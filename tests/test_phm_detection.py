@@ -134,3 +134,23 @@ def test_fit_returns_self_clone_and_bad_input():
     with pytest.raises(BadInputError) as err:
         BaselineDetector().fit(BASELINE).detect(np.ones((3, 2)), np.zeros(3))
     assert str(err.value) == "X: has 2 features, the detector was fitted on 1"
+
+
+def test_a_feature_never_defined_in_a_group_is_not_watched_there():
+    """Feature 1 has no window at all in group "b" (watched in other phases only): NaN thresholds there, its
+    windows there never count; a feature with too few windows in a group is still refused."""
+    rng = np.random.default_rng(5)
+    X = rng.standard_normal((60, 2))
+    groups = np.repeat(["a", "b"], 30)
+    X[30:, 1] = np.nan
+    det = BaselineDetector(running_window=1, min_baseline=20).fit(X, groups=groups)
+    assert np.isfinite(det.threshold_[0]).all() and np.isnan(det.threshold_[1, 1])
+    probe = np.full((4, 2), 5.0)  # far above every threshold
+    out = det.detect(probe, np.arange(4), baseline_groups=np.array(["a", "a", "b", "b"]))
+    assert out.alarm[:2].all()  # group a: both features alarm
+    assert out.alarm[2:, 0].all() and not out.alarm[2:, 1].any() and np.isnan(out.confidence[2:, 1]).all()
+    X[35:, 1] = np.nan
+    X[30:35, 1] = 0.0  # 5 defined windows of feature 1 in group b
+    with pytest.raises(BadInputError) as err:
+        BaselineDetector(min_baseline=20).fit(X, groups=groups)
+    assert str(err.value) == "X: the baseline of group 'b' has 5 defined windows of feature 1, fewer than min_baseline=20"

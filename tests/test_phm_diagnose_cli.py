@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from bench_data.errors import BadInputError
 from phm.diagnosis import diagnose, read_fleet
 from tests.phm_synthetic import FEATURES, LEAK_LEVELS_LPM, write_synthetic_fleet
 from workbench.cli import main
@@ -58,16 +59,20 @@ def test_the_folder_holds_the_readme_contract(folder, fleet):
 
 def test_confidences_recomputed_from_the_fleet_tables(folder, fleet):
     """Eq. 8 by hand: the fraction of the running distribution's windows beyond their own phase's thresholds of
-    the actuator's baseline (two-sided: the larger of the two tails)."""
+    the actuator's baseline (two-sided: the larger of the two tails), over the windows of the phases the feature
+    is watched in (the default: f_HALeak in cruise and descent only)."""
     windows = pd.read_parquet(fleet / "features.parquet")
     alarms = pd.read_parquet(folder / "alarms.parquet").set_index(["campaign", "actuator", "flight"])
     thr = pd.read_parquet(folder / "thresholds.parquet").set_index(["actuator", "phase", "feature"])
     f = "f_HALeak"
+    watched = ["cruise", "descent"]
+    assert json.loads((folder / "summary.json").read_text())["config"]["phases"] == {f: watched}
     for a in (0, 3):
-        mine = windows[windows.actuator == a].copy()
+        mine = windows[(windows.actuator == a) & windows.phase.isin(watched)].copy()
         wear = mine[mine.campaign == "wear"]
-        end = wear.groupby("flight")["t_fh"].transform("max")
-        base = wear[end <= 50.0]  # the per-actuator baseline: wear flights ending within the first 50 FH
+        end = windows[windows.campaign == "wear"].groupby(["actuator", "flight"])["t_fh"].max()
+        base = wear[wear.flight.map(end.loc[a]) <= 50.0]  # the baseline: wear flights ending in the first 50 FH
+        assert thr.loc[(a, "climb", f)].isna().all()  # not watched in climb
         for phase, rows in base.groupby("phase"):
             assert thr.loc[(a, phase, f), "upper"] == pytest.approx(np.quantile(rows[f], 0.95), rel=1e-12)
             assert thr.loc[(a, phase, f), "lower"] == pytest.approx(np.quantile(rows[f], 0.05), rel=1e-12)
@@ -136,6 +141,30 @@ def test_verdicts_come_out_the_other_way(tmp_path):
     loud = diagnose(features, truth, {"quantile": 0.5, "alarm_fraction": 0.5, "running_window": 1})
     assert loud.summary["false_alarms"] == loud.summary["healthy_flights"] > 0
     assert loud.summary["missed_detections"] == 0
+
+
+def test_watching_the_leakage_feature_where_it_shows_detects_what_pooling_misses(tmp_path):
+    """The synthetic leakage raises f_HALeak in cruise and descent only; the other phases scatter 4x more and do not
+    move (as on the real fleet, docs/FLEET.md). Watched in every phase, the 95 % rule waits for windows that never
+    rise: no detection. Watched where it shows (the default), every wear actuator is detected, no false alarm."""
+    fleet = write_synthetic_fleet(tmp_path / "phases", np.random.default_rng(21), leak_phases=("cruise", "descent"),
+                                  **SMALL)
+    features, truth = read_fleet(fleet)
+    pooled = diagnose(features, truth, {"phases": {}})
+    watched = diagnose(features, truth)
+    assert pooled.summary["missed_detections"] == SMALL["actuators"]
+    assert watched.summary["missed_detections"] == 0 and watched.summary["false_alarms"] == 0
+
+
+def test_bad_phases_are_refused(fleet):
+    features, truth = read_fleet(fleet)
+    for phases, message in (({"f_HALeak": ["cruising"]}, "config: diagnose.phases.f_HALeak: phase 'cruising' is "
+                             "not in features.parquet (approach, climb, cruise, descent, landing, takeoff)"),
+                            ({"f_Nope": ["cruise"]}, "config: diagnose.phases: 'f_Nope' is not a feature used"),
+                            ({"f_HALeak": []}, "config: phases: f_HALeak: needs at least one phase")):
+        with pytest.raises(BadInputError) as err:
+            diagnose(features, truth, {"phases": phases})
+        assert str(err.value).startswith(message), str(err.value)
 
 
 def _bad(args, tmp_path, capsys):

@@ -90,6 +90,21 @@ def test_leakage_feature_only_at_low_rod_speed():
     assert math.isnan(fast["f_HALeak"])
 
 
+def test_leakage_feature_skips_rms_windows_that_hold_a_manoeuvre():
+    """A 50 ms re-trim at t = 2 s (rod at 20 mm/s, spool kicked to 200 um) inside otherwise slow holding: every
+    sample whose 1 s RMS window holds the re-trim is left out, so the value is the holding ratio 10 um / 50 bar
+    exactly; counting each slow sample on its own (the window still holds the kick) would raise it."""
+    burst = (T >= 2.0) & (T < 2.05)
+    x = np.where(burst, 200e-6, _sine(10e-6, 3.0))
+    dp = _sine(50e5, 3.0, 0.5)
+    rod = np.where(T < 2.0, 0.0, 0.02 * np.minimum(T - 2.0, 0.05))  # moves 1 mm during the burst, then holds
+    f = window_features(_signals(spool_position=x, delta_p=dp, rod_position=rod), DT,
+                        FeatureSpec(rod_speed_threshold=2e-3))
+    assert f["f_HALeak"] == pytest.approx(10e-6 / 50e5, rel=1e-9)
+    per_sample = (moving_rms(x, 1000) / moving_rms(dp, 1000))[np.abs(np.gradient(rod, DT))[999:] <= 2e-3]
+    assert per_sample.mean() > 1.5 * 10e-6 / 50e5  # the old per-sample rule is contaminated by the kick
+
+
 def test_standby_feature_is_the_orifice_coefficient():
     # dP = k v^2 sign(v) for v = V sin: RMS(dP) = k V^2 sqrt(3/8), RMS(v) = V / sqrt(2)
     k, V = 2e10, 0.01
