@@ -157,7 +157,7 @@ class FleetConfig(_Strict):
         except ValidationError as err:
             e = err.errors()[0]
             loc = ".".join(str(p) for p in e["loc"])
-            msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"]
+            msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"].removeprefix("Value error, ")
             raise BadInputError(f"{where}: {loc}" if loc else where, msg) from None
 
 

@@ -59,6 +59,20 @@ def test_windows_cover_every_phase():
         assert ph.start <= t0 and t0 + 4.0 <= ph.end + 1e-9 and slice_s == pytest.approx(ph.duration / 2)
 
 
+def test_window_counts_per_phase():
+    from workbench.simulation.flight import draw_flight
+
+    f = draw_flight(1)
+    starts = window_starts(f, {"cruise": 4, "descent": 2}, 3.0)
+    counts = {p: [s[0] for s in starts].count(p) for p in ("takeoff", "climb", "cruise", "descent", "approach",
+                                                            "landing")}
+    assert counts == {"takeoff": 1, "climb": 1, "cruise": 4, "descent": 2, "approach": 1, "landing": 1}
+    cruise = [t0 for name, t0, _ in starts if name == "cruise"]
+    ph = f.phase("cruise")
+    np.testing.assert_allclose(cruise, ph.start + (np.arange(4) + 0.5) * ph.duration / 4 - 1.5)  # slice centres
+    assert FleetConfig.from_toml(DEFAULT_CONFIG).windows.per_phase == {"cruise": 4, "descent": 2}
+
+
 def test_folder_schema_and_same_seed_same_bytes(tmp_path):
     cfg = FleetConfig.validated(TINY)
     a, b = tmp_path / "a", tmp_path / "b"
@@ -119,6 +133,9 @@ def test_killed_run_resumes_with_the_same_tables(tmp_path):
 @pytest.mark.parametrize(("change", "message"), [
     ({"flight_hourz": 3.0}, "flight_hourz: unknown key"),
     ({"flight_hours": -5.0}, "flight_hours: Input should be greater than 0"),
+    ({"windows": {"per_phase": {"cruising": 2}}}, "windows.per_phase: unknown phase 'cruising' (phases: takeoff, "
+                                                  "climb, cruise, descent, approach, landing)"),
+    ({"windows": {"per_phase": {"cruise": 0}}}, "windows.per_phase: cruise: needs 1 to 100 windows, got 0"),
     ({"wear": {"eol_leak_lpm_270bar": 0.05}}, "wear.eol_leak_lpm_270bar: 0.05 L/min is not above the base unit's "
                                               "healthy leakage"),
     ({"faults": {"levels": {**FleetConfig().faults.levels, "magnets": [0.1, 0.5, 0.95]}}},
