@@ -13,6 +13,9 @@ What is done, in order (Section 5.1 of the seed; the choices the seed leaves ope
    in the fleet's features the healthy level of `f_HALeak` differs about tenfold between cruise and landing, more
    than a severe leakage moves it, so a baseline pooled over phases hides the fault. Thresholds per feature:
    the 95th (and, for lower tails, 5th) percentile; each window is compared with its own group's thresholds.
+   A feature is watched only in the phases `phases` names for it (default: `f_HALeak` in cruise and descent,
+   where the rod holds its load steadily; phm/diagnose_config.py): its windows in other phases are left out of
+   its baseline and its running distributions, so the 95 % rule does not wait for phases the fault never moves.
 2. **Detection.** `phm.detection.BaselineDetector`: running distributions over the last `running_window`
    flights of each actuator's wear history; each flight of the fault database is an experiment of its own, so
    its running distribution is its own windows. Alarm vector and Eq. 8 confidence per flight.

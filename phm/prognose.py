@@ -161,12 +161,20 @@ def _read_inputs(diagnosis_dir: Path, settings: PrognoseSettings) -> _Inputs:
     x_eol = fleet_summary.get("eol_leak_lpm_270bar") if isinstance(fleet_summary, dict) else None
     if not isinstance(x_eol, (int, float)) or not x_eol > 0:
         raise BadInputError(where, f"eol_leak_lpm_270bar must be a positive number, got {x_eol!r}")
-    feats = read_table(fleet / FEATURES_FILE, ("actuator", "flight", "t_fh", "campaign", settings.feature))
+    # the feature's windows in the phases the diagnosis watched it in (its config `phases`; all when not named)
+    config = diag_summary.get("config") if isinstance(diag_summary, dict) else None
+    phases = ((config or {}).get("phases") or {}).get(settings.feature)
+    columns = ("actuator", "flight", "t_fh", "campaign", settings.feature) + (("phase",) if phases else ())
+    feats = read_table(fleet / FEATURES_FILE, columns)
+    if phases:
+        feats = feats[feats["phase"].astype(str).isin(phases)]
+    if np.isinf(feats[settings.feature].to_numpy(float)).any():
+        raise BadInputError(str(fleet / FEATURES_FILE), f"column {settings.feature} has infinite values")
     truth = read_table(fleet / TRUTH_FILE, ("actuator", "flight", "campaign", "fault_mode", "leak_lpm_270bar"))
+    # a window where the feature is undefined (NaN: no slow stretch) is left out; so is a flight without any
     per_flight = (feats.groupby(["campaign", "actuator", "flight"], sort=True)
                   .agg(t_fh=("t_fh", "mean"), y=(settings.feature, "mean")).reset_index())
-    if not np.all(np.isfinite(per_flight["y"].to_numpy(float))):
-        raise BadInputError(str(fleet / FEATURES_FILE), f"column {settings.feature} has non-finite values")
+    per_flight = per_flight[np.isfinite(per_flight["y"].to_numpy(float))].reset_index(drop=True)
     wear = sorted(per_flight.loc[per_flight["campaign"] == "wear", "actuator"].unique().tolist())
     if not wear:
         raise BadInputError(str(fleet / FEATURES_FILE), "no flight of the wear campaign (campaign == 'wear')")

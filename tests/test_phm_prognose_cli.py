@@ -149,3 +149,32 @@ def test_without_a_fault_database_each_actuator_is_fitted_on_the_others(tmp_path
     s = result["summary"]
     assert s["measurement_data"] == "wear campaign of the other actuators"
     assert s["actuators_scored"] == 2 and s["mean_RA"] > 0.5
+
+
+def test_the_feature_is_read_in_the_phases_the_diagnosis_watched(tmp_path):
+    """Every window of the pair is a cruise window; a copy of each as a climb window scattered 1-6x changes the
+    prognosis unless the diagnosis watched the feature in cruise only, and then the result is the original's."""
+    import pandas as pd
+
+    from phm.prognose import PrognoseSettings, prognose
+    from phm_prognosis_synthetic import _sha
+
+    settings = PrognoseSettings(n_particles=1000, n_trajectories=300)
+    fleet, diag, _ = write_pair(tmp_path, np.random.default_rng(4), actuators=2)
+    def leak(result) -> np.ndarray:
+        return pd.DataFrame(result["track"])["leak_mean_lpm_270bar"].to_numpy()
+
+    original = leak(prognose(diag, settings))
+    feats = pd.read_parquet(fleet / "features.parquet")
+    scatter = 1.0 + 5.0 * np.random.default_rng(5).random(len(feats))  # a manoeuvre-dominated phase's scatter
+    noisy = feats.assign(phase="climb", f_HALeak=scatter * feats["f_HALeak"], window=feats["window"] + 1000)
+    pd.concat([feats, noisy]).to_parquet(fleet / "features.parquet", index=False)
+    manifest = json.loads((diag / "manifest.json").read_text())
+    manifest["inputs"][str(fleet / "features.parquet")] = _sha(fleet / "features.parquet")
+    (diag / "manifest.json").write_text(json.dumps(manifest))
+    pooled = leak(prognose(diag, settings))
+    summary = json.loads((diag / "summary.json").read_text())
+    (diag / "summary.json").write_text(json.dumps({**summary, "config": {"phases": {"f_HALeak": ["cruise"]}}}))
+    watched = leak(prognose(diag, settings))
+    assert not np.allclose(pooled, original, rtol=0.05)
+    np.testing.assert_allclose(watched, original, rtol=1e-12)
