@@ -123,8 +123,8 @@ def _six_hour_seed() -> int:
 
 def six_hour_flight() -> str:
     """Wear of one whole ~6 h flight simulated continuously against the fleet's window extrapolation."""
-    from phm.fleet import WindowConfig, _model, fly, reference_unit
     from phm.features import FeatureSpec
+    from phm.fleet import WindowConfig, _model, fly, reference_unit
     from workbench.simulation import simulate
     from workbench.simulation.flight import draw_flight
 

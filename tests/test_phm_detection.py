@@ -153,4 +153,5 @@ def test_a_feature_never_defined_in_a_group_is_not_watched_there():
     X[30:35, 1] = 0.0  # 5 defined windows of feature 1 in group b
     with pytest.raises(BadInputError) as err:
         BaselineDetector(min_baseline=20).fit(X, groups=groups)
-    assert str(err.value) == "X: the baseline of group 'b' has 5 defined windows of feature 1, fewer than min_baseline=20"
+    assert str(err.value) == ("X: the baseline of group 'b' has 5 defined windows of feature 1, fewer than "
+                              "min_baseline=20")

@@ -144,11 +144,12 @@ def test_verdicts_come_out_the_other_way(tmp_path):
 
 
 def test_watching_the_leakage_feature_where_it_shows_detects_what_pooling_misses(tmp_path):
-    """The synthetic leakage raises f_HALeak in cruise and descent only; the other phases scatter 4x more and do not
-    move (as on the real fleet, docs/FLEET.md). Watched in every phase, the 95 % rule waits for windows that never
-    rise: no detection. Watched where it shows (the default), every wear actuator is detected, no false alarm."""
-    fleet = write_synthetic_fleet(tmp_path / "phases", np.random.default_rng(21), leak_phases=("cruise", "descent"),
-                                  **SMALL)
+    """The synthetic leakage raises f_HALeak in cruise and descent only; the other phases scatter 4x more and do
+    not move (as on the real fleet, docs/FLEET.md). Watched in every phase, the 95 % rule waits for windows that
+    never rise: no detection. Watched where it shows (the default), every wear actuator is detected, no false
+    alarm."""
+    fleet = write_synthetic_fleet(tmp_path / "phases", np.random.default_rng(21),
+                                  leak_phases=("cruise", "descent"), **SMALL)
     features, truth = read_fleet(fleet)
     pooled = diagnose(features, truth, {"phases": {}})
     watched = diagnose(features, truth)

@@ -155,9 +155,9 @@ def test_the_feature_is_read_in_the_phases_the_diagnosis_watched(tmp_path):
     """Every window of the pair is a cruise window; a copy of each as a climb window scattered 1-6x changes the
     prognosis unless the diagnosis watched the feature in cruise only, and then the result is the original's."""
     import pandas as pd
+    from phm_prognosis_synthetic import _sha
 
     from phm.prognose import PrognoseSettings, prognose
-    from phm_prognosis_synthetic import _sha
 
     settings = PrognoseSettings(n_particles=1000, n_trajectories=300)
     fleet, diag, _ = write_pair(tmp_path, np.random.default_rng(4), actuators=2)
