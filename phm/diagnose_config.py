@@ -16,6 +16,9 @@ one and stated choices where it does not:
     direction = "two-sided"   # "upper" (the seed's rule for the leakage), "lower", or "two-sided"
     features = []             # feature columns used (default: every f_* column of features.parquet)
     C = 1.0                   # SVM hinge-loss weight
+    class_weight = "none"     # or "balanced": each fault mode's flights weigh n / (modes x n_mode) in the hinge
+                              # loss (the wear campaign gives hundreds of leakage flights, the fault database a
+                              # handful of each other mode); measured on the default fleet: no gain (docs/FLEET.md)
     solver = "clarabel"       # or "osqp"
     formulation = "auto"      # "primal", "dual" or "auto"
     cv_folds = 5              # folds by actuator (each predicted by a model not trained on it)
@@ -23,8 +26,8 @@ one and stated choices where it does not:
     leakage_levels_lpm_270bar = []   # onset, mild, severe leakage of the wear campaign's labels (default: the
                                      # fault database's internal_leakage severities in truth.parquet)
 
-    [diagnose.directions]     # per-feature overrides of `direction`
-    f_HALeak = "upper"
+    [diagnose.directions]     # per-feature overrides of `direction` (default below: the leakage opens the spool
+    f_HALeak = "upper"        # further at a given load, so f_HALeak only rises; the seed's rule is the upper tail)
 
     [diagnose.phases]         # per feature, the flight phases whose windows it is monitored in (default below;
     f_HALeak = ["cruise", "descent"]   # a feature not listed is monitored in every phase)
@@ -63,10 +66,11 @@ class DiagnoseConfig(BaseModel):
     running_window: int = Field(5, ge=1)
     running_unit: Literal["flights", "windows"] = "flights"
     direction: Direction = "two-sided"
-    directions: dict[str, Direction] = Field(default_factory=dict)
+    directions: dict[str, Direction] = Field(default_factory=lambda: {"f_HALeak": "upper"})
     features: list[str] = Field(default_factory=list)
     phases: dict[str, list[str]] = Field(default_factory=lambda: {"f_HALeak": ["cruise", "descent"]})
     C: float = Field(1.0, gt=0)
+    class_weight: Literal["balanced", "none"] = "none"
     solver: Literal["clarabel", "osqp"] = "clarabel"
     formulation: Literal["auto", "primal", "dual"] = "auto"
     cv_folds: int = Field(5, ge=2)

@@ -295,7 +295,7 @@ def diagnose(
             raise BadInputError(where["truth"], _one_class(f"the alarmed faulty flights of the fold holding out "
                                                            f"actuator(s) {held}", classes))
         model = LinearSVMQP(C=config.C, solver=config.solver, formulation=config.formulation)
-        model.fit(Z[train], true_mode[train])
+        model.fit(Z[train], true_mode[train], sample_weight=class_weights(true_mode[train], config.class_weight))
         statuses += model.solver_status_
         iterations += model.n_iter_
         solve_time += model.solve_time_
@@ -333,6 +333,7 @@ def diagnose(
                           "iterations at 1k-50k samples against OSQP's ~48,000 (47 s) at 10k; the dual QP, "
                           "measured 1.4x faster than the primal at 10k-50k samples"),
         "classifier": {"estimator": "phm.classification.LinearSVMQP", "C": config.C, "multi_class": "ovr",
+                       "class_weight": config.class_weight,
                        "input": "baseline-normalised features times the alarm vector",
                        "split": f"GroupKFold by actuator, {n_folds} folds"},
         "features": names,
@@ -343,6 +344,15 @@ def diagnose(
         progress(line)
     return Diagnosis(alarms=alarms, thresholds=thresholds, confusion=confusion, summary=summary, features=names,
                      scoring=scoring)
+
+
+def class_weights(labels: np.ndarray, rule: str) -> np.ndarray | None:
+    """Per-sample weights of the SVM's hinge loss: "balanced" gives each class the total weight n / k (k classes,
+    scikit-learn's class_weight="balanced"), "none" gives None (every sample 1)."""
+    if rule == "none":
+        return None
+    classes, index, counts = np.unique(labels, return_inverse=True, return_counts=True)
+    return (len(labels) / (len(classes) * counts))[index]
 
 
 def leakage_levels(truth: pd.DataFrame, config: DiagnoseConfig) -> list[float] | None:

@@ -58,15 +58,16 @@ def test_the_folder_holds_the_readme_contract(folder, fleet):
 
 
 def test_confidences_recomputed_from_the_fleet_tables(folder, fleet):
-    """Eq. 8 by hand: the fraction of the running distribution's windows beyond their own phase's thresholds of
-    the actuator's baseline (two-sided: the larger of the two tails), over the windows of the phases the feature
-    is watched in (the default: f_HALeak in cruise and descent only)."""
+    """Eq. 8 by hand: the fraction of the running distribution's windows above their own phase's thresholds of
+    the actuator's baseline (f_HALeak's default direction is the upper tail), over the windows of the phases the
+    feature is watched in (the default: f_HALeak in cruise and descent only)."""
     windows = pd.read_parquet(fleet / "features.parquet")
     alarms = pd.read_parquet(folder / "alarms.parquet").set_index(["campaign", "actuator", "flight"])
     thr = pd.read_parquet(folder / "thresholds.parquet").set_index(["actuator", "phase", "feature"])
     f = "f_HALeak"
     watched = ["cruise", "descent"]
-    assert json.loads((folder / "summary.json").read_text())["config"]["phases"] == {f: watched}
+    config = json.loads((folder / "summary.json").read_text())["config"]
+    assert config["phases"] == {f: watched} and config["directions"] == {f: "upper"}
     for a in (0, 3):
         mine = windows[(windows.actuator == a) & windows.phase.isin(watched)].copy()
         wear = mine[mine.campaign == "wear"]
@@ -83,11 +84,11 @@ def test_confidences_recomputed_from_the_fleet_tables(folder, fleet):
         wear = mine[mine.campaign == "wear"]
         for k in (0, 3, 20, 39):  # wear: the windows of the last 5 flights
             run = wear[(wear.flight <= k) & (wear.flight > k - 5)]
-            conf = max(run.above.mean(), run.below.mean())
+            conf = run.above.mean()
             assert alarms.loc[("wear", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
             assert alarms.loc[("wear", a, k), f"alarm_{f}"] == (conf >= 0.95)
         for k, flight in mine[mine.campaign == "faults"].groupby("flight"):  # each fault flight on its own
-            conf = max(flight.above.mean(), flight.below.mean())
+            conf = flight.above.mean()
             assert alarms.loc[("faults", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
             assert alarms.loc[("faults", a, k), f] == pytest.approx(np.median(flight[f]), rel=1e-12)
 
@@ -236,3 +237,15 @@ def test_a_config_file_reaches_the_diagnosis_and_a_rerun_replaces_it(fleet, fold
     assert manifest["config"]["baseline"] == "fleet" and manifest["config"]["running_window"] == 3
     assert str(config) in manifest["inputs"]
     assert json.loads((out / "summary.json").read_text())["config"]["baseline"] == "fleet"
+
+
+def test_balanced_class_weights_match_scikit_learn():
+    from sklearn.utils.class_weight import compute_sample_weight
+
+    from phm.diagnosis import class_weights
+
+    labels = np.array(["internal_leakage"] * 7 + ["magnets"] * 2 + ["lvdt_short"])
+    np.testing.assert_allclose(class_weights(labels, "balanced"), compute_sample_weight("balanced", labels),
+                               rtol=1e-15)
+    np.testing.assert_allclose(class_weights(labels, "balanced")[[0, 7, 9]], [10 / 21, 10 / 6, 10 / 3], rtol=1e-15)
+    assert class_weights(labels, "none") is None
