@@ -198,7 +198,7 @@ def campaign() -> str:
 def campaign_estimate() -> str:
     """The default campaign's cost from the CPU time of sample flights: flights x CPU per flight / workers."""
     from phm.fleet import DEFAULT_CONFIG, FleetConfig, _feature_spec, _model, fly, reference_unit
-    from workbench.simulation.flight import draw_flight
+    from workbench.simulation.flight import PHASES, draw_flight
 
     cfg = FleetConfig.from_toml(DEFAULT_CONFIG)
     model, unit = _model(), reference_unit()
@@ -218,9 +218,11 @@ def campaign_estimate() -> str:
     lines = ["| campaign | flights | CPU (min) | on 2 cores (min) |", "|---|---|---|---|"]
     for label, n in rows:
         lines.append(f"| {label} | {n} | {n * per_flight / 60:.1f} | {n * per_flight / WORKERS / 60:.1f} |")
-    return (f"CPU per flight (6 windows of {cfg.windows.length_s:g} s, features, wear; mean of {len(seeds)} "
-            f"flights, one process): **{per_flight:.2f} s**. The default campaign stops an actuator at its end of "
-            "life, so it flies fewer flights than these bounds:\n\n" + "\n".join(lines) + "\n")
+    n_windows = sum(cfg.windows.per_phase.get(p, 1) if isinstance(cfg.windows.per_phase, dict)
+                    else cfg.windows.per_phase for p in PHASES)
+    return (f"CPU per flight ({n_windows} windows of {cfg.windows.length_s:g} s, features, wear; mean of "
+            f"{len(seeds)} flights, one process): **{per_flight:.2f} s**. The default campaign stops an actuator "
+            "at its end of life, so it flies fewer flights than these bounds:\n\n" + "\n".join(lines) + "\n")
 
 
 def run() -> str:
