@@ -243,9 +243,10 @@ def run() -> str:
 
 #: The full campaign's measurement (FLEET_BENCH_FULL=1 reruns it), quoted when only the estimate runs.
 INTERRUPTED = (
-    "\nThe full default campaign (`FLEET_BENCH_FULL=1 python -m benchmarks.run fleet`), measured 2026-12-17 on 2 "
-    "workers of this shared machine (load average 1.8-3.3): 11.4 min wall, 12.5 min of worker CPU (6.2 min on two "
-    "cores of our own), 524 flights, all ten actuators at end of life between 270 and 467 FH.\n")
+    "\nThe full default campaign (`FLEET_BENCH_FULL=1 python -m benchmarks.run fleet`), last measured 2026-12-17 "
+    "14:56 UTC on the quiet machine with 6 windows per flight (the default before the cruise and descent windows "
+    "were added): 4.1 min wall on 2 workers, 7.9 min of worker CPU, 524 flights. With today's 10 windows per flight "
+    "the CPU per flight above is 1.5x that run's.\n")
 
 
 if __name__ == "__main__":
