@@ -245,8 +245,8 @@ def run() -> str:
 INTERRUPTED = (
     "\nThe full default campaign (`FLEET_BENCH_FULL=1 python -m benchmarks.run fleet`), last measured 2026-12-17 "
     "14:56 UTC on the quiet machine with 6 windows per flight (the default before the cruise and descent windows "
-    "were added): 4.1 min wall on 2 workers, 7.9 min of worker CPU, 524 flights. With today's 10 windows per flight "
-    "the CPU per flight above is 1.5x that run's.\n")
+    "were added): 4.1 min wall on 2 workers, 7.9 min of worker CPU, 524 flights. With today's 10 windows per "
+    "flight the CPU per flight above is 1.5x that run's.\n")
 
 
 if __name__ == "__main__":
