@@ -124,7 +124,7 @@ def _six_hour_seed() -> int:
 def six_hour_flight() -> str:
     """Wear of one whole ~6 h flight simulated continuously against the fleet's window extrapolation."""
     from phm.features import FeatureSpec
-    from phm.fleet import WindowConfig, _model, fly, reference_unit
+    from phm.fleet import DEFAULT_CONFIG, FleetConfig, WindowConfig, _model, fly, reference_unit
     from workbench.simulation import simulate
     from workbench.simulation.flight import draw_flight
 
@@ -151,12 +151,14 @@ def six_hour_flight() -> str:
     spec = FeatureSpec(rated_current=params["current_limit"], lvdt_sum_voltage=params["lvdt_sum_voltage"])
     lines = ["| estimate | windows per phase | wear (nm) | vs continuous | CPU (s) |", "|---|---|---|---|---|",
              f"| continuous, {fl.duration / 3600:.2f} h | - | {worn * 1e9:.3f} | - | {cpu_cont:.0f} |"]
-    for per in (1, 3):
+    for per in (1, FleetConfig.from_toml(DEFAULT_CONFIG).windows.per_phase, 3):
         start = time.process_time()
         _, gap_after, _ = fly(model, params, fl, params["h_leak"], WindowConfig(length_s=3.0, per_phase=per),
                               spec, wear=True)
         est = gap_after - params["h_leak"]
-        lines.append(f"| windows of 3 s | {per} | {est * 1e9:.3f} | {100 * (est / worn - 1):+.1f} % | "
+        label = "default: " + ", ".join(f"{k} {v}" for k, v in per.items()) + ", others 1" \
+            if isinstance(per, dict) else str(per)
+        lines.append(f"| windows of 3 s | {label} | {est * 1e9:.3f} | {100 * (est / worn - 1):+.1f} % | "
                      f"{time.process_time() - start:.1f} |")
     phases = ", ".join(f"{k} {v * 1e9:.3f} nm" for k, v in per_phase.items())
     return (f"Flight seed {seed} ({fl.duration / 3600:.2f} h, the drawn duration closest to 6 h among seeds "

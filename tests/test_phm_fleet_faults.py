@@ -13,8 +13,9 @@ from workbench.simulation import simulate
 from workbench.simulation.flight import draw_flight
 
 #: Cross-effects above 3 healthy sigmas (docs/FLEET.md): a weaker spring also slows the spool's dynamic gain
-#: relative to its static one; a blocked jet pipe lowers the servo-valve gain like weak magnets.
-CROSS = {("feedback_spring", "f_SVjpo"), ("jet_pipe_blockage", "f_SVtm")}
+#: relative to its static one; a blocked jet pipe lowers the servo-valve gain like weak magnets; a shorted LVDT
+#: winding scales the rod position, and so the rod speed that gates f_HALeak.
+CROSS = {("feedback_spring", "f_SVjpo"), ("jet_pipe_blockage", "f_SVtm"), ("lvdt_short", "f_HALeak")}
 #: Near the 3-sigma line, not asserted either way: a leak makes the loop hold a null current against the leakage
 #: flow (f_SVjpd: 2.4 sigma on these three 1.5 s windows, 5.5 on four 2 s windows; the seed notes the null-bias
 #: confidence rising with the leak) and raises the current per spool motion (f_SVtm, ~3.4 sigma).
@@ -25,19 +26,26 @@ BORDERLINE = {("internal_leakage", "f_SVtm"), ("internal_leakage", "f_SVjpd")}
 def shifts():
     model, unit = _model(), reference_unit()
     spec = FeatureSpec(rated_current=unit["current_limit"], lvdt_sum_voltage=unit["lvdt_sum_voltage"])
-    windows = []
+    # f_HALeak from cruise windows (where the rod holds its load: the only phase the diagnosis watches it in with
+    # descent; in approach it is mostly undefined), every other feature from approach windows
+    windows = {"approach": [], "cruise": []}
     for seed in (301, 302, 303):
         fl = draw_flight(seed)
-        ph = fl.phase("approach")
-        windows.append((fl, ph.start + 0.5 * ph.duration))
+        for name, found in windows.items():
+            ph = fl.phase(name)
+            found.append((fl, ph.start + 0.5 * ph.duration))
 
     def features(params):
-        out = []
-        for fl, t0 in windows:
-            res = simulate(model, params, fl.window_inputs(t0, 1.5), rtol=1e-4)
-            f = window_features(_sensors(res, fl.window_rng(t0, 3)), 1e-3, spec)
-            out.append([f[name] for name in FEATURES])
-        return np.array(out)
+        rows = {}
+        for phase, found in windows.items():
+            rows[phase] = []
+            for fl, t0 in found:
+                res = simulate(model, params, fl.window_inputs(t0, 1.5), rtol=1e-4)
+                f = window_features(_sensors(res, fl.window_rng(t0, 3)), 1e-3, spec)
+                rows[phase].append([f[name] for name in FEATURES])
+        out = np.array(rows["approach"])
+        out[:, FEATURES.index("f_HALeak")] = np.array(rows["cruise"])[:, FEATURES.index("f_HALeak")]
+        return out
 
     healthy = features(unit)
     spread = healthy.std(axis=0, ddof=1)
