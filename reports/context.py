@@ -70,14 +70,17 @@ class Context:
 
     def counts(self) -> dict[Verdict, int]:
         tally = Counter(r.verdict for r in self.requirements)
-        return {"PASS": tally["PASS"], "FAIL": tally["FAIL"], "OPEN": tally["OPEN"]}
+        return {v: tally[v] for v in ("PASS", "FAIL", "OPEN", "FLAGGED")}
 
     def verdict(self) -> Verdict:
-        """FAIL if any requirement failed, OPEN if any is not shown, PASS only when all passed."""
+        """FAIL if any requirement failed, OPEN if any is not shown, FLAGGED if any passed by less than its
+        uncertainty, PASS only when all passed."""
         counts = self.counts()
         if counts["FAIL"]:
             return "FAIL"
-        return "OPEN" if counts["OPEN"] or not self.requirements else "PASS"
+        if counts["OPEN"] or not self.requirements:
+            return "OPEN"
+        return "FLAGGED" if counts["FLAGGED"] else "PASS"
 
     def bench_runs(self) -> list[tuple[Folder, dict[str, Any]]]:
         """Every run of every bench-inspect folder, with its folder."""

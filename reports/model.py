@@ -17,7 +17,8 @@ from typing import Any, Literal
 #: "—" is what a table shows for a value the result folders do not hold.
 MISSING = "—"
 
-Verdict = Literal["PASS", "FAIL", "OPEN"]
+#: PASS, FAIL, OPEN (no evidence in the folders given) or FLAGGED (passes by less than its uncertainty).
+Verdict = Literal["PASS", "FAIL", "OPEN", "FLAGGED"]
 
 
 @dataclass(frozen=True)

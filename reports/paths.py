@@ -98,7 +98,9 @@ def item_label(item: Any, index: int, key: str) -> str:
                 return str(value)
         if isinstance(item.get("file"), str) and item["file"]:
             return item["file"].replace("\\", "/").rsplit("/", 1)[-1]
-    return f"{key}[{index}]"
+        if isinstance(item.get("display_value"), str) and item["display_value"]:
+            return item["display_value"]  # a sweep point, as the user typed it ("3 L/min")
+    return f"{key} point {index + 1}"
 
 
 def _select(items: Sequence[Any], selector: str, label: str, key: str) -> Iterator[tuple[str, Any]]:

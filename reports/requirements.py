@@ -2,12 +2,14 @@
 
 A requirement names its value by one or more paths into result summaries (`reports.paths`), an aggregate over
 the values found, a comparison and a limit. A requirement whose value is not present in the folders given is
-OPEN: not shown, so not passed. The file format is in `reports/SCHEMAS.md`; the default set is
+OPEN: not shown, so not passed. A requirement whose value carries an expanded uncertainty U (`uncertainty`
+names one ± field) and passes by a margin smaller than U is FLAGGED: not demonstrated, so not passed either. The file format is in `reports/SCHEMAS.md`; the default set is
 `reports/requirements_default.toml`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,11 +25,14 @@ from reports.folders import Folder
 from reports.model import MISSING, RequirementResult, Verdict
 from reports.paths import MISSING_VALUE, Hit, SummaryPath, parse_path
 from reports.paths import resolve as resolve_path
-from reports.units import as_number, fmt
+from reports.units import ENGINEERING, as_number, fmt
 
 DEFAULT_REQUIREMENTS = Path(__file__).with_name("requirements_default.toml")
 
-Compare = Literal[">=", ">", "<=", "<", "==", "within"]
+Compare = Literal[">=", ">", "<=", "<", "==", "within", "inside", "agrees"]
+
+#: An estimate within this relative distance of a bound is at the bound (the fit summary's `at_bound` rule).
+AT_BOUND_RTOL = 1e-6
 
 
 class RequirementSpec(BaseModel):
@@ -42,6 +47,8 @@ class RequirementSpec(BaseModel):
     aggregate: Literal["min", "max", "all"] = "all"
     limit: float | bool | str | list[float] | None = None
     band: list[str] | None = None
+    interval: list[str] | None = None
+    reference: str | None = None
     uncertainty: list[str] | None = None
     unit: str = ""
 
@@ -54,6 +61,24 @@ class RequirementSpec(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> RequirementSpec:
+        if self.interval is not None:
+            if len(self.interval) != 2 or self.band is None or len(self.band) != 2:
+                raise ValueError("interval = [low_field, high_field] needs band = [low_field, high_field] (the "
+                                 "value is the interval's width in per cent of the band's)")
+            if self.compare not in (">=", ">", "<=", "<"):
+                raise ValueError("interval takes compare '<=', '<', '>=' or '>'")
+        if self.compare == "agrees":
+            if not self.reference or not self.uncertainty:
+                raise ValueError("'agrees' needs reference = field and uncertainty = [field(s) of ± U]")
+            if self.limit is not None or self.band is not None:
+                raise ValueError("'agrees' takes no limit or band (the limit is the combined uncertainty)")
+            return self
+        if self.compare == "inside":
+            if self.band is None or len(self.band) != 2:
+                raise ValueError("'inside' needs band = [low_field, high_field]")
+            if self.aggregate != "all":
+                raise ValueError("'inside' takes aggregate = \"all\"")
+            return self
         if self.compare == "within":
             if self.band is None and not (isinstance(self.limit, list) and len(self.limit) == 2):
                 raise ValueError("'within' needs limit = [low, high] or band = [low_field, high_field]")
@@ -158,6 +183,8 @@ class _Item:
     low: float | None = None
     high: float | None = None
     hit: Hit | None = None
+    u: float | None = None  # expanded uncertainty (±) of the value, when the requirement names one
+    flagged: bool = False  # passes, but by less than its uncertainty
 
 
 def _bounds(spec: RequirementSpec, hit: Hit) -> tuple[float | None, float | None]:
@@ -168,7 +195,53 @@ def _bounds(spec: RequirementSpec, hit: Hit) -> tuple[float | None, float | None
     return as_number(parent.get(spec.band[0])), as_number(parent.get(spec.band[1]))
 
 
+def _sibling(hit: Hit, name: str) -> float | None:
+    return as_number((hit.parent or {}).get(name))
+
+
+def _u_of(spec: RequirementSpec, hit: Hit) -> float | None:
+    """The ± expanded uncertainty named by `uncertainty` (one field; several are combined root-sum-square)."""
+    if spec.uncertainty is None or (len(spec.uncertainty) != 1 and spec.compare != "agrees"):
+        return None
+    parts = [_sibling(hit, name) for name in spec.uncertainty]
+    if any(p is None or not math.isfinite(p) for p in parts):
+        return None
+    return math.sqrt(sum(p * p for p in parts))  # type: ignore[operator]
+
+
 def _check(spec: RequirementSpec, hit: Hit) -> _Item:
+    item = _check_value(spec, hit)
+    if spec.compare in (">=", ">", "<=", "<") and spec.interval is None and item.ok is not None:
+        u = _u_of(spec, hit)
+        if u is not None and item.margin is not None and math.isfinite(item.margin):
+            return dataclasses.replace(item, u=u, flagged=bool(item.ok and item.margin < u))
+    return item
+
+
+def _check_value(spec: RequirementSpec, hit: Hit) -> _Item:
+    if spec.compare == "agrees":
+        value, reference, u = as_number(hit.value), _sibling(hit, spec.reference or ""), _u_of(spec, hit)
+        if value is None or reference is None or u is None:
+            return _Item(hit.label, value, None, None, hit=hit)
+        diff = value - reference
+        return _Item(hit.label, value, abs(diff) <= u, u - abs(diff), reference - u, reference + u, hit, u)
+    if spec.interval is not None:
+        lo, hi = (_sibling(hit, k) for k in spec.interval)
+        band_lo, band_hi = (_sibling(hit, k) for k in spec.band or ())
+        if None in (lo, hi, band_lo, band_hi) or not band_hi > band_lo:  # type: ignore[operator]
+            return _Item(hit.label, None, None, None, hit=hit)
+        value = 100.0 * (hi - lo) / (band_hi - band_lo)  # type: ignore[operator]
+        hit = Hit(hit.label, value, hit.parent)
+    if spec.compare == "inside":
+        value = as_number(hit.value)
+        low, high = _bounds(spec, hit)
+        if value is None or low is None or high is None or not high > low:
+            return _Item(hit.label, value, None, None, low, high, hit)
+        # the distance to the nearer bound in per cent of the half range; within AT_BOUND_RTOL of a bound is at it
+        half = (high - low) / 2
+        margin = 100 * min(value - low, high - value) / half
+        at_bound = any(abs(value - b) <= AT_BOUND_RTOL * max(abs(b), abs(half)) for b in (low, high))
+        return _Item(hit.label, value, low < value < high and not at_bound, margin, low, high, hit)
     if spec.compare == "==":
         present = hit.value is not MISSING_VALUE and hit.value is not None
         return _Item(hit.label, hit.value, (hit.value == spec.limit) if present else None, None, hit=hit)
@@ -191,7 +264,19 @@ def _check(spec: RequirementSpec, hit: Hit) -> _Item:
 
 
 def _aggregate(spec: RequirementSpec, items: list[_Item]) -> tuple[Verdict, _Item | None]:
-    """The verdict and the item shown: the aggregate value, or the worst item for `all`."""
+    """The verdict and the item shown: the aggregate value, or the worst item for `all`.
+
+    A pass whose margin is smaller than its uncertainty is FLAGGED (shown in preference to a clean pass).
+    """
+    verdict, shown = _aggregate_values(spec, items)
+    if verdict == "PASS":
+        flagged = [i for i in items if i.flagged]
+        if flagged:
+            return "FLAGGED", min(flagged, key=lambda i: i.margin if i.margin is not None else math.inf)
+    return verdict, shown
+
+
+def _aggregate_values(spec: RequirementSpec, items: list[_Item]) -> tuple[Verdict, _Item | None]:
     present = [i for i in items if i.ok is not None]
     missing = len(present) < len(items)
     if not present:
@@ -218,29 +303,57 @@ def _with_unit(text: str, unit: str) -> str:
     return f"{text} {unit}" if unit and text != MISSING else text
 
 
+def _number(value: Any, unit: str, *, difference: bool = False) -> tuple[str, str]:
+    """A value in the engineering unit of its SI unit (bar, mm, L/min, kN, ...) and that unit."""
+    number = as_number(value)
+    if number is None or unit not in ENGINEERING:
+        return fmt(value), unit
+    eng, factor, offset = ENGINEERING[unit]
+    return fmt(number * factor + (0.0 if difference else offset)), eng
+
+
+def _shown(value: Any, unit: str, *, difference: bool = False) -> str:
+    return _with_unit(*_number(value, unit, difference=difference))
+
+
+def _range(low: Any, high: Any, unit: str, brackets: str = "[]") -> str:
+    (lo, eng), (hi, _) = _number(low, unit), _number(high, unit)
+    return _with_unit(f"{brackets[0]}{lo}, {hi}{brackets[1]}", eng)
+
+
 def _uncertainty(spec: RequirementSpec, item: _Item | None, unit: str) -> str:
     if spec.uncertainty is None or item is None or item.hit is None or item.hit.parent is None:
         return MISSING
+    if item.u is not None:
+        return "± " + _shown(item.u, unit, difference=True) + " (95 %)"
     fields = [item.hit.parent.get(name) for name in spec.uncertainty]
     if any(as_number(f) is None for f in fields):
         return MISSING
     if len(fields) == 1:
-        return _with_unit(f"± {fmt(fields[0])}", unit)
-    return _with_unit(f"95 % CI [{fmt(fields[0])}, {fmt(fields[1])}]", unit)
+        return "± " + _shown(fields[0], unit, difference=True)
+    return "95 % CI " + _range(fields[0], fields[1], unit)
 
 
 def _limit_text(spec: RequirementSpec, item: _Item | None, unit: str) -> str:
-    if spec.compare == "within":
-        if spec.band is None:
+    if spec.compare in ("within", "inside", "agrees"):
+        if spec.band is None and spec.compare == "within":
             low, high = spec.limit  # type: ignore[misc]
         elif item is not None and item.low is not None:
             low, high = item.low, item.high
+        elif spec.compare == "agrees":
+            return f"{spec.reference} ± U"
         else:
-            return "within " + " .. ".join(spec.band)
-        return _with_unit(f"[{fmt(low)}, {fmt(high)}]", unit)
+            return ("inside " if spec.compare == "inside" else "within ") + " .. ".join(spec.band or ())
+        if spec.compare == "agrees":
+            return f"{spec.reference} ± U: " + _range(low, high, unit)
+        return ("strictly inside " if spec.compare == "inside" else "") + _range(
+            low, high, unit, "()" if spec.compare == "inside" else "[]")
     if spec.compare == "==":
         return f"= {fmt(spec.limit)}"
-    return _with_unit(f"{spec.compare.replace('>=', '≥').replace('<=', '≤')} {fmt(spec.limit)}", unit)
+    symbol = spec.compare.replace(">=", "≥").replace("<=", "≤")
+    if spec.interval is not None:
+        return f"{symbol} {fmt(spec.limit)} %"
+    return f"{symbol} {_shown(spec.limit, unit)}"
 
 
 def evaluate_one(
@@ -273,15 +386,23 @@ def _value_and_margin(spec: RequirementSpec, shown: _Item | None, unit: str) -> 
     """The Value and Margin cells: the item shown (with its label) and its margin, signed."""
     if shown is None:
         return MISSING, MISSING
-    value = _with_unit(fmt(shown.value), unit) + (f" ({shown.label})" if shown.label else "")
+    label = f" ({shown.label})" if shown.label else ""
+    if spec.interval is not None:
+        value = f"{fmt(shown.value)} %{label}"
+    else:
+        value = _shown(shown.value, unit) + label
     if shown.margin is None:
         return value, MISSING
-    margin_unit = "% of half band" if spec.compare == "within" else unit
-    return value, _with_unit(("+" if shown.margin >= 0 else "") + fmt(shown.margin, 3), margin_unit)
+    sign = "+" if shown.margin >= 0 else ""
+    if spec.compare in ("within", "inside"):
+        return value, f"{sign}{fmt(shown.margin, 3)} % of half band"
+    if spec.interval is not None:
+        return value, f"{sign}{fmt(shown.margin, 3)} %"
+    return value, sign + _shown(shown.margin, unit, difference=True)
 
 
 def _notes(spec: RequirementSpec, items: list[_Item]) -> str:
-    """How many values the verdict rests on, and how many were not present."""
+    """How many values the verdict rests on, how many were not present, which fail or are flagged."""
     notes = []
     not_present = sum(1 for i in items if i.ok is None)
     if not items:
@@ -292,6 +413,12 @@ def _notes(spec: RequirementSpec, items: list[_Item]) -> str:
         notes.append(f"{spec.aggregate} of {len(items)} values")
     elif len(items) > 1:
         notes.append(f"worst of {len(items)} values")
+    failing = [i.label or "value" for i in items if i.ok is False]
+    if failing and len(items) > 1:
+        notes.append("failing: " + ", ".join(failing))
+    flagged = [i.label or "value" for i in items if i.flagged]
+    if flagged:
+        notes.append("margin inside its uncertainty: " + ", ".join(flagged))
     return "; ".join(notes)
 
 

@@ -72,30 +72,56 @@ def make_bench_inspect(out: Path, files: list[Path] | None = None) -> Path:
 
 
 PARAMS = [
-    # name, unit, nominal, estimate, half CI, tolerance half band, identifiable
-    ("valve_discharge_coefficient", "-", 0.61, 0.603, 0.004, 0.03, True),
-    ("spool_underlap", "m", 5e-6, 5.6e-6, 0.3e-6, 2e-6, True),
-    ("bulk_modulus", "Pa", 1.4e9, 1.32e9, 0.04e9, 0.2e9, True),
-    ("viscous_friction", "N s/m", 2.0e4, 2.3e4, 0.1e4, 0.5e4, True),
-    ("coulomb_friction", "N", 800.0, 760.0, 40.0, 200.0, True),
-    ("leak_gap_height", "m", 3e-6, 3.2e-6, 0.2e-6, 1e-6, True),
-    ("air_fraction", "-", 0.005, 0.005, None, 0.004, False),
+    # name, unit, nominal, estimate, half CI, tolerance half band, determination
+    ("valve_discharge_coefficient", "1", 0.61, 0.603, 0.004, 0.03, "determined"),
+    ("spool_underlap", "m", 5e-6, 5.6e-6, 0.3e-6, 2e-6, "determined"),
+    ("bulk_modulus", "Pa", 1.4e9, 1.32e9, 0.04e9, 0.2e9, "determined"),
+    ("viscous_friction", "N*s/m", 2.0e4, 2.3e4, 0.1e4, 0.5e4, "determined"),
+    ("coulomb_friction", "N", 800.0, 760.0, 40.0, 200.0, "determined"),
+    ("leak_gap_height", "m", 3e-6, 3.2e-6, 0.2e-6, 1e-6, "determined"),
+    ("air_fraction", "1", 0.005, 0.0052, 0.0041, 0.004, "not determined"),
 ]
+BOUND_FACTOR = 2.0  # the example optimiser's bounds: nominal ± 2 tolerance half bands
+FAILURES = ("bound", "width", "holdout", "leakage")  # what `make_fit(fail=...)` can make fail
 
 
-def make_fit(out: Path, *, param_out_of_band: bool = False, low_fit: bool = False, figures: bool = True) -> Path:
-    """A calibration of the sample unit; `param_out_of_band` puts viscous friction 40 % of a half band outside
-    its tolerance band, `low_fit` drops the second held-out run's rod-position fit to 93.4 %."""
+def parameter_entry(name: str, unit: str, nominal: float, est: float, half_ci: float, half_tol: float,
+                    determination: str) -> dict:
+    """One `parameters` entry of the shared fit-summary contract (reports/SCHEMAS.md), every field present."""
+    bound_low, bound_high = nominal - BOUND_FACTOR * half_tol, nominal + BOUND_FACTOR * half_tol
+    std, prior_std = half_ci / 1.959964, half_tol / 2  # the tolerance band is ± 2 prior standard deviations
+    reasons = {"determined": "the runs fix it: posterior std well below the prior's",
+               "partly determined": "the runs narrow it, but the prior still dominates",
+               "not determined": "the runs leave it where the prior put it (posterior std close to the prior's)"}
+    at_bound = any(abs(est - b) <= 1e-6 * abs(b) for b in (bound_low, bound_high))
+    return {
+        "name": name, "unit": unit, "nominal": nominal, "tolerance_low": nominal - half_tol,
+        "tolerance_high": nominal + half_tol, "bound_low": bound_low, "bound_high": bound_high, "estimate": est,
+        "ci95_low": est - half_ci, "ci95_high": est + half_ci, "std": std, "prior_std": prior_std,
+        "std_ratio": std / prior_std, "data_share": 1 - (std / prior_std) ** 2, "determination": determination,
+        "determination_reason": reasons[determination], "at_bound": at_bound, "used_value": est,
+    }
+
+
+def make_fit(out: Path, *, fail: tuple[str, ...] = (), low_fit: bool = False, param_out_of_band: bool = False,
+             figures: bool = True) -> Path:
+    """A calibration of the sample unit in the shared fit-summary contract. `fail` names the default CAL
+    requirements to make fail (FAILURES): "bound" puts viscous friction on its upper bound, "width" widens the
+    bulk modulus interval to 60 % of its tolerance band, "holdout" drops the second held-out run's rod-position
+    fit to 93.4 % (also `low_fit`), "leakage" moves the leakage estimate 0.27 L/min off the flowmeter.
+    `param_out_of_band` is the old name of "bound"."""
+    fail = set(fail) | ({"holdout"} if low_fit else set()) | ({"bound"} if param_out_of_band else set())
+    unknown = fail - set(FAILURES)
+    if unknown:
+        raise ValueError(f"unknown failure(s) {sorted(unknown)}; choose from {FAILURES}")
     params = []
-    for name, unit, nominal, est, half_ci, half_tol, ident in PARAMS:
-        if param_out_of_band and name == "viscous_friction":
-            est = nominal + 1.4 * half_tol
-        params.append({
-            "name": name, "unit": unit, "nominal": nominal, "estimate": est if ident else None,
-            "ci95_low": est - half_ci if half_ci else None, "ci95_high": est + half_ci if half_ci else None,
-            "tolerance_low": nominal - half_tol, "tolerance_high": nominal + half_tol, "identifiable": ident,
-        })
-    names = [p[0] for p in PARAMS[:-1]]
+    for name, unit, nominal, est, half_ci, half_tol, determination in PARAMS:
+        if "bound" in fail and name == "viscous_friction":
+            est = nominal + BOUND_FACTOR * half_tol
+        if "width" in fail and name == "bulk_modulus":
+            half_ci = 0.6 * half_tol
+        params.append(parameter_entry(name, unit, nominal, est, half_ci, half_tol, determination))
+    names = [p[0] for p in PARAMS]
     n = len(names)
     corr = np.eye(n) + 0.0
     corr[0, 1] = corr[1, 0] = -0.62
@@ -105,7 +131,7 @@ def make_fit(out: Path, *, param_out_of_band: bool = False, low_fit: bool = Fals
         "parameters": params,
         "validation": [
             {"run": HOLDOUT[0], "fit": {"rod_position": 97.8, "delta_p": 93.1, "spool_position": 95.2}},
-            {"run": HOLDOUT[1], "fit": {"rod_position": 93.4 if low_fit else 96.6, "delta_p": 91.7,
+            {"run": HOLDOUT[1], "fit": {"rod_position": 93.4 if "holdout" in fail else 96.6, "delta_p": 91.7,
                                         "spool_position": 94.8}},
         ],
         "runs": [{"id": ident, "role": "holdout" if ident in HOLDOUT else "fit",
@@ -115,8 +141,11 @@ def make_fit(out: Path, *, param_out_of_band: bool = False, low_fit: bool = Fals
                    "cost": 1.234e-3,
                    "warnings": ["coloured residuals on T03-load30: interval inflation factor 1.8"]},
         "identifiability": {"rank": 6, "n_parameters": 7, "condition_number": 3.1e4},
-        "leakage": [{"run": "T05-leak", "estimated_flow_270bar": 3.09 / 60000, "flowmeter": 3.03 / 60000,
-                     "leak_coefficient": 1.2e-12}],
+        # U95 of the estimate from its coefficient's interval; of the flowmeter 2 % of reading (a plausible
+        # turbine flowmeter class; the seed gives none)
+        "leakage": [{"run": "T05-leak", "estimated_flow_270bar": (3.30 if "leakage" in fail else 3.09) / 60000,
+                     "flowmeter": 3.03 / 60000, "estimated_flow_270bar_u95": 0.05 / 60000,
+                     "flowmeter_u95": 0.02 * 3.03 / 60000, "leak_coefficient": 1.2e-12}],
         "method": {"estimator": "Gauss-Newton least squares, exact sensitivities", "solver": "ipopt",
                    "integrator": "cvodes", "rtol": 1e-6, "stages": ["servo-valve", "actuator", "closed loop"]},
         "correlation": "correlation.parquet",
@@ -137,21 +166,24 @@ def make_fit(out: Path, *, param_out_of_band: bool = False, low_fit: bool = Fals
 
 def make_linearize(out: Path, *, phase_margin: float = 58.3, gain_inf: bool = False, figures: bool = True) -> Path:
     """A linear analysis at 345 bar and 30 % load with a leakage sweep 0-3 L/min; the phase margin falls by
-    1 deg per sweep point from `phase_margin`."""
+    1 deg per sweep point from `phase_margin`, each with U95 = 2.1 deg (gain margin: 0.8 dB), so
+    `phase_margin=49` leaves a margin of 1 deg inside its uncertainty (LIN-001 FLAGGED)."""
     leaks = [0.0, 1 / 60000, 2 / 60000, 3 / 60000]
     sweep = []
     for k, leak in enumerate(leaks):
         kc = 2.0e-11 + leak / 2.7e7
-        sweep.append({"value": leak, "Kq": 1.9, "Kc": kc, "Kp": 1.9 / kc, "omega_h": 310.0 - 4 * k,
+        sweep.append({"value": leak, "display_value": f"{k} L/min", "Kq": 1.9, "Kc": kc, "Kp": 1.9 / kc, "omega_h": 310.0 - 4 * k,
                       "zeta_h": 0.12 + 0.03 * k,
-                      "margins": {"gain_db": 14.2 - 0.4 * k, "phase_deg": phase_margin - k},
+                      "margins": {"gain_db": 14.2 - 0.4 * k, "phase_deg": phase_margin - k,
+                                  "gain_db_u95": 0.8, "phase_deg_u95": 2.1},
                       "feature": kc / 1.9 * 1e10})
     summary = {
         "operating_point": {"supply_pressure": 3.45e7, "load_fraction": 0.3, "rod_position": 0.0, "leakage": 0.0,
                             "oil_temperature": 313.15},
         "Kq": 1.9, "Kc": 2.0e-11, "Kp": 9.5e10, "omega_h": 310.0, "zeta_h": 0.12,
         "margins": {"gain_db": "inf" if gain_inf else 14.2, "phase_deg": phase_margin,
-                    "gain_crossover_rad_s": 62.0, "phase_crossover_rad_s": 290.0},
+                    "gain_crossover_rad_s": 62.0, "phase_crossover_rad_s": 290.0,
+                    "gain_db_u95": None if gain_inf else 0.8, "phase_deg_u95": 2.1},
         "poles": [{"re": -37.2, "im": 307.8}, {"re": -37.2, "im": -307.8}, {"re": -58.0, "im": 0.0}],
         "sweep_variable": "leakage", "sweep_unit": "m^3/s", "sweep": sweep,
         "figures": [{"file": "bode", "caption": "Bode diagram, command to rod position"}],

@@ -8,7 +8,8 @@
 #let open-fill = rgb("#fbe7b0")
 #let head-fill = luma(222)
 
-#let verdict-fill(v) = if v == "PASS" { pass-fill } else if v == "FAIL" { fail-fill } else if v == "OPEN" { open-fill } else { none }
+#let flag-fill = rgb("#f9d3a5")
+#let verdict-fill(v) = if v == "PASS" { pass-fill } else if v == "FAIL" { fail-fill } else if v == "OPEN" { open-fill } else if v == "FLAGGED" { flag-fill } else { none }
 
 // Heat-map colour of a correlation in [-1, 1]: blue for positive, red for negative, white at zero.
 #let shade-fill(v) = if v == none { none } else if v >= 0 {

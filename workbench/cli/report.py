@@ -78,7 +78,7 @@ def report_command(
 def _render(summary: Any) -> None:
     from rich.table import Table
 
-    colour = {"PASS": "green", "FAIL": "red", "OPEN": "yellow"}[summary.verdict]
+    colour = {"PASS": "green", "FAIL": "red", "OPEN": "yellow", "FLAGGED": "yellow"}[summary.verdict]
     table = Table(title=f"report {summary.doc_number} Rev. {summary.revision} -> {summary.out}", show_header=False)
     rows = (
         ("verdict", f"[{colour}]{summary.verdict}[/{colour}]"),
