@@ -29,6 +29,9 @@ def linearize_command(
     sweep: Annotated[str | None, typer.Option("--sweep", help="KEY=START:STOP UNIT:COUNT, e.g. "
                                               "'leak=0:6 L/min:13'.")] = None,
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
+    covariance_from: Annotated[Path | None, typer.Option(
+        "--covariance-from", help="Fit result folder whose posterior covariance is propagated to Kp, omega_h, "
+        "zeta_h and the margins (value ± U95).")] = None,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -43,10 +46,17 @@ def linearize_command(
     spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
     params = ParameterSet.from_toml(params_file) if params_file is not None else ParameterSet.nominal()
     inputs = [params_file] if params_file else []
+    cov = None
+    if covariance_from is not None:
+        from workbench.linear.uncertainty import covariance_from_fit
+
+        cov = covariance_from_fit(covariance_from, params.names)
+        inputs += [covariance_from / "summary.json", covariance_from / "correlation.parquet"]
     check_output(out, inputs, overwrite=overwrite)  # before the model is built
-    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None}
+    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
+              "covariance_from": str(covariance_from) if covariance_from else None}
     summary = linearize_to_folder(default_model(), params, op, out, sweep=spec, config=config, inputs=inputs,
-                                  overwrite=overwrite, progress=info)
+                                  overwrite=overwrite, progress=info, covariance=cov)
     headline = {k: summary[k] for k in HEADLINE if k in summary}
     headline.update(out=str(out), sweep_points=len(summary.get("sweep", [])))
     emit(headline if not as_json else {**summary, "out": str(out)}, as_json, _render)

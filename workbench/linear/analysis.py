@@ -55,9 +55,10 @@ class PointSummary:
     Kc: float  # m^3/(s Pa)
     Kp: float  # Pa/m, valve pressure sensitivity Kq/Kc
     Kp_system: float  # Pa/m, DC gain spool -> delta p with the rod blocked (leakage included)
-    omega_h: float  # rad/s, sqrt(K_h / m) with rigid links (Merritt)
-    zeta_h: float  # of the lowest oscillatory mode of spool -> rod velocity
-    omega_mode: float  # rad/s, that mode's natural frequency (links and mounts compliant)
+    omega_h: float  # rad/s, natural frequency of the lowest oscillatory pole pair of spool -> rod velocity
+    zeta_h: float  # damping ratio of that same pole pair
+    omega_mode: float  # rad/s, the same as omega_h (the name earlier folders used)
+    omega_h_rigid: float  # rad/s, Merritt's rigid-link formula sqrt(K_h / m), labelled as such
     hydraulic_stiffness: float  # N/m
     moving_mass: float  # kg
     gain_margin_db: float  # math.inf without a phase crossover
@@ -196,7 +197,7 @@ def analyze_point(model: Any, params: Any, op: OperatingPoint, *, guess: TrimPoi
     summary = PointSummary(
         operating_point=resolved_operating_point(model, tp), Kq=vc.Kq, Kc=vc.Kc, Kp=vc.Kp,
         Kp_system=float(np.real(ct.dcgain(systems["spool_to_delta_p_blocked"]))),  # see system_pressure_gain
-        omega_h=mode.omega_h, zeta_h=mode.zeta_h, omega_mode=mode.omega_mode,
+        omega_h=mode.omega_h, zeta_h=mode.zeta_h, omega_mode=mode.omega_mode, omega_h_rigid=mode.omega_h_rigid,
         hydraulic_stiffness=float(mode.stiffness),
         moving_mass=mode.mass, **margins(systems["loop"]),
         bandwidth_hz=_finite_or_none(bandwidth, lambda v: v / (2 * math.pi)),

@@ -21,6 +21,7 @@ def linearize_to_folder(
     inputs: Iterable[str | Path] = (),
     overwrite: bool = False,
     progress: Callable[[str], None] = lambda _message: None,
+    covariance: Any = None,
 ) -> dict[str, Any]:
     """Trim and linearise `model` with `params` at `operating_point` (and along `sweep`), write `out`.
 
@@ -38,6 +39,10 @@ def linearize_to_folder(
         Recorded in the manifest / hashed into it / replace an earlier result folder at `out`.
     progress
         Called with a line of text as each stage finishes.
+    covariance
+        A `workbench.linear.uncertainty.ParameterCovariance` (`covariance_from_fit(fit_folder)`), or None:
+        the U95 of Kp, omega_h, zeta_h, the margins and the bandwidth at the point and at every sweep point are
+        propagated from it (`uncertainty.propagate`) and recorded (`u95`, `margins.*_u95`, `uncertainty`).
 
     Returns
     -------
@@ -56,10 +61,27 @@ def linearize_to_folder(
         progress(f"sweeping {sweep.key} over {len(sweep.values)} points ...")
         points = analysis.sweep(model, params, operating_point, sweep)
     summary = build_summary(point, sweep, points)
+    if covariance is not None:
+        _propagate(model, params, operating_point, sweep, covariance, summary, progress)
     summary["dKp_system_dleak"] = analysis.pressure_gain_leak_sensitivity(model, params, operating_point)
     with folder as rf:
         write_folder(rf, model, point, sweep, points, summary)
     return summary
+
+
+def _propagate(model: Any, params: Any, op: Any, spec: Any, cov: Any, summary: dict[str, Any],
+               progress: Callable[[str], None]) -> None:
+    from workbench.linear import uncertainty
+
+    progress(f"propagating the covariance of {len(cov.names)} parameters ({2 * len(cov.names)} analyses per "
+             "point) ...")
+    result = uncertainty.propagate(model, params, op, cov)
+    uncertainty.attach(summary, result)
+    summary["uncertainty"] = result
+    if spec is not None:
+        for point_op, record in zip(spec.points(op), summary.get("sweep", []), strict=True):
+            uncertainty.attach(record, uncertainty.propagate(model, params, point_op, cov))
+        progress(f"propagated at {len(summary.get('sweep', []))} sweep points")
 
 
 def _model_config(model: Any) -> dict[str, Any]:
@@ -99,8 +121,8 @@ METHOD = {
     "linearisation": "CasADi Jacobians at the trim, algebraic leakage flows eliminated (A = fx - fz gz^-1 gx), "
     "seal wear held (quasi-static)",
     "valve_coefficients": "Kq, Kc from the model's metering flows, QL = (Q1 - Q2)/2, pL = p1 - p2 (Merritt 1967)",
-    "hydraulic_mode": "omega_h = sqrt(K_h / m) with rigid links; zeta_h of the lowest oscillatory pole pair of "
-    "spool -> rod velocity (omega_mode)",
+    "hydraulic_mode": "omega_h and zeta_h of one pole pair, the lowest oscillatory pair of spool -> rod velocity; "
+    "omega_h_rigid = sqrt(K_h / m) is Merritt's rigid-link formula, shown for comparison",
     "margins": "python-control stability_margins on the frequency response of the loop broken at the position "
     "error; bandwidth: python-control bandwidth (-3 dB) of command -> rod position",
     "feature": "f_HALeak = RMS(spool)/RMS(delta p) for a 0.5 mm, 0.2 Hz command on the linear model plus trim",
@@ -120,7 +142,7 @@ def anomalies(point: Any) -> list[str]:
 
 UNITS = {
     "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1",
-    "omega_mode": "rad/s",
+    "omega_mode": "rad/s", "omega_h_rigid": "rad/s",
     "hydraulic_stiffness": "N/m", "moving_mass": "kg", "gain_margin_db": "dB", "phase_margin_deg": "deg",
     "gain_crossover_hz": "Hz", "phase_crossover_hz": "Hz", "bandwidth_hz": "Hz", "leak_feature": "m/Pa",
     "spool_gain": "m/A", "spool_bandwidth_hz": "Hz", "min_dynamic_stiffness": "N/m",
@@ -169,7 +191,7 @@ def _matrices(sys: Any, description: str) -> dict[str, Any]:
 
 
 SWEEP_COLUMNS = ("value", "display_value", "Kq", "Kc", "Kp", "Kp_system", "dKp_system_dvalue", "omega_h",
-                 "omega_mode", "zeta_h", "hydraulic_stiffness", "gain_margin_db", "phase_margin_deg",
+                 "omega_mode", "omega_h_rigid", "zeta_h", "hydraulic_stiffness", "gain_margin_db", "phase_margin_deg",
                  "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "spool_position",
                  "delta_p", "seal_gap")
 

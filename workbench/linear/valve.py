@@ -11,9 +11,11 @@ position and the chamber pressures (the algebraic variables eliminated, other st
 perturbation split as dp1 = +dpL/2, dp2 = -dpL/2. For an under-lapped critically symmetric valve at null they
 are Kq0 = 2 Cd w sqrt(Ps/rho), Kc0 = Cd w U / sqrt(rho Ps), Kp0 = 2 Ps / U (Merritt eqs. 5-53..5-55).
 
-The hydraulic mode is the moving mass on the oil springs of both chambers (Merritt sec. 6.2): the stiffness
-K_h from the Jacobian (see `hydraulic_mode`), omega_h = sqrt(K_h / m), and the damping of the pole of the
-spool -> rod-velocity transfer function's lowest oscillatory mode (python-control's `damp`).
+The hydraulic mode is the moving mass on the oil springs of both chambers (Merritt sec. 6.2). Its natural
+frequency omega_h and damping ratio zeta_h are read from one and the same pole pair: the lowest oscillatory
+(lightly damped) pole pair of the spool -> rod-velocity transfer function (python-control's `damp`). Merritt's
+rigid-link formula sqrt(K_h / m), with the stiffness K_h from the Jacobian, is kept beside it as
+`omega_h_rigid` (equal to omega_h when links and mounts are rigid; above it when they are compliant).
 """
 
 from __future__ import annotations
@@ -40,11 +42,12 @@ class ValveCoefficients:
 
 @dataclass(frozen=True)
 class HydraulicMode:
-    omega_h: float  # rad/s, undamped natural frequency of the rod on the oil springs
-    zeta_h: float  # damping ratio of the lowest oscillatory pole pair of spool -> rod velocity
-    stiffness: float  # N/m, hydraulic stiffness m omega_h^2
+    omega_h: float  # rad/s, natural frequency of the lowest oscillatory pole pair of spool -> rod velocity
+    zeta_h: float  # damping ratio of that same pole pair
+    stiffness: float  # N/m, hydraulic stiffness K_h of the trapped oil
     mass: float  # kg, moving mass with rigid links
-    omega_mode: float  # rad/s, natural frequency of that pole (below omega_h when links and mounts are compliant)
+    omega_mode: float  # rad/s, the same as omega_h (kept for the callers that read it by this name)
+    omega_h_rigid: float  # rad/s, Merritt's rigid-link formula sqrt(K_h / m)
 
 
 def _linear_full(model: Any, tp: Any) -> tuple[DAE, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -85,13 +88,14 @@ def moving_mass(model: Any, p: np.ndarray) -> float:
 
 
 def hydraulic_mode(model: Any, tp: Any) -> HydraulicMode:
-    """omega_h, zeta_h, K_h and the moving mass at `tp`.
+    """omega_h, zeta_h (one pole pair), K_h, the moving mass and the rigid-link frequency at `tp`.
 
     K_h = -sum_i (dF_piston/dp_i)(dp_i'/dv_rod): the force the trapped oil returns per unit rod displacement
-    (= beta (A1^2/V1 + A2^2/V2)); omega_h = sqrt(K_h / m) with the rigid-link moving mass (Merritt's
-    definition); zeta_h is the damping ratio of the lowest oscillatory pole pair of spool -> rod velocity,
-    the load moving on the oil in series with the link and attachment springs (omega_mode, its frequency,
-    equals omega_h when those are rigid; without an oscillatory pair, the pole nearest omega_h).
+    (= beta (A1^2/V1 + A2^2/V2)); omega_h_rigid = sqrt(K_h / m) with the rigid-link moving mass (Merritt's
+    formula). omega_h and zeta_h are the natural frequency and damping ratio of the same pole pair, the lowest
+    oscillatory pair of spool -> rod velocity: the load moving on the oil in series with the link and
+    attachment springs (equal to omega_h_rigid when those are rigid; without an oscillatory pair, the pole
+    nearest omega_h_rigid).
     """
     dae, A, _, C, _ = _linear_full(model, tp)
     iv = dae.state_names.index(model.state_names[roles.state(model, "rod_velocity")])
@@ -101,12 +105,12 @@ def hydraulic_mode(model: Any, tp: Any) -> HydraulicMode:
     if not stiffness > 0.0:
         raise ComputationError("no hydraulic spring at the trim point (K_h <= 0)")
     mass = moving_mass(model, tp.p)
-    omega_h = float(np.sqrt(stiffness / mass))
+    omega_rigid = float(np.sqrt(stiffness / mass))
     with np.errstate(invalid="ignore", divide="ignore"):  # a pole at the origin has no damping ratio
         wn, zeta, poles = ct.damp(transfer.spool_to_rod_velocity(model, tp), doprint=False)
     oscillatory = np.flatnonzero(np.asarray(poles).imag > 0)
     if oscillatory.size:  # the lowest oscillatory mode: the load on the oil, link and attachment springs
         k = oscillatory[np.argmin(wn[oscillatory])]
     else:  # overdamped: the pole nearest omega_h
-        k = int(np.argmin(np.abs(np.log(np.maximum(wn, 1e-300) / omega_h))))
-    return HydraulicMode(omega_h, float(zeta[k]), float(stiffness), mass, float(wn[k]))
+        k = int(np.argmin(np.abs(np.log(np.maximum(wn, 1e-300) / omega_rigid))))
+    return HydraulicMode(float(wn[k]), float(zeta[k]), float(stiffness), mass, float(wn[k]), omega_rigid)
