@@ -13,7 +13,7 @@ from bench_data.errors import BadInputError
 from reports.context import Context, ReportMeta
 from reports.evidence import verify_folder
 from reports.folders import MANIFEST, Folder, load_folders
-from reports.model import Document, Verdict
+from reports.model import MISSING, Document, Verdict
 from reports.render import count_pages, render_pdf
 from reports.requirements import DEFAULT_REQUIREMENTS, RequirementSet, evaluate, load_requirements
 from reports.schemas import check_summary
@@ -88,10 +88,15 @@ def _assemble(result_dirs: Sequence[str | Path], requirements: str | Path | None
         date=meta.date or document_date(folders),
         attachments=tuple((name, desc) for name, _, desc in attachments), evidence=tuple(evidence),
     )
+    part, serial = ctx.unit_identity()
+    signed = [s.name for s in (meta.prepared, meta.checked, meta.approved) if s.name and s.name != MISSING]
+    subject = (f"{ctx.doc_number} Rev. {meta.revision}: {meta.programme}; unit part number {part}, serial number "
+               f"{serial}; requirements {req.info.id} Rev. {req.info.revision}")
     return ctx, Document(
-        title=meta.title, doc_number=meta.doc_number, revision=meta.revision, date=ctx.date,
-        sections=build_sections(ctx), attachments=attachments, author=meta.prepared.name,
+        title=meta.title, doc_number=ctx.doc_number, revision=meta.revision, date=ctx.date,
+        sections=build_sections(ctx), attachments=attachments, author=", ".join(signed) or "EHSA workbench",
         keywords=("EHSA", *sorted({f.kind for f in folders})), classification=meta.classification,
+        subject=subject, draft=meta.doc_number is None,
     )
 
 

@@ -29,7 +29,7 @@ class ReportMeta:
     """Who and what the document is about; everything the result folders cannot know."""
 
     title: str = "Electro-Hydraulic Servo-Actuator Test and Analysis Report"
-    doc_number: str = "EHSA-TR-0001"
+    doc_number: str | None = None  # None: a DRAFT (marked on every page) until a number is given
     revision: str = "A"
     date: _dt.date | None = None  # None: the newest `created` of the manifests (deterministic)
     programme: str = "EHSA primary flight-control actuator"
@@ -55,6 +55,9 @@ class ReportMeta:
     classification: str = "Company confidential"
 
 
+DRAFT = "DRAFT"
+
+
 @dataclass(frozen=True)
 class Context:
     folders: tuple[Folder, ...]
@@ -64,6 +67,11 @@ class Context:
     date: _dt.date
     attachments: tuple[tuple[str, str], ...] = ()  # (name in the PDF, description) of the attached files
     evidence: tuple[Any, ...] = ()  # reports.evidence.EvidenceProblem: files not verified (allow_modified)
+
+    @property
+    def doc_number(self) -> str:
+        """The document number, or DRAFT when none was given."""
+        return self.meta.doc_number or DRAFT
 
     def of_kind(self, *kinds: str) -> tuple[Folder, ...]:
         return tuple(f for f in self.folders if f.kind in kinds)

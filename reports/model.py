@@ -138,8 +138,9 @@ class RequirementResult:
     margin: str
     uncertainty: str
     verdict: Verdict
-    source: str
+    source: str  # the summary paths the value was read from (the requirements file's `source`)
     note: str = ""
+    evidence: str = ""  # in words: the result folders read ("from fit folder fit")
 
 
 @dataclass(frozen=True)
@@ -153,6 +154,8 @@ class Document:
     author: str = ""
     keywords: tuple[str, ...] = ()
     classification: str = ""
+    subject: str = ""
+    draft: bool = False  # no document number given: DRAFT on every page
 
     def tables(self) -> list[Table]:
         return [b for s in self.sections for b in s.blocks if isinstance(b, Table)]
@@ -176,6 +179,8 @@ class Document:
             "author": self.author,
             "keywords": list(self.keywords),
             "classification": self.classification,
+            "subject": self.subject,
+            "draft": self.draft,
             "date": {"year": self.date.year, "month": self.date.month, "day": self.date.day,
                      "iso": self.date.isoformat()},
             "attachments": [{"name": name, "description": desc} for name, _, desc in self.attachments],

@@ -376,9 +376,11 @@ def evaluate_one(
     parent_unit = (shown.hit.parent or {}).get("unit", "") if shown and shown.hit else ""
     unit = spec.unit or (parent_unit if isinstance(parent_unit, str) else "")
     value, margin = _value_and_margin(spec, shown, unit)
+    names = sorted({f.name for f in available})
+    evidence = f"from {' and '.join(kinds)} folder{'s' if len(names) > 1 else ''} {', '.join(names)}"
     return RequirementResult(
         spec.id, spec.text, _limit_text(spec, shown, unit), value, margin, _uncertainty(spec, shown, unit),
-        verdict, source, _notes(spec, items),
+        verdict, source, _notes(spec, items), evidence,
     )
 
 

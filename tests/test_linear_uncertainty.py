@@ -90,8 +90,8 @@ def test_a_real_linearize_folder_records_the_uncertainty(tmp_path):
     import subprocess
     import sys
 
-    names = ("bulk_modulus_ref", "valve_discharge_coefficient")
-    fit = _fit_folder(tmp_path / "fit", names, (0.05e9, 0.01), np.array([[1.0, 0.2], [0.2, 1.0]]))
+    names = ("bulk_modulus_ref",)  # one parameter: three analyses (the central difference and the point)
+    fit = _fit_folder(tmp_path / "fit", names, (0.05e9,), np.eye(1))
     env = {**os.environ, "COLUMNS": "200"}
     done = subprocess.run([sys.executable, "-m", "workbench", "-q", "linearize", "--out", str(tmp_path / "lin"),
                            "--covariance-from", str(fit)], capture_output=True, text=True, env=env)

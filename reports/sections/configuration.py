@@ -48,7 +48,7 @@ def _inputs(ctx: Context) -> Table:
     req = ctx.requirement_set
     rows.append(("(report)", str(req.path), req.sha256))
     return Table("Input files and their SHA-256", ("Folder", "File", "SHA-256"), tuple(rows),
-                 widths=(0.9, 2.2, 2.9), mono=(1, 2), size="tiny")
+                 widths=(0.7, 1.8, 3.5), mono=(1, 2), size="tiny")
 
 
 def _unit(ctx: Context) -> Table:

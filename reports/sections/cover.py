@@ -14,7 +14,7 @@ def build(ctx: Context) -> Section:
     meta = ctx.meta
     return Section(KIND, "Cover", part="front", data={
         "title": meta.title,
-        "doc_number": meta.doc_number,
+        "doc_number": ctx.doc_number,
         "revision": meta.revision,
         "date": ctx.date.isoformat(),
         "programme": meta.programme,

@@ -16,7 +16,7 @@ def build(ctx: Context) -> Section:
         for f in ctx.folders for p in f.files
     )
     table = Table("Data index: files of the result folders", ("Folder", "File", "Bytes", "SHA-256"), rows,
-                  widths=(1, 1.8, 0.6, 3), mono=(1, 3), size="tiny", align=("left", "left", "right", "left"))
+                  widths=(0.8, 1.5, 0.5, 3.6), mono=(1, 3), size="tiny", align=("left", "left", "right", "left"))
     attached = Table("Files attached to this PDF", ("Attachment", "Content"),
                      tuple((name, desc) for name, desc in ctx.attachments),
                      widths=(1.5, 3), mono=(0,), size="small")

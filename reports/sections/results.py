@@ -20,7 +20,8 @@ def build(ctx: Context) -> Section:
         "Results versus requirements",
         ("ID", "Requirement", "Limit", "Value", "Margin", "Uncertainty", "Verdict"),
         tuple(
-            (r.id, f"{r.text}\nsource: {r.source}" + (f"\n{r.note}" if r.note else ""), r.limit, r.value,
+            (r.id, r.text + (f"\n{r.evidence}" if r.evidence else "") + (f"\n{r.note}" if r.note else ""),
+             r.limit, r.value,
              r.margin, r.uncertainty, r.verdict)
             for r in ctx.requirements
         ),

@@ -18,14 +18,10 @@
   rgb("#c0392b").lighten(100% - calc.min(calc.abs(v), 1.0) * 75%)
 }
 
-// Break opportunities in paths and hashes (zero-width spaces), so long identifiers wrap inside narrow cells.
-#let breakable(s) = {
-  if s.len() == 64 and s.match(regex("^[0-9a-f]+$")) != none {
-    s.slice(0, 32) + "\u{200b}" + s.slice(32)
-  } else {
-    s.replace("/", "/\u{200b}").replace("_", "_\u{200b}").replace("\\", "\\\u{200b}")
-  }
-}
+// Text is set as given: no zero-width or soft characters are inserted into digests, numbers or paths, so what
+// is copied from the text layer is what the result folders hold (a digest copied from the PDF verifies). Paths
+// break after "/" by the line-breaking rules; tables give digests a column they fit in.
+#let breakable(s) = s
 
 #let heading-numbering(part) = if part == "body" { "1.1" } else if part == "appendix" { "A.1" } else { none }
 

@@ -7,6 +7,7 @@
 #set document(
   title: doc.title,
   author: doc.author,
+  description: doc.subject,
   keywords: doc.keywords,
   date: datetime(year: doc.date.year, month: doc.date.month, day: doc.date.day),
 )
@@ -23,11 +24,16 @@
 
 #set page(
   paper: "a4",
+  // A document without a number is a draft: a watermark behind every page (its word is in the header too).
+  background: if doc.draft { rotate(-45deg, text(size: 110pt, fill: luma(232), weight: "bold", "DRAFT")) },
   margin: (x: 2cm, top: 2.4cm, bottom: 2.4cm),
-  header: context if counter(page).get().first() > 1 {
+  header: context {
     set text(size: 8pt, fill: luma(80))
-    grid(columns: (1fr, auto), doc.title, [#doc.doc_number Rev. #doc.revision])
-    line(length: 100%, stroke: 0.4pt + luma(150))
+    if doc.draft { align(center, text(weight: "bold", fill: rgb("#b03030"), "DRAFT - not for signature")) }
+    if counter(page).get().first() > 1 {
+      grid(columns: (1fr, auto), doc.title, [#doc.doc_number Rev. #doc.revision])
+      line(length: 100%, stroke: 0.4pt + luma(150))
+    }
   },
   footer: context {
     set text(size: 8pt, fill: luma(80))
