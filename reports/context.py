@@ -53,6 +53,7 @@ class ReportMeta:
     applicable_documents: tuple[DocumentRef, ...] = ()
     reference_documents: tuple[DocumentRef, ...] = REFERENCE_DOCUMENTS
     classification: str = "Company confidential"
+    dispositions: tuple[tuple[str, str], ...] = ()  # (deviation item, the checker's disposition)
 
 
 DRAFT = "DRAFT"
@@ -98,6 +99,42 @@ class Context:
             for run in folder.summary.get("runs") or []
             if isinstance(run, dict)
         ]
+
+    def provenance(self) -> dict[str, list[str]]:
+        """Where the bench runs come from: "virtual bench" (metadata `extra.virtual_bench`), "synthetic sample"
+        (a stimulus the writer marked synthetic), else "rig <name>" or "recorded" -> the run ids."""
+        found: dict[str, list[str]] = {}
+        for _, run in self.bench_runs():
+            md = run.get("metadata") if isinstance(run.get("metadata"), dict) else {}
+            extra = md.get("extra") if isinstance(md.get("extra"), dict) else {}
+            if not md:
+                continue
+            if extra.get("virtual_bench") is True:
+                source = "virtual bench"
+            elif "synthetic" in str(md.get("stimulus") or "").lower():
+                source = "synthetic sample"
+            else:
+                source = f"rig {extra['rig']}" if extra.get("rig") else "recorded"
+            found.setdefault(source, []).append(str(md.get("test_id") or run.get("file") or "?"))
+        return found
+
+    def provenance_text(self) -> str:
+        """One sentence on where the bench data come from (simulated data said so plainly)."""
+        found = self.provenance()
+        if not found:
+            return "No bench-run metadata is among the result folders: the origin of the data is not stated."
+        simulated = {k: v for k, v in found.items() if k in ("virtual bench", "synthetic sample")}
+        parts = [f"{len(v)} run(s) from the {k}" if k in simulated else f"{len(v)} run(s) {k}"
+                 for k, v in found.items()]
+        text = "Data source: " + "; ".join(parts) + "."
+        if simulated:
+            text += (" Simulated runs were produced by the EHSA workbench's model of the bench, not recorded on a "
+                     "physical unit: the results show what the workbench does with such data, not the behaviour of "
+                     "a unit.")
+        return text
+
+    def simulated_data(self) -> bool:
+        return bool({"virtual bench", "synthetic sample"} & set(self.provenance()))
 
     def units_under_test(self) -> list[tuple[str, str, str]]:
         """Distinct (part number, serial number, where read) of the units in the folders.

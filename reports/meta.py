@@ -16,7 +16,9 @@
 
 Every key is optional and unknown keys are errors; options on the command line override the file. The keys
 are the fields of `ReportMeta` (signatories `prepared`, `checked`, `approved`; lists `revision_history`,
-`applicable`, `reference`, the last replacing the built-in reference list).
+`applicable`, `reference`, the last replacing the built-in reference list; `disposition`, the checker's
+disposition of a deviation: `[[disposition]] item = "CAL-003"  disposition = "accepted: ..."`, matched against
+the deviation table's Item column).
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ class _Ref(_Strict):
     revision: str = "—"
 
 
+class _Disposition(_Strict):
+    item: str
+    disposition: str
+
+
 class DocumentFile(_Strict):
     title: str | None = None
     doc_number: str | None = None
@@ -74,6 +81,7 @@ class DocumentFile(_Strict):
     revision_history: list[_Revision] | None = None
     applicable: list[_Ref] | None = None
     reference: list[_Ref] | None = None
+    disposition: list[_Disposition] | None = None
 
 
 def _signatory(given: _Signatory | None, default: Signatory) -> Signatory | None:
@@ -95,6 +103,8 @@ def _changes(doc: DocumentFile, base: ReportMeta) -> dict[str, Any]:
                                      for r in doc.revision_history)
     if doc.applicable is not None:
         changes["applicable_documents"] = tuple(DocumentRef(r.ident, r.title, r.revision) for r in doc.applicable)
+    if doc.disposition is not None:
+        changes["dispositions"] = tuple((d.item, d.disposition) for d in doc.disposition)
     if doc.reference is not None:
         changes["reference_documents"] = tuple(DocumentRef(r.ident, r.title, r.revision) for r in doc.reference)
     return changes

@@ -96,6 +96,19 @@ def number_rows(summary: Mapping[str, Any], skip: Iterable[str] = ("kind",)) -> 
     return rows
 
 
+def shown_path(path: str) -> str:
+    """A path as the document shows it: relative to the working folder (where `workbench report` runs), so
+    the document does not leak the machine's directory layout; a relative path is shown as given."""
+    import os
+
+    if not path or path == MISSING or not os.path.isabs(path):
+        return path
+    try:
+        return os.path.relpath(path, Path.cwd())
+    except ValueError:  # another drive (Windows)
+        return path
+
+
 def run_id(run: dict[str, Any]) -> str:
     """The run's test id, else its id in a fit summary, else its file name."""
     md = run.get("metadata") or {}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from reports.context import Context
 from reports.model import MISSING, Block, Heading, Paragraph, Section, Table
-from reports.sections._common import flatten
+from reports.sections._common import flatten, shown_path
 from reports.units import fmt
 
 KIND = "configuration"
@@ -43,10 +43,10 @@ def _dependencies(ctx: Context) -> Table:
 
 
 def _inputs(ctx: Context) -> Table:
-    rows = [(f.name, str(path), str(digest)) for f in ctx.folders
+    rows = [(f.name, shown_path(str(path)), str(digest)) for f in ctx.folders
             for path, digest in sorted((f.manifest.get("inputs") or {}).items())]
     req = ctx.requirement_set
-    rows.append(("(report)", str(req.path), req.sha256))
+    rows.append(("(report)", shown_path(str(req.path.resolve())), req.sha256))
     return Table("Input files and their SHA-256", ("Folder", "File", "SHA-256"), tuple(rows),
                  widths=(0.7, 1.8, 3.5), mono=(1, 2), size="tiny")
 

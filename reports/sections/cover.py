@@ -9,6 +9,14 @@ KIND = "cover"
 ORDER = 0
 
 
+def _source(ctx: Context) -> str:
+    found = ctx.provenance()
+    if not found:
+        return "not stated in the result folders"
+    text = ", ".join(f"{k} ({len(v)} runs)" for k, v in found.items())
+    return text + (": simulated data, not recorded on the unit" if ctx.simulated_data() else "")
+
+
 def build(ctx: Context) -> Section:
     part, serial = ctx.unit_identity()
     meta = ctx.meta
@@ -22,4 +30,6 @@ def build(ctx: Context) -> Section:
         "serial_number": serial,
         "classification": meta.classification,
         "kinds": sorted({f.kind for f in ctx.folders}),
+        "data_source": _source(ctx),
+        "draft": ctx.meta.doc_number is None,
     })

@@ -1,4 +1,6 @@
-"""Deviations and anomalies: requirements not met, non-identifiable parameters, solver warnings, excluded data."""
+"""Deviations and anomalies: requirements not met or not demonstrated, parameters the runs do not determine,
+solver warnings, excluded data. Each is listed once (the same finding reported by two sources is one row), with
+the checker's disposition from the document file, or "open"."""
 
 from __future__ import annotations
 
@@ -13,20 +15,34 @@ ORDER = 85
 Row = tuple[str, str, str, str]  # category, folder, item, description
 
 
+OPEN_DISPOSITION = "open"
+
+
 def _requirements(ctx: Context) -> Iterator[Row]:
     for r in ctx.requirements:
+        detail = f" ({r.note})" if r.note else ""
         if r.verdict == "FAIL":
-            yield "Requirement not met", "—", r.id, f"{r.text}: value {r.value}, limit {r.limit}"
+            yield "Requirement not met", "—", r.id, f"{r.text}: value {r.value}, limit {r.limit}{detail}"
+        elif r.verdict == "FLAGGED":
+            yield ("Requirement flagged", "—", r.id,
+                   f"{r.text}: value {r.value}, limit {r.limit}, margin {r.margin} inside the uncertainty "
+                   f"{r.uncertainty}")
         elif r.verdict == "OPEN":
             yield "Requirement open", "—", r.id, f"not demonstrated by the folders given ({r.note or 'no value'})"
 
 
 def _parameters(ctx: Context) -> Iterator[Row]:
+    """Parameters the runs did not determine (the fit summary's `determination`)."""
     for f in ctx.of_kind("fit"):
         for p in f.summary.get("parameters") or []:
-            if isinstance(p, dict) and p.get("identifiable") is False:
-                yield ("Non-identifiable parameter", f.name, str(p.get("name", MISSING)),
-                       str(p.get("note") or "not determined by these runs; held at its nominal value"))
+            if not isinstance(p, dict):
+                continue
+            determination = p.get("determination")
+            if determination is None and p.get("identifiable") is False:  # folders written before the contract
+                determination = "not determined"
+            if determination in ("not determined", "partly determined"):
+                reason = p.get("determination_reason") or p.get("note") or "not determined by these runs"
+                yield (f"Parameter {determination}", f.name, str(p.get("name", MISSING)), str(reason))
 
 
 def _warnings(ctx: Context) -> Iterator[Row]:
@@ -75,18 +91,51 @@ def _evidence(ctx: Context) -> Iterator[Row]:
         yield "UNVERIFIED EVIDENCE", e.folder, e.file.rsplit("/", 1)[-1], e.problem
 
 
+def _key(text: str) -> str:
+    return " ".join(text.lower().replace(";", " ").split())
+
+
 def deviations(ctx: Context) -> list[Row]:
-    return [*_evidence(ctx), *_requirements(ctx), *_parameters(ctx), *_warnings(ctx), *_excluded(ctx),
-            *_software(ctx), *_units(ctx)]
+    """Every finding once: a later row whose description repeats an earlier one's (a warning that restates a
+    parameter's determination, the same warning in the solver's and the folder's list) is dropped."""
+    rows: list[list[str]] = []
+    seen: dict[tuple[str, str], list[str]] = {}  # (category, description) -> its row
+    named: set[str] = set()  # parameters already listed
+    for row in [*_evidence(ctx), *_requirements(ctx), *_parameters(ctx), *_warnings(ctx), *_excluded(ctx),
+                *_software(ctx), *_units(ctx)]:
+        category, folder, item, description = row
+        if category == "Warning" and any(description.startswith(f"{name}:") and "identifiable" in description
+                                         for name in named):
+            continue  # the parameter's own row says it
+        key = (category, _key(description))
+        if key in seen:  # the same finding in another folder (or twice in one): one row naming the folders
+            earlier = seen[key]
+            if folder not in earlier[1].split(", "):
+                earlier[1] = f"{earlier[1]}, {folder}"
+            continue
+        if category.startswith("Parameter "):
+            named.add(item)
+        seen[key] = [category, folder, item, description]
+        rows.append(seen[key])
+    return [(c, f, i, d) for c, f, i, d in rows]
+
+
+def disposition(ctx: Context, item: str) -> str:
+    return dict(ctx.meta.dispositions).get(item, OPEN_DISPOSITION)
+
+
+def open_deviations(ctx: Context) -> list[Row]:
+    return [r for r in deviations(ctx) if disposition(ctx, r[2]) == OPEN_DISPOSITION]
 
 
 def build(ctx: Context) -> Section:
     rows = deviations(ctx)
     if not rows:
         return Section(KIND, "Deviations and anomalies", (Paragraph("No deviation or anomaly was recorded."),))
-    table = Table("Deviations and anomalies", ("No.", "Category", "Folder", "Item", "Description"),
-                  tuple((str(i), *row) for i, row in enumerate(rows, 1)), widths=(0.4, 1.4, 1.1, 1.2, 3),
-                  size="small")
+    table = Table("Deviations and anomalies", ("No.", "Category", "Folder", "Item", "Description", "Disposition"),
+                  tuple((str(i), *row, disposition(ctx, row[2])) for i, row in enumerate(rows, 1)),
+                  widths=(0.35, 1.2, 0.7, 1.1, 3, 1.1), size="small")
+    still_open = len(open_deviations(ctx))
     return Section(KIND, "Deviations and anomalies", (
-        Paragraph(f"{len(rows)} deviation(s) or anomalies recorded; each needs a disposition by the checker."),
-        table))
+        Paragraph(f"{len(rows)} deviation(s) or anomalies recorded, {still_open} without a disposition (open). "
+                  "A disposition is the checker's, given in the document file (`[[disposition]]`)."), table))

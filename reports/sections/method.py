@@ -93,10 +93,12 @@ def _algorithms(ctx: Context) -> list[Table]:
 def build(ctx: Context) -> Section | None:
     if not ctx.of_kind("bench-inspect", "fit", "simulate", "linearize"):
         return None
+    where = ("were produced on the EHSA workbench's virtual bench (simulated, not recorded on a unit)"
+             if ctx.simulated_data() else "were recorded on the unit under test")
     blocks: list[Block] = [Paragraph(
-        "Bench runs were recorded on the unit under test at the supply pressures, load levels and injected "
-        "leakages of the test matrix below; the workbench algorithms and their settings are those recorded in "
-        "each result folder.")]
+        f"The bench runs {where} at the supply pressures, load levels and injected leakages of the test matrix "
+        "below; the workbench algorithms and their settings are those recorded in each result folder. "
+        + ctx.provenance_text())]
     blocks += _rig(ctx)
     matrix = test_matrix(_run_conditions(ctx))
     blocks += [matrix] if matrix else [Paragraph("No run conditions are recorded in the result folders given.")]

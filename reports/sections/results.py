@@ -14,8 +14,9 @@ def build(ctx: Context) -> Section:
     counts = ctx.counts()
     intro = Paragraph(
         f"Requirements from {req.info.id} revision {req.info.revision} ({req.path.name}). A requirement is OPEN "
-        f"when the result folders given hold no value for it. Verdict: {counts['PASS']} passed, "
-        f"{counts['FAIL']} failed, {counts['OPEN']} open; overall {ctx.verdict()}.")
+        f"when the result folders given hold no value for it, FLAGGED when it passes by less than its "
+        f"uncertainty (not demonstrated, so not passed). Verdict: {counts['PASS']} passed, {counts['FAIL']} "
+        f"failed, {counts['OPEN']} open, {counts['FLAGGED']} flagged; overall {ctx.verdict()}.")
     table = Table(
         "Results versus requirements",
         ("ID", "Requirement", "Limit", "Value", "Margin", "Uncertainty", "Verdict"),

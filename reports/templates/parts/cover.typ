@@ -18,7 +18,12 @@
     [Item part number], [#d.part_number],
     [Item serial number], [#d.serial_number],
     [Results covered], [#d.kinds.join(", ")],
+    [Data source], [#d.data_source],
   )))
+  if d.draft {
+    v(0.8cm)
+    align(center, text(size: 16pt, weight: "bold", fill: rgb("#b03030"))[DRAFT: no document number given])
+  }
   v(1fr)
   align(center, text(size: 9pt, fill: luma(70))[#d.classification. Produced by the EHSA workbench from the
   result folders identified in this document; the result manifests are attached to this PDF/A-3b file.])

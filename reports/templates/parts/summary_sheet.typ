@@ -7,7 +7,7 @@
     align(center)[
       #text(size: 9pt)[Overall verdict] \
       #text(size: 20pt, weight: "bold", s.data.verdict) \
-      #text(size: 9pt)[#c.PASS passed #sym.dot.c #c.FAIL failed #sym.dot.c #c.OPEN open]
+      #text(size: 9pt)[#c.PASS passed #sym.dot.c #c.FAIL failed #sym.dot.c #c.OPEN open #sym.dot.c #c.FLAGGED flagged]
     ],
   ))
   blocks(s)
