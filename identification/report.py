@@ -127,10 +127,42 @@ def fit_summary(cal: Calibrator, data) -> dict:
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
                     for e in res.leakage],
         "method": res.settings,
-        "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model"}
+        "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model, residual below"}
                     for run, stem in overlay_stems([s.run for s in cal.simulations_]).items()],
         "warnings": list(res.warnings),
     }
+
+
+def overlay_residual_figure(sim, fits):
+    """Measured vs calibrated model per channel, each with its residual (measured - model) in a panel below, in
+    the channel's engineering unit; the run and the fit are in each title."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from identification.validation import _DISPLAY
+
+    chans = list(sim.measured)
+    fig, axes = plt.subplots(2 * len(chans), 1, figsize=(8, 2.9 * len(chans)), sharex=True, squeeze=False,
+                             gridspec_kw={"height_ratios": [3, 1] * len(chans)})
+    fit_of = {f.channel: f.fit_percent for f in fits if f.run == sim.run}
+    for i, c in enumerate(chans):
+        ax, res = axes[2 * i, 0], axes[2 * i + 1, 0]
+        unit, k = _DISPLAY.get(c, ("SI", 1.0))
+        ax.plot(sim.time, sim.measured[c] * k, lw=0.8, label="measured")
+        ax.plot(sim.time, sim.simulated[c] * k, lw=0.8, ls="--", label="calibrated model")
+        ax.set_ylabel(f"{c} [{unit}]")
+        ax.set_title(f"held-out run {sim.run}: {c}, fit {fit_of.get(c, float('nan')):.1f} %", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        res.plot(sim.time, (sim.measured[c] - sim.simulated[c]) * k, lw=0.6, color="C3")
+        res.axhline(0.0, color="k", lw=0.5)
+        res.set_ylabel(f"residual [{unit}]", fontsize=8)
+        res.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    return fig
 
 
 def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str]) -> None:
@@ -138,7 +170,6 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
     import numpy as np
 
     from bench_data.units import convert
-    from identification.validation import overlay_figure
 
     res = cal.result_
     eng = {p.name: cal.calibrated_table_.spec(p.name).eng_unit for p in res.parameters}
@@ -168,7 +199,7 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
 
     stems = overlay_stems([sim.run for sim in cal.simulations_])
     for sim in cal.simulations_:
-        fig = overlay_figure(sim, fits)
+        fig = overlay_residual_figure(sim, fits)
         rf.save_figure(fig, stems[sim.run])
         plt.close(fig)
     rf.write_summary(summary)

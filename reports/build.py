@@ -128,6 +128,7 @@ def build_report(result_dirs: Sequence[str | Path], out: str | Path, requirement
         out=out, doc_number=document.doc_number, revision=document.revision, date=document.date.isoformat(),
         pages=count_pages(pdf), sections=tuple(s.title for s in document.sections), tables=len(document.tables()),
         figures=len(document.figures()), verdict=ctx.verdict(), passed=counts["PASS"],
-        failed=counts["FAIL"], open=counts["OPEN"], flagged=counts["FLAGGED"], attachments=tuple(a[0] for a in document.attachments),
+        failed=counts["FAIL"], open=counts["OPEN"], flagged=counts["FLAGGED"],
+        attachments=tuple(a[0] for a in document.attachments),
         sha256=hashlib.sha256(pdf).hexdigest(), bytes=len(pdf),
     )

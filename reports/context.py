@@ -129,7 +129,8 @@ class Context:
         text = "Data source: " + "; ".join(parts) + "."
         if simulated:
             text += (" Simulated runs were produced by the EHSA workbench's model of the bench, not recorded on a "
-                     "physical unit: the results show what the workbench does with such data, not the behaviour of "
+                     "physical unit: the results show what the workbench does with such data, not the behaviour "
+                     "of "
                      "a unit.")
         return text
 

@@ -3,7 +3,8 @@
 A requirement names its value by one or more paths into result summaries (`reports.paths`), an aggregate over
 the values found, a comparison and a limit. A requirement whose value is not present in the folders given is
 OPEN: not shown, so not passed. A requirement whose value carries an expanded uncertainty U (`uncertainty`
-names one ± field) and passes by a margin smaller than U is FLAGGED: not demonstrated, so not passed either. The file format is in `reports/SCHEMAS.md`; the default set is
+names one ± field) and passes by a margin smaller than U is FLAGGED: not demonstrated, so not passed either.
+The file format is in `reports/SCHEMAS.md`; the default set is
 `reports/requirements_default.toml`.
 """
 
@@ -389,10 +390,7 @@ def _value_and_margin(spec: RequirementSpec, shown: _Item | None, unit: str) -> 
     if shown is None:
         return MISSING, MISSING
     label = f" ({shown.label})" if shown.label else ""
-    if spec.interval is not None:
-        value = f"{fmt(shown.value)} %{label}"
-    else:
-        value = _shown(shown.value, unit) + label
+    value = f"{fmt(shown.value)} %{label}" if spec.interval is not None else _shown(shown.value, unit) + label
     if shown.margin is None:
         return value, MISSING
     sign = "+" if shown.margin >= 0 else ""

@@ -172,7 +172,8 @@ def make_linearize(out: Path, *, phase_margin: float = 58.3, gain_inf: bool = Fa
     sweep = []
     for k, leak in enumerate(leaks):
         kc = 2.0e-11 + leak / 2.7e7
-        sweep.append({"value": leak, "display_value": f"{k} L/min", "Kq": 1.9, "Kc": kc, "Kp": 1.9 / kc, "omega_h": 310.0 - 4 * k,
+        sweep.append({"value": leak, "display_value": float(k), "Kq": 1.9, "Kc": kc, "Kp": 1.9 / kc,
+                      "omega_h": 310.0 - 4 * k,
                       "zeta_h": 0.12 + 0.03 * k,
                       "margins": {"gain_db": 14.2 - 0.4 * k, "phase_deg": phase_margin - k,
                                   "gain_db_u95": 0.8, "phase_deg_u95": 2.1},

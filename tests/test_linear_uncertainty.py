@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from test_linear_textbook import MODEL, PARAMS, PS, PR, op
+from test_linear_textbook import MODEL, PARAMS, PR, PS, op
 
 from bench_data.errors import BadInputError
 from bench_data.results import ResultFolder

@@ -191,7 +191,8 @@ def _matrices(sys: Any, description: str) -> dict[str, Any]:
 
 
 SWEEP_COLUMNS = ("value", "display_value", "Kq", "Kc", "Kp", "Kp_system", "dKp_system_dvalue", "omega_h",
-                 "omega_mode", "omega_h_rigid", "zeta_h", "hydraulic_stiffness", "gain_margin_db", "phase_margin_deg",
+                 "omega_mode", "omega_h_rigid", "zeta_h", "hydraulic_stiffness", "gain_margin_db",
+                 "phase_margin_deg",
                  "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "spool_position",
                  "delta_p", "seal_gap")
 

@@ -27,7 +27,8 @@ from bench_data.errors import BadInputError
 K95 = 1.959964
 #: the headline numbers whose uncertainty is propagated: PointSummary field -> SI unit
 QUANTITIES = {
-    "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1", "gain_margin_db": "dB",
+    "Kq": "m^2/s", "Kc": "m^3/(s*Pa)", "Kp": "Pa/m", "Kp_system": "Pa/m", "omega_h": "rad/s", "zeta_h": "1",
+    "gain_margin_db": "dB",
     "phase_margin_deg": "deg", "bandwidth_hz": "Hz", "gain_crossover_hz": "Hz",
 }
 #: a step of this many standard deviations either side (small against the curvature of the quantities over one
