@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from reports.context import Context
+from reports.context import REFERENCE_DOCUMENTS, Context
 from reports.model import Section, Table
 
 KIND = "abbreviations"
@@ -45,7 +45,7 @@ WORKBENCH = {
 
 def build(ctx: Context) -> Section:
     rows = sorted(
-        [(k, v, "Seed Table A1") for k, v in SEED_TABLE_A1.items()]
+        [(k, v, f"{REFERENCE_DOCUMENTS[0].ident}, Table A1") for k, v in SEED_TABLE_A1.items()]
         + [(k, v, "This document") for k, v in WORKBENCH.items()],
         key=lambda r: r[0].lower(),
     )

@@ -9,7 +9,7 @@ from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Block, Listing, Paragraph, Section, Table
 from reports.sections._common import folder_figures, folder_heading, kv_table
-from reports.units import as_number, fmt, fmt_si
+from reports.units import as_number, fmt
 
 KIND = "calibration"
 ORDER = 60
@@ -85,7 +85,7 @@ def validation_table(folder: Folder) -> Table | None:
         (str(entry.get("run", MISSING)), *(fmt((entry.get("fit") or {}).get(ch), 4) for ch in channels))
         for entry in entries
     )
-    return Table(f"Validation on held-out runs of {folder.name}: NRMSE fit per channel (%)",
+    return Table(f"Validation on the held-out runs: NRMSE fit per channel in % ({folder.name})",
                  ("Run", *channels), rows, mono=(0,), size="small")
 
 
@@ -99,17 +99,25 @@ def runs_table(folder: Folder) -> Table | None:
                  size="small")
 
 
+def _lpm(value: Any) -> str:
+    number = as_number(value)
+    return MISSING if number is None else fmt(number * 6e4)  # m^3/s -> L/min
+
+
 def leakage_table(folder: Folder) -> Table | None:
     entries = [e for e in folder.summary.get("leakage") or [] if isinstance(e, dict)]
     if not entries:
         return None
-    rows = tuple(
-        (str(e.get("run", MISSING)), fmt_si(e.get("estimated_flow_270bar"), "m^3/s"),
-         fmt_si(e.get("flowmeter"), "m^3/s"), fmt(e.get("leak_coefficient")))
-        for e in entries
-    )
-    return Table(f"Leakage at 270 bar pressure drop, {folder.name}: estimate vs flowmeter",
-                 ("Run", "Estimated", "Flowmeter", "Leak coefficient (SI)"), rows, mono=(0,), size="small")
+    rows = []
+    for e in entries:
+        est, meter = as_number(e.get("estimated_flow_270bar")), as_number(e.get("flowmeter"))
+        coefficient = as_number(e.get("leak_coefficient"))
+        rows.append((str(e.get("run", MISSING)), _lpm(est), _lpm(e.get("estimated_flow_270bar_u95")), _lpm(meter),
+                     _lpm(e.get("flowmeter_u95")), MISSING if est is None or meter is None else _lpm(est - meter),
+                     MISSING if coefficient is None else fmt(coefficient * 1e6)))
+    return Table(f"Leakage at 270 bar pressure drop, estimate against the flowmeter ({folder.name})",
+                 ("Run", "Estimated (L/min)", "U95 (L/min)", "Flowmeter (L/min)", "U95 (L/min)",
+                  "Difference (L/min)", "Cd·A (mm²)"), tuple(rows), mono=(0,), size="small")
 
 
 def solver_blocks(folder: Folder) -> list[Block]:
@@ -133,11 +141,12 @@ def solver_blocks(folder: Folder) -> list[Block]:
 
 def _intro(folder: Folder) -> Paragraph:
     params = [p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)]
-    identifiable = sum(1 for p in params if p.get("identifiable") is True)
+    identifiable = sum(1 for p in params if p.get("determination") == "determined" or (
+        "determination" not in p and p.get("identifiable") is True))
     status = (folder.summary.get("solver") or {}).get("status", MISSING) if isinstance(
         folder.summary.get("solver"), dict) else MISSING
     return Paragraph(
-        f"{len(params)} parameter(s) estimated, {identifiable} identifiable from the runs used; solver status: "
+        f"{len(params)} parameter(s) estimated, {identifiable} determined by the runs used; solver status: "
         f"{status}. Intervals are 95 % confidence intervals; the tolerance band is the production tolerance the "
         "estimate was bounded by.")
 
