@@ -304,17 +304,17 @@ def _with_unit(text: str, unit: str) -> str:
     return f"{text} {unit}" if unit and text != MISSING else text
 
 
-def _number(value: Any, unit: str, *, difference: bool = False) -> tuple[str, str]:
+def _number(value: Any, unit: str, *, difference: bool = False, digits: int = 4) -> tuple[str, str]:
     """A value in the engineering unit of its SI unit (bar, mm, L/min, kN, ...) and that unit."""
     number = as_number(value)
     if number is None or unit not in ENGINEERING:
-        return fmt(value), unit
+        return fmt(value, digits), unit
     eng, factor, offset = ENGINEERING[unit]
-    return fmt(number * factor + (0.0 if difference else offset)), eng
+    return fmt(number * factor + (0.0 if difference else offset), digits), eng
 
 
-def _shown(value: Any, unit: str, *, difference: bool = False) -> str:
-    return _with_unit(*_number(value, unit, difference=difference))
+def _shown(value: Any, unit: str, *, difference: bool = False, digits: int = 4) -> str:
+    return _with_unit(*_number(value, unit, difference=difference, digits=digits))
 
 
 def _range(low: Any, high: Any, unit: str, brackets: str = "[]") -> str:
@@ -326,7 +326,7 @@ def _uncertainty(spec: RequirementSpec, item: _Item | None, unit: str) -> str:
     if spec.uncertainty is None or item is None or item.hit is None or item.hit.parent is None:
         return MISSING
     if item.u is not None:
-        return "± " + _shown(item.u, unit, difference=True) + " (95 %)"
+        return "± " + _shown(item.u, unit, difference=True, digits=3) + " (95 %)"
     fields = [item.hit.parent.get(name) for name in spec.uncertainty]
     if any(as_number(f) is None for f in fields):
         return MISSING
@@ -398,7 +398,7 @@ def _value_and_margin(spec: RequirementSpec, shown: _Item | None, unit: str) -> 
         return value, f"{sign}{fmt(shown.margin, 3)} % of half band"
     if spec.interval is not None:
         return value, f"{sign}{fmt(shown.margin, 3)} %"
-    return value, sign + _shown(shown.margin, unit, difference=True)
+    return value, sign + _shown(shown.margin, unit, difference=True, digits=3)
 
 
 def _notes(spec: RequirementSpec, items: list[_Item]) -> str:
@@ -413,10 +413,10 @@ def _notes(spec: RequirementSpec, items: list[_Item]) -> str:
         notes.append(f"{spec.aggregate} of {len(items)} values")
     elif len(items) > 1:
         notes.append(f"worst of {len(items)} values")
-    failing = [i.label or "value" for i in items if i.ok is False]
+    failing = [i.label or "the value" for i in items if i.ok is False]
     if failing and len(items) > 1:
         notes.append("failing: " + ", ".join(failing))
-    flagged = [i.label or "value" for i in items if i.flagged]
+    flagged = [i.label or "the value" for i in items if i.flagged]
     if flagged:
         notes.append("margin inside its uncertainty: " + ", ".join(flagged))
     return "; ".join(notes)

@@ -107,19 +107,99 @@ def _results(tmp_path, folders, toml: str | None = None):
 
 
 def test_default_requirements_pass_fail_and_open(tmp_path):
-    fit = make_fit(tmp_path / "fit", param_out_of_band=True, figures=False)
+    fit = make_fit(tmp_path / "fit", fail=("bound",), figures=False)
     lin = make_linearize(tmp_path / "lin", phase_margin=44.0, figures=False)
     res = _results(tmp_path, [fit, lin])
     assert res["BEN-001"].verdict == "OPEN" and res["BEN-001"].note == "no 'bench-inspect' result folder given"
     assert res["CAL-001"].verdict == "PASS"
     assert res["CAL-001"].value == "96.60 % (T04-load60)" and res["CAL-001"].margin == "+1.60 %"
-    cal3 = res["CAL-003"]  # viscous friction at nominal + 1.4 half-bands: 40 % of a half band outside
+    cal3 = res["CAL-003"]  # viscous friction on its upper bound (nominal + 2 tolerance half bands)
     assert cal3.verdict == "FAIL"
-    assert cal3.value.endswith("(viscous_friction)") and cal3.margin == "−40.0 % of half band"
-    assert cal3.limit == "[15000, 25000] N s/m"
+    assert cal3.value == "30000 N*s/m (viscous_friction)" and cal3.margin == "+0 % of half band"
+    assert cal3.limit == "strictly inside (10000, 30000) N*s/m"
+    assert cal3.note == "worst of 6 values; failing: viscous_friction"
     # The minimum phase margin over the operating point and the sweep (44 - 3 = 41 deg) fails 45 deg.
-    assert res["LIN-001"].verdict == "FAIL" and res["LIN-001"].value == "41.00 deg (sweep[3])"
-    assert res["LIN-002"].verdict == "PASS" and res["LIN-002"].value == "13.00 dB (sweep[3])"
+    assert res["LIN-001"].verdict == "FAIL" and res["LIN-001"].value == "41.00 deg (sweep point 4)"
+    assert res["LIN-002"].verdict == "PASS" and res["LIN-002"].value == "13.00 dB (sweep point 4)"
+    assert res["LIN-002"].uncertainty == "± 0.800 dB (95 %)"
+    assert res["CAL-003"].evidence == "from fit folder fit"
+
+
+@pytest.mark.parametrize("failure, ident, value, margin", [
+    ("bound", "CAL-003", "30000 N*s/m (viscous_friction)", "+0 % of half band"),
+    # bulk modulus 95 % half-width 0.6 of its tolerance half band: 60 % of the band, limit 50 %
+    ("width", "CAL-004", "60.00 % (bulk_modulus)", "−10.0 %"),
+    ("holdout", "CAL-001", "93.40 % (T04-load60)", "−1.60 %"),
+    # 3.30 against 3.03 L/min; U = sqrt(0.05^2 + (0.02 * 3.03)^2) = 0.0786 L/min; margin U - |diff| = -0.191
+    ("leakage", "CAL-005", "3.300 L/min (T05-leak)", "−0.191 L/min"),
+])
+def test_each_calibration_requirement_fails_on_a_folder_made_to_fail_it(tmp_path, failure, ident, value, margin):
+    lin = make_linearize(tmp_path / "lin", figures=False)
+    good = _results(tmp_path, [make_fit(tmp_path / "good", figures=False), lin])
+    assert {k: r.verdict for k, r in good.items() if k.startswith("CAL")} == dict.fromkeys(
+        ("CAL-001", "CAL-002", "CAL-003", "CAL-004", "CAL-005"), "PASS")
+    bad = _results(tmp_path, [make_fit(tmp_path / "bad", fail=(failure,), figures=False), lin])
+    assert {k for k, r in bad.items() if r.verdict == "FAIL"} == {ident}
+    assert (bad[ident].value, bad[ident].margin) == (value, margin)
+
+
+def test_strictly_inside_the_bounds_means_more_than_1e_6_relative_from_them(tmp_path):
+    fit = make_fit(tmp_path / "fit", figures=False)
+    summary = json.loads((fit / "summary.json").read_text())
+    toml = ('[[requirement]]\nid = "IN"\ntext = "t"\nsource = "fit:parameters[determination=determined].estimate"'
+            '\ncompare = "inside"\nband = ["bound_low", "bound_high"]\n')
+    verdicts = []
+    for offset in (1e-3, 1e-7):  # relative to the upper bound of viscous friction (30000 N s/m)
+        for p in summary["parameters"]:
+            if p["name"] == "viscous_friction":
+                p["estimate"] = p["bound_high"] * (1 - offset)
+        (fit / "summary.json").write_text(json.dumps(summary))
+        verdicts.append(_results(tmp_path, [fit], toml)["IN"].verdict)
+    assert verdicts == ["PASS", "FAIL"]
+
+
+def test_a_parameter_the_runs_do_not_determine_is_not_held_to_the_calibration_requirements(tmp_path):
+    """Our choice: CAL-003/004 apply to determined parameters; a not-determined one is a deviation instead."""
+    fit = make_fit(tmp_path / "fit", figures=False)
+    summary = json.loads((fit / "summary.json").read_text())
+    air = next(p for p in summary["parameters"] if p["name"] == "air_fraction")
+    assert air["determination"] == "not determined"
+    air["estimate"] = air["bound_high"]  # at its bound, interval wider than its band
+    (fit / "summary.json").write_text(json.dumps(summary))
+    res = _results(tmp_path, [fit])
+    assert res["CAL-003"].verdict == "PASS" and res["CAL-004"].verdict == "PASS"
+    air["determination"] = "determined"
+    (fit / "summary.json").write_text(json.dumps(summary))
+    res = _results(tmp_path, [fit])
+    assert res["CAL-003"].verdict == "FAIL" and res["CAL-003"].value == "0.01300 1 (air_fraction)"
+    assert res["CAL-004"].verdict == "FAIL"
+
+
+@pytest.mark.parametrize("phase_margin, verdict, note", [
+    (58.3, "PASS", "min of 5 values"),
+    # minimum 46 deg: 1 deg above 45 deg, inside its U95 of 2.1 deg (and so is 47 deg at the point before)
+    (49.0, "FLAGGED", "min of 5 values; margin inside its uncertainty: sweep point 3, sweep point 4"),
+    # minimum 44 deg: below the limit, whatever its uncertainty
+    (47.0, "FAIL", "min of 5 values; failing: sweep point 4; margin inside its uncertainty: the value, sweep "
+                   "point 1, sweep point 2, sweep point 3"),
+])
+def test_a_margin_inside_its_uncertainty_is_flagged_not_passed(tmp_path, phase_margin, verdict, note):
+    lin = make_linearize(tmp_path / "lin", phase_margin=phase_margin, figures=False)
+    res = _results(tmp_path, [lin])["LIN-001"]
+    assert (res.verdict, res.note, res.uncertainty) == (verdict, note, "± 2.10 deg (95 %)")
+
+
+def test_the_context_verdict_ranks_fail_open_flagged_pass(tmp_path):
+    from reports.build import _assemble
+
+    toml = load_requirements().path.read_text()
+    lin_only = "\n[[requirement]]" + "\n[[requirement]]".join(
+        part for part in toml.split("\n[[requirement]]")[1:] if 'id = "LIN-' in part)
+    req = tmp_path / "lin.toml"
+    req.write_text(lin_only)
+    verdicts = [_assemble([make_linearize(tmp_path / f"lin{pm}", phase_margin=pm, figures=False)], req, None)[0]
+                .verdict() for pm in (58.3, 49.0, 47.0)]
+    assert verdicts == ["PASS", "FLAGGED", "FAIL"]
 
 
 def test_an_infinite_margin_passes_and_a_missing_value_leaves_a_requirement_open(tmp_path):
@@ -164,7 +244,11 @@ def test_missing_values_settle_only_what_they_cannot_change(tmp_path):
     ("[[requirement]\n", "not valid TOML (line "),
     ("", "no [[requirement]] defined"),
     ('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = "=>"\nlimit = 1\n',
-     "requirement 'X' key 'compare': Input should be '>=', '>', '<=', '<', '==' or 'within'"),
+     "requirement 'X' key 'compare': Input should be '>=', '>', '<=', '<', '==', 'within', 'inside' or 'agrees'"),
+    ('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = "agrees"\nreference = "b"\n',
+     "requirement 'X': 'agrees' needs reference = field and uncertainty = [field(s) of ± U]"),
+    ('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = "<="\nlimit = 1\ninterval = ["a", "b"]\n',
+     "requirement 'X': interval = [low_field, high_field] needs band = [low_field, high_field]"),
     ('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = ">="\nlimit = 1\ncolour = 2\n',
      "requirement 'X' key 'colour': Extra inputs are not permitted"),
     ('[[requirement]]\nid = "X"\ntext = "t"\nsource = "fit:a"\ncompare = "within"\n',
@@ -185,7 +269,8 @@ def test_a_bad_requirements_file_is_one_clear_error(tmp_path, toml, message):
 
 def test_the_shipped_default_requirements_load():
     req = load_requirements()
-    assert [s.id for s in req.specs] == ["BEN-001", "CAL-001", "CAL-002", "CAL-003", "LIN-001", "LIN-002"]
+    assert [s.id for s in req.specs] == ["BEN-001", "CAL-001", "CAL-002", "CAL-003", "CAL-004", "CAL-005",
+                                         "LIN-001", "LIN-002"]
     assert math.isclose(req.specs[1].limit, 95.0)
 
 

@@ -7,7 +7,7 @@ from typing import Any
 from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Block, Paragraph, Section, Table
-from reports.sections._common import flatten, paired_table, run_id, shown_path
+from reports.sections._common import flatten, run_id, shown_path
 from reports.units import as_number, fmt, fmt_percent, fmt_si
 
 KIND = "bench"
@@ -88,7 +88,7 @@ def _channels(runs: list[tuple[Folder, dict[str, Any]]]) -> Table | None:
 
 
 def run_metadata_table(run: dict[str, Any]) -> Table:
-    """Every metadata key of one run, in two column pairs (the appendix)."""
+    """Every metadata key of one run (the appendix; one column pair, so a SHA-256 fits its cell)."""
     ident = run_id(run)
     md = run.get("metadata") or {}
     pairs = [(k, _metadata_value(k, v)) for k, v in sorted(md.items()) if not isinstance(v, dict | list)]
@@ -96,8 +96,9 @@ def run_metadata_table(run: dict[str, Any]) -> Table:
               for k, v in flatten(value, key)]
     pairs += [("file", shown_path(str(run.get("file") or MISSING))), ("format", str(run.get("format") or MISSING)),
               ("samples", fmt(run.get("samples"))), ("validation", _verdict(run))]
-    return paired_table(f"Metadata of run {ident}", [(k, shown_path(v) if k == "source_file" else v)
-                                                      for k, v in pairs])
+    return Table(f"Metadata of run {ident}", ("Key", "Value"),
+                 tuple((k, shown_path(v) if k == "source_file" else v) for k, v in pairs), widths=(1, 2.6),
+                 mono=(0,), size="tiny")
 
 
 def build(ctx: Context) -> Section | None:
