@@ -11,6 +11,7 @@ and linearize folders are stand-ins with plausible numbers for one unit, written
 from __future__ import annotations
 
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -205,6 +206,41 @@ def make_other(out: Path) -> Path:
     return out
 
 
+def table_overflows(pdf: Path, skip_tables: tuple[str, ...] = (), tol: float = 0.3) -> list[tuple[int, str, str]]:
+    """Text that leaves its table cell, read from the rendered PDF with pdfplumber: (page, word, what).
+
+    A word whose box crosses a vertical cell border (a stroked line of a table) has overflowed its cell; two
+    words whose boxes overlap are overprinted. Tables whose caption starts with one of `skip_tables` are left
+    out (from their caption to the next caption on the page).
+    """
+    import pdfplumber
+
+    found = []
+    with pdfplumber.open(pdf) as doc:
+        for number, page in enumerate(doc.pages, 1):
+            words = page.extract_words()
+            captions = sorted(w["top"] for w in words if w["text"] in ("Table", "Figure"))
+            skipped = []
+            for name in skip_tables:
+                for match in page.search(re.escape(name)):
+                    below = [c for c in captions if c > match["top"] + 1]
+                    skipped.append((match["top"] - 1, below[0] if below else page.height))
+            words = [w for w in words if not any(lo <= w["top"] < hi for lo, hi in skipped)]
+            borders = [ln for ln in page.lines if abs(ln["x0"] - ln["x1"]) < 0.01 and ln["bottom"] - ln["top"] > 2]
+            for w in words:
+                if any(w["x0"] + tol < ln["x0"] < w["x1"] - tol and w["top"] < ln["bottom"] - tol
+                       and w["bottom"] > ln["top"] + tol for ln in borders):
+                    found.append((number, w["text"], "crosses a cell border"))
+            ordered = sorted(words, key=lambda w: (w["top"], w["x0"]))
+            for i, a in enumerate(ordered):
+                for b in ordered[i + 1:i + 40]:
+                    dx = min(a["x1"], b["x1"]) - max(a["x0"], b["x0"])
+                    dy = min(a["bottom"], b["bottom"]) - max(a["top"], b["top"])
+                    if dx > 0.5 and dy > 0.5 * min(a["bottom"] - a["top"], b["bottom"] - b["top"]):
+                        found.append((number, f"{a['text']} / {b['text']}", "overprinted"))
+    return found
+
+
 #: Section kind -> a phrase found on the page that shows it (for picking the page to keep in docs/).
 PAGE_MARKERS = {
     "cover": "Item serial number", "control": "Document control", "contents": "Contents",
@@ -213,7 +249,7 @@ PAGE_MARKERS = {
     "results": "Results versus requirements", "bench": "Bench data", "simulation": "Simulation",
     "calibration": "Calibration", "linear": "Linear analysis", "generic": "Other results",
     "deviations": "Deviations and anomalies", "conclusions": "Conclusions", "data_index": "Data index",
-    "config_listing": "Configuration listing",
+    "run_metadata": "Bench-run metadata", "config_listing": "Configuration listing",
 }
 
 

@@ -2,12 +2,14 @@
 
 The bench-inspect folder holds the real inspection of the shipped sample runs (plus one unreadable file), the
 simulate folder is written by the real `workbench simulate`; fit and linearize folders follow reports/SCHEMAS.md
-(`tests/report_examples.py`). The fit carries one parameter outside its tolerance band on purpose.
+(`tests/report_examples.py`). The fit carries one parameter on its optimiser bound on purpose (CAL-003 FAIL).
+The text is read back exactly as the PDF holds it: no zero-width or soft characters are stripped.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import subprocess
@@ -35,7 +37,8 @@ SECTION_TITLES = [
     "Document control", "Contents", "List of figures", "List of tables", "Abbreviations", "1 Summary sheet",
     "2 Scope and documents", "3 Configuration and traceability", "4 Method and test matrix",
     "5 Results versus requirements", "6 Bench data", "7 Simulation", "8 Calibration", "9 Linear analysis",
-    "10 Deviations and anomalies", "11 Conclusions", "A Data index", "B Configuration listing",
+    "10 Deviations and anomalies", "11 Conclusions", "A Data index", "B Bench-run metadata",
+    "C Configuration listing",
 ]
 META = ReportMeta(doc_number="EHSA-TR-0042", revision="B", prepared=Signatory("A. Tester", "Test engineer"),
                   checked=Signatory("C. Checker", "Independent checker"), programme="Wide-body PFC retrofit")
@@ -61,7 +64,7 @@ def folders(tmp_path_factory) -> dict[str, Path]:
         broken.write_text("time,rod_position\n")
         out = {
             "inspect": make_bench_inspect(root / "inspect", sample_files() + [broken]),
-            "fit": make_fit(root / "fit", param_out_of_band=True),
+            "fit": make_fit(root / "fit", fail=("bound",)),
             "lin": make_linearize(root / "lin"),
         }
     sim = run_cli("-q", "simulate", "--scenario", "step", "--duration", "0.1s", "--method", "idas",
@@ -77,7 +80,7 @@ def report(folders, tmp_path_factory):
     order = [folders[k] for k in ("inspect", "sim", "fit", "lin")]
     summary = build_report(order, out, meta=META)
     reader = pypdf.PdfReader(out)
-    pages = [p.extract_text().replace("\u200b", "").replace("\xa0", " ") for p in reader.pages]
+    pages = [p.extract_text().replace("\xa0", " ") for p in reader.pages]
     return summary, reader, pages, out
 
 
@@ -91,7 +94,7 @@ def test_every_section_is_there_in_order(report):
         "Cover", "Document control", "Contents", "Abbreviations", "Summary sheet", "Scope and documents",
         "Configuration and traceability", "Method and test matrix", "Results versus requirements", "Bench data",
         "Simulation", "Calibration", "Linear analysis", "Deviations and anomalies", "Conclusions", "Data index",
-        "Configuration listing",
+        "Bench-run metadata", "Configuration listing",
     )
 
 
@@ -100,8 +103,9 @@ def test_the_cover_and_document_control_name_the_document_and_the_unit(report):
     cover = pages[0]
     for expected in ("Document number EHSA-TR-0042", "Revision B", "Date 2026-01-01",
                      "Programme Wide-body PFC retrofit", "Item part number EHSA-A350-P",
-                     "Item serial number SN-0042"):
+                     "Item serial number SN-0042", "Data source synthetic sample (7 runs): simulated data"):
         assert expected in cover
+    assert "DRAFT" not in "".join(pages)  # a document number was given
     control = pages[1]
     assert "Prepared A. Tester Test engineer 2026-01-01" in control
     assert "Checked C. Checker Independent checker —" in control
@@ -117,23 +121,26 @@ def _requirement_rows(pages: list[str], next_section: str = "6 Bench data") -> d
     verdicts = {}
     for here, nxt in zip(ids, [*ids[1:], None], strict=True):
         row = table[table.index(f"\n{here}\n"): table.index(f"\n{nxt}\n") if nxt else None]
-        found = re.findall(r"\b(PASS|FAIL|OPEN)\b", row.split("source:")[1])
-        verdicts[here] = found[-1]
+        verdicts[here] = re.findall(r"\b(PASS|FAIL|OPEN|FLAGGED)\b", row)[-1]
     return verdicts
 
 
 def test_the_requirement_table_gives_each_verdict_and_the_summary_counts_them(report):
     summary, _, pages, _ = report
     verdicts = _requirement_rows(pages)
-    # One bench file is unreadable (BEN-001) and viscous friction was put outside its band (CAL-003).
+    # One bench file is unreadable (BEN-001) and viscous friction was put on its upper bound (CAL-003).
     assert verdicts == {"BEN-001": "FAIL", "CAL-001": "PASS", "CAL-002": "PASS", "CAL-003": "FAIL",
-                        "LIN-001": "PASS", "LIN-002": "PASS"}
-    assert (summary.verdict, summary.passed, summary.failed, summary.open) == ("FAIL", 4, 2, 0)
+                        "CAL-004": "PASS", "CAL-005": "PASS", "LIN-001": "PASS", "LIN-002": "PASS"}
+    assert (summary.verdict, summary.passed, summary.failed, summary.open, summary.flagged) == ("FAIL", 6, 2, 0, 0)
     sheet = next(p for p in pages if "\n1 Summary sheet\n" in p)
-    assert "Overall verdict\nFAIL\n4 passed · 2 failed · 0 open" in sheet
+    assert "Overall verdict\nFAIL\n6 passed · 2 failed · 0 open · 0 flagged" in sheet
     text = flat(pages)
-    assert "27000 N s/m (viscous_friction)" in text and "−40.0 % of half band" in text
+    assert "30000 N*s/m (viscous_friction)" in text and "+0 % of half band" in text
     assert "96.60 % (T04-load60)" in text  # the worst held-out rod-position fit
+    assert "55.30 deg (sweep point 4)" in text and "± 2.10 deg (95 %)" in text  # LIN-001 with its U95
+    # no summary paths or internal names in the document
+    for internal in ("fit:validation", "[*]", "sweep[", "Seed Table", "identifiable=true"):
+        assert internal not in text, internal
 
 
 def test_a_deliberately_failing_and_an_open_requirement_from_an_engineers_file(folders, tmp_path):
@@ -162,7 +169,7 @@ limit = 40.0
 unit = "h"
 """)
     summary = build_report([folders["fit"]], tmp_path / "r.pdf", requirements=req, meta=META)
-    pages = [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
+    pages = [p.extract_text() for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
     text = flat(pages)
     assert (summary.passed, summary.failed, summary.open, summary.verdict) == (0, 1, 1, "FAIL")
     assert "96.60 % (T04-load60)" in text and "−1.40 %" in text
@@ -185,12 +192,15 @@ def test_figure_and_table_counts_match_the_lists_and_the_captions(report, folder
     assert len(listed_t) == summary.tables and len(listed_f) == summary.figures
     # Figures: the simulation response, one overlay per held-out run, the Bode diagram.
     assert summary.figures == 1 + len(HOLDOUT) + 1
-    # Per bench file a metadata table, and a channel table for each readable one.
+    # One compact table of all runs in the bench section; one metadata table per file in the appendix.
     files = len(sample_files()) + 1
-    assert len(re.findall(r"^Table \d+: Metadata and validation of run ", text, flags=re.M)) == files
-    assert len(re.findall(r"^Table \d+: Channels of run ", text, flags=re.M)) == files - 1
+    overview = r"^Table \d+: Bench runs: conditions, acquisition and validation"
+    assert len(re.findall(overview, text, flags=re.M)) == 1
+    assert len(re.findall(r"^Table \d+: Metadata of run ", text, flags=re.M)) == files
     for ident, *_ in RUNS:
-        assert f"Metadata and validation of run {ident}" in text
+        assert f"Metadata of run {ident}" in text
+    bench = text[text.index("\n6 Bench data\n"):text.index("\n7 Simulation\n")]
+    assert "2026-12-01" in bench  # the run dates
 
 
 def test_every_page_says_page_x_of_y_with_the_document_number(report):
@@ -249,10 +259,16 @@ def test_deviations_name_the_anomalies(report):
     _, _, pages, _ = report
     text = flat(pages)
     section = text[text.rindex(" 10 Deviations and anomalies "):text.rindex(" 11 Conclusions ")]
-    assert "air_fraction" in section  # not identifiable
+    assert "air_fraction" in section and "Parameter not determined" in section
     assert "coloured residuals on T03-load30" in section  # solver warning
     assert "broken.csv" in section  # unreadable bench file
     assert "CAL-003" in section and "BEN-001" in section
+    # once each: the same finding from several folders is one row; every row has a disposition ("open" here)
+    assert section.count("Modified software") <= 1 and section.count("CAL-003") == 1
+    rows = re.findall(r" (\d+) (?:Requirement|Parameter|Warning|Invalid|Modified|Unidentified|Excluded)", section)
+    assert rows and section.count(" open") >= len(rows)
+    conclusions = text[text.rindex(" 11 Conclusions "):]
+    assert "have no disposition yet" in conclusions and "Every requirement is met" not in conclusions
 
 
 def test_the_same_inputs_give_the_same_bytes(report, folders, tmp_path):
@@ -336,7 +352,7 @@ def test_a_folder_of_a_kind_without_a_section_goes_to_other_results(tmp_path, mo
     assert "Other results" in summary.sections and "Calibration" not in summary.sections
     assert "max_pressure_gain_sensitivity 0.4200" in text and "design latin hypercube" in text
     # Nothing the default requirements need is in a DOE folder: every one is open, and so is the verdict.
-    assert (summary.passed, summary.failed, summary.open, summary.verdict) == (0, 0, 6, "OPEN")
+    assert (summary.passed, summary.failed, summary.open, summary.verdict) == (0, 0, 8, "OPEN")
 
 
 def test_a_real_linearize_folder_gives_the_linear_section_and_its_margin_verdicts(tmp_path):
@@ -347,7 +363,7 @@ def test_a_real_linearize_folder_gives_the_linear_section_and_its_margin_verdict
     assert done.returncode == 0, done.stderr
     s = json.loads((lin / "summary.json").read_text())
     summary = build_report([lin], tmp_path / "r.pdf", meta=META)
-    pages = [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
+    pages = [p.extract_text() for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
     verdicts = _requirement_rows(pages, next_section="6 Linear analysis")
 
     def worst(key: str) -> float:
@@ -356,12 +372,16 @@ def test_a_real_linearize_folder_gives_the_linear_section_and_its_margin_verdict
 
     assert verdicts["LIN-001"] == ("PASS" if worst("phase_deg") >= 45 else "FAIL")
     assert verdicts["LIN-002"] == ("PASS" if worst("gain_db") >= 6 else "FAIL")
-    assert {verdicts[k] for k in ("BEN-001", "CAL-001", "CAL-002", "CAL-003")} == {"OPEN"}
+    assert {verdicts[k] for k in ("BEN-001", "CAL-001", "CAL-002", "CAL-003", "CAL-004", "CAL-005")} == {"OPEN"}
     assert "Linear analysis" in summary.sections and summary.figures == len(
         {p.stem for p in lin.iterdir() if p.suffix in (".svg", ".png")})
     text = flat(pages)
-    assert f"Valve flow gain Kq {fmt(s['Kq'])} m^2/s" in text
-    assert f"Phase margin {fmt(s['margins']['phase_deg'])} deg" in text
+    assert f"Valve flow gain Kq {fmt(s['Kq'] * 60)} — (L/min)/mm" in text  # m^2/s -> (L/min)/mm; no U given
+    assert f"Phase margin {fmt(s['margins']['phase_deg'])} — deg" in text
+    # omega_h and zeta_h of one pole pair (Hz), the rigid-link formula apart and labelled
+    assert f"fh {fmt(s['omega_h'] / (2 * math.pi))} — Hz" in text
+    assert f"sqrt(Kh/m), for comparison only fh,rigid {fmt(s['omega_h_rigid'] / (2 * math.pi))}" in text
+    assert "rad/s" not in text  # one frequency unit
 
 
 DOCUMENT = """
@@ -398,7 +418,7 @@ def test_the_document_file_sets_control_data_and_options_override_it(folders, tm
     done = run_cli("report", str(folders["fit"]), "--out", str(out), "--document", str(doc), "--checked",
                    "C. Checker", "--revision", "C", "--json")
     assert done.returncode == 0, done.stderr
-    pages = [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(out).pages]
+    pages = [p.extract_text() for p in pypdf.PdfReader(out).pages]
     control = pages[1]
     assert "Prepared A. Tester Test engineer 2026-02-02" in control
     assert "Checked C. Checker Independent checker —" in control
@@ -415,3 +435,134 @@ def test_a_bad_document_file_is_one_line_exit_2(folders, tmp_path):
     done = run_cli("report", str(folders["fit"]), "--out", str(tmp_path / "r.pdf"), "--document", str(doc))
     assert (done.returncode, done.stderr.strip()) == (2, f"error: {doc}: key signatures: unknown key")
     assert not (tmp_path / "r.pdf").exists()
+
+
+# ------------------------------------------------------------------------ issue 20, part 1: corrections
+
+
+def test_a_report_without_a_document_number_is_a_draft_on_every_page(folders, tmp_path):
+    meta = ReportMeta(prepared=Signatory("A. Tester", "Test engineer"), checked=Signatory("C. Checker", "Checker"),
+                      programme="Wide-body PFC retrofit")
+    summary = build_report([folders["fit"]], tmp_path / "draft.pdf", meta=meta)
+    reader = pypdf.PdfReader(tmp_path / "draft.pdf")
+    assert summary.doc_number == "DRAFT"
+    for page in reader.pages:
+        assert "DRAFT - not for signature" in page.extract_text()
+    assert "DRAFT: no document number given" in reader.pages[0].extract_text()
+    # the PDF metadata comes from the document control options
+    info = reader.metadata
+    assert info.title == meta.title and info.author == "A. Tester, C. Checker"
+    assert info.subject == ("DRAFT Rev. A: Wide-body PFC retrofit; unit part number EHSA-A350-P, serial number "
+                            "SN-0042; requirements EHSA-RQ-DEFAULT Rev. A")
+
+
+def test_the_pdf_metadata_names_the_numbered_document(report):
+    _, reader, _, _ = report
+    info = reader.metadata
+    assert info.author == "A. Tester, C. Checker" and info.subject.startswith("EHSA-TR-0042 Rev. B: Wide-body")
+
+
+HEX64 = re.compile(r"(?<![0-9a-f])[0-9a-f]{64}(?![0-9a-f])")
+
+
+def test_digests_copied_from_the_text_layer_verify(report, folders):
+    """Every SHA-256 in the extracted text (pypdf) is whole and names a real file: recompute and compare."""
+    from bench_data.checksums import sha256_file
+
+    _, reader, pages, out = report
+    raw = "".join(p.extract_text() for p in reader.pages)
+    for char in ("\u200b", "\u00ad", "\u200c", "\u200d", "\ufeff"):
+        assert char not in raw, f"U+{ord(char):04X} in the text layer"
+    found = set(HEX64.findall(raw))
+    expected = {sha256_file(p) for f in folders.values() for p in f.rglob("*") if p.is_file()
+                and p.name != "manifest.json"}
+    inputs = {d: Path(n) for f in ("inspect", "fit") for n, d in
+              json.loads((folders[f] / "manifest.json").read_text())["inputs"].items()}
+    assert set(inputs) <= found  # every input digest is shown whole
+    assert expected <= found  # and every file of every folder (the data index)
+    for digest, path in inputs.items():
+        assert sha256_file(path) == digest
+
+
+@pytest.mark.skipif(subprocess.run(["which", "pdftotext"], capture_output=True).returncode != 0,
+                    reason="pdftotext (poppler-utils) not installed")
+def test_a_digest_copied_from_pdftotext_output_verifies(report, folders):
+    from bench_data.checksums import sha256_file
+
+    _, _, _, out = report
+    text = subprocess.run(["pdftotext", "-layout", str(out), "-"], capture_output=True, text=True,
+                          check=True).stdout
+    manifest = json.loads((folders["fit"] / "manifest.json").read_text())
+    for name in manifest["inputs"]:
+        line = next(ln for ln in text.splitlines() if Path(name).name in ln and HEX64.search(ln))
+        assert sha256_file(name) == HEX64.search(line).group(0)  # the digest as copied from the text
+
+
+def test_no_text_leaves_its_table_cell(report, tmp_path):
+    from report_examples import table_overflows
+
+    _, _, _, out = report
+    # The calibrated-parameter table is being rewritten under issue 14 (its own contract); checked there.
+    assert table_overflows(out, skip_tables=("Calibrated parameters of",)) == []
+
+
+def test_the_overflow_check_finds_a_word_too_wide_for_its_cell(tmp_path):
+    """The check itself can fail: a 60-character identifier in a narrow mono column crosses the border."""
+    import datetime as dt
+
+    from report_examples import table_overflows
+
+    from reports.model import Document, Section, Table
+    from reports.render import render_pdf
+
+    table = Table("Narrow", ("A", "B"), (("x" * 60, "y"), ("short", "z")), widths=(0.3, 3), mono=(0,))
+    doc = Document("T", "N-1", "A", dt.date(2026, 1, 1), (Section("generic", "Other results", (table,)),))
+    (tmp_path / "t.pdf").write_bytes(render_pdf(doc))
+    found = table_overflows(tmp_path / "t.pdf")
+    assert found and all(("x" * 30) in w for _, w, _ in found)
+
+
+def test_every_new_kind_of_failing_requirement_shows_in_the_document(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", CREATED)
+    fit = make_fit(tmp_path / "fit", fail=("bound", "width", "holdout", "leakage"), figures=False)
+    lin = make_linearize(tmp_path / "lin", phase_margin=49.0, figures=False)
+    summary = build_report([fit, lin], tmp_path / "r.pdf", meta=META)
+    pages = [p.extract_text() for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
+    verdicts = _requirement_rows(pages, next_section="6 Calibration")
+    assert verdicts == {"BEN-001": "OPEN", "CAL-001": "FAIL", "CAL-002": "PASS", "CAL-003": "FAIL",
+                        "CAL-004": "FAIL", "CAL-005": "FAIL", "LIN-001": "FLAGGED", "LIN-002": "PASS"}
+    assert (summary.failed, summary.flagged, summary.verdict) == (4, 1, "FAIL")
+    text = flat(pages)
+    section = text[text.rindex(" Deviations and anomalies "):text.rindex(" Conclusions ")]
+    for ident in ("CAL-001", "CAL-003", "CAL-004", "CAL-005", "LIN-001"):
+        assert section.count(ident) == 1, ident
+    assert "Requirement flagged" in section and "inside the uncertainty ± 2.10 deg" in section
+    assert "LIN-001 pass by less than their uncertainty: not demonstrated" in text
+
+
+def test_runs_from_the_virtual_bench_are_said_to_be_simulated(tmp_path, monkeypatch):
+    """The shipped reference campaign was written by the virtual bench (metadata `extra.virtual_bench`)."""
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", CREATED)
+    reference = Path(__file__).resolve().parents[1] / "bench_data" / "reference"
+    files = sorted(reference.glob("run_*.parquet"))[:3]
+    inspect = make_bench_inspect(tmp_path / "inspect", files)
+    build_report([inspect], tmp_path / "r.pdf", meta=META)
+    pages = [p.extract_text() for p in pypdf.PdfReader(tmp_path / "r.pdf").pages]
+    text = flat(pages)
+    assert "Data source virtual bench (3 runs): simulated data, not recorded on the unit" in flat(pages[:1])
+    sheet = flat([p for p in pages if "\n1 Summary sheet\n" in p])
+    assert "3 run(s) from the virtual bench" in sheet
+    bench = text[text.index(" Bench data Data source: 3 run(s) from the virtual bench"):]
+    assert "not recorded on a physical unit" in bench
+    assert "were recorded on the unit under test" not in text
+    assert "Run Date File Supply" in bench  # the date column (these runs record none: "—")
+
+
+def test_the_pdf_and_its_folder_follow_the_umask(folders, tmp_path):
+    old = os.umask(0o027)
+    try:
+        build_report([folders["fit"]], tmp_path / "new" / "r.pdf", meta=META)
+    finally:
+        os.umask(old)
+    assert (tmp_path / "new" / "r.pdf").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "new").stat().st_mode & 0o777 == 0o750

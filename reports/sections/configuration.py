@@ -66,7 +66,7 @@ def _configurations(ctx: Context) -> list[Block]:
     for f in ctx.folders:
         rows = flatten(f.manifest.get("config") or {}) or [("(no configuration)", MISSING)]
         blocks.append(Table(f"Configuration of {f.name} ({f.kind})", ("Key", "Value"), tuple(rows),
-                            widths=(1.4, 2), mono=(0,), size="small"))
+                            widths=(2, 1.4), mono=(0,), size="small"))
     return blocks
 
 

@@ -93,8 +93,7 @@ def coefficient_table(folder: Folder) -> Table:
             continue
         value, u = _pm(s.get(key), u95.get(key), factor)
         rows.append((quantity, symbol, value, u, eng))
-    return Table(f"Valve coefficients and hydraulic mode at {operating_point_text(folder)} ({folder.name}); "
-                 "U95 propagated from the calibrated parameters' covariance",
+    return Table(f"Valve coefficients and hydraulic mode at {operating_point_text(folder)} ({folder.name})",
                  ("Quantity", "Symbol", "Value", "U95", "Unit"), tuple(rows), widths=(3, 0.8, 0.9, 0.9, 0.9))
 
 
@@ -129,8 +128,8 @@ def poles_table(folder: Folder) -> Table | None:
         wn = math.hypot(re_, im)
         rows.append((fmt(wn * HZ), fmt(-re_ / wn, 3) if wn else MISSING, ("±" + fmt(im * HZ)) if im > 0 else "0",
                      fmt(re_)))
-    return Table(f"Closed-loop poles at {operating_point_text(folder)} ({folder.name}): conjugate pairs on one "
-                 "row, slowest first", ("Natural frequency (Hz)", "Damping ratio", "Damped frequency (Hz)",
+    return Table(f"Closed-loop poles at {operating_point_text(folder)} ({folder.name}), slowest first",
+                 ("Natural frequency (Hz)", "Damping ratio", "Damped frequency (Hz)",
                                         "Real part (1/s)"), tuple(rows), size="small")
 
 
