@@ -144,3 +144,22 @@ def test_the_loop_broken_at_the_error_closes_into_the_ehsa_closed_loop(nominal_m
     a = np.ravel(ct.frequency_response(ct.feedback(L, 1), omega).complex)
     b = np.ravel(ct.frequency_response(T, omega).complex)
     assert np.max(np.abs(a - b) / np.abs(b)) < 1e-6
+
+
+def test_omega_h_and_zeta_h_are_one_lightly_damped_pole_pair_of_the_nominal_unit():
+    """Issue 20: the headline frequency and damping describe the same mode. With the nominal (compliant) links
+    the rigid-link formula sqrt(K_h/m) sits well above that mode; it is kept apart as omega_h_rigid."""
+    model = build_model(ModelConfig())
+    tp = trim.trim(model, ParameterSet.nominal(), parse_at("ps=345 bar, load=30 %, x=0 mm, T=40 degC"))
+    mode = valve.hydraulic_mode(model, tp)
+    poles = transfer.spool_to_rod_velocity(model, tp).poles()
+    pair = poles[np.argmin(np.abs(np.abs(poles) - mode.omega_h))]
+    # that pole's own natural frequency and damping ratio (s = -zeta wn + j wn sqrt(1 - zeta^2))
+    assert abs(pair) == pytest.approx(mode.omega_h, rel=1e-9)
+    assert -pair.real / abs(pair) == pytest.approx(mode.zeta_h, rel=1e-6)
+    assert abs(pair.imag) > 0 and mode.zeta_h < 0.3  # oscillatory and lightly damped
+    # it is the lowest oscillatory pair, and the formula value is a different (higher) number
+    oscillatory = poles[poles.imag > 1e-6]
+    assert mode.omega_h == pytest.approx(np.min(np.abs(oscillatory)), rel=1e-9)
+    assert mode.omega_h_rigid == pytest.approx(math.sqrt(mode.stiffness / mode.mass), rel=1e-12)
+    assert mode.omega_h_rigid > 1.5 * mode.omega_h
