@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from reports.context import Context
 from reports.model import Block, Paragraph, Section
 from reports.sections._common import folder_figures, folder_heading, kv_table, number_rows, paired_table
@@ -27,5 +29,9 @@ def build(ctx: Context) -> Section | None:
             if isinstance(value, dict) and value and key != "units":
                 blocks.append(paired_table(f"{key.replace('_', ' ').capitalize()} of {folder.name}",
                                            number_rows(value)))
-        blocks += folder_figures(folder)
+        scenario = folder.summary.get("scenario") or "scenario not recorded"
+        duration = folder.summary.get("duration_s")
+        run = f"{scenario} scenario" + (f", {duration:g} s" if isinstance(duration, int | float) else "")
+        blocks += [dataclasses.replace(f, caption=f"{f.caption.removesuffix(f' ({folder.name})')}: {run} "
+                                                  f"({folder.name})") for f in folder_figures(folder)]
     return Section(KIND, "Simulation", tuple(blocks))
