@@ -566,3 +566,34 @@ def test_the_pdf_and_its_folder_follow_the_umask(folders, tmp_path):
         os.umask(old)
     assert (tmp_path / "new" / "r.pdf").stat().st_mode & 0o777 == 0o640
     assert (tmp_path / "new").stat().st_mode & 0o777 == 0o750
+
+
+def test_a_checkers_dispositions_are_shown_and_the_conclusion_follows_them(folders, tmp_path, monkeypatch):
+    import dataclasses
+
+    from reports.build import _assemble
+    from reports.sections.deviations import deviations
+
+    ctx, _ = _assemble([folders["fit"]], None, META)
+    items = sorted({row[2] for row in deviations(ctx)})
+    partly = dataclasses.replace(META, dispositions=((items[0], "accepted: concession C-12"),))
+    everything = dataclasses.replace(META, dispositions=tuple((i, f"accepted: concession for {i}") for i in items))
+    texts = {}
+    for name, meta in (("partly", partly), ("all", everything)):
+        build_report([folders["fit"]], tmp_path / f"{name}.pdf", meta=meta)
+        texts[name] = flat([p.extract_text() for p in pypdf.PdfReader(tmp_path / f"{name}.pdf").pages])
+    assert "accepted: concession C-12" in texts["partly"] and "have no disposition yet" in texts["partly"]
+    assert "have no disposition yet" not in texts["all"]
+    # the requirement failures stand whatever the dispositions: no "every requirement is met"
+    assert "Every requirement is met" not in texts["all"] and "does not meet CAL-003" in texts["all"]
+
+
+def test_a_disposition_in_the_document_file_is_read(folders, tmp_path):
+    doc = tmp_path / "doc.toml"
+    doc.write_text('doc_number = "EHSA-TR-0099"\n[[disposition]]\nitem = "CAL-003"\n'
+                   'disposition = "rejected: refit with wider bounds"\n')
+    out = tmp_path / "r.pdf"
+    done = run_cli("report", str(folders["fit"]), "--out", str(out), "--document", str(doc))
+    assert done.returncode == 0, done.stderr
+    text = flat([p.extract_text() for p in pypdf.PdfReader(out).pages])
+    assert "rejected: refit with wider bounds" in text
