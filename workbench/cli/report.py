@@ -82,7 +82,8 @@ def _render(summary: Any) -> None:
     table = Table(title=f"report {summary.doc_number} Rev. {summary.revision} -> {summary.out}", show_header=False)
     rows = (
         ("verdict", f"[{colour}]{summary.verdict}[/{colour}]"),
-        ("requirements", f"{summary.passed} passed, {summary.failed} failed, {summary.open} open"),
+        ("requirements", f"{summary.passed} passed, {summary.failed} failed, {summary.open} open, "
+                         f"{summary.flagged} flagged"),
         ("pages", str(summary.pages)),
         ("sections", str(len(summary.sections))),
         ("tables / figures", f"{summary.tables} / {summary.figures}"),
