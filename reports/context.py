@@ -29,7 +29,7 @@ class ReportMeta:
     """Who and what the document is about; everything the result folders cannot know."""
 
     title: str = "Electro-Hydraulic Servo-Actuator Test and Analysis Report"
-    doc_number: str = "EHSA-TR-0001"
+    doc_number: str | None = None  # None: a DRAFT (marked on every page) until a number is given
     revision: str = "A"
     date: _dt.date | None = None  # None: the newest `created` of the manifests (deterministic)
     programme: str = "EHSA primary flight-control actuator"
@@ -53,6 +53,10 @@ class ReportMeta:
     applicable_documents: tuple[DocumentRef, ...] = ()
     reference_documents: tuple[DocumentRef, ...] = REFERENCE_DOCUMENTS
     classification: str = "Company confidential"
+    dispositions: tuple[tuple[str, str], ...] = ()  # (deviation item, the checker's disposition)
+
+
+DRAFT = "DRAFT"
 
 
 @dataclass(frozen=True)
@@ -65,19 +69,27 @@ class Context:
     attachments: tuple[tuple[str, str], ...] = ()  # (name in the PDF, description) of the attached files
     evidence: tuple[Any, ...] = ()  # reports.evidence.EvidenceProblem: files not verified (allow_modified)
 
+    @property
+    def doc_number(self) -> str:
+        """The document number, or DRAFT when none was given."""
+        return self.meta.doc_number or DRAFT
+
     def of_kind(self, *kinds: str) -> tuple[Folder, ...]:
         return tuple(f for f in self.folders if f.kind in kinds)
 
     def counts(self) -> dict[Verdict, int]:
         tally = Counter(r.verdict for r in self.requirements)
-        return {"PASS": tally["PASS"], "FAIL": tally["FAIL"], "OPEN": tally["OPEN"]}
+        return {v: tally[v] for v in ("PASS", "FAIL", "OPEN", "FLAGGED")}
 
     def verdict(self) -> Verdict:
-        """FAIL if any requirement failed, OPEN if any is not shown, PASS only when all passed."""
+        """FAIL if any requirement failed, OPEN if any is not shown, FLAGGED if any passed by less than its
+        uncertainty, PASS only when all passed."""
         counts = self.counts()
         if counts["FAIL"]:
             return "FAIL"
-        return "OPEN" if counts["OPEN"] or not self.requirements else "PASS"
+        if counts["OPEN"] or not self.requirements:
+            return "OPEN"
+        return "FLAGGED" if counts["FLAGGED"] else "PASS"
 
     def bench_runs(self) -> list[tuple[Folder, dict[str, Any]]]:
         """Every run of every bench-inspect folder, with its folder."""
@@ -87,6 +99,43 @@ class Context:
             for run in folder.summary.get("runs") or []
             if isinstance(run, dict)
         ]
+
+    def provenance(self) -> dict[str, list[str]]:
+        """Where the bench runs come from: "virtual bench" (metadata `extra.virtual_bench`), "synthetic sample"
+        (a stimulus the writer marked synthetic), else "rig <name>" or "recorded" -> the run ids."""
+        found: dict[str, list[str]] = {}
+        for _, run in self.bench_runs():
+            md = run.get("metadata") if isinstance(run.get("metadata"), dict) else {}
+            extra = md.get("extra") if isinstance(md.get("extra"), dict) else {}
+            if not md:
+                continue
+            if extra.get("virtual_bench") is True:
+                source = "virtual bench"
+            elif "synthetic" in str(md.get("stimulus") or "").lower():
+                source = "synthetic sample"
+            else:
+                source = f"rig {extra['rig']}" if extra.get("rig") else "recorded"
+            found.setdefault(source, []).append(str(md.get("test_id") or run.get("file") or "?"))
+        return found
+
+    def provenance_text(self) -> str:
+        """One sentence on where the bench data come from (simulated data said so plainly)."""
+        found = self.provenance()
+        if not found:
+            return "No bench-run metadata is among the result folders: the origin of the data is not stated."
+        simulated = {k: v for k, v in found.items() if k in ("virtual bench", "synthetic sample")}
+        parts = [f"{len(v)} run(s) from the {k}" if k in simulated else f"{len(v)} run(s) {k}"
+                 for k, v in found.items()]
+        text = "Data source: " + "; ".join(parts) + "."
+        if simulated:
+            text += (" Simulated runs were produced by the EHSA workbench's model of the bench, not recorded on a "
+                     "physical unit: the results show what the workbench does with such data, not the behaviour "
+                     "of "
+                     "a unit.")
+        return text
+
+    def simulated_data(self) -> bool:
+        return bool({"virtual bench", "synthetic sample"} & set(self.provenance()))
 
     def units_under_test(self) -> list[tuple[str, str, str]]:
         """Distinct (part number, serial number, where read) of the units in the folders.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from reports.context import Context
 from reports.model import MISSING, Block, Heading, Paragraph, Section, Table
-from reports.sections._common import flatten
+from reports.sections._common import flatten, shown_path
 from reports.units import fmt
 
 KIND = "configuration"
@@ -43,12 +43,12 @@ def _dependencies(ctx: Context) -> Table:
 
 
 def _inputs(ctx: Context) -> Table:
-    rows = [(f.name, str(path), str(digest)) for f in ctx.folders
+    rows = [(f.name, shown_path(str(path)), str(digest)) for f in ctx.folders
             for path, digest in sorted((f.manifest.get("inputs") or {}).items())]
     req = ctx.requirement_set
-    rows.append(("(report)", str(req.path), req.sha256))
+    rows.append(("(report)", shown_path(str(req.path.resolve())), req.sha256))
     return Table("Input files and their SHA-256", ("Folder", "File", "SHA-256"), tuple(rows),
-                 widths=(0.9, 2.2, 2.9), mono=(1, 2), size="tiny")
+                 widths=(0.7, 1.8, 3.5), mono=(1, 2), size="tiny")
 
 
 def _unit(ctx: Context) -> Table:
@@ -66,7 +66,7 @@ def _configurations(ctx: Context) -> list[Block]:
     for f in ctx.folders:
         rows = flatten(f.manifest.get("config") or {}) or [("(no configuration)", MISSING)]
         blocks.append(Table(f"Configuration of {f.name} ({f.kind})", ("Key", "Value"), tuple(rows),
-                            widths=(1.4, 2), mono=(0,), size="small"))
+                            widths=(2, 1.4), mono=(0,), size="small"))
     return blocks
 
 

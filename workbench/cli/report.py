@@ -78,11 +78,12 @@ def report_command(
 def _render(summary: Any) -> None:
     from rich.table import Table
 
-    colour = {"PASS": "green", "FAIL": "red", "OPEN": "yellow"}[summary.verdict]
+    colour = {"PASS": "green", "FAIL": "red", "OPEN": "yellow", "FLAGGED": "yellow"}[summary.verdict]
     table = Table(title=f"report {summary.doc_number} Rev. {summary.revision} -> {summary.out}", show_header=False)
     rows = (
         ("verdict", f"[{colour}]{summary.verdict}[/{colour}]"),
-        ("requirements", f"{summary.passed} passed, {summary.failed} failed, {summary.open} open"),
+        ("requirements", f"{summary.passed} passed, {summary.failed} failed, {summary.open} open, "
+                         f"{summary.flagged} flagged"),
         ("pages", str(summary.pages)),
         ("sections", str(len(summary.sections))),
         ("tables / figures", f"{summary.tables} / {summary.figures}"),
