@@ -44,6 +44,7 @@ class RequirementSpec(BaseModel):
     band: list[str] | None = None
     uncertainty: list[str] | None = None
     unit: str = ""
+    only_if_given: bool = False  # applies only when a folder of its kind is given (else left out, not OPEN)
 
     @field_validator("source")
     @classmethod
@@ -296,5 +297,13 @@ def _notes(spec: RequirementSpec, items: list[_Item]) -> str:
 
 
 def evaluate(requirements: RequirementSet, folders: Sequence[Folder]) -> tuple[RequirementResult, ...]:
-    """Evaluate every requirement against the result folders, in the file's order."""
-    return tuple(evaluate_one(spec, requirements.paths[spec.id], folders) for spec in requirements.specs)
+    """Evaluate every requirement against the result folders, in the file's order.
+
+    A requirement with `only_if_given` whose kinds have no folder among `folders` does not apply to this document
+    and is left out (a calibration report is not OPEN for want of a fleet prognosis).
+    """
+    kinds = {f.kind for f in folders}
+    return tuple(
+        evaluate_one(spec, requirements.paths[spec.id], folders) for spec in requirements.specs
+        if not spec.only_if_given or any(p.kind in kinds for p in requirements.paths[spec.id])
+    )

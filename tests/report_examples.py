@@ -165,9 +165,9 @@ def make_linearize(out: Path, *, phase_margin: float = 58.3, gain_inf: bool = Fa
 
 
 def make_other(out: Path) -> Path:
-    """A folder of a kind no section handles yet (shown under "Other results")."""
+    """A folder of a kind no section handles (shown under "Other results")."""
     config = {"design": "lhs", "points": 16, "example": True}
-    with ResultFolder(out, command="doe", kind="doe", config=config) as rf:
+    with ResultFolder(out, command="tolerance study", kind="tolerance-study", config=config) as rf:
         rf.write_summary({"design": "latin hypercube", "points": 16, "max_pressure_gain_sensitivity": 0.42})
     return out
 

@@ -1,8 +1,20 @@
-"""The main job, `workbench demo`: inspect -> fit -> linearize -> report on the shipped reference campaign.
+"""The main job, `workbench demo`: the whole chain on the shipped reference campaign.
+
+    inspect -> fit -> linearize -> fleet -> diagnose -> prognose -> doe -> report
 
 Each stage is the public function behind the matching command, so the demo shows exactly what an engineer gets
-from `workbench bench inspect`, `workbench fit`, `workbench linearize` and `workbench report` run by hand. Each
-stage writes its result folder under `out/`; the report reads those folders and nothing else.
+from `workbench bench inspect`, `fit`, `linearize`, `phm fleet`, `phm diagnose`, `phm prognose`, `doe run` and
+`report` run by hand. Each stage writes its result folder under `out/`; the fleet is built on the unit the fit
+calibrated; the report reads the folders and nothing else.
+
+`--quick` runs the same chain on a subset of the reference campaign with shorter fit windows, the reduced fleet
+of `phm/fleet_demo_quick.toml` (three actuators worn to end of life in ~20 flights) and a 2^3 factorial sweep; the
+full demo fits every run, flies the default fleet (`phm/fleet_default.toml`) and runs the tolerance-scatter sweep
+of `examples/tolerance_scatter.toml`.
+
+Progress: `run_demo(..., progress=callback)` calls back with a `DemoProgress` at the start and end of every stage
+and after every finished point of the fleet and DOE sweeps, with an estimate of the time left (`eta_s`) from the
+stage times measured on a 2-core machine (`STAGE_SECONDS`), scaled by how fast this run has been so far.
 """
 
 from __future__ import annotations
@@ -13,7 +25,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-REFERENCE = Path(__file__).resolve().parents[1] / "bench_data" / "reference"
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "bench_data" / "reference"
+FLEET_QUICK = ROOT / "phm" / "fleet_demo_quick.toml"
+FLEET_FULL = ROOT / "phm" / "fleet_default.toml"
+DOE_FULL = ROOT / "examples" / "tolerance_scatter.toml"
 
 #: Runs held out of the fit and used for validation (not fitted on): one per load level plus a leakage run.
 HOLDOUT = ("run_05_s090_l60_q0p00", "run_07_s095_l30_q0p00", "run_13_s100_l30_q2p00")
@@ -28,11 +44,67 @@ OPERATING_POINT = "ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC"
 LEAK_SWEEP = "leak=0:6 L/min:7"
 QUICK_LEAK_SWEEP = "leak=0:6 L/min:4"
 
+#: Diagnosis settings of the demo (phm/diagnose_config.py). The quick fleet's actuators wear out in ~20 flights,
+#: so the baseline is their first 40 FH (~5 flights, 4 windows per phase at least) and the running distribution
+#: the last 3 flights; alarm when 60 % of it is beyond the threshold, the leakage feature one-sided (a leak only
+#: raises f_HALeak). With the defaults (95 % of the last 5 flights, two-sided) no actuator of the quick fleet is
+#: detected before its end of life, and nothing is left to prognose.
+DEMO_QUICK_DIAGNOSIS: dict[str, Any] = {"baseline_fh": 40.0, "min_baseline": 4, "running_window": 3,
+                                        "alarm_fraction": 0.6, "directions": {"f_HALeak": "upper"}}
+DEMO_DIAGNOSIS: dict[str, Any] = {"running_window": 3, "alarm_fraction": 0.6, "directions": {"f_HALeak": "upper"}}
+
+#: The quick demo's sweep: the tolerance scatter's three leakage- and gain-setting factors at their +- 2 sigma
+#: ends (examples/tolerance_scatter.toml), a 2^3 full factorial: main effects and two-factor interactions.
+QUICK_DOE: dict[str, Any] = {
+    "name": "tolerance corners",
+    "seed": 7,
+    "responses": ["pressure_gain", "leak_270bar"],
+    "factor": [
+        {"name": "spool_underlap", "unit": "um", "levels": [-1.5, 2.5]},
+        {"name": "spool_radial_clearance", "unit": "um", "levels": [1.4, 2.6]},
+        {"name": "h_leak", "unit": "um", "levels": [6.2, 8.2]},
+    ],
+    "design": {"type": "full-factorial"},
+}
+
+STAGES = ("inspect", "fit", "linearize", "fleet", "diagnose", "prognose", "doe", "report")
+#: Wall seconds of each stage measured on the 2-core machine (benchmarks/RESULTS.md, bench_demo*), warm cache:
+#: the basis of the ETA before a stage has reported its own progress.
+STAGE_SECONDS = {
+    True: {"inspect": 2, "fit": 15, "linearize": 4, "fleet": 45, "diagnose": 6, "prognose": 4, "doe": 15,
+           "report": 4},
+    False: {"inspect": 3, "fit": 45, "linearize": 6, "fleet": 250, "diagnose": 20, "prognose": 15, "doe": 45,
+            "report": 6},
+}
+
 
 @dataclass(frozen=True)
 class StageTime:
+    """Wall and CPU seconds (this process; the sweeps' worker processes not included) of one stage."""
+
     name: str
     seconds: float
+    cpu_seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class DemoProgress:
+    """Where the demo stands: handed to the `progress` callback of `run_demo`."""
+
+    stage: str
+    index: int  # 0-based index of the stage in STAGES
+    total: int  # number of stages
+    stage_fraction: float  # of the current stage, 0..1
+    elapsed_s: float
+    eta_s: float  # estimated seconds left for the whole demo
+    detail: str = ""
+
+    def line(self) -> str:
+        """One human line: `demo 4/8 fleet (37 %), elapsed 0:01:02, ETA 0:02:10`."""
+        pct = f" ({100 * self.stage_fraction:.0f} %)" if 0 < self.stage_fraction < 1 else ""
+        detail = f": {self.detail}" if self.detail else ""
+        return (f"demo {self.index + 1}/{self.total} {self.stage}{pct}, elapsed {_hms(self.elapsed_s)}, "
+                f"ETA {_hms(self.eta_s)}{detail}")
 
 
 @dataclass(frozen=True)
@@ -41,6 +113,54 @@ class DemoResult:
     report: Path
     headline: dict[str, Any]
     stages: list[StageTime] = field(default_factory=list)
+
+
+def _hms(seconds: float) -> str:
+    s = int(round(max(seconds, 0.0)))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+class _Clock:
+    """The ETA: the expected seconds of the stages left, scaled by this run's speed on the stages finished."""
+
+    def __init__(self, quick: bool, report: Callable[[DemoProgress], None] | None) -> None:
+        self.expected = STAGE_SECONDS[quick]
+        self.report = report
+        self.start = time.perf_counter()
+        self.done_actual = 0.0
+        self.done_expected = 0.0
+        self.index = 0
+
+    def speed(self) -> float:
+        """Actual over expected seconds of the finished stages (1 before any), kept within 0.25..4."""
+        if self.done_expected <= 0:
+            return 1.0
+        return min(max(self.done_actual / self.done_expected, 0.25), 4.0)
+
+    def eta(self, stage: str, fraction: float, stage_eta: float | None) -> float:
+        later = sum(self.expected[s] for s in STAGES[self.index + 1:]) * self.speed()
+        if stage_eta is not None:
+            return later + stage_eta
+        return later + self.expected[stage] * self.speed() * (1.0 - fraction)
+
+    def tell(self, stage: str, fraction: float, stage_eta: float | None = None, detail: str = "") -> None:
+        if self.report is not None:
+            self.report(DemoProgress(stage, self.index, len(STAGES), fraction, time.perf_counter() - self.start,
+                                     self.eta(stage, fraction, stage_eta), detail))
+
+    def finished(self, stage: str, seconds: float) -> None:
+        self.done_actual += seconds
+        self.done_expected += self.expected[stage]
+        self.index += 1
+
+    def sweep_progress(self, stage: str) -> Callable[[Any], None]:
+        """A `workbench.sweep.run_sweep` progress callback reporting the points of `stage`."""
+
+        def on_point(p: Any) -> None:
+            fraction = p.finished / p.total if p.total else 1.0
+            self.tell(stage, fraction, p.eta_s, f"{p.finished}/{p.total} points")
+
+        return on_point
 
 
 def reference_runs(quick: bool, reference: Path = REFERENCE) -> list[Path]:
@@ -61,11 +181,42 @@ def fit_settings(quick: bool) -> Any:
     return Calibrator(holdout=holdout, threads=2)
 
 
-def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] = lambda _: None) -> DemoResult:
-    """Run the four stages into `out` and return the headline figures and the path of the PDF."""
+def demo_sweep(quick: bool) -> Any:
+    """The demo's DOE sweep: the 2^3 tolerance corners (`quick`) or examples/tolerance_scatter.toml."""
+    from workbench.doe import load_sweep
+    from workbench.doe.sweepfile import sweep_from_dict
+
+    return sweep_from_dict(QUICK_DOE) if quick else load_sweep(DOE_FULL)
+
+
+def run_demo(out: str | Path, *, quick: bool = False, workers: int = 2,
+             progress: Callable[[DemoProgress], None] | None = None) -> DemoResult:
+    """Run the chain into `out` and return the headline figures and the path of the PDF.
+
+    Parameters
+    ----------
+    out : path
+        Folder of the stage result folders (`inspect/`, `fit/`, ..., `doe/`) and `report.pdf`. Earlier result
+        folders of the demo there are replaced; anything else is refused (`bench_data.results.check_output`).
+    quick : bool
+        The reduced chain (module docstring).
+    workers : int
+        Worker processes of the fleet and DOE sweeps.
+    progress : callable, optional
+        Called with a `DemoProgress` at the start and end of every stage and after every sweep point.
+
+    Returns
+    -------
+    DemoResult
+        The folder, the report's path, the headline figures and the time of every stage.
+    """
     from bench_data.inspection import inspect_to_folder
     from identification import fit_to_folder, read_runs
+    from phm.diagnosis import diagnose_to_folder
+    from phm.fleet import FleetConfig, fleet_to_folder
+    from phm.prognose import prognose_to_folder
     from reports import build_report
+    from workbench.doe import run_doe_to_folder
     from workbench.linear.folder import linearize_to_folder
     from workbench.linear.spec import parse_at, parse_sweep
     from workbench.model.ehsa import default_model
@@ -74,12 +225,15 @@ def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] 
     out = Path(out)
     runs = reference_runs(quick)
     stages: list[StageTime] = []
+    clock = _Clock(quick, progress)
 
     def stage(name: str, fn: Callable[[], Any]) -> Any:
-        on_stage(name)
-        start = time.perf_counter()
+        clock.tell(name, 0.0)
+        start, cpu = time.perf_counter(), time.process_time()
         value = fn()
-        stages.append(StageTime(name, time.perf_counter() - start))
+        seconds = time.perf_counter() - start
+        stages.append(StageTime(name, seconds, time.process_time() - cpu))
+        clock.finished(name, seconds)
         return value
 
     # The demo replaces its own earlier stage folders (result folders it wrote); nothing else under `out`.
@@ -93,16 +247,29 @@ def run_demo(out: Path, *, quick: bool = False, on_stage: Callable[[str], None] 
         out / "linearize", sweep=parse_sweep(sweep, tuple(FAULT_NAMES)), inputs=[calibrated], overwrite=True,
         config={"at": OPERATING_POINT, "sweep": sweep, "params_file": str(calibrated)},
     ))
+    fleet_file = FLEET_QUICK if quick else FLEET_FULL
+    fleet_config = FleetConfig.from_toml(fleet_file, params=str(calibrated))  # the fleet of the calibrated unit
+    fleet = stage("fleet", lambda: fleet_to_folder(
+        fleet_config, out / "fleet", workers=workers, progress=clock.sweep_progress("fleet"), inputs=[fleet_file],
+        command="demo: phm fleet", overwrite=True))
+    diagnosis = stage("diagnose", lambda: diagnose_to_folder(
+        out / "fleet", out / "diagnose", DEMO_QUICK_DIAGNOSIS if quick else DEMO_DIAGNOSIS, overwrite=True))
+    prognosis = stage("prognose", lambda: prognose_to_folder(out / "diagnose", out / "prognose", overwrite=True))
+    doe = stage("doe", lambda: run_doe_to_folder(demo_sweep(quick), out / "doe", workers=workers, overwrite=True,
+                                                 progress=clock.sweep_progress("doe")))
     report_path = out / "report.pdf"
-    report = stage("report", lambda: build_report(
-        [out / "inspect", out / "fit", out / "linearize"], report_path,
-    ))
-    headline = headline_figures(inspected, fit, lin, report)
+    folders = [out / name for name in ("inspect", "fit", "linearize", "fleet", "diagnose", "prognose", "doe")]
+    report = stage("report", lambda: build_report(folders, report_path))
+    clock.tell("report", 1.0)
+    headline = headline_figures(inspected, fit, lin, report, fleet=fleet, diagnosis=diagnosis,
+                                prognosis=prognosis, doe=doe)
     return DemoResult(out=out, report=report_path, headline=headline, stages=stages)
 
 
-def headline_figures(inspected: list[Any], fit: dict[str, Any], lin: dict[str, Any], report: Any) -> dict:
-    """The closing table: one number per stage an engineer would look at first."""
+def headline_figures(inspected: list[Any], fit: dict[str, Any], lin: dict[str, Any], report: Any, *,
+                     fleet: dict[str, Any] | None = None, diagnosis: dict[str, Any] | None = None,
+                     prognosis: dict[str, Any] | None = None, doe: dict[str, Any] | None = None) -> dict:
+    """The closing table: the numbers of each stage an engineer would look at first (summaries' values)."""
     params = fit.get("parameters", [])
     fits = [v["fit"] for v in fit.get("validation", [])]
 
@@ -111,7 +278,7 @@ def headline_figures(inspected: list[Any], fit: dict[str, Any], lin: dict[str, A
         return min(values) if values else None
 
     margins = lin.get("margins", {})
-    return {
+    figures: dict[str, Any] = {
         "runs inspected": len(inspected),
         "runs valid": sum(r.valid for r in inspected),
         "parameters estimated": len(params),
@@ -122,11 +289,34 @@ def headline_figures(inspected: list[Any], fit: dict[str, Any], lin: dict[str, A
         "hydraulic natural frequency (Hz)": _scaled(lin.get("omega_h"), 1 / (2 * 3.141592653589793)),
         "phase margin (deg)": margins.get("phase_deg"),
         "gain margin (dB)": margins.get("gain_db"),
+    }
+    if fleet is not None:
+        eol = fleet.get("t_eol_fh") or []
+        figures["fleet actuators / reached end of life"] = (
+            f"{fleet.get('actuators')} / {sum(t is not None for t in eol)}")
+    if diagnosis is not None:
+        figures.update({
+            "false alarms": diagnosis.get("false_alarms"),
+            "mean leakage at detection (L/min at 270 bar)": diagnosis.get("mean_leakage_at_detection_lpm_270bar"),
+            "classification rate, onset (%)": _scaled(diagnosis.get("classification_rate_onset"), 100.0),
+            "classification rate, mild (%)": _scaled(diagnosis.get("classification_rate_mild"), 100.0),
+        })
+    if prognosis is not None:
+        figures.update({
+            "actuators prognosed": prognosis.get("actuators_scored"),
+            "mean RA (%)": _scaled(prognosis.get("mean_RA"), 100.0),
+            "mean CRA (%)": _scaled(prognosis.get("mean_CRA"), 100.0),
+            "mean PH (FH)": prognosis.get("mean_PH_FH"),
+        })
+    if doe is not None:
+        figures["DOE points done / failed"] = f"{doe.get('done')} / {doe.get('failed')}"
+    figures.update({
         "requirements passed / failed / open": f"{report.passed} / {report.failed} / {report.open}",
         "verdict": report.verdict,
         "report pages": report.pages,
-    }
+    })
+    return figures
 
 
 def _scaled(value: Any, factor: float) -> Any:
-    return value * factor if isinstance(value, (int, float)) else value
+    return value * factor if isinstance(value, (int, float)) and not isinstance(value, bool) else value

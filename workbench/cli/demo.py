@@ -1,4 +1,5 @@
-"""`workbench demo`: the main job on the shipped reference campaign (inspect -> fit -> linearize -> report)."""
+"""`workbench demo`: the whole chain on the shipped reference campaign (inspect -> fit -> linearize -> fleet ->
+diagnose -> prognose -> doe -> report), with per-stage progress and ETA and a closing table of headline figures."""
 
 from __future__ import annotations
 
@@ -18,24 +19,26 @@ def demo_command(
     out: Annotated[Path, typer.Option("--out", help="Folder for the stage results and the report.")] = Path(
         "demo-out"
     ),
-    quick: Annotated[bool, typer.Option("--quick", help="Fewer runs, shorter records (about a minute).")] = False,
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer runs, shorter fit windows, a reduced fleet and "
+                                        "an 8-point sweep (about 2 minutes).")] = False,
+    workers: Annotated[int, typer.Option("--workers", help="Worker processes of the fleet and DOE sweeps.")] = 2,
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Inspect the reference campaign, calibrate the model, analyse its pressure gain and issue the report."""
-    from workbench.demo import run_demo
+    """Inspect the reference campaign, calibrate the model, analyse its pressure gain, simulate, diagnose and
+    prognose a fleet of the calibrated unit, run a tolerance sweep and issue the report."""
+    from workbench.demo import STAGES, run_demo
 
-    stages = ("inspect", "fit", "linearize", "report")
     with progress() as bar:
-        task = bar.add_task("demo", total=len(stages))
+        task = bar.add_task("demo", total=len(STAGES))
 
-        def on_stage(name: str) -> None:
-            done = stages.index(name)
-            bar.update(task, completed=done, description=f"demo: {name} ({done + 1}/{len(stages)})")
+        def on_progress(p) -> None:
+            bar.update(task, completed=p.index + p.stage_fraction, description=p.line())
 
-        result = run_demo(out, quick=quick, on_stage=on_stage)
-        bar.update(task, completed=len(stages), description="demo: done")
+        result = run_demo(out, quick=quick, workers=workers, progress=on_progress)
+        bar.update(task, completed=len(STAGES), description="demo: done")
     payload = {"out": str(result.out), "report": str(result.report), "headline": result.headline,
-               "stages": {s.name: round(s.seconds, 2) for s in result.stages}}
+               "stages": {s.name: round(s.seconds, 2) for s in result.stages},
+               "stages_cpu": {s.name: round(s.cpu_seconds, 2) for s in result.stages}}
     emit(payload, as_json, _render)
 
 

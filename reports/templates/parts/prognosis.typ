@@ -1,0 +1,2 @@
+#import "../common.typ": plain-section
+#let render(s, doc) = plain-section(s)
