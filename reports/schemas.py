@@ -107,6 +107,34 @@ SCHEMAS: dict[str, Schema] = {
         "sweep_variable": string, "sweep_unit": string,
         "sweep": [_LINEAR_POINT],
     },
+    # PHM and DOE folders (phm/README.md, workbench/doe/run.py): the keys their sections and requirements read.
+    "phm-fleet": {
+        "actuators": integer, "flight_hours_per_actuator": number, "eol_leak_lpm_270bar": number,
+        "t_eol_fh": array, "flown_fh": array, "archard_coefficients": array, "archard_mean": number,
+        "accelerated_wear_factor": number,
+        "features": strings, "fault_levels": obj, "fault_units": obj, "windows": obj, "flights": integer,
+        "rows": integer,
+    },
+    "phm-diagnosis": {
+        "false_alarms": integer, "healthy_flights": integer, "missed_detections": integer,
+        "wear_actuators": integer,
+        "mean_leakage_at_detection_lpm_270bar": number, "classification_rate_onset": number,
+        "classification_rate_mild": number, "solver": string, "solver_status": string, "config": obj,
+        "false_alarm_actuators": array,
+        "detections": [{"actuator": integer, "t_detect_fh": number, "leak_lpm_270bar_at_detection": number,
+                        "predicted_mode": string, "detect_features": strings}],
+    },
+    "phm-prognosis": {
+        "mean_RA": number, "mean_CRA": number, "mean_PH_FH": number, "alpha": number, "beta": number,
+        "lam": number,
+        "alpha_lambda_pass_rate": number, "actuators_scored": integer, "eol_leak_lpm_270bar": number,
+        "hazard_zone_lpm_270bar": array, "seed_reference": obj,
+        "actuators": [{"actuator": integer, "t_eol_fh": number, "t_detect_fh": number, "RA": number, "CRA": number,
+                       "PH_FH": number, "alpha_lambda": boolean, "predictions": integer, "prognosed": boolean,
+                       "reason": string}],
+    },
+    "doe": {"name": string, "design": string, "points": integer, "done": integer, "failed": integer,
+            "factors": strings, "responses": obj},
 }
 #: Keys whose string value names a file of the folder.
 FILE_KEYS = ("solver_log", "correlation")
