@@ -1,4 +1,4 @@
-"""Wall time of `workbench demo --quick` (target 90 s), the run the test suite makes."""
+"""Wall and CPU time of `workbench demo --quick` (target 2 min), the run the test suite makes."""
 
 from __future__ import annotations
 
@@ -6,4 +6,4 @@ from benchmarks.bench_demo import section
 
 
 def run() -> str:
-    return section("Main job, quick (`bench_demo_quick`)", ("--quick",), 90.0)
+    return section("Main job, quick (`bench_demo_quick`)", ("--quick",), 120.0)

@@ -1,60 +1,114 @@
-"""The main job end to end: `workbench demo --quick` on the shipped reference campaign."""
+"""The main job end to end: `workbench demo --quick` on the shipped reference campaign, the whole chain
+inspect -> fit -> linearize -> fleet -> diagnose -> prognose -> doe -> report, through its public function."""
 
 import json
+import math
 
 import pytest
 from pypdf import PdfReader
 
-from workbench.cli import main
+from workbench.demo import STAGE_SECONDS, STAGES, DemoProgress, run_demo
+
+FOLDERS = {"inspect": "bench-inspect", "fit": "fit", "linearize": "linearize", "fleet": "phm-fleet",
+           "diagnose": "phm-diagnosis", "prognose": "phm-prognosis", "doe": "doe"}
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "out"
-    import contextlib
-    import io
+    events: list[DemoProgress] = []
+    result = run_demo(out, quick=True, progress=events.append)
+    summaries = {name: json.loads((out / name / "summary.json").read_text()) for name in FOLDERS}
+    return result, out, events, summaries
 
-    buffer = io.StringIO()
-    with contextlib.redirect_stdout(buffer):
-        rc = main(["-q", "demo", "--quick", "--out", str(out), "--json"])
-    return rc, out, json.loads(buffer.getvalue())
+
+def _text(path):
+    reader = PdfReader(path)
+    return reader, "\n".join(page.extract_text() for page in reader.pages)
 
 
 @pytest.mark.slow
 def test_demo_writes_every_stage_folder_and_the_report(demo):
-    rc, out, payload = demo
-    assert rc == 0
-    for stage in ("inspect", "fit", "linearize"):
-        assert (out / stage / "manifest.json").is_file()
-        assert json.loads((out / stage / "summary.json").read_text())["kind"] in (
-            "bench-inspect", "fit", "linearize")
-    assert payload["report"] == str(out / "report.pdf")
-    assert set(payload["stages"]) == {"inspect", "fit", "linearize", "report"}
+    result, out, _, summaries = demo
+    for name, kind in FOLDERS.items():
+        assert (out / name / "manifest.json").is_file()
+        assert summaries[name]["kind"] == kind
+    assert result.report == out / "report.pdf" and result.report.is_file()
+    assert [s.name for s in result.stages] == list(STAGES)
+    # the fleet is the calibrated unit's: its configuration names the fit's calibrated.toml
+    fleet_manifest = json.loads((out / "fleet" / "manifest.json").read_text())
+    assert fleet_manifest["config"]["params"] == str(out / "fit" / "calibrated.toml")
+
+
+@pytest.mark.slow
+def test_the_quick_fleet_goes_through_diagnosis_and_prognosis(demo):
+    _, _, _, s = demo
+    assert s["fleet"]["actuators"] == 3 and all(t is not None for t in s["fleet"]["t_eol_fh"])
+    detected = [d for d in s["diagnose"]["detections"] if d["predicted_mode"] == "internal_leakage"]
+    assert detected, "no actuator detected as internal leakage: nothing to prognose"
+    prognosed = [a for a in s["prognose"]["actuators"] if a["prognosed"]]
+    assert len(prognosed) == len(detected) == s["prognose"]["actuators_scored"]
+    assert all(a["predictions"] > 0 for a in prognosed)
+    assert s["doe"]["points"] == 8 and s["doe"]["done"] == 8
 
 
 @pytest.mark.slow
 def test_demo_headline_figures_come_from_the_stage_folders(demo):
-    _, out, payload = demo
-    headline = payload["headline"]
-    inspect = json.loads((out / "inspect" / "summary.json").read_text())
-    fit = json.loads((out / "fit" / "summary.json").read_text())
-    lin = json.loads((out / "linearize" / "summary.json").read_text())
-    assert headline["runs inspected"] == len(inspect["runs"]) == 4
+    result, _, _, s = demo
+    headline = result.headline
+    assert headline["runs inspected"] == len(s["inspect"]["runs"]) == 4
     assert headline["runs valid"] == 4
-    assert headline["parameters estimated"] == len(fit["parameters"])
-    assert headline["pressure gain Kp (bar/mm)"] == pytest.approx(lin["Kp"] * 1e-8)
-    assert headline["phase margin (deg)"] == lin["margins"]["phase_deg"]
-    rod = [v["fit"]["rod_position"] for v in fit["validation"]]
+    assert headline["parameters estimated"] == len(s["fit"]["parameters"])
+    assert headline["pressure gain Kp (bar/mm)"] == pytest.approx(s["linearize"]["Kp"] * 1e-8)
+    assert headline["phase margin (deg)"] == s["linearize"]["margins"]["phase_deg"]
+    rod = [v["fit"]["rod_position"] for v in s["fit"]["validation"]]
     assert headline["worst held-out fit, rod position (%)"] == min(rod)
+    assert headline["false alarms"] == s["diagnose"]["false_alarms"]
+    assert headline["mean leakage at detection (L/min at 270 bar)"] == \
+        s["diagnose"]["mean_leakage_at_detection_lpm_270bar"]
+    mild = s["diagnose"]["classification_rate_mild"]
+    assert headline["classification rate, mild (%)"] == pytest.approx(100 * mild)
+    assert headline["actuators prognosed"] == s["prognose"]["actuators_scored"]
+    assert headline["mean PH (FH)"] == s["prognose"]["mean_PH_FH"]
+    assert headline["DOE points done / failed"] == "8 / 0"
 
 
 @pytest.mark.slow
-def test_demo_report_holds_calibration_and_linear_sections(demo):
-    _, out, payload = demo
-    reader = PdfReader(out / "report.pdf")
-    text = "\n".join(page.extract_text() for page in reader.pages)
-    assert len(reader.pages) == payload["headline"]["report pages"]
-    for heading in ("Calibration", "Linear analysis", "Results versus requirements"):
+def test_demo_report_holds_every_section_and_the_phm_verdicts(demo):
+    result, out, _, s = demo
+    reader, text = _text(out / "report.pdf")
+    assert len(reader.pages) == result.headline["report pages"]
+    for heading in ("Calibration", "Linear analysis", "Fleet database", "Fleet diagnosis", "Fleet prognosis",
+                    "Design of experiments", "Results versus requirements"):
         assert heading in text
-    attached = set(reader.attachments)
-    assert sum(name.startswith("manifest-") for name in attached) == 3
+    assert "Other results" not in text
+    assert sum(name.startswith("manifest-") for name in reader.attachments) == len(FOLDERS)
+    # the no-false-alarm requirement's verdict follows the diagnosis folder's count
+    flat = text.replace("\n", " ")
+    verdict = "PASS" if s["diagnose"]["false_alarms"] == 0 else "FAIL"
+    assert "PHM-001 No false alarm" in flat
+    row = flat[flat.index("PHM-001 No false alarm"):flat.index("PHM-002")]
+    assert row.rstrip().endswith(verdict), row
+    passed, failed, open_ = (int(x) for x in result.headline["requirements passed / failed / open"].split(" / "))
+    assert passed + failed + open_ == 14  # 6 calibration and linear-analysis requirements and 8 PHM ones
+
+
+@pytest.mark.slow
+def test_progress_reports_every_stage_in_order_with_an_eta_from_the_stage_times(demo):
+    result, _, events, _ = demo
+    starts = [e for e in events if e.stage_fraction == 0.0 and not e.detail]
+    assert [e.stage for e in starts] == list(STAGES)
+    assert all(e.total == len(STAGES) and e.eta_s >= 0 for e in events)
+    expected = STAGE_SECONDS[True]
+    assert starts[0].eta_s == pytest.approx(sum(expected.values()))
+    # at the start of stage k: the expected seconds left, scaled by this run's speed so far (within 0.25..4)
+    actual = [s.seconds for s in result.stages]
+    for k, event in enumerate(starts[1:], 1):
+        speed = min(max(sum(actual[:k]) / sum(expected[s] for s in STAGES[:k]), 0.25), 4.0)
+        assert event.eta_s == pytest.approx(speed * sum(expected[s] for s in STAGES[k:]), rel=1e-9)
+    # the sweeps report their points; the last event closes the report stage
+    fleet_points = [e for e in events if e.stage == "fleet" and e.detail.endswith("points")]
+    assert fleet_points and fleet_points[-1].stage_fraction == 1.0
+    assert events[-1].stage == "report" and events[-1].stage_fraction == 1.0
+    assert math.isclose(events[-1].eta_s, 0.0, abs_tol=1e-9)
+    assert events[-1].line().startswith("demo 8/8 report")

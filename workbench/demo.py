@@ -145,6 +145,7 @@ class _Clock:
 
     def tell(self, stage: str, fraction: float, stage_eta: float | None = None, detail: str = "") -> None:
         if self.report is not None:
+            self.index = min(self.index, len(STAGES) - 1)  # the closing event after the last stage
             self.report(DemoProgress(stage, self.index, len(STAGES), fraction, time.perf_counter() - self.start,
                                      self.eta(stage, fraction, stage_eta), detail))
 
