@@ -24,6 +24,7 @@ from reports import build_report
 from reports.folders import load_folder
 from reports.requirements import evaluate as evaluate_requirements
 from reports.requirements import load_requirements
+from reports.units import fmt
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from phm_synthetic import write_synthetic_fleet  # noqa: E402
@@ -63,9 +64,14 @@ def chain(tmp_path_factory):
     pdf = root / "report.pdf"
     summary = build_report([fleet, diagnosis, prognosis], pdf)
     mp.undo()
-    pages = [p.extract_text() for p in pypdf.PdfReader(pdf).pages]
+    pages = _pages(pdf)
     return {"root": root, "fleet": fleet, "diagnosis": diagnosis, "prognosis": prognosis, "pdf": pdf,
             "summary": summary, "pages": pages, "text": "\n".join(pages)}
+
+
+def _pages(pdf: Path) -> list[str]:
+    """The text of each page; the zero-width spaces the template puts after '_' in monospace cells removed."""
+    return [p.extract_text().replace("\u200b", "") for p in pypdf.PdfReader(pdf).pages]
 
 
 def _section(pages: list[str], title: str, following: str) -> str:
@@ -120,7 +126,7 @@ def test_the_diagnosis_section_shows_the_folder_figures_beside_the_seed(chain):
     onset = f"{100 * s['classification_rate_onset']:.1f}".rstrip("0").rstrip(".")
     assert re.search(rf"Classification rate at onset severity {onset} % 88 %", diag)
     for d in s["detections"]:
-        assert re.search(rf"\n{d['actuator']} {d['t_detect_fh']:.2f} ", diag), d
+        assert f"\n{d['actuator']} {fmt(d['t_detect_fh'])} {fmt(d['leak_lpm_270bar_at_detection'], 3)} " in diag, d
     # the confusion matrix at mild severity as the folder's table holds it, row by row
     cm = pd.read_parquet(chain["diagnosis"] / "confusion_mild.parquet")
     for _, row in cm.iterrows():
@@ -136,8 +142,8 @@ def test_the_prognosis_section_gives_the_metrics_per_actuator_and_the_fleet_mean
     assert re.search(rf"Prognostic horizon PH \(FH\) {s['mean_PH_FH']:.3g} 44\.6", prog)
     assert "Cumulative relative accuracy CRA" in prog and "86.1 %" in prog
     for a in s["actuators"]:
-        row = rf"\n{a['actuator']} {a['t_detect_fh']:.2f} {a['t_eol_fh']:.1f} {a['predictions']} "
-        assert re.search(row, prog), a
+        row = f"\n{a['actuator']} {fmt(a['t_detect_fh'])} {fmt(a['t_eol_fh'])} {a['predictions']} "
+        assert row in prog, a
     # the three figures the prognosis wrote are in the document
     for caption in ("Predicted RUL", "Alpha-lambda accuracy", "Risk of failure"):
         assert caption in prog
@@ -228,7 +234,7 @@ def doe(tmp_path_factory):
                       scheduler="inline", progress=False)
     summary = build_report([root / "doe"], root / "report.pdf")
     mp.undo()
-    pages = [p.extract_text() for p in pypdf.PdfReader(root / "report.pdf").pages]
+    pages = _pages(root / "report.pdf")
     return {"folder": root / "doe", "summary": summary, "pages": pages}
 
 
@@ -239,14 +245,13 @@ def test_the_doe_section_gives_the_design_table_main_effects_and_interactions(do
     lpm = points["leak_270bar"].to_numpy() * 6e4  # m^3/s -> L/min
     assert "Factors of doe" in text and "full-factorial of 4 points over 2 factors" in text
     for row, q in zip(points.itertuples(), lpm, strict=True):  # the design table, one line per point
-        line = rf"\n{row.point} {row.h_leak:.3f} −?{abs(row.spool_underlap):.3f} {q:.4f} done"
-        assert re.search(line, text), row
+        assert f"\n{row.point} {fmt(row.h_leak)} {fmt(row.spool_underlap)} {fmt(q)} done" in text, row
     # main effects and the 2^2 effects, by hand: high minus low averaged over the other factor, and the interaction
     hi, lo = points["h_leak"] == 8.2, points["h_leak"] == 6.2
     up = points["spool_underlap"] == 2.5
     y = pd.Series(lpm)
     for level, mask in ((6.2, lo), (8.2, hi)):
-        assert re.search(rf"h_leak {level:.3f} {y[mask].mean():.4f} 2", text)
+        assert f"h_leak {fmt(level)} {fmt(y[mask].mean())} 2" in text
     effect_h = y[hi].mean() - y[lo].mean()
     interaction = (y[hi & up].mean() - y[lo & up].mean() - y[hi & ~up].mean() + y[lo & ~up].mean()) / 2
     effects = dict(re.findall(r"\n(h_leak|spool_underlap|h_leak:spool_underlap) (−?[\d.e−]+)", text))

@@ -41,6 +41,8 @@ def _table(folder: Folder, name: str) -> Any | None:
 
 def settings_table(folder: Folder) -> Table:
     cfg = folder.summary.get("config") if isinstance(folder.summary.get("config"), dict) else {}
+    classifier = folder.summary.get("classifier") if isinstance(folder.summary.get("classifier"), dict) else {}
+    split = str(classifier.get("split") or f"at most {fmt(cfg.get('cv_folds'))} folds by actuator")
     rows = (
         ("Baseline", f"{cfg.get('baseline', MISSING)}, first {fmt(cfg.get('baseline_fh'))} FH"
                      + (", per flight phase" if cfg.get("baseline_by_phase") else "")),
@@ -50,8 +52,7 @@ def settings_table(folder: Folder) -> Table:
         ("Direction", str(cfg.get("direction", MISSING)) + "".join(
             f"; {k} {v}" for k, v in sorted((cfg.get("directions") or {}).items()))),
         ("Classifier", f"linear SVM (QP, C = {fmt(cfg.get('C'))}), solver {folder.summary.get('solver', MISSING)}"
-                       f" ({folder.summary.get('solver_status', MISSING)}), folds by actuator: "
-                       f"{fmt(cfg.get('cv_folds'))}"),
+                       f" ({folder.summary.get('solver_status', MISSING)}), {split}"),
     )
     return Table(f"Detection and classification settings, {folder.name}", ("Setting", "Value"), rows,
                  widths=(1.3, 3))
