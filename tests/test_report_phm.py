@@ -145,8 +145,8 @@ def test_the_prognosis_section_gives_the_metrics_per_actuator_and_the_fleet_mean
         row = f"\n{a['actuator']} {fmt(a['t_detect_fh'])} {fmt(a['t_eol_fh'])} {a['predictions']} "
         assert row in prog, a
     # the three figures the prognosis wrote are in the document
-    for caption in ("Predicted RUL", "Alpha-lambda accuracy", "Risk of failure"):
-        assert caption in prog
+    for caption in ("Predicted RUL", "Alpha-lambda: the RUL predictions", "Risk of failure"):
+        assert caption in prog.replace("\n", " ")
 
 
 def test_every_phm_requirement_passes_or_fails_as_its_value_says(chain):

@@ -1,5 +1,5 @@
 """Fleet prognosis (`phm-prognosis` folders): the remaining useful life (RUL) of every prognosed actuator against
-time with its alpha-lambda cone, the risk of failure, and the Saxena et al. 2010 metrics (RA, CRA, PH,
+time and in the alpha-lambda cone, the risk of failure, and the Saxena et al. 2010 metrics (RA, CRA, PH,
 alpha-lambda) per actuator and for the fleet, beside the seed's figures (Actuators 2021, 10, 215, section 5.3).
 
 Read from the folder only: summary.json, rul.parquet and the figures the prognosis wrote.
@@ -23,8 +23,9 @@ FOLDER_KINDS = ("phm-prognosis",)
 SEED = {"mean_RA": 0.882, "mean_CRA": 0.861, "mean_PH_FH": 44.6}
 #: Figures the prognosis writes (phm/prognose.py) -> caption.
 FIGURES = {
-    "rul_vs_time": "Predicted RUL (mean and 90 % interval) against the true RUL, with the alpha-lambda cone",
-    "alpha_lambda": "Alpha-lambda accuracy of the RUL predictions",
+    "rul_vs_time": "Predicted RUL (mean and 5-95 % interval) against the true RUL, per actuator",
+    "alpha_lambda": "Alpha-lambda: the RUL predictions (median, 5-95 %) normalised by the time from the first "
+                    "prediction to the end of life, inside the cone of ± α about the true RUL",
     "risk_of_failure": "Risk of failure: probability of reaching the hazard zone by a given time",
 }
 
