@@ -92,6 +92,9 @@ def test_the_report_holds_a_section_for_each_phm_folder_and_the_phm_verdicts(cha
     fleet_sections = tuple(t for t in s.sections if t.startswith("Fleet "))
     assert fleet_sections == ("Fleet database", "Fleet diagnosis", "Fleet prognosis")
     assert "Other results" not in s.sections
+    # the figures the folders wrote: the diagnosis's feature trends and the prognosis's three (the synthetic fleet
+    # has none)
+    assert s.figures == 1 + 3
     # the six calibration and linear-analysis requirements are open (no such folder), the PHM ones evaluated
     assert s.passed + s.failed == 8 and s.open == 6
 
