@@ -87,7 +87,8 @@ def test_demo_report_holds_every_section_and_the_phm_verdicts(demo):
     flat = text.replace("\n", " ")
     verdict = "PASS" if s["diagnose"]["false_alarms"] == 0 else "FAIL"
     assert "PHM-001 No false alarm" in flat
-    row = flat[flat.index("PHM-001 No false alarm"):flat.index("PHM-002")]
+    start = flat.index("PHM-001 No false alarm")
+    row = flat[start:flat.index("PHM-002", start)]
     assert row.rstrip().endswith(verdict), row
     passed, failed, open_ = (int(x) for x in result.headline["requirements passed / failed / open"].split(" / "))
     assert passed + failed + open_ == 14  # 6 calibration and linear-analysis requirements and 8 PHM ones
