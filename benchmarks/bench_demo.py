@@ -50,10 +50,12 @@ def section(title: str, flags: tuple[str, ...], target: float) -> str:
         f"| `{name}` | {seconds:.1f} | {cpu:.1f} | {target:.0f} | {verdict} |",
         "",
     ]
+    from workbench.demo import STAGES
+
     stages, stages_cpu = payload.get("stages") or {}, payload.get("stages_cpu") or {}
     if stages:
         lines += ["| stage | wall (s) | CPU of the demo process (s) |", "|---|---:|---:|"]
-        lines += [f"| {k} | {v:.1f} | {stages_cpu.get(k, 0.0):.1f} |" for k, v in stages.items()]
+        lines += [f"| {k} | {stages[k]:.1f} | {stages_cpu.get(k, 0.0):.1f} |" for k in STAGES if k in stages]
         lines.append("")
     lines.append(f"Load average (1 min): {load_before:.2f} before, {load:.2f} at the end, on {os.cpu_count()} "
                  "cores (other work on a shared machine inflates the wall time, less the CPU time).")
