@@ -44,14 +44,14 @@ OPERATING_POINT = "ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC"
 LEAK_SWEEP = "leak=0:6 L/min:7"
 QUICK_LEAK_SWEEP = "leak=0:6 L/min:4"
 
-#: Diagnosis settings of the demo (phm/diagnose_config.py). The quick fleet's actuators wear out in ~20 flights,
-#: so the baseline is their first 40 FH (~5 flights, 4 windows per phase at least) and the running distribution
-#: the last 3 flights; alarm when 60 % of it is beyond the threshold, the leakage feature one-sided (a leak only
-#: raises f_HALeak). With the defaults (95 % of the last 5 flights, two-sided) no actuator of the quick fleet is
-#: detected before its end of life, and nothing is left to prognose.
+#: Diagnosis settings of the demo (phm/diagnose_config.py). The full demo uses the shipped defaults (the seed's
+#: rule: 95 % of the last 5 flights beyond the 95th percentile of the first 50 FH). The quick fleet's actuators
+#: wear out in ~20 flights, so its baseline is their first 40 FH (~5 flights) and the running distribution the
+#: last 3 flights, with an alarm when 60 % of it is beyond the threshold: with the defaults no actuator of the
+#: quick fleet is detected before its end of life, and nothing is left to prognose.
 DEMO_QUICK_DIAGNOSIS: dict[str, Any] = {"baseline_fh": 40.0, "min_baseline": 4, "running_window": 3,
-                                        "alarm_fraction": 0.6, "directions": {"f_HALeak": "upper"}}
-DEMO_DIAGNOSIS: dict[str, Any] = {"running_window": 3, "alarm_fraction": 0.6, "directions": {"f_HALeak": "upper"}}
+                                        "alarm_fraction": 0.6}
+DEMO_DIAGNOSIS: dict[str, Any] = {}
 
 #: The quick demo's sweep: the tolerance scatter's three leakage- and gain-setting factors at their +- 2 sigma
 #: ends (examples/tolerance_scatter.toml), a 2^3 full factorial: main effects and two-factor interactions.
