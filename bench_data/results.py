@@ -363,14 +363,22 @@ class ResultFolder:
     def write_json(self, name: str, obj: Any) -> None:
         write_json(self.file(name), obj)
 
-    def write_table(self, name: str, columns: Mapping[str, Any]) -> Path:
-        """Write named columns (equal-length arrays) as a Parquet file `name.parquet`."""
+    def write_table(self, name: str, columns: Mapping[str, Any], *, units: Mapping[str, str] | None = None,
+                    compression: str | None = None) -> Path:
+        """Write named columns (equal-length arrays) as a Parquet file `name.parquet`.
+
+        `units` ({column: unit}) goes into each field's metadata (key `unit`); `compression` is a Parquet codec
+        ("zstd", ...; default pyarrow's).
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         table = pa.table({k: np.asarray(v) for k, v in columns.items()})
+        if units:
+            fields = [f.with_metadata({"unit": units[f.name]}) if f.name in units else f for f in table.schema]
+            table = table.cast(pa.schema(fields))
         target = self.file(f"{name}.parquet")
-        pq.write_table(table, target)
+        pq.write_table(table, target, **({"compression": compression} if compression else {}))
         return target
 
     def save_figure(self, fig: Any, name: str) -> list[Path]:

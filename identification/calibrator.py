@@ -513,6 +513,8 @@ class Calibrator(BaseEstimator):
         self.context_ = ctx
         delta = np.zeros(len(space.names))
         reports: list[StageReport] = []
+        planned = sum(len(s.windows) + 1 + bool(s.accurate and s.method != "idas") for s in stages)
+        self._say(f"fit plan: {len(stages)} stages, up to {planned} passes on {len(fit_runs)} runs")
         for stage in stages[:-1]:
             delta, _, _, rep = fit_stage(stage, fit_runs, space, delta, ctx)
             if rep:

@@ -269,7 +269,7 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
                               lam0=1e-2)
     if ctx.log:
         accepted = sum(h["accepted"] for h in res.history)
-        ctx.log(f"accurate integrator ({method}): cost {evaluations[0]:.6g} -> {res.cost:.6g}, "
+        ctx.log(f"pass: accurate integrator ({method}), cost {evaluations[0]:.3g} → {res.cost:.3g}, "
                 f"{accepted} of {res.iterations} Gauss-Newton corrections accepted, largest parameter change "
                 f"{np.max(np.abs(res.x - result.x)[: acc.n_params], initial=0.0):.3g} tolerances")
     history = list(result.history) + [dict(h, iteration=f"accurate-{h['iteration']}") for h in res.history]
@@ -320,10 +320,13 @@ def fit_stage(
             passes.append({"window_s": duration, "method": stage.method, "reweight": reweight,
                            "cost": result.cost, "iterations": result.iterations, "status": result.status})
             if ctx.log:
+                # "pass: " opens the line of each pass (the CLI counts them for its progress display)
                 shown = ", ".join(f"{n}={v:+.2f}" for n, v in zip(sub.names, d, strict=True))
-                ctx.log(f"{stage.name}: window {duration or 'all'} s, {stage.method}, pass {reweight}: "
-                        f"{result.status} after {result.iterations} iterations, cost {result.cost:.6g}; "
-                        f"tolerances from nominal: {shown}")
+                first = result.history[0]["cost"] if result.history else result.cost
+                window = f"{duration:g} s windows" if duration else "whole records"
+                ctx.log(f"pass: {stage.name}, {len(sub.names)} parameters on {window} ({stage.method}), cost "
+                        f"{first:.3g} → {result.cost:.3g} in {result.iterations} iterations ({result.status})")
+                ctx.log(f"  estimates, in production tolerances from nominal: {shown}")
             if not (last and reweight == 1):
                 # residual scale per channel from this fit (iteratively reweighted least squares)
                 scales = np.maximum(rms, 1e-300)

@@ -88,3 +88,121 @@ def error_line(err: Exception) -> str:
     if isinstance(err, BadInputError):
         return f"{flag_for(err.where)}: {err.what}"
     return str(err)
+
+
+def _clock(seconds: float) -> str:
+    """`83.2` -> `1:23`, `3725` -> `1:02:05`."""
+    s = max(0, int(round(seconds)))
+    h, rest = divmod(s, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+class ProgressReporter:
+    """The one progress display of the CLI, fed by the progress callbacks of the public functions.
+
+    On a terminal it is a rich bar with done/total, elapsed time and ETA; with stderr redirected (a log file, a
+    pipe, CI) it prints a plain line when at least `interval` seconds passed since the last one, and at the end:
+    `fit: 3/12 (25 %), 0:41 elapsed, ETA 2:03 - pass 2/3`. Nothing with -q. Use as a context manager and call
+    `update(done, total, detail)`; the ETA is the elapsed time scaled by the fraction still to do.
+
+    Parameters
+    ----------
+    label
+        What is progressing ("campaign", "fit", "fleet").
+    total
+        Number of steps, if known (an `update` may change it).
+    interval
+        Seconds between plain lines when stderr is not a terminal.
+    terminal
+        Force the bar (True) or the plain lines (False); None asks stderr.
+    clock
+        The time source (seconds), `time.monotonic` by default.
+    """
+
+    def __init__(self, label: str, total: int | None = None, *, interval: float = 10.0,
+                 terminal: bool | None = None, clock: Callable[[], float] | None = None,
+                 console: Console | None = None) -> None:
+        import time
+
+        self.label = label
+        self.total = total
+        self.interval = interval
+        self.console = console or stderr
+        self.terminal = self.console.is_terminal if terminal is None else terminal
+        self.clock = clock or time.monotonic
+        self.done = 0
+        self.detail = ""
+        self._start = self.clock()
+        self._last_line = -float("inf")
+        self._bar = None
+        self._task = None
+
+    def __enter__(self) -> ProgressReporter:
+        self._start = self.clock()
+        if Verbosity.level >= 0 and self.terminal:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                 console=self.console, transient=False)
+            self._bar.__enter__()
+            self._task = self._bar.add_task(self.label, total=self.total)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+        elif exc[0] is None and Verbosity.level >= 0 and self.done:
+            self.console.print(self.line(final=True), highlight=False)
+
+    def eta(self) -> float | None:
+        """Seconds still to go, from the mean time per finished step; None before the first step."""
+        if not self.total or not self.done:
+            return None
+        elapsed = self.clock() - self._start
+        return elapsed * (self.total - self.done) / self.done
+
+    def line(self, final: bool = False) -> str:
+        """The plain progress line."""
+        elapsed = _clock(self.clock() - self._start)
+        if self.total:
+            head = f"{self.label}: {self.done}/{self.total} ({100 * self.done / self.total:.0f} %), {elapsed} elapsed"
+        else:
+            head = f"{self.label}: {self.done} done, {elapsed} elapsed"
+        eta = self.eta()
+        tail = ", done" if final else (f", ETA {_clock(eta)}" if eta is not None else "")
+        return f"{head}{tail}" + (f" - {self.detail}" if self.detail else "")
+
+    def update(self, done: int, total: int | None = None, detail: str = "") -> None:
+        """Record progress: `done` steps of `total` finished, `detail` what is running now."""
+        self.done = int(done)
+        if total is not None:
+            self.total = int(total)
+        self.detail = detail
+        if Verbosity.level < 0:
+            return
+        if self._bar is not None:
+            description = f"{self.label}: {detail}" if detail else self.label
+            self._bar.update(self._task, completed=self.done, total=self.total, description=description)
+            return
+        now = self.clock()
+        if now - self._last_line >= self.interval:
+            self._last_line = now
+            self.console.print(self.line(), highlight=False)
+
+    def message(self, text: str) -> None:
+        """A log line of the running stage, above the bar (or as a plain line); hidden by -q."""
+        if Verbosity.level < 0:
+            return
+        if self._bar is not None:
+            self._bar.console.print(text, highlight=False)
+        else:
+            self.console.print(text, highlight=False)

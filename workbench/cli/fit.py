@@ -7,12 +7,16 @@ by their flags: `workbench.cli.common.flag_for`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, ProgressReporter, debug, emit, stdout
+
+#: Threads of a fit unless the config or --threads says otherwise: both cores of the 2-core machines it runs on.
+DEFAULT_THREADS = 2
 
 
 def register(app: typer.Typer) -> None:
@@ -31,16 +35,28 @@ def fit_command(
                                                 "(see identification.config).")] = None,
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Parameter TOML to start from "
                                                      "(default: the nominal table).")] = None,
+    threads: Annotated[int | None, typer.Option("--threads", metavar="N", help="Threads simulating the runs "
+                                                "side by side (default: the config's, else 2, both cores of a "
+                                                "laptop; CasADi releases the GIL; 1 gives the same result).")] = None,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Calibrate the unit's parameters on bench runs; write estimates with 95 % intervals, validation on the
-    held-out runs, plots, the solver log and calibrated.toml (usable with --params-file everywhere)."""
+    held-out runs, plots, the solver log and calibrated.toml (usable with --params-file everywhere).
+
+    The full reference campaign takes about 5 minutes on 2 cores (benchmarks/RESULTS.md); one run with one
+    parameter well under a minute. Progress: one line per solver pass with the cost before and after.
+    """
     from bench_data.results import check_output
     from identification import Calibrator, fit_to_folder, load_fit_config, read_runs, run_files
     from workbench.model import ParameterSet
 
     kwargs = load_fit_config(config)
+    if threads is not None and threads < 1:
+        from bench_data.errors import BadInputError
+
+        raise BadInputError("--threads", f"must be at least 1, got {threads}")
+    kwargs["threads"] = threads if threads is not None else kwargs.get("threads", DEFAULT_THREADS)
     if params:
         kwargs["params"] = [p.strip() for p in params.split(",") if p.strip()]
     if holdout:
@@ -51,8 +67,34 @@ def fit_command(
     cal = Calibrator(table=ParameterSet.from_toml(params_file) if params_file else None, **kwargs)
     data = read_runs(files)
     cal.check(data)  # every bad input is reported before anything is computed
-    summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite, progress=info)
+    with ProgressReporter("fit") as reporter:
+        summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite,
+                                progress=fit_progress(reporter))
     emit(summary, as_json, _render)
+
+
+def fit_progress(reporter: ProgressReporter) -> Callable[[str], None]:
+    """The fit's log lines to the reporter: "fit plan: ... N passes" sets the total, each "pass: ..." line is
+    one pass done (shown as "pass 2/7: ..."), estimates in tolerances only with -v, anything else as it is."""
+    import re
+
+    def on_line(line: str) -> None:
+        plan = re.match(r"fit plan: .*?(\d+) passes", line)
+        if plan:
+            reporter.update(0, int(plan.group(1)), "starting")
+            reporter.message(line)
+        elif line.startswith("pass: "):
+            done = reporter.done + 1
+            text = line.removeprefix("pass: ")
+            shown = f"pass {done}/{reporter.total}: {text}" if reporter.total else f"pass {done}: {text}"
+            reporter.message(shown)
+            reporter.update(done, max(reporter.total or 0, done), text.split(",")[0])
+        elif line.startswith("  "):
+            debug(line.strip())
+        else:
+            reporter.message(line)
+
+    return on_line
 
 
 def _render(summary: dict) -> None:

@@ -23,8 +23,10 @@ def simulate_command(
     out: Annotated[Path, typer.Option("--out", help="Result folder to write.")],
     param: Annotated[list[str] | None, typer.Option("--param", help="NAME=VALUE with its unit, e.g. "
                                                     "'stroke_half=35 mm'.")] = None,
-    fault: Annotated[list[str] | None, typer.Option("--fault", help="NAME=SEVERITY, e.g. magnet=0.3, "
-                                                    "leakage='20 um'.")] = None,
+    fault: Annotated[list[str] | None, typer.Option("--fault", help="NAME=SEVERITY, e.g. magnet=0.3; a leakage "
+                                                    "as a seal gap or a flow: leakage='20 um', "
+                                                    "leakage='3.03 L/min' (at 270 bar), "
+                                                    "leakage='3 L/min @ 200 bar'.")] = None,
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
     duration: Annotated[str | None, typer.Option("--duration", help="Length, e.g. 10s (scenario's).")] = None,
     method: Annotated[str, typer.Option("--method", help="ida (default: SUNDIALS IDA on the DAE driven from C, "
@@ -35,6 +37,9 @@ def simulate_command(
     rate: Annotated[float, typer.Option("--rate", help="Output sample rate, Hz.")] = 1000.0,
     rtol: Annotated[float, typer.Option("--rtol", help="Relative tolerance (variable-step methods).")] = 1e-6,
     step: Annotated[str, typer.Option("--step", help="Step of the fixed-step method.")] = "0.25 ms",
+    signals: Annotated[str, typer.Option("--signals", metavar="bench|all", help="bench: the bench channels in "
+                                         "signals.parquet (a 60 s run at 1 kHz is about 5 MB); all: every model "
+                                         "output and states.parquet too.")] = "bench",
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -42,23 +47,31 @@ def simulate_command(
     from bench_data.units import parse_quantity
     from workbench.cli.words import parameters_from_cli
     from workbench.model.ehsa import default_model
-    from workbench.simulation.folder import simulate_to_folder
+    from workbench.simulation.folder import check_signals, simulate_to_folder
     from workbench.simulation.scenarios import half_stroke, resolve_scenario
     from workbench.simulation.simulate import check_method, check_sizes
 
     check_method(method)
+    check_signals(signals)
     length = parse_quantity(duration, "s", "duration") if duration is not None else None
     h = parse_quantity(step, "s", "step")
-    params = parameters_from_cli(param or (), fault or (), params_file)
-    scen = resolve_scenario(scenario, length, half_stroke=half_stroke(params))
+    sizing = parameters_from_cli(param or (), (), params_file)  # the stroke sizes the built-in scenarios
+    scen = resolve_scenario(scenario, length, half_stroke=half_stroke(sizing))
+    notes: list[str] = []  # a leakage is converted at the scenario's oil temperature and echoed once
+    params = parameters_from_cli(param or (), fault or (), params_file, temperature=scen.oil_temperature,
+                                 echo=notes.append)
     check_sizes(scen.duration, rate, h, rtol)  # before the model is built
     config = {"scenario_arg": scenario, "params": list(param or ()), "faults": list(fault or ()),
               "params_file": str(params_file) if params_file else None}
     inputs = [p for p in (params_file, Path(scenario) if scenario.endswith(".toml") else None) if p]
+    for note in notes:
+        info(note)
     info(f"simulating {scen.name} ({scen.duration:g} s) with {method} ...")
     _, summary = simulate_to_folder(default_model(), params, scen, out, method=method, rate=rate, rtol=rtol,
-                                    step=h, config=config, inputs=inputs, overwrite=overwrite)
+                                    step=h, config=config, inputs=inputs, overwrite=overwrite, signals=signals,
+                                    notes=notes)
     summary["out"] = str(out)
+    summary["signals_file_MB"] = round((Path(out) / "signals.parquet").stat().st_size / 1e6, 3)
     emit(summary, as_json, _render)
 
 

@@ -7,7 +7,7 @@ flags.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from bench_data.errors import BadInputError
@@ -21,11 +21,30 @@ def _split(item: str, flag: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
+def is_leakage_parameter(name: str) -> bool:
+    """Whether a parameter is a seal gap that may also be given as a leakage flow (`h_leak`, `B_h_leak`)."""
+    return name == "h_leak" or name.endswith("_h_leak")
+
+
 def parameters_from_cli(
     params: Iterable[str] = (), faults: Iterable[str] = (), params_file: str | Path | None = None, base=None,
+    *, temperature: float | None = None, echo: Callable[[str], None] | None = None,
 ):
-    """A ParameterSet: `base` (nominal) <- `params_file` (TOML) <- `--param NAME=VALUE` <- `--fault NAME=SEV`."""
+    """A ParameterSet: `base` (nominal) <- `params_file` (TOML) <- `--param NAME=VALUE` <- `--fault NAME=SEV`.
+
+    A leakage (`--fault leakage=...`, `--param h_leak=...`) is a seal gap or a flow at a reference pressure
+    (`workbench.model.leakage.parse_leakage`, at the oil `temperature` in K); `echo` receives its one line.
+    """
+    from workbench.model.leakage import parse_leakage
     from workbench.model.parameters import ParameterSet, fault_parameter
+
+    def value_of(target: str, text: str, where: str, pset) -> float:
+        if not is_leakage_parameter(target):
+            return parse_quantity(text, pset.spec(target).unit, where)
+        level = parse_leakage(text, pset, temperature=temperature, where=where)
+        if echo is not None:
+            echo(f"{where}: {level.describe()}")
+        return level.gap
 
     pset = base if base is not None else ParameterSet.nominal()
     if params_file is not None:
@@ -39,7 +58,7 @@ def parameters_from_cli(
         if name in given:
             raise BadInputError(f"--param {name}", f"given twice ({given[name]!r} and {item!r})")
         given[name] = item
-        updates[name] = parse_quantity(text, pset.spec(name).unit, f"--param {name}")
+        updates[name] = value_of(name, text, f"--param {name}", pset)
     for item in faults:
         name, text = _split(item, "--fault")
         try:
@@ -49,7 +68,7 @@ def parameters_from_cli(
         if target in given:
             raise BadInputError(f"--fault {name}", f"sets {target}, already given ({given[target]!r})")
         given[target] = item
-        updates[target] = parse_quantity(text, pset.spec(target).unit, f"--fault {name}")
+        updates[target] = value_of(target, text, f"--fault {name}", pset)
     try:
         return pset.replace(updates)
     except BadInputError as err:

@@ -21,6 +21,8 @@ of the model (`seal_wear`) and, for fleet prognosis over flight hours, the expli
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 
 from bench_data.units import LEAK_REFERENCE_DELTA_P, LPM
@@ -136,8 +138,107 @@ def slot_flow(h: float, dp: float, params, temperature: float = 313.15) -> float
     return params["leak_conformity"] * params["leak_width"] * h**3 * dp / (12.0 * mu * params["leak_length"])
 
 
+# --- the one leakage vocabulary: a seal gap or a flow at a reference pressure ---------------------------------
+
+#: Oil temperature at which a leakage flow is converted when none is in force (40 degC: the seed's rating and
+#: ISO 3448 reference temperature of the parameter table).
+LEAKAGE_DEFAULT_TEMPERATURE = 313.15  # K
+
+
+@dataclass(frozen=True)
+class LeakageLevel:
+    """A leakage level in both spellings, SI: the seal gap `gap` [m] and the flow `flow` [m^3/s] it passes under
+    `reference_pressure` [Pa] at `temperature` [K] (the model's Eq. 5, no Couette term). `given` says which one
+    the user wrote ("gap" or "flow")."""
+
+    gap: float
+    flow: float
+    reference_pressure: float
+    temperature: float
+    given: str
+
+    def describe(self) -> str:
+        """The one echo line: "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C"."""
+        flow = f"{self.flow / LPM:.3g} L/min at {self.reference_pressure / 1e5:.4g} bar"
+        gap = f"seal gap {self.gap * 1e6:.3g} um"
+        at = f"at {self.temperature - 273.15:.4g} °C"
+        return f"leakage {flow} = {gap} {at}" if self.given == "flow" else f"leakage {gap} = {flow} {at}"
+
+    def to_dict(self) -> dict[str, float | str]:
+        """Engineering units with the unit in the key (for summaries and --json)."""
+        return {"seal_gap_um": self.gap * 1e6, "flow_L_min": self.flow / LPM,
+                "reference_pressure_bar": self.reference_pressure / 1e5,
+                "oil_temperature_degC": self.temperature - 273.15, "given": self.given}
+
+
+def parse_leakage(text: str | float, params, *, temperature: float | None = None,
+                  where: str = "leakage") -> LeakageLevel:
+    """A leakage level written as a seal gap ("23.4 um", a bare number is a gap in m) or as a flow at a stated
+    or the default reference pressure ("3.03 L/min", "3.03 L/min @ 270 bar"), converted by the model's own leak
+    law (Eq. 5, `leak_flow` / `gap_for_leak_flow`) with `params` at `temperature` [K] (default 40 degC).
+
+    Parameters
+    ----------
+    text
+        The level as the user wrote it.
+    params
+        The ParameterSet whose leak path converts it.
+    temperature
+        The oil temperature in force [K]; None for `LEAKAGE_DEFAULT_TEMPERATURE`.
+    where
+        What names the value in an error (a key or an argument).
+
+    Returns
+    -------
+    LeakageLevel
+        Both spellings in SI; `describe()` is the echo line.
+
+    Raises
+    ------
+    BadInputError
+        Naming `where`, for a value that is neither a length nor a flow, a negative level, a reference pressure
+        that is not a positive pressure, or a flow beyond what the seal model passes.
+    """
+    from bench_data.errors import BadInputError
+    from bench_data.units import parse_quantity
+
+    temp = LEAKAGE_DEFAULT_TEMPERATURE if temperature is None else float(temperature)
+    raw = str(text).strip() if not isinstance(text, int | float) or isinstance(text, bool) else text
+    value_text, at_text = (raw.split("@", 1) + [""])[:2] if isinstance(raw, str) else (raw, "")
+    dp = LEAK_REFERENCE_DELTA_P
+    if str(at_text).strip():
+        dp = parse_quantity(at_text.strip(), "Pa", where)
+        if not dp > 0:
+            raise BadInputError(where, f"the reference pressure must be positive, got {at_text.strip()!r}")
+    try:
+        value = parse_quantity(value_text, "m", where)
+        kind = "gap"
+    except BadInputError:
+        try:
+            value = parse_quantity(value_text, "m^3/s", where)
+        except BadInputError:
+            raise BadInputError(where, f"{str(value_text).strip()!r} is neither a seal gap (um, mm) nor a flow "
+                                       "(L/min, optionally '@ 270 bar')") from None
+        kind = "flow"
+    if kind == "gap" and str(at_text).strip():
+        raise BadInputError(where, "a reference pressure ('@ ...') goes with a flow, not with a seal gap")
+    if not value >= 0:
+        raise BadInputError(where, f"a leakage cannot be negative, got {str(value_text).strip()!r}")
+    if kind == "gap":
+        return LeakageLevel(value, leak_flow(value, dp, params, temp) if value > 0 else 0.0, dp, temp, "gap")
+    if value == 0:
+        return LeakageLevel(0.0, 0.0, dp, temp, "flow")
+    try:
+        gap = gap_for_leak_flow(value, params, dp, temp)
+    except BadInputError:
+        top = leak_flow(1e-3, dp, params, temp)
+        raise BadInputError(where, f"{value / LPM:.4g} L/min at {dp / 1e5:.4g} bar is beyond the seal model's "
+                                   f"range (< {top / LPM:.4g} L/min)") from None
+    return LeakageLevel(gap, value, dp, temp, "flow")
+
+
 DETECTION_LEAK_FLOW = 3.03 * LPM  # seed: average detection at 3.03 L/min ...
 DETECTION_PRESSURE_DROP = LEAK_REFERENCE_DELTA_P  # ... under a 270 bar pressure drop
 
-__all__ = ["leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
+__all__ = ["parse_leakage", "LeakageLevel", "LEAKAGE_DEFAULT_TEMPERATURE", "leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
            "couette_flow", "leak_residual", "DETECTION_LEAK_FLOW", "DETECTION_PRESSURE_DROP", "LPM"]
