@@ -174,7 +174,8 @@ class ProgressReporter:
         """The plain progress line."""
         elapsed = _clock(self.clock() - self._start)
         if self.total:
-            head = f"{self.label}: {self.done}/{self.total} ({100 * self.done / self.total:.0f} %), {elapsed} elapsed"
+            share = 100 * self.done / self.total
+            head = f"{self.label}: {self.done}/{self.total} ({share:.0f} %), {elapsed} elapsed"
         else:
             head = f"{self.label}: {self.done} done, {elapsed} elapsed"
         eta = self.eta()

@@ -37,7 +37,8 @@ def fit_command(
                                                      "(default: the nominal table).")] = None,
     threads: Annotated[int | None, typer.Option("--threads", metavar="N", help="Threads simulating the runs "
                                                 "side by side (default: the config's, else 2, both cores of a "
-                                                "laptop; CasADi releases the GIL; 1 gives the same result).")] = None,
+                                                "laptop; CasADi releases the GIL; 1 gives the same "
+                                                "result).")] = None,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:

@@ -240,5 +240,6 @@ def parse_leakage(text: str | float, params, *, temperature: float | None = None
 DETECTION_LEAK_FLOW = 3.03 * LPM  # seed: average detection at 3.03 L/min ...
 DETECTION_PRESSURE_DROP = LEAK_REFERENCE_DELTA_P  # ... under a 270 bar pressure drop
 
-__all__ = ["parse_leakage", "LeakageLevel", "LEAKAGE_DEFAULT_TEMPERATURE", "leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
+__all__ = ["parse_leakage", "LeakageLevel", "LEAKAGE_DEFAULT_TEMPERATURE",
+           "leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
            "couette_flow", "leak_residual", "DETECTION_LEAK_FLOW", "DETECTION_PRESSURE_DROP", "LPM"]
