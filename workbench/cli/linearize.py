@@ -6,6 +6,7 @@ model is built, so bad input costs nothing and writes nothing.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,51 +22,126 @@ def register(app: typer.Typer) -> None:
 
 
 def linearize_command(
-    out: Annotated[Path, typer.Option("--out", help="Result folder to write.")],
-    at: Annotated[str, typer.Option("--at", help="Operating point: ps, pr (absolute pressures), load (% of "
-                                    "stall or N), x (rod position), leak (L/min at 270 bar, or a seal gap in "
-                                    "um), T (oil temperature) and fault parameters, e.g. "
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Result folder to write.")],
+    at: Annotated[str, typer.Option("--at", metavar="KEY=VALUE,...", help="Operating point: ps, pr (absolute "
+                                    "pressures), load (% of stall or N), x (rod position), leak (a seal gap "
+                                    "'23.4 um' or a flow '3.03 L/min', at 270 bar unless '@ 200 bar' says "
+                                    "otherwise), T (oil temperature) and fault parameters, e.g. "
                                     "'ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC'.")] = DEFAULT_AT,
-    sweep: Annotated[str | None, typer.Option("--sweep", help="KEY=START:STOP UNIT:COUNT, e.g. "
-                                              "'leak=0:6 L/min:13'.")] = None,
-    params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
+    sweep: Annotated[str | None, typer.Option("--sweep", metavar="KEY=START:STOP UNIT:COUNT", help="e.g. "
+                                              "'leak=0:6 L/min:13' (flows at 270 bar).")] = None,
+    params_file: Annotated[Path | None, typer.Option("--params-file", metavar="FILE.toml",
+                                                     help="Calibrated parameters, TOML.")] = None,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Trim, linearise and analyse: Kq, Kc, Kp, omega_h, zeta_h, margins, bandwidth, the leakage feature."""
+    """Trim, linearise and analyse: Kq, Kc, Kp, the hydraulic mode, margins, bandwidth, the leakage feature.
+
+    Printed in engineering units (bar/mm, (L/min)/bar, Hz, kN/mm); summary.json keeps SI with its unit legend.
+    """
     from bench_data.results import check_output
+    from workbench.cli.words import leakage_in_at
     from workbench.linear.folder import linearize_to_folder
-    from workbench.linear.spec import parse_at, parse_sweep
+    from workbench.linear.spec import parse_sweep
     from workbench.model.ehsa import default_model
     from workbench.model.parameters import FAULT_NAMES, ParameterSet
 
-    op = parse_at(at, tuple(FAULT_NAMES))
-    spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
     params = ParameterSet.from_toml(params_file) if params_file is not None else ParameterSet.nominal()
+    op, level = leakage_in_at(at, params, tuple(FAULT_NAMES))
+    spec = parse_sweep(sweep, tuple(FAULT_NAMES)) if sweep else None
     inputs = [params_file] if params_file else []
     check_output(out, inputs, overwrite=overwrite)  # before the model is built
-    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None}
+    if level is not None:
+        info(level.describe())
+    config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
+              "leakage": level.to_dict() if level is not None else None}
     summary = linearize_to_folder(default_model(), params, op, out, sweep=spec, config=config, inputs=inputs,
                                   overwrite=overwrite, progress=info)
-    headline = {k: summary[k] for k in HEADLINE if k in summary}
-    headline.update(out=str(out), sweep_points=len(summary.get("sweep", [])))
-    emit(headline if not as_json else {**summary, "out": str(out)}, as_json, _render)
+    emit(engineering_summary(summary, out, level, spec), as_json, _render)
 
 
-HEADLINE = ("Kq", "Kc", "Kp", "Kp_system", "omega_h", "omega_mode", "zeta_h", "gain_margin_db", "phase_margin_deg",
-            "gain_crossover_hz", "phase_crossover_hz", "bandwidth_hz", "leak_feature", "spool_gain",
-            "spool_bandwidth_hz", "min_dynamic_stiffness", "dKp_system_dleak")
+#: Headline figures in engineering units: SI key -> (printed name, unit, factor from SI). One frequency unit
+#: (Hz): the angular frequencies of the summary are divided by 2 pi.
+ENGINEERING = {
+    "Kq": ("Kq", "(L/min)/mm", 6e4 * 1e-3),  # m^2/s = (m^3/s)/m -> (L/min)/mm
+    "Kc": ("Kc", "(L/min)/bar", 6e4 * 1e5),  # m^3/(s Pa) -> (L/min)/bar
+    "Kp": ("Kp", "bar/mm", 1e-5 * 1e-3),  # Pa/m -> bar/mm
+    "Kp_system": ("Kp_system", "bar/mm", 1e-5 * 1e-3),
+    "omega_h": ("f_h", "Hz", 1 / (2 * math.pi)),
+    "omega_mode": ("f_mode", "Hz", 1 / (2 * math.pi)),
+    "zeta_h": ("zeta_h", "1", 1.0),
+    "gain_margin_db": ("gain_margin", "dB", 1.0),
+    "phase_margin_deg": ("phase_margin", "deg", 1.0),
+    "gain_crossover_hz": ("gain_crossover", "Hz", 1.0),
+    "phase_crossover_hz": ("phase_crossover", "Hz", 1.0),
+    "bandwidth_hz": ("bandwidth", "Hz", 1.0),
+    "leak_feature": ("leak_feature", "um/bar", 1e6 * 1e5),  # m/Pa -> um/bar
+    "spool_gain": ("spool_gain", "mm/mA", 1e3 * 1e-3),  # m/A -> mm/mA
+    "spool_bandwidth_hz": ("spool_bandwidth", "Hz", 1.0),
+    "min_dynamic_stiffness": ("min_dynamic_stiffness", "kN/mm", 1e-3 * 1e-3),  # N/m -> kN/mm
+    "min_dynamic_stiffness_hz": ("min_dynamic_stiffness_at", "Hz", 1.0),
+    "hydraulic_stiffness": ("hydraulic_stiffness", "kN/mm", 1e-3 * 1e-3),
+    "seal_gap": ("seal_gap", "um", 1e6),
+    "load_force": ("load", "kN", 1e-3),
+    "delta_p": ("delta_p", "bar", 1e-5),
+    "dKp_system_dleak": ("dKp_system/dleak", "(bar/mm)/(L/min)", 1e-5 * 1e-3 / 6e4),  # (Pa/m)/(m^3/s)
+}
+#: The sweep variable in engineering units: SI key of the sweep -> (unit, factor from SI).
+SWEEP_ENGINEERING = {"leakage": ("L/min at 270 bar", 6e4), "seal_gap": ("um", 1e6),
+                     "supply_pressure": ("bar", 1e-5), "return_pressure": ("bar", 1e-5),
+                     "load_fraction": ("% of stall", 100.0), "load_force": ("kN", 1e-3),
+                     "rod_position": ("mm", 1e3), "oil_temperature": ("degC", 1.0)}
+SWEEP_SHOWN = ("Kp_system", "Kc", "omega_h", "zeta_h", "phase_margin_deg", "bandwidth_hz", "leak_feature")
 
 
-def _render(summary: dict[str, Any]) -> None:
+def _eng(record: dict[str, Any], keys) -> dict[str, dict[str, Any]]:
+    out = {}
+    for key in keys:
+        if key in ENGINEERING and isinstance(record.get(key), int | float):
+            name, unit, factor = ENGINEERING[key]
+            out[name] = {"value": float(record[key]) * factor, "unit": unit}
+    return out
+
+
+def engineering_summary(summary: dict[str, Any], out: Path, level: Any = None, spec: Any = None) -> dict[str, Any]:
+    """What linearize prints and --json gives: every figure {value, unit} in engineering units, the leakage in
+    both spellings (flow with its reference pressure), the sweep in the unit it was given."""
+    result: dict[str, Any] = {"out": str(out), "figures": _eng(summary, ENGINEERING)}
+    if level is not None:
+        result["leakage"] = {"text": level.describe(), **level.to_dict()}
+    if spec is not None and summary.get("sweep"):
+        variable = summary.get("sweep_variable", spec.key)
+        unit, factor = SWEEP_ENGINEERING.get(variable, (spec.unit, None))
+        rows = []
+        for record in summary["sweep"]:
+            shown = record["value"] * factor if factor is not None else record["display_value"]
+            rows.append({"value": shown, **{k: v["value"] for k, v in _eng(record, SWEEP_SHOWN).items()}})
+        units = {ENGINEERING[k][0]: ENGINEERING[k][1] for k in SWEEP_SHOWN}
+        result["sweep"] = {"variable": variable, "unit": unit, "units": units, "points": rows}
+    result["warnings"] = list(summary.get("warnings", []))
+    return result
+
+
+def _render(result: dict[str, Any]) -> None:
     from rich.table import Table
 
-    from workbench.linear.folder import UNITS
-
-    table = Table(title=f"linearize -> {summary['out']}", show_header=False)
-    for key, value in summary.items():
-        if key == "out":
-            continue
-        shown = f"{value:.6g}" if isinstance(value, float) else str(value)
-        table.add_row(key, f"{shown} {UNITS.get(key, '')}".rstrip())
+    table = Table(title=f"linearize -> {result['out']}", show_header=False)
+    for name, fig in result["figures"].items():
+        unit = "" if fig["unit"] == "1" else f" {fig['unit']}"
+        table.add_row(name, f"{fig['value']:.4g}{unit}")
+    if "leakage" in result:
+        table.add_row("leakage", result["leakage"]["text"].removeprefix("leakage "))
     stdout.print(table)
+    if "sweep" in result:
+        sw = result["sweep"]
+        stdout.print(f"sweep of {sw['variable']} [{sw['unit']}]:", highlight=False, markup=False)
+        names = ["value", *sw["units"]]
+        heads = [sw["variable"], *(f"{n} [{u}]" if u != "1" else n for n, u in sw["units"].items())]
+        widths = [max(10, len(h)) for h in heads]
+        plain = {"highlight": False, "markup": False}
+        stdout.print("  ".join(h.rjust(w) for h, w in zip(heads, widths, strict=True)), **plain)
+        for row in sw["points"]:
+            cells = (f"{row.get(k, float('nan')):.4g}" for k in names)
+            stdout.print("  ".join(c.rjust(w) for c, w in zip(cells, widths, strict=True)), **plain)
+    for warning in result["warnings"]:
+        stdout.print(f"warning: {warning}", highlight=False, markup=False)

@@ -73,3 +73,26 @@ def parameters_from_cli(
         return pset.replace(updates)
     except BadInputError as err:
         raise BadInputError(f"--param {err.where}", err.what) from None
+
+
+def leakage_in_at(at: str, params, fault_names: tuple[str, ...] = ()):
+    """`--at` of linearize with its leakage in the one vocabulary: (OperatingPoint, LeakageLevel or None).
+
+    The `leak=` item may be a seal gap or a flow at a stated or the default reference pressure
+    (`workbench.model.leakage.parse_leakage`); it is converted at the point's oil temperature with `params` and
+    handed to the trim as the seal gap.
+    """
+    from workbench.linear.spec import parse_at
+    from workbench.model.leakage import parse_leakage
+
+    items = [item for item in (s.strip() for s in at.split(",")) if item]
+    leak = [item for item in items if item.partition("=")[0].strip().lower() == "leak"]
+    if len(leak) > 1:
+        raise BadInputError("leak", "given twice")
+    op = parse_at(", ".join(item for item in items if item not in leak), fault_names)
+    if not leak:
+        return op, None
+    level = parse_leakage(leak[0].partition("=")[2], params, temperature=op.oil_temperature, where="leak")
+    from workbench.linear.trim import MIN_GAP
+
+    return op.replace(seal_gap=max(level.gap, MIN_GAP), leak_flow=None), level
