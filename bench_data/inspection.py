@@ -38,6 +38,7 @@ class FileReport:
     metadata: dict[str, Any] = field(default_factory=dict)
     problems: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()  # what the reader assumed (a defaulted metadata field)
+    channel_map: str = ""  # the channel map applied: "" none, else "PATH (sidecar)" or "PATH (given)"
 
     @property
     def valid(self) -> bool:
@@ -53,11 +54,13 @@ class FileReport:
 
 def inspect_file(path: str | Path, channel_map: Any = None, resample: float | None = None) -> FileReport:
     """Read and validate one file; a file that cannot be read gives a report with that one problem."""
+    from bench_data.io import applied_channel_map
     from bench_data.validation import validate_run
 
     where = str(path)
     try:
         fmt = file_format(path)
+        applied = applied_channel_map(path, channel_map)
         run = read_run(path, channel_map=channel_map, resample=resample, validate=False)
     except BadInputError as err:
         fmt = FORMATS.get(Path(path).suffix.lower(), "unknown")
@@ -74,7 +77,7 @@ def inspect_file(path: str | Path, channel_map: Any = None, resample: float | No
     problems = tuple(str(p) for p in validate_run(run, where, strict=False))
     return FileReport(
         where, fmt, len(run), run.sample_rate, run.duration, tuple(summaries), run.metadata.to_dict(), problems,
-        run.warnings,
+        run.warnings, applied,
     )
 
 
@@ -83,15 +86,43 @@ def is_sidecar(path: Path) -> bool:
     return path.suffix.lower() == ".toml" and any(path.with_suffix(s).is_file() for s in FORMATS)
 
 
-def expand(paths: Iterable[str | Path]) -> tuple[list[Path], list[Path]]:
-    """Files to inspect and sidecars skipped. A folder stands for the bench files in it (sorted)."""
-    files, skipped = [], []
+@dataclass(frozen=True)
+class Skipped:
+    """A path `expand` did not inspect, and why (a sidecar, not a bench file, a folder beyond the depth)."""
+
+    path: Path
+    reason: str
+
+
+def expand(paths: Iterable[str | Path], depth: int = 3) -> tuple[list[Path], list[Skipped]]:
+    """Files to inspect and what was skipped. A folder stands for the bench files in it and in its subfolders
+    down to `depth` levels (1: the folder's own files only), sorted; a sidecar (`run.toml` of `run.csv`), a file
+    of another type and a folder deeper than `depth` are skipped with their reason."""
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise BadInputError("depth", f"must be a whole number of levels, at least 1, got {depth!r}")
+    files: list[Path] = []
+    skipped: list[Skipped] = []
+
+    def walk(folder: Path, level: int) -> None:
+        for child in sorted(folder.iterdir()):
+            if child.is_dir():
+                if level < depth:
+                    walk(child, level + 1)
+                else:
+                    skipped.append(Skipped(child, f"a folder below depth {depth}"))
+            elif child.suffix.lower() in FORMATS:
+                files.append(child)
+            elif is_sidecar(child):
+                skipped.append(Skipped(child, "sidecar of a bench file, read with it"))
+            elif not child.name.startswith("."):
+                skipped.append(Skipped(child, "not a bench file"))
+
     for item in paths:
         p = Path(item)
         if p.is_dir():
-            files += sorted(c for c in p.iterdir() if c.is_file() and c.suffix.lower() in FORMATS)
+            walk(p, 1)
         elif is_sidecar(p):
-            skipped.append(p)
+            skipped.append(Skipped(p, "sidecar of a bench file, read with it"))
         else:
             files.append(p)
     return files, skipped

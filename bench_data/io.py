@@ -95,6 +95,16 @@ def resolve_channel_map(path: str | Path, channel_map: ChannelMap | str | Path |
     return load_channel_map(sidecar) if sidecar else None
 
 
+def applied_channel_map(path: str | Path, channel_map: ChannelMap | str | Path | None) -> str:
+    """Which channel map `read_run(path, channel_map)` applies, for the user: "" (none), "PATH (given)" or
+    "PATH (sidecar)"."""
+    if channel_map is not None:
+        where = channel_map.path if isinstance(channel_map, ChannelMap) else str(channel_map)
+        return f"{where} (given)"
+    sidecar = sidecar_path(path)
+    return f"{sidecar} (sidecar)" if sidecar else ""
+
+
 _HEADER_UNIT = re.compile(r"^\s*(?P<name>.*?)\s*[\[(]\s*(?P<unit>[^\[\]()]*?)\s*[\])]\s*$")
 
 

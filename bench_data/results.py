@@ -159,6 +159,24 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), *, overwrit
     return out
 
 
+def check_output_file(target: str | Path, inputs: Iterable[str | Path] = (), *, overwrite: bool = False) -> Path:
+    """The file form of `check_output` (one written file, e.g. a converted run): `target` may be absent (its
+    folder must exist) or, with `overwrite`, an existing regular file; a folder, a symbolic link or one of the
+    `inputs` is refused (`BadInputError` naming `target`), before any work."""
+    target = Path(target)
+    where = str(target)
+    if target.is_symlink() or target.is_dir():
+        raise BadInputError(where, "is a folder or a link, not a file to write")
+    if not target.parent.is_dir():
+        raise BadInputError(where, f"folder {str(target.parent)!r} does not exist")
+    for item in inputs:
+        if Path(item).resolve() == target.resolve():
+            raise BadInputError(where, "is the input file; name another file to write")
+    if target.exists() and not overwrite:
+        raise BadInputError(where, "exists (replaced only when overwriting is asked for)")
+    return target
+
+
 def _environment(out: Path, err: OSError) -> EnvironmentProblem:
     """One line for a disk that refused the result: full, read-only, no permission."""
     reason = {errno.ENOSPC: "the disk is full", errno.EROFS: "the disk is read-only",

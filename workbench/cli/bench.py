@@ -17,17 +17,21 @@ from bench_data.errors import BadInputError
 from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stderr, stdout
 
 bench_app = typer.Typer(
-    name="bench", help="Bench files: inspect, validate and convert them.", no_args_is_help=True,
+    name="bench", help="Bench files: list a raw file's channels, inspect and validate runs, convert them, generate "
+                       "a unit's campaign on the virtual bench.", no_args_is_help=True,
     add_completion=False, pretty_exceptions_enable=False,
 )
 
 ChannelMapOption = Annotated[
     Path | None,
-    typer.Option("--channel-map", help="TOML mapping the rig's channel names and units onto the vocabulary."),
+    typer.Option("--channel-map", metavar="MAP.toml", help="TOML mapping the rig's channel names and units onto "
+                 "the vocabulary (`workbench bench channels FILE` prints a starter map); default: the file's "
+                 "sidecar RUN.toml, if any."),
 ]
 ResampleOption = Annotated[
     float | None,
-    typer.Option("--resample", help="Interpolate all channels onto one time base at this rate.", metavar="HZ"),
+    typer.Option("--resample", help="Interpolate all channels onto one time base at this rate, Hz (for "
+                 "multi-rate files).", metavar="HZ"),
 ]
 
 
@@ -45,11 +49,15 @@ def _load_map(channel_map: Path | None):
 
 @bench_app.command("inspect")
 def inspect_command(
-    files: Annotated[list[Path], typer.Argument(help="Bench files, or folders of them (sidecars are skipped).")],
+    files: Annotated[list[Path], typer.Argument(metavar="FILE_OR_FOLDER...", help="Bench files, or folders of "
+                                                "them (searched --depth levels down; sidecars are skipped).")],
     channel_map: ChannelMapOption = None,
     resample: ResampleOption = None,
+    depth: Annotated[int, typer.Option("--depth", metavar="LEVELS", help="How deep a folder is searched "
+                                       "(1: its own files only).")] = 3,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Also write a bench-inspect result folder here (for reports).")
+        Path | None, typer.Option("--out", metavar="DIR",
+                                  help="Also write a bench-inspect result folder here (for reports).")
     ] = None,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
@@ -61,11 +69,12 @@ def inspect_command(
     from bench_data.inspection import expand
 
     cmap = _load_map(channel_map)
-    paths, skipped = expand(files)
-    for sidecar in skipped:
-        info(f"skipping {sidecar} (sidecar of a bench file)")
+    paths, skipped = expand(files, depth=depth)
+    for item in skipped:
+        info(f"skipped {item.path}: {item.reason}")
     if not paths:
-        raise BadInputError(" ".join(map(str, files)), "no bench files to inspect")
+        raise BadInputError(" ".join(map(str, files)), f"no bench files to inspect (searched {depth} level(s) "
+                                                       "down; --depth searches deeper)")
     from bench_data.inspection import inspect_files, inspect_to_folder
 
     if out is None:
@@ -84,6 +93,56 @@ def inspect_command(
         raise typer.Exit(2)
 
 
+@bench_app.command("channels")
+def channels_command(
+    file: Annotated[Path, typer.Argument(metavar="FILE", help="A raw bench file (CSV, Parquet, MAT, HDF5, TDMS, "
+                                         "MDF4) with the rig's own channel names.")],
+    map_out: Annotated[Path | None, typer.Option("--map-out", metavar="MAP.toml", help="Also write the starter "
+                                                 "channel map to this file (not replaced unless --overwrite).")]
+    = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing --map-out file.")] = False,
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """List a raw file's stored channels (group, name, unit, samples, rate, guessed vocabulary name) and print a
+    starter channel map to edit; nothing is converted or validated."""
+    from bench_data.listing import list_channels
+
+    if map_out is not None:
+        from bench_data.results import check_output_file
+
+        check_output_file(map_out, [file], overwrite=overwrite)
+    listing = list_channels(file)
+    if map_out is not None:
+        from bench_data.atomic import atomic_path
+
+        with atomic_path(map_out) as tmp:
+            Path(tmp).write_text(listing.starter_map(), encoding="utf-8")
+        info(f"wrote the starter channel map {map_out}")
+    emit(listing.to_dict(), as_json, lambda _: _render_channels(listing))
+
+
+def _render_channels(listing: Any) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
+    side = f"; sidecar map {listing.sidecar} applies when it is read" if listing.sidecar else ""
+    table = Table(title=f"{escape(listing.file)}  ({listing.format}, {len(listing.channels)} channels{side})",
+                  title_justify="left", show_edge=False)
+    for column in ("stored as", "unit", "samples", "rate", "type", "probably"):
+        table.add_column(column, justify="right" if column in ("samples", "rate") else "left")
+    for ch in listing.channels:
+        rate = f"{ch.rate:.6g} Hz" if math.isfinite(ch.rate) else "?"
+        table.add_row(escape(ch.key), escape(ch.unit or "(none)"), str(ch.samples), rate, ch.dtype,
+                      ch.guess or "?")
+    stdout.print(table)
+    if listing.attributes:
+        attrs = "; ".join(f"{k} {v}" for k, v in list(listing.attributes.items())[:12])
+        stdout.print(Text(f"file attributes: {attrs}"), highlight=False)
+    stdout.print()
+    stdout.print("starter channel map (check every line; --map-out FILE writes it):", highlight=False)
+    stdout.print(listing.starter_map(), highlight=False, markup=False)
+
+
 def _render(report: Any) -> None:
     from rich.markup import escape
     from rich.table import Table
@@ -100,6 +159,8 @@ def _render(report: Any) -> None:
     for ch in report.channels:
         table.add_row(ch.name, ch.unit, f"{ch.minimum:.6g}", f"{ch.maximum:.6g}")
     stdout.print(table)
+    if report.channel_map:
+        stdout.print(Text(f"channel map: {report.channel_map}"), highlight=False)
     stdout.print(Text(_metadata_line(report.metadata)), highlight=False)
     if report.valid:
         stdout.print("verdict: [green]valid[/green]")
@@ -135,26 +196,38 @@ def _metadata_line(meta: dict[str, Any]) -> str:
 
 @bench_app.command("convert")
 def convert_command(
-    source: Annotated[Path, typer.Argument(help="The bench file to read (any supported format).")],
-    target: Annotated[Path, typer.Argument(help="The file to write: .parquet, .csv, .mat (or .h5, .tdms, .mf4).")],
+    source: Annotated[Path, typer.Argument(metavar="SOURCE", help="The bench file to read (any supported "
+                                           "format).")],
+    target: Annotated[Path, typer.Argument(metavar="TARGET", help="The file to write: .parquet, .csv, .mat (or "
+                                           ".h5, .tdms, .mf4).")],
     channel_map: ChannelMapOption = None,
     resample: ResampleOption = None,
-    units: Annotated[str, typer.Option(help="si (exact) or eng (bar, mm, mA, degC) in the written file.")] = "si",
-    mat_version: Annotated[str, typer.Option(help="MAT file version: 5 or 7.3.")] = "5",
+    units: Annotated[str, typer.Option(metavar="si|eng", help="si (exact) or eng (bar, mm, mA, degC) in the "
+                                       "written file.")] = "si",
+    mat_version: Annotated[str, typer.Option(metavar="5|7.3", help="MAT file version: 5 or 7.3.")] = "5",
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing TARGET file.")] = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Read, validate and write a run in another format (atomically: nothing is written on any error)."""
-    from bench_data.io import file_format, read_run, write_run
+    from bench_data.io import applied_channel_map, file_format, read_run, write_run
+    from bench_data.results import check_output_file
 
     file_format(target)  # an unknown target type fails before any reading
     if units not in ("si", "eng"):
         raise BadInputError("--units", f"must be si or eng, got {units!r}")
     if mat_version not in ("5", "7.3"):
         raise BadInputError("--mat-version", f"must be 5 or 7.3, got {mat_version!r}")
+    check_output_file(target, [source], overwrite=overwrite)
+    applied = applied_channel_map(source, channel_map)
     run = read_run(source, channel_map=_load_map(channel_map), resample=resample)
+    if applied:
+        info(f"channel map: {applied}")
+    for warning in run.warnings:
+        stderr.print(Text.assemble(("warning: ", "yellow"), warning), highlight=False)
     write_run(run, target, units=units, mat_version=mat_version)
     result = {"input": str(source), "output": str(target), "channels": run.names, "samples": len(run),
-              "sample_rate": run.sample_rate, "resampled": run.metadata.resampled}
+              "sample_rate_hz": run.sample_rate, "resampled": run.metadata.resampled, "channel_map": applied,
+              "warnings": list(run.warnings)}
     emit(result, as_json, _render_convert)
 
 
