@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from typing import Any
 
 import typer
 from rich.text import Text
@@ -67,7 +68,9 @@ def _run_folding_warnings(argv: list[str] | None) -> object:
 
     with warnings.catch_warnings(record=True) as caught:  # the filters in force decide what is recorded
         try:
-            rc = app(args=argv, standalone_mode=False)
+            args = hoist_global_flags(sys.argv[1:] if argv is None else argv)
+            rc = polish(typer.main.get_command(app)).main(args=args, prog_name="workbench",
+                                                          standalone_mode=False)
         except WorkbenchError as err:
             if caught and Verbosity.level > 0:
                 for w in caught:
@@ -80,6 +83,52 @@ def _run_folding_warnings(argv: list[str] | None) -> object:
         for text in dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught):
             stderr.print(f"warning: {text}", highlight=False)
     return rc
+
+
+#: The global options, accepted after the subcommand too (`workbench simulate ... -q`): moved to the front.
+GLOBAL_FLAGS = frozenset({"-q", "--quiet", "-v", "-vv", "-vvv", "--verbose"})
+
+
+def hoist_global_flags(argv: list[str]) -> list[str]:
+    """`argv` with -q/-v (and their long forms) given after the subcommand moved before it, where the app's
+    callback reads them; everything after a `--` is left alone."""
+    argv = list(argv)
+    end = argv.index("--") if "--" in argv else len(argv)
+    flags = [a for a in argv[:end] if a in GLOBAL_FLAGS]
+    rest = [a for a in argv[:end] if a not in GLOBAL_FLAGS]
+    return flags + rest + argv[end:]
+
+
+def _is_option(param: Any) -> bool:
+    return getattr(param, "param_type_name", "") == "option"
+
+
+def polish(group: Any) -> Any:
+    """The click command of the app, made to teach: every subcommand shows its examples
+    (`workbench.cli.examples`) below its help, and each option names what it takes (a flag shows none)."""
+    from workbench.cli.examples import PLACEHOLDERS, epilog
+
+    def visit(cmd: Any, path: str) -> None:
+        for name, sub in getattr(cmd, "commands", {}).items():
+            visit(sub, f"{path} {name}".strip())
+        for p in cmd.params:
+            if _is_option(p) and p.metavar is None:
+                if p.is_flag or getattr(p, "count", False):
+                    p.metavar = ""
+                else:
+                    p.metavar = next((PLACEHOLDERS[o] for o in p.opts if o in PLACEHOLDERS), None)
+        try:  # the --help option is made on first use; make it now and give it no placeholder
+            help_option = cmd.get_help_option(cmd.context_class(cmd))
+            if help_option is not None:
+                help_option.metavar = ""
+        except Exception:  # noqa: BLE001 (cosmetic only: a click without this API keeps its display)
+            pass
+        text = epilog(path) if path and not getattr(cmd, "commands", None) else None
+        if text and not cmd.epilog:
+            cmd.epilog = text
+
+    visit(group, "")
+    return group
 
 
 def main(argv: list[str] | None = None) -> int:

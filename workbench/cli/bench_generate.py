@@ -90,7 +90,7 @@ def generate_command(
 ) -> None:
     """Generate bench runs of one unit: one Parquet file per run, campaign.json and truth.json."""
     from bench_data.results import check_output
-    from workbench.cli.common import progress
+    from workbench.cli.common import ProgressReporter
     from workbench.virtual_bench.campaign import CampaignConfig, check_workers, generate_campaign, plan_for
     from workbench.virtual_bench.config import load_campaign_config
     from workbench.virtual_bench.units import resolve_unit
@@ -112,11 +112,10 @@ def generate_command(
     total = len(plan_for(config, **settings))  # every flag checked before the progress bar shows
     check_workers(workers)
     check_output(out, overwrite=overwrite)
-    with progress() as bar:
-        task = bar.add_task(f"{the_unit.serial_number}: runs", total=total)
+    with ProgressReporter(f"campaign of {the_unit.serial_number}", total) as reporter:
         campaign = generate_campaign(
             the_unit, out, **settings, seed=seed, workers=workers, config=config, overwrite=overwrite,
-            progress=lambda done, _total, test_id: bar.update(task, completed=done, description=test_id),
+            progress=lambda done, n, test_id: reporter.update(done, n, f"{test_id} written"),
         )
     result = {"folder": str(campaign.folder), "unit": campaign.unit, "seed": seed, "runs": len(campaign.runs),
               "files": [r.file for r in campaign.runs], "bytes": campaign.size,

@@ -137,6 +137,7 @@ class ProgressReporter:
         self._last_line = -float("inf")
         self._bar = None
         self._task = None
+        self._eta: float | None = None
 
     def __enter__(self) -> ProgressReporter:
         self._start = self.clock()
@@ -164,7 +165,10 @@ class ProgressReporter:
             self.console.print(self.line(final=True), highlight=False)
 
     def eta(self) -> float | None:
-        """Seconds still to go, from the mean time per finished step; None before the first step."""
+        """Seconds still to go: the caller's estimate if it gave one, else from the mean time per finished step;
+        None before the first step."""
+        if self._eta is not None:
+            return self._eta
         if not self.total or not self.done:
             return None
         elapsed = self.clock() - self._start
@@ -182,8 +186,10 @@ class ProgressReporter:
         tail = ", done" if final else (f", ETA {_clock(eta)}" if eta is not None else "")
         return f"{head}{tail}" + (f" - {self.detail}" if self.detail else "")
 
-    def update(self, done: int, total: int | None = None, detail: str = "") -> None:
-        """Record progress: `done` steps of `total` finished, `detail` what is running now."""
+    def update(self, done: int, total: int | None = None, detail: str = "", eta: float | None = None) -> None:
+        """Record progress: `done` steps of `total` finished, `detail` what is running now, `eta` the caller's
+        estimate of the seconds to go (None: the reporter's own)."""
+        self._eta = eta
         self.done = int(done)
         if total is not None:
             self.total = int(total)
@@ -198,6 +204,16 @@ class ProgressReporter:
         if now - self._last_line >= self.interval:
             self._last_line = now
             self.console.print(self.line(), highlight=False)
+
+    def sweep_callback(self) -> Callable[[Any], None]:
+        """A progress callback for `workbench.sweep.run_sweep` (fleet, DOE): its `SweepProgress` to `update`."""
+
+        def on_progress(p: Any) -> None:
+            failed = f", {p.failed} failed" if p.failed else ""
+            skipped = f", {p.skipped} from an earlier run" if p.skipped else ""
+            self.update(p.finished, p.total, f"{p.done} computed{skipped}{failed}", eta=p.eta_s)
+
+        return on_progress
 
     def message(self, text: str) -> None:
         """A log line of the running stage, above the bar (or as a plain line); hidden by -q."""

@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, Verbosity, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, ProgressReporter, Verbosity, emit, info, stdout
 
 doe_app = typer.Typer(help="Design-of-experiment sweeps of the model (on dask).", no_args_is_help=True)
 
@@ -36,8 +36,9 @@ def run_command(
 
     sweep = load_sweep(sweep_file)
     info(f"{sweep.name}: {len(sweep.design)} points ({sweep.design.kind}), responses {', '.join(sweep.responses)}")
-    summary = run_doe_to_folder(sweep, out, scheduler=scheduler, workers=workers, overwrite=overwrite,
-                                progress=Verbosity.level >= 0)
+    with ProgressReporter(f"doe {sweep.name}", len(sweep.design)) as reporter:
+        summary = run_doe_to_folder(sweep, out, scheduler=scheduler, workers=workers, overwrite=overwrite,
+                                    progress=reporter.sweep_callback() if Verbosity.level >= 0 else False)
     emit({**summary, "out": str(out)}, as_json, _render)
 
 

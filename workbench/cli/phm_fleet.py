@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stdout
+from workbench.cli.common import JSON_OPTION, OverwriteOption, ProgressReporter, Verbosity, emit, info, stdout
 
 
 def register_phm(phm_app: typer.Typer) -> None:
@@ -58,8 +58,10 @@ def fleet_command(
     check_config(cfg, base)
     info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
     unit_file = Path(cfg.params) if cfg.params else REFERENCE_UNIT
-    summary = fleet_to_folder(cfg, out, base=base, scheduler=scheduler, workers=workers,
-                              inputs=[p for p in (config, unit_file) if p], overwrite=overwrite)
+    with ProgressReporter("fleet") as reporter:
+        summary = fleet_to_folder(cfg, out, base=base, scheduler=scheduler, workers=workers,
+                                  inputs=[p for p in (config, unit_file) if p], overwrite=overwrite,
+                                  progress=reporter.sweep_callback() if Verbosity.level >= 0 else False)
     emit(summary, as_json, lambda s: stdout.print(
         f"wrote {out}: {s['rows']} feature windows of {s['flights']} flights; end of life (FH): "
         + ", ".join("-" if t is None else f"{t:.0f}" for t in s["t_eol_fh"])))
