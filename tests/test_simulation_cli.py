@@ -12,7 +12,7 @@ def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_pat
     out = tmp_path / "sim"
     rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rate", "500",  # default method: ida
                "--param", "stroke_half=40 mm",
-               "--fault", "magnet=0.1", "--out", str(out), "--json"])
+               "--fault", "magnet=0.1", "--signals", "all", "--out", str(out), "--json"])
     assert rc == 0
     printed = json.loads(capsys.readouterr().out)
     for name in ("manifest.json", "summary.json", "signals.parquet", "states.parquet", "response.svg",
