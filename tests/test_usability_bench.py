@@ -113,7 +113,8 @@ def test_inspect_recurses_into_sample_folders_and_says_what_it_skipped(capsys):
     captured = capsys.readouterr()
     reports = json.loads(captured.out)
     assert {Path(r["file"]).name for r in reports} == {p.name for p in SHIPPED}
-    assert f"skipped {SAMPLES / 'runs' / 'step_sidecar.toml'}: sidecar of a bench file, read with it" in captured.err
+    sidecar = SAMPLES / "runs" / "step_sidecar.toml"
+    assert f"skipped {sidecar}: sidecar of a bench file, read with it" in captured.err
     assert f"skipped {SAMPLES / 'make_samples.py'}: not a bench file" in captured.err
     assert main(["bench", "inspect", str(SAMPLES), "--depth", "1"]) == 2
     assert capsys.readouterr().err.strip().endswith(

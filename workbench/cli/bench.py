@@ -17,8 +17,8 @@ from bench_data.errors import BadInputError
 from workbench.cli.common import JSON_OPTION, OverwriteOption, emit, info, stderr, stdout
 
 bench_app = typer.Typer(
-    name="bench", help="Bench files: list a raw file's channels, inspect and validate runs, convert them, "
-                       "generate a unit's campaign on the virtual bench.", no_args_is_help=True,
+    name="bench", help="Bench files: channels (what a raw file holds), inspect (check runs), convert (to another "
+                       "format), generate (a unit's campaign on the virtual bench).", no_args_is_help=True,
     add_completion=False, pretty_exceptions_enable=False,
 )
 
