@@ -71,6 +71,7 @@ def fit_command(
     with ProgressReporter("fit") as reporter:
         summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite,
                                 progress=fit_progress(reporter))
+        reporter.update(reporter.done, reporter.done, "every pass done")  # stages without a parameter are skipped
     emit(summary, as_json, _render)
 
 
