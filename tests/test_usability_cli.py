@@ -28,8 +28,8 @@ def _reporter(label="runs", total=4, interval=10.0):
     buffer = io.StringIO()
     clock = FakeClock()
     console = Console(file=buffer, width=200, force_terminal=False)
-    return ProgressReporter(label, total, interval=interval, terminal=False, clock=clock, console=console), clock, \
-        buffer
+    reporter = ProgressReporter(label, total, interval=interval, terminal=False, clock=clock, console=console)
+    return reporter, clock, buffer
 
 
 @pytest.fixture(autouse=True)
@@ -132,7 +132,7 @@ def test_every_command_has_examples_and_its_help_shows_them_with_placeholders(ca
     root = polish(typer.main.get_command(app))
     leaves = dict(_leaves(root))
     assert set(leaves) == set(EXAMPLES), "every command has examples, and every example a command"
-    for path, command in leaves.items():
+    for path in leaves:
         assert main([*path.split(), "--help"]) == 0
         shown = re.sub(r"\s+", " ", re.sub(r"[│╭╮╰╯─]", " ", capsys.readouterr().out))
         assert "Examples (from the repository root):" in shown, path
