@@ -160,15 +160,17 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), *, overwrit
 
 
 def check_output_file(target: str | Path, inputs: Iterable[str | Path] = (), *, overwrite: bool = False) -> Path:
-    """The file form of `check_output` (one written file, e.g. a converted run): `target` may be absent (its
-    folder must exist) or, with `overwrite`, an existing regular file; a folder, a symbolic link or one of the
-    `inputs` is refused (`BadInputError` naming `target`), before any work."""
+    """The file form of `check_output` (one written file, e.g. a converted run): `target` may be absent (missing
+    parent folders are the caller's to create when it writes) or, with `overwrite`, an existing regular file; a
+    folder, a symbolic link, a path under a file or one of the `inputs` is refused (`BadInputError` naming
+    `target`), before any work."""
     target = Path(target)
     where = str(target)
     if target.is_symlink() or target.is_dir():
         raise BadInputError(where, "is a folder or a link, not a file to write")
-    if not target.parent.is_dir():
-        raise BadInputError(where, f"folder {str(target.parent)!r} does not exist")
+    ancestor = next(a for a in target.resolve().parents if a.exists())
+    if not ancestor.is_dir():
+        raise BadInputError(where, f"{str(ancestor)!r} is a file, not a folder to write into")
     for item in inputs:
         if Path(item).resolve() == target.resolve():
             raise BadInputError(where, "is the input file; name another file to write")

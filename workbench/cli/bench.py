@@ -115,6 +115,7 @@ def channels_command(
     if map_out is not None:
         from bench_data.atomic import atomic_path
 
+        map_out.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(map_out) as tmp:
             Path(tmp).write_text(listing.starter_map(), encoding="utf-8")
         info(f"wrote the starter channel map {map_out}")
@@ -224,6 +225,7 @@ def convert_command(
         info(f"channel map: {applied}")
     for warning in run.warnings:
         stderr.print(Text.assemble(("warning: ", "yellow"), warning), highlight=False)
+    target.parent.mkdir(parents=True, exist_ok=True)
     write_run(run, target, units=units, mat_version=mat_version)
     result = {"input": str(source), "output": str(target), "channels": run.names, "samples": len(run),
               "sample_rate_hz": run.sample_rate, "resampled": run.metadata.resampled, "channel_map": applied,
