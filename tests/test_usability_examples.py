@@ -56,4 +56,4 @@ def test_examples_name_only_shipped_files_or_earlier_outputs():
 def test_the_demo_and_fit_examples_are_marked_slow_with_their_time():
     for path in ("fit", "demo", "phm fleet", "doe run"):
         assert all(ex.slow for ex in EXAMPLES[path]), path
-    assert "minute" in " ".join(ex.what for ex in EXAMPLES["fit"])
+    assert all("quiet machine" in ex.what for ex in EXAMPLES["fit"])  # the help says how long it takes

@@ -64,9 +64,9 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
     ),
     "fit": (
         Example(f"workbench fit {RUN} --params magnet_flux --out out/fit-one",
-                "one run, one parameter (about a minute)", slow=True),
+                "one run, one parameter (seconds on a quiet machine, a minute when it is busy)", slow=True),
         Example(f"workbench fit {REF} --holdout run_13_s100_l30_q2p00 --out out/fit",
-                "the whole reference campaign (about 5 minutes on 2 cores)", slow=True),
+                "the whole reference campaign (about 40 s on a quiet machine)", slow=True),
     ),
     "report": (
         Example("workbench report out/inspect out/lin --out out/report.pdf",
@@ -87,7 +87,7 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
         Example("workbench doe analyze out/bench_grid", "main effects and interactions", slow=True),
     ),
     "phm fleet": (
-        Example("workbench phm fleet --quick --out out/fleet", "the reduced fleet (several minutes)", slow=True),
+        Example("workbench phm fleet --quick --out out/fleet", "the reduced fleet of phm/fleet_quick.toml", slow=True),
     ),
     "phm diagnose": (
         Example("workbench phm diagnose out/fleet --out out/diagnosis", "detection and classification",
@@ -98,9 +98,9 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
                 "RUL predictions and their scores", slow=True),
     ),
     "demo": (
-        Example("workbench demo --quick --out out/demo-quick", "the main job on a subset (about 2 minutes)",
+        Example("workbench demo --quick --out out/demo-quick", "the main job on a subset (about 15 s on a quiet machine)",
                 slow=True),
-        Example("workbench demo", "the main job on the whole reference campaign (about 10 minutes)", slow=True),
+        Example("workbench demo", "the main job on the reference campaign (about 45 s on a quiet machine)", slow=True),
     ),
 }
 

@@ -45,8 +45,8 @@ def fit_command(
     """Calibrate the unit's parameters on bench runs; write estimates with 95 % intervals, validation on the
     held-out runs, plots, the solver log and calibrated.toml (usable with --params-file everywhere).
 
-    The full reference campaign takes about 5 minutes on 2 cores (benchmarks/RESULTS.md); one run with one
-    parameter well under a minute. Progress: one line per solver pass with the cost before and after.
+    The reference campaign (10 parameters, 11 runs) takes about 40 s on one quiet core (benchmarks/RESULTS.md),
+    minutes on a shared machine. Progress: one line per solver pass with the cost before and after, an ETA.
     """
     from bench_data.results import check_output
     from identification import Calibrator, fit_to_folder, load_fit_config, read_runs, run_files
