@@ -87,7 +87,8 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
         Example("workbench doe analyze out/bench_grid", "main effects and interactions", slow=True),
     ),
     "phm fleet": (
-        Example("workbench phm fleet --quick --out out/fleet", "the reduced fleet of phm/fleet_quick.toml", slow=True),
+        Example("workbench phm fleet --quick --out out/fleet", "the reduced fleet of phm/fleet_quick.toml",
+                slow=True),
     ),
     "phm diagnose": (
         Example("workbench phm diagnose out/fleet --out out/diagnosis", "detection and classification",
@@ -98,9 +99,10 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
                 "RUL predictions and their scores", slow=True),
     ),
     "demo": (
-        Example("workbench demo --quick --out out/demo-quick", "the main job on a subset (about 15 s on a quiet machine)",
+        Example("workbench demo --quick --out out/demo-quick",
+                "the main job on a subset (about 15 s on a quiet machine)", slow=True),
+        Example("workbench demo", "the main job on the reference campaign (about 45 s on a quiet machine)",
                 slow=True),
-        Example("workbench demo", "the main job on the reference campaign (about 45 s on a quiet machine)", slow=True),
     ),
 }
 
