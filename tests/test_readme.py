@@ -1,0 +1,76 @@
+"""The README's code blocks: the first is exactly `make demo` and `make test`; every line of the bench session
+names a real command with real flags and only shipped files (or outputs of an earlier line), and the lines that
+take seconds run as written from the repository root (a fit, a full campaign, the report that needs the fit and
+an FMU export are checked but not run here: their help examples are, in tests/test_usability_examples.py)."""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from workbench.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+BLOCKS = re.findall(r"```sh\n(.*?)```", README, flags=re.S)
+GROUPS = ("bench", "doe", "phm")
+RUN_HERE = ("bench channels", "bench convert", "bench inspect", "simulate")
+
+
+def _commands(block: str) -> list[list[str]]:
+    joined = re.sub(r"\\\n\s*", " ", block)
+    return [shlex.split(line, comments=True) for line in joined.splitlines() if line.strip()]
+
+
+def _path(words: list[str]) -> str:
+    return " ".join(words[1:3]) if words[1] in GROUPS else words[1]
+
+
+def test_the_first_block_is_exactly_make_demo_and_make_test():
+    assert BLOCKS[0].splitlines() == ["make demo", "make test"]
+    assert "about 5 minutes" in README.split("```", 3)[2]  # the text after it says what the first run costs
+
+
+SESSION = _commands(next(b for b in BLOCKS if "workbench bench" in b))
+
+
+def test_the_session_uses_real_commands_flags_and_shipped_files(capsys):
+    written: list[str] = []
+    for words in SESSION:
+        assert words[0] == "workbench"
+        path = _path(words)
+        assert main([*path.split(), "--help"]) == 0, path
+        shown = capsys.readouterr().out
+        for word in words:
+            if word.startswith("--"):
+                assert word in shown, (path, word)
+        for i, word in enumerate(words):
+            if words[i - 1] == "--out" or (path == "bench convert" and i == 4):
+                written.append(word)
+            elif word.startswith("out/"):
+                assert any(word.startswith(w) for w in written), (words, word)
+            elif "/" in word and not set("=, ") & set(word):
+                assert (ROOT / word).exists(), (words, word)
+
+
+@pytest.fixture()
+def repository_copy(tmp_path, monkeypatch):
+    for name in ("bench_data", "examples", "reports", "phm"):
+        (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_the_quick_session_lines_run_as_written(repository_copy, capsys):
+    ran = []
+    for words in SESSION:
+        if _path(words) in RUN_HERE:
+            rc = main(words[1:])
+            assert rc == 0, (words, capsys.readouterr().err[-1500:])
+            ran.append(_path(words))
+    assert sorted(set(ran)) == sorted(RUN_HERE)
+    # the 60 s simulation the README sizes: the bench channels, about 5.6 MB
+    size = (repository_copy / "out" / "sim" / "signals.parquet").stat().st_size
+    assert 3e6 < size < 8e6
+    assert "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C" in capsys.readouterr().err
