@@ -324,7 +324,8 @@ def fit_stage(
                 shown = ", ".join(f"{n}={v:+.2f}" for n, v in zip(sub.names, d, strict=True))
                 first = result.history[0]["cost"] if result.history else result.cost
                 window = f"{duration:g} s windows" if duration else "whole records"
-                ctx.log(f"pass: {stage.name}, {len(sub.names)} parameters on {window} ({stage.method}), cost "
+                count = f"{len(sub.names)} parameter" + ("s" if len(sub.names) != 1 else "")
+                ctx.log(f"pass: {stage.name}, {count} on {window} ({stage.method}), cost "
                         f"{first:.3g} → {result.cost:.3g} in {result.iterations} iterations ({result.status})")
                 ctx.log(f"  estimates, in production tolerances from nominal: {shown}")
             if not (last and reweight == 1):

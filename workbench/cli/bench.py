@@ -185,7 +185,9 @@ def _metadata_line(meta: dict[str, Any]) -> str:
         "date": meta["date"],
         "supply": f"{100 * meta['supply_fraction']:.4g} % of {number('nominal_supply_pressure', 'bar')}",
         "load": f"{100 * meta['load_fraction']:.4g} % of stall",
-        "leakage setting": number("leakage_setting", "L/min"),
+        # the bench's by-pass restrictor target (the flowmeter in the slow ramp), not a leakage at 270 bar
+        "by-pass leakage setting": (f"{number('leakage_setting', 'L/min')} (restrictor target in the slow ramp)"
+                                    if meta.get("leakage_setting") else None),
         "oil": number("oil_temperature", "degC"),
         "stimulus": meta["stimulus"],
         "source": f"{meta['source_file']} (sha256 {meta['source_sha256'][:12]})" if meta["source_file"] else "",
