@@ -180,3 +180,18 @@ def test_linearize_prints_engineering_units_and_one_frequency_unit(tmp_path, cap
     assert re.search(r"Kp_system\s+│ [0-9.e+]+ bar/mm", text)
     assert re.search(r"f_h\s+│ [0-9.]+ Hz", text)
     assert "sweep of leakage [L/min at 270 bar]:" in text
+
+
+def test_fit_parameters_are_printed_in_their_engineering_units():
+    from workbench.cli.fit import engineering_parameters
+
+    records = [{"name": "h_leak", "unit": "m", "identifiable": True, "nominal": 7.2e-6, "estimate": 2.34e-5,
+                "ci95_low": 2.3e-5, "ci95_high": 2.4e-5, "std": 1e-7, "sigma": 5e-7, "tolerance_low": 5e-6,
+                "tolerance_high": 9e-6},
+               {"name": "valve_discharge_coefficient", "unit": "dimensionless", "estimate": 0.6}]
+    h, cd = engineering_parameters(records)
+    assert h["unit"] == "um" and h["si_unit"] == "m"
+    assert h["estimate"] == pytest.approx(23.4, rel=1e-12) and h["ci95_high"] == pytest.approx(24.0, rel=1e-12)
+    assert h["std"] == pytest.approx(0.1, rel=1e-9) and h["sigma"] == pytest.approx(0.5, rel=1e-9)
+    assert cd == records[1]
+    assert records[0]["unit"] == "m"  # the summary's own records are left alone

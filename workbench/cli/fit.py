@@ -72,7 +72,32 @@ def fit_command(
         summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite,
                                 progress=fit_progress(reporter))
         reporter.update(reporter.done, reporter.done, "every pass done")  # stages without a parameter are skipped
-    emit(summary, as_json, _render)
+    emit({**summary, "parameters": engineering_parameters(summary["parameters"])}, as_json, _render)
+
+
+def engineering_parameters(parameters: list[dict]) -> list[dict]:
+    """The fit's parameter records with every value in the parameter's engineering unit (`unit`, e.g. um, GPa,
+    N/mm) instead of SI; summary.json keeps SI."""
+    from bench_data.units import convert
+    from workbench.model.parameters import ParameterSet
+
+    table = ParameterSet.nominal()
+    out = []
+    for p in parameters:
+        spec = table.spec(p["name"]) if p["name"] in table else None
+        if spec is None or spec.unit == spec.eng_unit:
+            out.append(dict(p))
+            continue
+        record = dict(p, unit=spec.eng_unit, si_unit=p["unit"])
+        for key in ("nominal", "estimate", "ci95_low", "ci95_high", "tolerance_low", "tolerance_high"):
+            if isinstance(p.get(key), int | float):
+                record[key] = convert(float(p[key]), spec.unit, spec.eng_unit)
+        for key in ("std", "sigma"):  # spreads: the factor of the conversion, no offset
+            if isinstance(p.get(key), int | float):
+                record[key] = abs(convert(float(p[key]), spec.unit, spec.eng_unit)
+                                  - convert(0.0, spec.unit, spec.eng_unit))
+        out.append(record)
+    return out
 
 
 def fit_progress(reporter: ProgressReporter) -> Callable[[str], None]:
