@@ -195,3 +195,16 @@ def test_fit_parameters_are_printed_in_their_engineering_units():
     assert h["std"] == pytest.approx(0.1, rel=1e-9) and h["sigma"] == pytest.approx(0.5, rel=1e-9)
     assert cd == records[1]
     assert records[0]["unit"] == "m"  # the summary's own records are left alone
+
+
+def test_doe_responses_are_printed_in_engineering_units():
+    from workbench.cli.doe import engineering_responses
+
+    result = {"name": "grid", "responses": {
+        "leak_270bar": {"unit": "m^3/s", "finite": 2, "min": 0.0, "mean": 2.5e-5, "max": 5.05e-5},
+        "f_HALeak": {"unit": "m/Pa", "finite": 2, "min": 1e-12, "mean": 2e-12, "max": 3e-12}}}
+    shown = engineering_responses(result)["responses"]
+    assert shown["leak_270bar"]["unit"] == "L/min at 270 bar"
+    assert shown["leak_270bar"]["max"] == pytest.approx(3.03, rel=1e-12)
+    assert shown["f_HALeak"]["unit"] == "um/bar" and shown["f_HALeak"]["mean"] == pytest.approx(0.2, rel=1e-12)
+    assert result["responses"]["f_HALeak"]["unit"] == "m/Pa"  # the summary itself is left in SI

@@ -39,7 +39,7 @@ def run_command(
     with ProgressReporter(f"doe {sweep.name}", len(sweep.design)) as reporter:
         summary = run_doe_to_folder(sweep, out, scheduler=scheduler, workers=workers, overwrite=overwrite,
                                     progress=reporter.sweep_callback() if Verbosity.level >= 0 else False)
-    emit({**summary, "out": str(out)}, as_json, _render)
+    emit(engineering_responses({**summary, "out": str(out)}), as_json, _render)
 
 
 @doe_app.command("status")
@@ -50,7 +50,7 @@ def status_command(
     """How far a sweep to FOLDER got: complete, or points stored so far."""
     from workbench.doe import doe_status
 
-    emit(doe_status(folder), as_json, _render)
+    emit(engineering_responses(doe_status(folder)), as_json, _render)
 
 
 @doe_app.command("analyze")
@@ -76,6 +76,24 @@ def analyze_command(
             stdout.print(f"  {name}: S1 " + ", ".join(f"{r['factor']} {r['S1']:.3f}" for r in entry["sobol"]))
         if "surface" in entry:
             stdout.print(f"  {name}: quadratic R² {entry['surface']['r2']:.4f}, {entry['surface']['kind']}")
+
+
+#: Built-in responses in engineering units: SI unit -> (engineering unit, factor from SI).
+RESPONSE_ENGINEERING = {"m/Pa": ("um/bar", 1e6 * 1e5), "m": ("mm", 1e3), "Pa/m": ("bar/mm", 1e-8),
+                        "m^3/s": ("L/min", 6e4), "s": ("s", 1.0)}
+
+
+def engineering_responses(result: dict[str, Any]) -> dict[str, Any]:
+    """A doe summary with the statistics of each response in its engineering unit (`leak_270bar` in L/min at
+    270 bar, f_HALeak in um/bar, ...); the folder's summary.json keeps SI."""
+    responses = {}
+    for name, stats in result.get("responses", {}).items():
+        unit, factor = RESPONSE_ENGINEERING.get(stats.get("unit", ""), (stats.get("unit", ""), 1.0))
+        if name == "leak_270bar":
+            unit = "L/min at 270 bar"
+        responses[name] = {k: (v * factor if k in ("min", "mean", "max") and isinstance(v, float) else v)
+                           for k, v in stats.items()} | {"unit": unit}
+    return {**result, "responses": responses}
 
 
 def _render(result: dict[str, Any]) -> None:
