@@ -507,7 +507,7 @@ def unknown_units_option(d):
     return [str(p), "--units", "imperial"], "--units: must be si or eng, got 'imperial'"
 
 
-OUTPUT_CASES = {"output_of_unknown_type": ".xyz", "output_in_a_missing_folder": "missing/out.parquet"}
+OUTPUT_CASES = {"output_of_unknown_type": ".xyz", "output_under_a_file": "run.parquet/out.parquet"}
 
 
 def _run(capsys, argv: list[str]) -> tuple[int, str, str]:
@@ -546,9 +546,20 @@ def test_convert_checks_the_output_before_writing(name, tmp_path, capsys):
     if name == "output_of_unknown_type":
         assert err == f"error: {target}: unknown file type '.xyz' (known: {KNOWN})\n"
     else:
-        assert err == f"error: {target}: folder '{target.parent}' does not exist\n"
+        assert err == f"error: {target}: '{target.parent}' is a file, not a folder to write into\n"
     assert rc == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.parquet"]
+
+
+def test_convert_creates_a_missing_output_folder(tmp_path, capsys):
+    """As --out of every command: missing parent folders of the written file are created."""
+    source = parquet(tmp_path)
+    target = tmp_path / "missing" / "deeper" / "out.csv"
+    rc, _, err = _run(capsys, ["bench", "convert", str(source), str(target)])
+    assert (rc, err) == (0, f"wrote {target} (5 channels, 10 samples)\n")
+    from bench_data.io import read_run
+
+    assert read_run(target).names == read_run(source).names
 
 
 def test_the_corpus_is_large_enough():
