@@ -19,8 +19,8 @@ def register(app: typer.Typer) -> None:
 
 
 def export_fmu_command(
-    out: Annotated[Path, typer.Option("--out", help="The .fmu file to write; the result folder <stem>-fmu/ goes "
-                                      "beside it.")],
+    out: Annotated[Path, typer.Option("--out", metavar="FILE.fmu", help="The .fmu file to write; the result "
+                                      "folder <stem>-fmu/ goes beside it.")],
     params_file: Annotated[Path | None, typer.Option("--params-file", help="Calibrated parameters, TOML.")] = None,
     standby: Annotated[bool, typer.Option("--standby/--single", help="Both units (A and the stand-by twin B) "
                                           "or EHSA A alone.")] = False,

@@ -32,7 +32,7 @@ def _date(text: str | None) -> _dt.date | None:
 def report_command(
     result_dirs: Annotated[list[Path], typer.Argument(help="Result folders (bench inspect, simulate, fit, "
                                                            "linearize, ...); the sections follow from them.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="The PDF to write.")],
+    out: Annotated[Path, typer.Option("--out", "-o", metavar="FILE.pdf", help="The PDF to write.")],
     requirements: Annotated[Path | None, typer.Option(
         "--requirements", help="Requirements TOML (default: reports/requirements_default.toml).")] = None,
     document: Annotated[Path | None, typer.Option(
