@@ -159,6 +159,26 @@ def check_output(out: str | Path, inputs: Iterable[str | Path] = (), *, overwrit
     return out
 
 
+def check_output_file(target: str | Path, inputs: Iterable[str | Path] = (), *, overwrite: bool = False) -> Path:
+    """The file form of `check_output` (one written file, e.g. a converted run): `target` may be absent (missing
+    parent folders are the caller's to create when it writes) or, with `overwrite`, an existing regular file; a
+    folder, a symbolic link, a path under a file or one of the `inputs` is refused (`BadInputError` naming
+    `target`), before any work."""
+    target = Path(target)
+    where = str(target)
+    if target.is_symlink() or target.is_dir():
+        raise BadInputError(where, "is a folder or a link, not a file to write")
+    ancestor = next(a for a in target.resolve().parents if a.exists())
+    if not ancestor.is_dir():
+        raise BadInputError(where, f"{str(ancestor)!r} is a file, not a folder to write into")
+    for item in inputs:
+        if Path(item).resolve() == target.resolve():
+            raise BadInputError(where, "is the input file; name another file to write")
+    if target.exists() and not overwrite:
+        raise BadInputError(where, "exists (replaced only when overwriting is asked for)")
+    return target
+
+
 def _environment(out: Path, err: OSError) -> EnvironmentProblem:
     """One line for a disk that refused the result: full, read-only, no permission."""
     reason = {errno.ENOSPC: "the disk is full", errno.EROFS: "the disk is read-only",
@@ -363,14 +383,22 @@ class ResultFolder:
     def write_json(self, name: str, obj: Any) -> None:
         write_json(self.file(name), obj)
 
-    def write_table(self, name: str, columns: Mapping[str, Any]) -> Path:
-        """Write named columns (equal-length arrays) as a Parquet file `name.parquet`."""
+    def write_table(self, name: str, columns: Mapping[str, Any], *, units: Mapping[str, str] | None = None,
+                    compression: str | None = None) -> Path:
+        """Write named columns (equal-length arrays) as a Parquet file `name.parquet`.
+
+        `units` ({column: unit}) goes into each field's metadata (key `unit`); `compression` is a Parquet codec
+        ("zstd", ...; default pyarrow's).
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         table = pa.table({k: np.asarray(v) for k, v in columns.items()})
+        if units:
+            fields = [f.with_metadata({"unit": units[f.name]}) if f.name in units else f for f in table.schema]
+            table = table.cast(pa.schema(fields))
         target = self.file(f"{name}.parquet")
-        pq.write_table(table, target)
+        pq.write_table(table, target, **({"compression": compression} if compression else {}))
         return target
 
     def save_figure(self, fig: Any, name: str) -> list[Path]:
