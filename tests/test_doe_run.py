@@ -200,7 +200,9 @@ def test_48_point_bench_grid_completes_when_a_worker_is_killed(tmp_path):
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and len(list(store.glob("*.pkl"))) < 6 and proc.poll() is None:
         time.sleep(0.1)
-    workers = [p for p in _children(proc.pid) if "spawn_main" in " ".join(psutil.Process(p).cmdline())]
+    # a worker process: multiprocessing's spawn entry point, or "dask worker [...]" once setproctitle renames it
+    workers = [p for p in _children(proc.pid)
+               if any(key in " ".join(psutil.Process(p).cmdline()) for key in ("spawn_main", "dask worker"))]
     assert len(workers) == 2 and len(list(store.glob("*.pkl"))) < 48, "the sweep ended before the kill"
     os.kill(workers[0], signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=300)
