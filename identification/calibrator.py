@@ -5,14 +5,17 @@
 
 The constructor only stores its keyword hyper-parameters (so `get_params`, `set_params` and `sklearn.base.clone`
 work); `fit` checks them and the runs, then runs the stages of `identification.stages` (servo-valve, actuator,
-closed loop), the covariance and identifiability analysis on the final closed-loop fit, the validation on the
-held-out runs and the leakage step on the injected-leakage runs, and sets the learned attributes (ending in `_`).
+closed loop), the posterior covariance and determination analysis on the final closed-loop fit, the validation
+on the held-out runs and the leakage step on the injected-leakage runs, and sets the learned attributes (ending
+in `_`).
 
-A parameter that the runs cannot determine (its standard deviation exceeds `sigma_ratio` production tolerances,
-or its 95 % interval is wider than `rel_ci` of its value, or it lies in a direction the runs do not see at all) is
-reported non-identifiable: no value is reported for it (the calibrated table keeps the fitted value, which only
-matters in combination with the others). The intervals of the identifiable ones are marginal over the others,
-non-identifiable ones included, so they stay honest.
+The calibration is Bayesian (docs/IDENTIFIABILITY.md): the production tolerances are the prior (`map_prior`),
+the estimate is the posterior mode, the intervals are posterior intervals with the unestimated toleranced
+parameters and sensor gains as nuisance (consider) uncertainty. Every estimated parameter is reported with its
+estimate, 95 % interval, posterior/prior std ratio and data share, and classified "determined" (posterior std
+<= `determined_ratio` prior std), "not determined" (>= `undetermined_ratio`, or along a null direction of the
+sensitivities) or "partly determined". A parameter not determined keeps its nominal value in the calibrated
+table unless `undetermined_value="estimate"`; `used_value` says which value each one got.
 """
 
 from __future__ import annotations
@@ -71,19 +74,35 @@ class WindowSpec:
     stagger: bool = True
 
 
+#: half-width of the production tolerance band in 1-sigma tolerances (the +-3 sigma production limits)
+TOLERANCE_BAND_SIGMAS = 3.0
+
+#: what a parameter not determined by the runs gets in the calibrated table
+UNDETERMINED_VALUES = ("nominal", "estimate")
+
+
 @dataclass(frozen=True)
 class ParameterEstimate:
+    """One estimated parameter as reported (SI values; the fields of summary.json's `parameters`)."""
+
     name: str
     unit: str
-    estimate: float  # SI
-    std: float | None
-    ci95_low: float
-    ci95_high: float
-    identifiable: bool
-    nominal: float
-    sigma: float
-    tolerance_low: float  # the box the estimate is bounded to (nominal -/+ `box` tolerances, within bounds)
+    nominal: float  # the prior's centre
+    tolerance_low: float  # production tolerance band: nominal -/+ 3 prior std, within the table's bounds
     tolerance_high: float
+    bound_low: float  # the optimiser's bounds: nominal -/+ `box` prior std, within the table's bounds
+    bound_high: float
+    estimate: float  # posterior mode
+    ci95_low: float  # posterior 95 % interval (inf-wide only without the prior, along an unseen direction)
+    ci95_high: float
+    std: float  # posterior std
+    prior_std: float  # the production tolerance (1 sigma)
+    std_ratio: float  # std / prior_std
+    data_share: float  # 1 - posterior variance / prior variance
+    determination: str  # "determined" | "partly determined" | "not determined"
+    determination_reason: str
+    at_bound: bool  # estimate within 1e-6 (relative) of a bound
+    used_value: float  # the value in the calibrated table
 
 
 @dataclass(frozen=True)
@@ -94,7 +113,7 @@ class CalibrationResult:
     correlation_names: tuple[str, ...]
     rank: int
     condition: float
-    hac_lag: int
+    hac_lag: int  # largest data-chosen bandwidth of the noise model (samples)
     fit_runs: tuple[str, ...]
     holdout_runs: tuple[str, ...]
     stages: tuple[StageReport, ...]
@@ -102,6 +121,7 @@ class CalibrationResult:
     settings: dict[str, Any] = field(default_factory=dict)
     leakage: tuple[LeakageEstimate, ...] = ()
     warnings: tuple[str, ...] = ()
+    noise_model: dict[str, Any] = field(default_factory=dict)  # the coloured-noise model, per fitted run
 
     def to_dict(self) -> dict[str, Any]:
         from bench_data.results import to_jsonable
@@ -188,15 +208,17 @@ class Calibrator(BaseEstimator):
         The model (`identification.params.CalibratableModel`); None: the bench configuration of the EHSA
         model, unit A alone on the bench's equivalent mass with an external load force.
     table : ParameterTable or None
-        The parameter table the fit starts from and reports tolerances against; None: the nominal
-        `workbench.model.ParameterSet` (which only fits the EHSA model).
+        The parameter table the fit starts from (the estimated parameters start at its values, clipped into the
+        bounds; the others are held at them) and reports tolerances against (its `nominal()` is the prior's
+        centre); None: the nominal `workbench.model.ParameterSet` (which only fits the EHSA model).
     stages : sequence of str or None
         Open-loop stages to run before the closed loop ("servo-valve", "actuator"); None: all the model
         offers; ``()``: the closed loop alone.
     nuisance : {"shared", "per-run", "none"}
         Sensor offsets (and the rod LVDT gain) shared by all runs, one offset per channel and run, or none.
     map_prior : bool
-        Tolerances as a Gaussian prior (maximum a-posteriori) instead of plain least squares.
+        The production tolerances as the Gaussian prior: the estimate is the posterior mode (regularised least
+        squares). False: plain least squares (maximum likelihood; an unseen direction gets an infinite interval).
     window : WindowSpec
         The fitted windows and the comparison rate.
     integrator : IntegratorOptions
@@ -211,10 +233,14 @@ class Calibrator(BaseEstimator):
         Levenberg-Marquardt iterations per pass.
     box : float
         Estimates are bounded to nominal +- `box` production tolerances (within the table's bounds).
-    sigma_ratio : float
-        A parameter whose standard deviation exceeds `sigma_ratio` tolerances is not identifiable.
-    rel_ci : float
-        A parameter whose 95 % interval is wider than `rel_ci` of its value is not identifiable.
+    determined_ratio : float
+        Posterior std at most this many prior std (production tolerances): "determined".
+    undetermined_ratio : float
+        Posterior std at least this many prior std (or a null direction of the sensitivities): "not determined";
+        in between: "partly determined".
+    undetermined_value : {"nominal", "estimate"}
+        The value a parameter not determined by the runs gets in the calibrated table: its nominal value (the
+        prior's centre) or its posterior mode.
     consider : bool
         Widen the intervals by the consider covariance of the toleranced parameters held at their values and of
         the sensor calibration gain errors.
@@ -230,7 +256,7 @@ class Calibrator(BaseEstimator):
     ----------
     result_ : CalibrationResult
         Everything `fit` found, frozen (estimates, correlation, stages, validation, leakage, settings, warnings).
-    parameters_, estimates_, confidence_intervals_, identifiable_ : the estimates in several shapes.
+    parameters_, estimates_, confidence_intervals_, determination_ : the estimates in several shapes.
     covariance_, uncertainty_ : the covariance analysis of the final closed-loop fit.
     calibrated_table_ : ParameterTable
         The start table with the fitted values.
@@ -240,7 +266,7 @@ class Calibrator(BaseEstimator):
     excluded_ : dict
         Run name -> why it was left out of the unit's fit.
     warnings_ : list of str
-        Values defaulted or relaxed during the fit and parameters not identifiable (also in `result_`).
+        Values defaulted or relaxed during the fit and parameters not determined (also in `result_`).
     log_ : list of str
         The progress lines.
     window_offsets_ : dict
@@ -256,7 +282,7 @@ class Calibrator(BaseEstimator):
         table: Any = None,
         stages: Sequence[str] | None = None,
         nuisance: str = "shared",
-        map_prior: bool = False,
+        map_prior: bool = True,
         window: WindowSpec = WindowSpec(),  # noqa: B008 (frozen)
         integrator: IntegratorOptions = IntegratorOptions(),  # noqa: B008 (frozen)
         substeps: int = 4,
@@ -264,8 +290,9 @@ class Calibrator(BaseEstimator):
         accurate_steps: int = 1,
         max_iter: int = 40,
         box: float = 4.0,
-        sigma_ratio: float = 0.5,
-        rel_ci: float = 0.02,
+        determined_ratio: float = 0.5,
+        undetermined_ratio: float = 0.9,
+        undetermined_value: str = "nominal",
         consider: bool = True,
         sensor_gain_sigma: Mapping[str, float] | None = None,
         threads: int = 1,
@@ -285,8 +312,9 @@ class Calibrator(BaseEstimator):
         self.accurate_steps = accurate_steps
         self.max_iter = max_iter
         self.box = box
-        self.sigma_ratio = sigma_ratio
-        self.rel_ci = rel_ci
+        self.determined_ratio = determined_ratio
+        self.undetermined_ratio = undetermined_ratio
+        self.undetermined_value = undetermined_value
         self.consider = consider
         self.sensor_gain_sigma = sensor_gain_sigma
         self.threads = threads
@@ -311,8 +339,14 @@ class Calibrator(BaseEstimator):
         _check_count("accurate_steps", self.accurate_steps, 0)
         _check_count("max_iter", self.max_iter, 1)
         _check_count("threads", self.threads, 1, 64)
-        for name in ("box", "sigma_ratio", "rel_ci"):
+        for name in ("box", "determined_ratio", "undetermined_ratio"):
             _check_positive(name, getattr(self, name))
+        if not self.determined_ratio < self.undetermined_ratio:
+            raise BadInputError("determined_ratio", f"must be below undetermined_ratio "
+                                f"({self.undetermined_ratio!r}), got {self.determined_ratio!r}")
+        if self.undetermined_value not in UNDETERMINED_VALUES:
+            raise BadInputError("undetermined_value", f"must be one of {', '.join(UNDETERMINED_VALUES)}, got "
+                                f"{self.undetermined_value!r}")
         sg = self.sensor_gain_sigma
         if sg is not None and not (isinstance(sg, Mapping) and all(
                 isinstance(k, str) and _real(v) and v >= 0 for k, v in sg.items())):
@@ -511,7 +545,7 @@ class Calibrator(BaseEstimator):
         ctx = self._context(model, table, starts, self.window_offsets_, self._say, self._warn)
         base = ctx.base_params
         self.context_ = ctx
-        delta = np.zeros(len(space.names))
+        delta = self._start_delta(table, space)
         reports: list[StageReport] = []
         for stage in stages[:-1]:
             delta, _, _, rep = fit_stage(stage, fit_runs, space, delta, ctx)
@@ -524,13 +558,17 @@ class Calibrator(BaseEstimator):
         consider = self._consider_jacobian(problem, result, table, space) if self.consider else None
         unc = analyse(result.jacobian, result.residuals, problem.segments, problem.space, result.x,
                       n_prior_rows=problem.n_params if self.map_prior else 0,
-                      sigma_ratio=self.sigma_ratio, rel_ci=self.rel_ci, consider=consider)
-        for n, ok, sd in zip(space.names, unc.identifiable, unc.std_tolerances, strict=True):
-            if not ok:
-                self._warn(f"{n}: not identifiable from these runs (std {sd:.3g} production tolerances)")
-        self._store(space, unc, problem, result)
+                      determined_ratio=self.determined_ratio, undetermined_ratio=self.undetermined_ratio,
+                      consider=consider)
+        used = self._used_values(space, unc)
+        for n, verdict, sd, u in zip(space.names, unc.determination, unc.std_tolerances, used, strict=True):
+            if verdict == "not determined":
+                kept = "its nominal value" if self.undetermined_value == "nominal" else "its estimate"
+                self._warn(f"{n}: not determined by these runs (posterior std {sd:.3g} prior std); the calibrated "
+                           f"table uses {kept}, {u:.6g}")
+        self._store(table, space, unc, problem, result, used)
         theta = base.copy()
-        theta[list(space.index)] = space.to_si(delta)
+        theta[list(space.index)] = used
         self.calibrated_table_ = with_array(table, theta)
         fits, sims = ([], [])
         if held:
@@ -552,6 +590,10 @@ class Calibrator(BaseEstimator):
             holdout_runs=tuple(r.name for r in held) + tuple(r.name for r in held_leak),
             stages=tuple(reports), validation=tuple(fits), settings=self._settings(pnames),
             leakage=tuple(self.leakage_), warnings=tuple(self.warnings_),
+            noise_model={"method": unc.noise.method,
+                         "runs": [{"run": r.name, "ar_spectral_radius": a, "bandwidth_samples": b}
+                                  for r, a, b in zip(fit_runs, unc.noise.ar_radius, unc.noise.bandwidth,
+                                                     strict=True)]},
         )
         return self
 
@@ -630,19 +672,54 @@ class Calibrator(BaseEstimator):
         self.considered_ = tuple(names) + tuple(f"gain:{c}" for c in gain_names)
         return np.hstack([Jc[: problem.n_data, : cprob.n_params], gains])
 
-    def _store(self, space: ParameterSpace, unc: Uncertainty, problem, result) -> None:
+    def _start_delta(self, table, space: ParameterSpace) -> np.ndarray:
+        """The estimated parameters' start in tolerance units: the table's values, clipped into the bounds (with
+        a warning naming each one clipped)."""
+        values = table_arrays(table).values[list(space.index)]
+        delta = space.to_delta(values)
+        clipped = np.clip(delta, space.lower, space.upper)
+        for n, d, c in zip(space.names, delta, clipped, strict=True):
+            if d != c:
+                self._warn(f"{n}: the start value lies {d:+.3g} tolerances from nominal, outside the bounds; "
+                           f"started at {c:+.3g}")
+        if np.any(clipped != 0.0):
+            self._say("start: " + ", ".join(f"{n}={d:+.3g}" for n, d in zip(space.names, clipped, strict=True)
+                                             if d != 0.0) + " tolerances from nominal (from the table)")
+        return clipped
+
+    def _used_values(self, space: ParameterSpace, unc: Uncertainty) -> np.ndarray:
+        """The calibrated table's values of the estimated parameters (SI): the estimate, or the nominal value
+        for one not determined when `undetermined_value` is "nominal"."""
+        keep = np.array([d == "not determined" for d in unc.determination], dtype=bool)
+        if self.undetermined_value == "estimate":
+            keep[:] = False
+        return np.where(keep, space.nominal, unc.estimate)
+
+    def _store(self, table, space: ParameterSpace, unc: Uncertainty, problem, result, used: np.ndarray) -> None:
+        arr = table_arrays(table)
         est: list[ParameterEstimate] = []
         for i, n in enumerate(space.names):
+            nom, sig = float(space.nominal[i]), float(space.sigma[i])
+            j = space.index[i]
+            lo, hi = nom + space.lower[i] * sig, nom + space.upper[i] * sig
+            e = float(unc.estimate[i])
+            at = any(abs(e - b) <= 1e-6 * max(abs(b), sig) for b in (lo, hi))
+            reason = unc.reason[i] + (" The estimate sits at the optimiser's bound: its interval is not "
+                                      "reliable." if at else "")
             est.append(ParameterEstimate(
-                n, space.units[i], float(unc.estimate[i]), float(unc.std[i]), float(unc.ci95_low[i]),
-                float(unc.ci95_high[i]), bool(unc.identifiable[i]), float(space.nominal[i]),
-                float(space.sigma[i]), float(space.nominal[i] + space.lower[i] * space.sigma[i]),
-                float(space.nominal[i] + space.upper[i] * space.sigma[i]),
+                name=n, unit=space.units[i], nominal=nom,
+                tolerance_low=float(max(arr.lower[j], nom - TOLERANCE_BAND_SIGMAS * sig)),
+                tolerance_high=float(min(arr.upper[j], nom + TOLERANCE_BAND_SIGMAS * sig)),
+                bound_low=float(lo), bound_high=float(hi), estimate=e, ci95_low=float(unc.ci95_low[i]),
+                ci95_high=float(unc.ci95_high[i]), std=float(unc.std[i]), prior_std=sig,
+                std_ratio=float(unc.std_tolerances[i]), data_share=float(unc.data_share[i]),
+                determination=unc.determination[i], determination_reason=reason, at_bound=bool(at),
+                used_value=float(used[i]),
             ))
         self.parameters_ = est
         self.estimates_ = {e.name: e.estimate for e in est}
         self.confidence_intervals_ = {e.name: (e.ci95_low, e.ci95_high) for e in est}
-        self.identifiable_ = {e.name: e.identifiable for e in est}
+        self.determination_ = {e.name: e.determination for e in est}
         self.covariance_ = unc.covariance
         self.uncertainty_ = unc
         gains, offsets = problem.sensor_model(result.x)

@@ -8,8 +8,9 @@ offsets (one per fitted channel and run) are nuisance parameters, linear in the 
 Residuals are `(y_measured - y_simulated - offset) / s_channel`, with `s_channel` a per-channel scale (the
 residual RMS of the previous pass, so channels in Pa and in m weigh as their fit quality). With `map_prior=True`
 the tolerances also act as a Gaussian prior, `delta ~ N(0, 1)`, appended as one residual row per parameter: the
-maximum a-posteriori estimate instead of the maximum-likelihood one (off by default: it pulls weakly determined
-parameters to nominal, which is what a test engineer does not want when asking what this unit is).
+posterior mode (maximum a-posteriori) instead of the maximum-likelihood estimate. The `Calibrator` uses it by
+default (the Bayesian statement of docs/IDENTIFIABILITY.md): a direction the runs do not see stays at the prior
+instead of wandering to the bounds, and the classification says so.
 """
 
 from __future__ import annotations

@@ -82,21 +82,24 @@ def overlay_stems(runs: list[str]) -> dict[str, str]:
     return {run: "overlay_" + safe_name(run, taken) for run in runs}
 
 
+#: the fields of each entry of summary.json's `parameters` (reports/SCHEMAS.md), every one always present
+PARAMETER_FIELDS = ("name", "unit", "nominal", "tolerance_low", "tolerance_high", "bound_low", "bound_high",
+                    "estimate", "ci95_low", "ci95_high", "std", "prior_std", "std_ratio", "data_share",
+                    "determination", "determination_reason", "at_bound", "used_value")
+
+
+def summary_entry(p) -> dict:
+    """summary.json's entry of one `ParameterEstimate` (SI; `PARAMETER_FIELDS`, all present; an infinite
+    interval, possible only without the prior, becomes null)."""
+    from bench_data.results import to_jsonable
+
+    return {k: to_jsonable(getattr(p, k)) for k in PARAMETER_FIELDS}
+
+
 def fit_summary(cal: Calibrator, data) -> dict:
     """summary.json of a fit (reports/SCHEMAS.md, `fit`)."""
     res = cal.result_
-    params = []
-    for p in res.parameters:
-        entry = {"name": p.name, "unit": p.unit, "identifiable": p.identifiable, "nominal": p.nominal,
-                 "sigma": p.sigma, "tolerance_low": p.tolerance_low, "tolerance_high": p.tolerance_high,
-                 "estimate": p.estimate if p.identifiable else None,
-                 "ci95_low": p.ci95_low if p.identifiable else None,
-                 "ci95_high": p.ci95_high if p.identifiable else None,
-                 "std": p.std if p.identifiable else None}
-        if not p.identifiable:
-            entry["note"] = (f"not determined by these runs (std {p.std / p.sigma:.3g} production tolerances); "
-                             "calibrated.toml keeps the fitted value, meaningful only together with the others")
-        params.append(entry)
+    params = [summary_entry(p) for p in res.parameters]
     roles = {r: "fit" for r in res.fit_runs} | {r: "holdout" for r in res.holdout_runs}
     runs = []
     for r in data:
@@ -119,10 +122,14 @@ def fit_summary(cal: Calibrator, data) -> dict:
         "correlation": "correlation.parquet",
         "solver": {"name": "Levenberg-Marquardt (Gauss-Newton Hessian), fixed-step trapezoid then IDAS",
                    "status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
-                   "cost": sol.cost, "warnings": [w for w in cal.warnings_ if "not identifiable" in w]},
+                   "cost": sol.cost, "warnings": [w for w in cal.warnings_ if "not determined" in w]},
         "solver_log": "solver.log",
         "identifiability": {"rank": res.rank, "n_parameters": len(res.parameters),
-                            "condition_number": res.condition, "hac_lag_samples": res.hac_lag},
+                            "condition_number": res.condition, "hac_lag_samples": res.hac_lag,
+                            "determined": sum(p["determination"] == "determined" for p in params),
+                            "partly_determined": sum(p["determination"] == "partly determined" for p in params),
+                            "not_determined": sum(p["determination"] == "not determined" for p in params)},
+        "noise_model": res.noise_model,
         "leakage": [{"run": e.run, "estimated_flow_270bar": e.estimated_flow_270bar, "flowmeter": e.flowmeter,
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
                     for e in res.leakage],
@@ -153,7 +160,12 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
         "ci95_low": [to_eng(p["name"], p["unit"], p["ci95_low"]) for p in rows],
         "ci95_high": [to_eng(p["name"], p["unit"], p["ci95_high"]) for p in rows],
         "nominal": [to_eng(p["name"], p["unit"], p["nominal"]) for p in rows],
-        "identifiable": [p["identifiable"] for p in rows],
+        "prior_std": [to_eng(p["name"], p["unit"], p["prior_std"]) - to_eng(p["name"], p["unit"], 0.0)
+                      for p in rows],
+        "std_ratio": [p["std_ratio"] for p in rows],
+        "data_share": [p["data_share"] for p in rows],
+        "determination": [p["determination"] for p in rows],
+        "used_value": [to_eng(p["name"], p["unit"], p["used_value"]) for p in rows],
     })
     fits = list(res.validation)
     rf.write_table("validation", {"run": [f.run for f in fits], "channel": [f.channel for f in fits],
@@ -163,7 +175,7 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
     rf.write_table("correlation", {"parameter": list(res.correlation_names),
                                    **{n: corr[:, k] for k, n in enumerate(res.correlation_names)}})
     rf.file("solver.log").write_text("\n".join(log_lines) + "\n", encoding="utf-8")
-    cal.calibrated_table_.to_toml(rf.file("calibrated.toml"))
+    annotate_calibrated_toml(rf.file("calibrated.toml"), cal.calibrated_table_, rows)
     import matplotlib.pyplot as plt
 
     stems = overlay_stems([sim.run for sim in cal.simulations_])
@@ -172,3 +184,36 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
         rf.save_figure(fig, stems[sim.run])
         plt.close(fig)
     rf.write_summary(summary)
+
+
+def annotate_calibrated_toml(path: Path, table, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Write `table` as calibrated.toml and say, in a header and on each estimated parameter's line, which value
+    it holds: the estimate (with its classification and 95 % interval) or the nominal value kept for a
+    parameter the runs did not determine. Readers of the file (`ParameterSet.from_toml`) ignore the comments."""
+    from bench_data.atomic import write_text_atomic
+    from bench_data.units import convert
+
+    table.to_toml(path)
+    by_name = {r["name"]: r for r in rows}
+    out = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        name = line.split("=", 1)[0].strip() if "=" in line and not line.startswith("#") else ""
+        r = by_name.get(name)
+        if r is not None:
+            eng = table.spec(name).eng_unit
+            lo, hi = (convert(v, r["unit"], eng) if v is not None else float("nan")
+                      for v in (r["ci95_low"], r["ci95_high"]))
+            kept = r["used_value"] != r["estimate"]
+            est = convert(r["estimate"], r["unit"], eng)
+            line = line.split("  #", 1)[0] + (
+                f"  # nominal kept: {r['determination']} by the runs (estimate {est:.6g}, "
+                f"95 % [{lo:.6g}, {hi:.6g}] {eng})" if kept else
+                f"  # estimate, {r['determination']}: 95 % [{lo:.6g}, {hi:.6g}] {eng}, posterior std "
+                f"{r['std_ratio']:.2f} of the tolerance")
+        out.append(line)
+    kept = [r["name"] for r in rows if r["used_value"] != r["estimate"]]
+    head = ["# Calibrated by `workbench fit`: the estimated parameters hold their posterior estimate, except "
+            "those the runs did not determine,",
+            f"# which keep their nominal value: {', '.join(kept) or 'none'}. Every other parameter is the start "
+            "table's value."]
+    write_text_atomic(path, "\n".join(head + out) + "\n")

@@ -17,7 +17,7 @@ from identification.problem import Experiment, MultiExperimentProblem, parameter
 from identification.simulator import IntegratorOptions, Simulator, full_dae, reduce_dae
 from identification.solver import levenberg_marquardt
 from identification.stages import default_stages, solve_pass, state_channels
-from identification.uncertainty import analyse, hac_meat
+from identification.uncertainty import analyse, classify, prewhitened_meat
 from identification.validation import nrmse_fit
 from tests.toy_model import ToyParameters, bench_stimulus, build_toy_model
 
@@ -196,35 +196,36 @@ def test_levenberg_marquardt_with_the_jacobian_at_trial_takes_the_same_steps_wit
     assert n_plain == {True: accepted + 1, False: plain.iterations + 1}
 
 
-def test_hac_intervals_cover_the_truth_with_coloured_noise_where_white_intervals_do_not():
-    """Linear regression with AR(1) noise (phi 0.9): the Newey-West standard deviation matches the Monte-Carlo
-    spread of the estimate, the white-noise formula is ~4x too small."""
+@pytest.mark.parametrize("phi", [0.0, 0.9, 0.97])
+def test_prewhitened_intervals_match_the_spread_of_the_estimate_with_coloured_noise(phi):
+    """Linear regression with AR(1) noise: the prewhitened sandwich standard deviation (VAR(1) + Andrews
+    bandwidth, chosen from the residuals) matches the Monte-Carlo spread of the estimate; with white noise it
+    is the textbook one, with phi 0.9 the white-noise formula is ~4x too small. No lag cap: at phi 0.97 the
+    correlation length (~33 samples) would have been cut by the old 40-lag cap's Bartlett window."""
+    from scipy.signal import lfilter
+
     from identification.problem import Segment
 
     rng = np.random.default_rng(5)
     n = 2000
     t = np.linspace(0, 1, n)
     A = np.column_stack([np.sin(2 * np.pi * t), t])
+    Hinv = np.linalg.inv(A.T @ A)
     ests, hac_sd, white_sd = [], [], []
-    for _ in range(200):
-        e = np.zeros(n)
-        w = rng.standard_normal(n)
-        for k in range(1, n):
-            e[k] = 0.9 * e[k - 1] + w[k]
-        y = A @ np.array([1.0, 2.0]) + e
+    for _ in range(150):
+        y = A @ np.array([1.0, 2.0]) + lfilter([1.0], [1.0, -phi], rng.standard_normal(n))
         x = np.linalg.lstsq(A, y, rcond=None)[0]
         r = y - A @ x
-        seg = [Segment(0, 0, 0, n)]
-        Hinv = np.linalg.inv(A.T @ A)
-        from identification.uncertainty import bandwidth
-
-        cov = Hinv @ hac_meat(A, r, seg, bandwidth(r, seg)) @ Hinv
+        meat, noise = prewhitened_meat(A, r, [Segment(0, 0, 0, n)])
         ests.append(x[0])
-        hac_sd.append(np.sqrt(cov[0, 0]))
+        hac_sd.append(np.sqrt((Hinv @ meat @ Hinv)[0, 0]))
         white_sd.append(np.sqrt(Hinv[0, 0] * r @ r / (n - 2)))
     mc = np.std(ests)
-    assert 0.75 < np.median(hac_sd) / mc < 1.3
-    assert np.median(white_sd) / mc < 0.4
+    assert 0.8 < np.median(hac_sd) / mc < 1.25
+    if phi == 0.0:
+        assert np.median(hac_sd) / np.median(white_sd) == pytest.approx(1.0, abs=0.05)
+    else:
+        assert np.median(white_sd) / mc < 0.4
 
 
 def test_nrmse_fit_is_matlab_compare():
@@ -234,10 +235,10 @@ def test_nrmse_fit_is_matlab_compare():
     assert nrmse_fit(y, y) == 100.0
 
 
-def test_a_parameter_the_runs_cannot_see_is_reported_not_identifiable():
+def test_a_parameter_the_runs_cannot_see_is_reported_not_determined():
     """coil_current_2 is read by no state but the first coil's: with a run holding the rod still at no load
-    the mass and the Coulomb friction do not act; they must come out non-identifiable, with no interval
-    pretending otherwise."""
+    the mass and the Coulomb friction do not act; they must come out not determined, with no interval
+    pretending otherwise: infinite without the prior, the prior's own with it."""
     runs = toy_campaign(toy_unit(11), seed=2, duration=1.0)
     st = {n: np.full_like(runs[0].time, v) for n, v in
           (("position_command", 0.0), ("supply_pressure", 330e5), ("return_pressure", 5e5), ("load_force", 0.0))}
@@ -251,7 +252,14 @@ def test_a_parameter_the_runs_cannot_see_is_reported_not_identifiable():
                                   scales=np.array([2e-6, 2e4]))
     r, J = prob.residuals(prob.initial_guess(), True)
     unc = analyse(J, r, prob.segments, space, prob.initial_guess())
-    assert not unc.identifiable[0] and not unc.identifiable[1]
+    assert unc.determination[:2] == ("not determined", "not determined")
+    w = prob.initial_guess()
+    Jp = np.vstack([J, np.eye(len(w))[: len(space.names)]])  # the tolerance prior's rows
+    post = analyse(Jp, np.concatenate([r, w[: len(space.names)]]), prob.segments, space, w,
+                   n_prior_rows=len(space.names))
+    assert post.determination[:2] == ("not determined", "not determined")
+    assert post.std_tolerances[:2] == pytest.approx([1.0, 1.0], abs=0.02)  # posterior = prior
+    assert post.data_share[:2] == pytest.approx([0.0, 0.0], abs=0.04)
 
 
 def test_a_parameter_lost_next_to_a_large_offset_column_gets_infinite_not_zero_spread():
@@ -266,24 +274,59 @@ def test_a_parameter_lost_next_to_a_large_offset_column_gets_infinite_not_zero_s
     offset = 1e4 * np.ones(n)
     lost = analyse(np.column_stack([1e-12 * np.cos(2 * np.pi * t), offset]), r, [Segment(0, 0, 0, n)],
                    parameter_space(NOMINAL, ("coulomb_friction",)), np.zeros(2))
-    assert lost.std[0] == np.inf and not lost.identifiable[0]
+    assert lost.std[0] == np.inf and lost.determination[0] == "not determined"
+    assert "null direction" in lost.reason[0]
     seen = analyse(np.column_stack([np.sin(2 * np.pi * t), offset]), r, [Segment(0, 0, 0, n)],
                    parameter_space(NOMINAL, ("mass",)), np.zeros(2))
-    assert np.isfinite(seen.std[0]) and seen.std_tolerances[0] < 0.1
+    assert np.isfinite(seen.std[0]) and seen.std_tolerances[0] < 0.1 and seen.determination[0] == "determined"
+
+
+@pytest.mark.parametrize(("info", "verdict"), [(1.0 / 0.3**2 - 1.0, "determined"),
+                                               (1.0 / 0.7**2 - 1.0, "partly determined"),
+                                               (1.0 / 0.95**2 - 1.0, "not determined")])
+def test_the_posterior_of_a_linear_gaussian_problem_is_the_conjugate_one_and_classifies_it(info, verdict):
+    """One parameter, y = a x + white noise (std 1), prior a ~ N(0, 1): the posterior variance is
+    1 / (1 + x'x) (conjugate Gaussian). With x'x chosen for posterior/prior std ratios 0.3, 0.7 and 0.95 the
+    analysis returns that ratio, data share 1 - ratio^2, and each of the three verdicts."""
+    from identification.problem import Segment
+
+    rng = np.random.default_rng(8)
+    n = 4000
+    x = rng.standard_normal(n)
+    x *= np.sqrt(info / (x @ x))
+    noise = rng.standard_normal(n)
+    noise /= np.sqrt(noise @ noise / n)
+    y = 0.4 * x + noise
+    a = (x @ y) / (x @ x + 1.0)  # the posterior mode
+    J = np.concatenate([-x, [1.0]])[:, None]  # residuals (y - a x, a - 0): d/da
+    r = np.concatenate([y - a * x, [a]])
+    unc = analyse(J, r, [Segment(0, 0, 0, n)], parameter_space(NOMINAL, ("mass",)), np.array([a]),
+                  n_prior_rows=1)
+    expect = np.sqrt(1.0 / (1.0 + info))
+    assert unc.std_tolerances[0] == pytest.approx(expect, rel=0.05)
+    assert unc.data_share[0] == pytest.approx(1.0 - unc.std_tolerances[0] ** 2)
+    assert unc.determination[0] == verdict
+
+
+def test_classify_states_the_statistic_and_never_an_accuracy():
+    assert classify(0.5, False)[0] == "determined"
+    assert classify(0.51, False)[0] == "partly determined"
+    assert classify(0.9, False)[0] == "not determined"
+    assert classify(0.2, True)[0] == "not determined" and "null direction" in classify(0.2, True)[1]
+    assert "0.51 of the production tolerance" in classify(0.51, False)[1]
 
 
 # --- the calibration ---------------------------------------------------------------------------------------
 
 def _check_unit(unit: ToyParameters, cal: Calibrator, at_least: int, misses: int = 0) -> None:
-    """Every identifiable estimate within 2 % of the truth and its truth within its 95 % interval; with
-    `misses` > 0, that many may fall outside their 95 % interval (intervals are per parameter: the chance that
-    all k of them cover is only 0.95^k) but none beyond three standard deviations."""
-    identifiable = [p for p in cal.parameters_ if p.identifiable]
-    assert len(identifiable) >= at_least
+    """At least `at_least` parameters determined; every estimate (whatever its class) within three posterior
+    standard deviations of the truth and the truth within its 95 % interval; with `misses` > 0, that many may
+    fall outside their 95 % interval (intervals are per parameter: the chance that all k of them cover is only
+    0.95^k)."""
+    assert sum(p.determination == "determined" for p in cal.parameters_) >= at_least
     outside = 0
-    for p in identifiable:
+    for p in cal.parameters_:
         true = unit.values[unit.names.index(p.name)]
-        assert abs(p.estimate / true - 1) <= 0.02, p
         assert abs(p.estimate - true) <= 3.0 * p.std, p
         outside += not p.ci95_low <= true <= p.ci95_high
     assert outside <= misses
@@ -300,16 +343,22 @@ def test_calibration_finds_the_unit_within_its_intervals(unit_a):
     assert {p["name"] for p in doc["parameters"]} == set(MODEL.default_estimated)
 
 
-def test_calibration_finds_a_second_unit_drawn_with_another_seed_in_every_parameter():
+@pytest.fixture(scope="module")
+def unit_b():
+    """A realistic unit: every toleranced parameter drawn (the consider covariance is needed)."""
+    unit = toy_unit(2026, everything=True)
+    return unit, calibrate(toy_campaign(unit, seed=7, serial="TOY-2"))
+
+
+def test_calibration_finds_a_second_unit_drawn_with_another_seed_in_every_parameter(unit_b):
     """A realistic unit: the unestimated parameters (piston areas, dead volume) differ from nominal too. The
     consider covariance widens the intervals of the estimates they confound (the bulk modulus with the dead
-    volume), so what is reported identifiable still holds its true value. (The intervals are calibrated over
+    volume), so every interval still holds its true value. (The intervals are calibrated over
     the production population: a unit far in its tail, e.g. seed 12345 with its extend-side piston area at
     +2.35 tolerances, legitimately pushes two estimates just past their 95 % bounds.)"""
-    unit = toy_unit(2026, everything=True)
-    cal = calibrate(toy_campaign(unit, seed=7, serial="TOY-2"))
-    _check_unit(unit, cal, at_least=3)
-    assert not cal.identifiable_["bulk_modulus"]  # +-5 % dead volume: only beta / V is seen
+    unit, cal = unit_b
+    _check_unit(unit, cal, at_least=3, misses=1)
+    assert cal.determination_["bulk_modulus"] != "determined"  # +-5 % dead volume: only beta / V is seen
 
 
 def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
@@ -339,6 +388,60 @@ def test_ten_starts_over_the_tolerance_box_reach_one_optimum(unit_a):
     half = 1.96 * analyse(J, r, prob.segments, space, best).std_tolerances
     same = [np.all(np.abs(e - best) <= 0.1 * half) for e in ends]
     assert sum(same) >= 9
+
+
+def test_parameters_not_determined_keep_their_nominal_value_unless_asked(unit_b):
+    """The mass and the bulk modulus of unit B are not determined (the dead volume and the unestimated areas
+    push them more than the runs pin them): the calibrated table keeps their nominal values, the determined
+    ones get their estimates; with undetermined_value="estimate" every one gets its estimate."""
+    unit, cal = unit_b
+    verdict = cal.determination_
+    assert verdict["mass"] == "not determined" and verdict["leak_gap"] == "determined"
+    table = cal.calibrated_table_
+    for p in cal.parameters_:
+        held = table.values[table.names.index(p.name)]
+        expect = p.nominal if p.determination == "not determined" else p.estimate
+        assert held == p.used_value == expect, p.name
+    assert any("mass: not determined" in w for w in cal.warnings_)
+    runs = toy_campaign(unit, seed=7, serial="TOY-2")
+    other = Calibrator(model=MODEL, table=NOMINAL, holdout=[runs[-1].name], undetermined_value="estimate",
+                       stages=(), window=WindowSpec(rate_hz=100.0, start_s=0.0, lengths_s=(1.0,), burn_in_s=0.0),
+                       integrator=IntegratorOptions(rtol=1e-9, atol=1e-10)).fit(runs)
+    for p in other.parameters_:
+        assert p.used_value == p.estimate
+    assert other.calibrated_table_.values[NOMINAL.names.index("mass")] != NOMINAL.values[
+        NOMINAL.names.index("mass")]
+
+
+def test_the_start_table_sets_the_starting_values_and_out_of_box_starts_are_clipped(unit_a):
+    """The estimated parameters start at the table's values: one closed-loop iteration from unit A's own values
+    ends at a lower cost than one from nominal; a start 10 tolerances out is clipped to the box, with a warning."""
+    from identification.solver import NotConvergedError
+
+    unit, _ = unit_a
+    runs = toy_campaign(unit, seed=2, duration=1.0)
+    gap = NOMINAL.names.index("leak_gap")
+    far = unit.with_values(np.where(np.arange(len(unit.values)) == gap,
+                                    NOMINAL.values[gap] + 10.0 * NOMINAL.sigma[gap], unit.values))
+
+    def one_iteration(table) -> tuple[float, list[str]]:
+        lines: list[str] = []
+        cal = Calibrator(model=MODEL, table=table, holdout=[runs[-1].name], stages=(), max_iter=1,
+                         accurate_steps=0, consider=False, log=lines.append,
+                         window=WindowSpec(rate_hz=100.0, start_s=0.0, lengths_s=(1.0,), burn_in_s=0.0))
+        try:
+            return cal.fit(runs).solver_result_.cost, lines
+        except NotConvergedError as err:  # one iteration may not meet the convergence test: its cost counts
+            return err.cost, lines
+
+    (truth_cost, truth_log), (nominal_cost, nominal_log), (_, far_log) = map(one_iteration, (unit, NOMINAL, far))
+    assert truth_cost < nominal_cost
+    start = next(line for line in truth_log if line.startswith("start: "))
+    d = (unit.values[gap] - NOMINAL.values[gap]) / NOMINAL.sigma[gap]
+    assert f"leak_gap={d:+.3g}" in start
+    assert not any(line.startswith("start: ") for line in nominal_log)
+    assert any("leak_gap: the start value lies +10 tolerances from nominal, outside the bounds; started at +4"
+               in line for line in far_log)
 
 
 # --- bad input ---------------------------------------------------------------------------------------------

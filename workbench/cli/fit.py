@@ -29,8 +29,14 @@ def fit_command(
                                                 "validation, RUN,RUN,... (test ids or file stems).")] = None,
     config: Annotated[Path | None, typer.Option("--config", help="fit.toml with fit settings "
                                                 "(see identification.config).")] = None,
-    params_file: Annotated[Path | None, typer.Option("--params-file", help="Parameter TOML to start from "
-                                                     "(default: the nominal table).")] = None,
+    params_file: Annotated[Path | None, typer.Option("--start", "--params-file", help="Parameter TOML to start "
+                                                     "from: the estimated parameters start at its values, the "
+                                                     "others are held at them; the prior stays the production "
+                                                     "tolerance around nominal (default: the nominal table).")
+                           ] = None,
+    undetermined: Annotated[str | None, typer.Option("--undetermined-value", help="Value in calibrated.toml of "
+                                                     "a parameter the runs did not determine: nominal "
+                                                     "(default) or estimate.")] = None,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -43,6 +49,8 @@ def fit_command(
     kwargs = load_fit_config(config)
     if params:
         kwargs["params"] = [p.strip() for p in params.split(",") if p.strip()]
+    if undetermined is not None:
+        kwargs["undetermined_value"] = undetermined
     if holdout:
         kwargs["holdout"] = [h.strip() for h in holdout.split(",") if h.strip()]
     files = run_files(runs)
@@ -58,11 +66,11 @@ def fit_command(
 def _render(summary: dict) -> None:
     stdout.print(f"fit of {summary['unit'].get('serial_number') or 'unit'}: {summary['solver']['status']}")
     for p in summary["parameters"]:
-        if p["identifiable"]:
-            stdout.print(f"  {p['name']:32s} {p['estimate']:.6g} {p['unit']}  "
-                         f"[{p['ci95_low']:.6g}, {p['ci95_high']:.6g}]")
-        else:
-            stdout.print(f"  {p['name']:32s} not identifiable from these runs")
+        lo, hi = (f"{v:.6g}" if v is not None else "inf" for v in (p["ci95_low"], p["ci95_high"]))
+        used = "" if p["used_value"] == p["estimate"] else f"; calibrated.toml keeps nominal {p['used_value']:.6g}"
+        ratio = "inf" if p["std_ratio"] is None else f"{p['std_ratio']:.2f}"
+        stdout.print(f"  {p['name']:32s} {p['estimate']:.6g} {p['unit']}  [{lo}, {hi}]  posterior std "
+                     f"{ratio} prior std: {p['determination']}{used}")
     for v in summary["validation"]:
         fits = ", ".join(f"{c} {f:.1f} %" for c, f in v["fit"].items())
         stdout.print(f"  validation {v['run']}: {fits}")
