@@ -63,6 +63,13 @@ def test_bad_config_key_exits_2(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_a_bad_undetermined_value_exits_2_naming_the_flag(tmp_path, capsys):
+    rc, out = _fit(tmp_path, "--undetermined-value", "prior")
+    assert rc == 2
+    assert "--undetermined-value: must be one of nominal, estimate, got 'prior'" in capsys.readouterr().err
+    assert not out.exists()
+
+
 @pytest.mark.slow
 def test_a_short_fit_writes_the_schema_folder(tmp_path):
     cfg = tmp_path / "fit.toml"
@@ -73,10 +80,16 @@ def test_a_short_fit_writes_the_schema_folder(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["kind"] == "fit"
     assert [p["name"] for p in summary["parameters"]] == ["valve_discharge_coefficient", "h_leak"]
+    from identification.report import PARAMETER_FIELDS
+
     for p in summary["parameters"]:
-        assert {"unit", "estimate", "ci95_low", "ci95_high", "identifiable", "nominal", "sigma"} <= set(p)
-        if p["identifiable"]:
-            assert p["ci95_low"] < p["estimate"] < p["ci95_high"]
+        assert set(PARAMETER_FIELDS) <= set(p) and "identifiable" not in p
+        assert all(p[k] is not None for k in PARAMETER_FIELDS)  # with the prior every interval is finite
+        assert p["ci95_low"] < p["estimate"] < p["ci95_high"]
+        assert p["data_share"] == pytest.approx(1.0 - p["std_ratio"] ** 2)
+        assert p["std"] == pytest.approx(p["std_ratio"] * p["prior_std"])
+        assert p["determination"] in ("determined", "partly determined", "not determined")
+        assert p["bound_low"] < p["tolerance_low"] < p["nominal"] < p["tolerance_high"] < p["bound_high"]
     assert summary["validation"][0]["run"] == "s095_l30_q0p00"
     assert set(summary["validation"][0]["fit"]) >= {"rod_position", "delta_p"}
     for name in ("calibrated.toml", "solver.log", "correlation.parquet", "estimates.parquet",
@@ -85,6 +98,12 @@ def test_a_short_fit_writes_the_schema_folder(tmp_path):
     from workbench.model import ParameterSet
 
     calibrated = ParameterSet.from_toml(out / "calibrated.toml")
-    est = {p["name"]: p for p in summary["parameters"]}
-    if est["h_leak"]["identifiable"]:
-        assert calibrated["h_leak"] == pytest.approx(est["h_leak"]["estimate"], rel=1e-9)
+    text = (out / "calibrated.toml").read_text()
+    for p in summary["parameters"]:
+        assert calibrated[p["name"]] == pytest.approx(p["used_value"], rel=1e-9)
+        line = next(t for t in text.splitlines() if t.startswith(p["name"] + " ="))
+        assert p["determination"] in line
+        if p["determination"] != "not determined":
+            assert p["used_value"] == p["estimate"] and "# estimate" in line
+        else:
+            assert p["used_value"] == p["nominal"] and "# nominal kept" in line

@@ -135,7 +135,7 @@ def test_set_params_then_fit_uses_the_new_values(runs):
 def test_fit_sets_its_learned_attributes_and_records_defaulted_values_as_warnings():
     runs = _runs(serial=None)
     cal = _small(window=WindowSpec(lengths_s=(None,), start_s="auto", rate_hz=100.0, burn_in_s=0.0)).fit(runs)
-    for name in ("result_", "parameters_", "estimates_", "confidence_intervals_", "identifiable_", "covariance_",
+    for name in ("result_", "parameters_", "estimates_", "confidence_intervals_", "determination_", "covariance_",
                  "calibrated_table_", "validation_", "simulations_", "leakage_", "excluded_", "warnings_", "log_",
                  "window_offsets_", "input_defaults_", "solver_result_", "problem_", "considered_"):
         assert hasattr(cal, name), name
@@ -149,7 +149,7 @@ def test_fit_sets_its_learned_attributes_and_records_defaulted_values_as_warning
 
 def test_a_fit_with_nothing_defaulted_records_no_warning(runs):
     cal = _small().fit(runs)
-    assert all(p.identifiable for p in cal.parameters_)
+    assert all(p.determination == "determined" for p in cal.parameters_)
     assert cal.warnings_ == [] and cal.result_.warnings == ()
 
 
