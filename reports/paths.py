@@ -1,7 +1,7 @@
 """Paths into result summaries, as requirements name their values.
 
     fit:validation[*].fit.rod_position
-    fit:parameters[identifiable=true].estimate
+    fit:parameters[determination=determined].estimate
     linearize:sweep[*].margins.phase_deg
     linearize:margins.gain_db
 

@@ -72,7 +72,7 @@ def make_bench_inspect(out: Path, files: list[Path] | None = None) -> Path:
 
 
 PARAMS = [
-    # name, unit, nominal, estimate, half CI, tolerance half band, identifiable
+    # name, unit, nominal, estimate, half CI, tolerance half band, determined (False: not determined)
     ("valve_discharge_coefficient", "-", 0.61, 0.603, 0.004, 0.03, True),
     ("spool_underlap", "m", 5e-6, 5.6e-6, 0.3e-6, 2e-6, True),
     ("bulk_modulus", "Pa", 1.4e9, 1.32e9, 0.04e9, 0.2e9, True),
@@ -90,10 +90,18 @@ def make_fit(out: Path, *, param_out_of_band: bool = False, low_fit: bool = Fals
     for name, unit, nominal, est, half_ci, half_tol, ident in PARAMS:
         if param_out_of_band and name == "viscous_friction":
             est = nominal + 1.4 * half_tol
+        prior_std = half_tol / 3.0  # the band is nominal -/+ 3 sigma (SCHEMAS.md)
+        std = half_ci / 1.96 if half_ci else prior_std
+        ratio = std / prior_std
+        verdict = "determined" if ratio <= 0.5 else "not determined" if ratio >= 0.9 else "partly determined"
         params.append({
-            "name": name, "unit": unit, "nominal": nominal, "estimate": est if ident else None,
-            "ci95_low": est - half_ci if half_ci else None, "ci95_high": est + half_ci if half_ci else None,
-            "tolerance_low": nominal - half_tol, "tolerance_high": nominal + half_tol, "identifiable": ident,
+            "name": name, "unit": unit, "nominal": nominal, "estimate": est, "ci95_low": est - 1.96 * std,
+            "ci95_high": est + 1.96 * std, "tolerance_low": nominal - half_tol, "tolerance_high": nominal + half_tol,
+            "bound_low": nominal - 4 * prior_std, "bound_high": nominal + 4 * prior_std, "std": std,
+            "prior_std": prior_std, "std_ratio": ratio, "data_share": 1.0 - ratio**2,
+            "determination": verdict if ident else "not determined",
+            "determination_reason": f"posterior std {ratio:.2f} of the production tolerance", "at_bound": False,
+            "used_value": est if ident else nominal,
         })
     names = [p[0] for p in PARAMS[:-1]]
     n = len(names)

@@ -57,15 +57,18 @@ def unit_fit(request, tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_identifiable_parameters_hold_their_true_values(unit_fit):
+def test_every_estimate_and_interval_is_reported_and_holds_the_truth(unit_fit):
+    """Every parameter has an estimate, a finite posterior interval and a classification; the truth lies within
+    three posterior std of every estimate and inside the 95 % interval of all but at most two of the ten (per
+    parameter 95 %: all ten cover with probability 0.6 only); the runs determine some of them."""
     cal, truth = unit_fit
-    identifiable = [p for p in cal.parameters_ if p.identifiable]
-    assert identifiable, "nothing identifiable"
-    for p in identifiable:
-        assert p.ci95_low <= truth[p.name] <= p.ci95_high, p
-        assert abs(p.estimate / truth[p.name] - 1) <= 0.02, p
+    outside = 0
     for p in cal.parameters_:
-        assert p.std > 0  # a non-identifiable parameter gets an honest (wide or infinite) spread, not zero
+        assert 0 < p.std < float("inf") and p.ci95_low < p.estimate < p.ci95_high, p
+        assert abs(p.estimate - truth[p.name]) <= 3.0 * p.std, p
+        outside += not p.ci95_low <= truth[p.name] <= p.ci95_high
+    assert outside <= 2
+    assert sum(p.determination == "determined" for p in cal.parameters_) >= 3
 
 
 @pytest.mark.slow

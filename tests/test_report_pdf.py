@@ -249,7 +249,7 @@ def test_deviations_name_the_anomalies(report):
     _, _, pages, _ = report
     text = flat(pages)
     section = text[text.rindex(" 10 Deviations and anomalies "):text.rindex(" 11 Conclusions ")]
-    assert "air_fraction" in section  # not identifiable
+    assert "air_fraction" in section  # not determined
     assert "coloured residuals on T03-load30" in section  # solver warning
     assert "broken.csv" in section  # unreadable bench file
     assert "CAL-003" in section and "BEN-001" in section

@@ -1,5 +1,5 @@
-"""Calibration (`fit` folders): parameters with intervals, tolerance band and identifiability, correlation map,
-validation table, leakage check, fit overlays and the solver log."""
+"""Calibration (`fit` folders): parameters with prior, posterior interval, data share, determination and the
+value used, correlation map, validation table, leakage check, fit overlays and the solver log."""
 
 from __future__ import annotations
 
@@ -32,21 +32,43 @@ def _interval(low: Any, high: Any) -> str:
     return f"[{fmt(low)}, {fmt(high)}]"
 
 
+def _share(value: Any) -> str:
+    v = as_number(value)
+    return MISSING if v is None else f"{100.0 * v:.0f} %".replace("-", "−")
+
+
+def _prior(p: dict[str, Any]) -> str:
+    if as_number(p.get("nominal")) is None or as_number(p.get("prior_std")) is None:
+        return MISSING
+    return f"{fmt(p.get('nominal'))} ± {fmt(p.get('prior_std'))}"
+
+
+def _used(p: dict[str, Any]) -> str:
+    used, est, nom = (as_number(p.get(k)) for k in ("used_value", "estimate", "nominal"))
+    if used is None:
+        return MISSING
+    if used == est:
+        return "estimate"
+    return "nominal" if used == nom else fmt(used)
+
+
 def parameter_table(folder: Folder) -> Table | None:
+    """Prior (nominal ± production tolerance), posterior (estimate, 95 % interval, std ratio, data share), the
+    classification and the value the calibrated table holds, per estimated parameter."""
     params = [p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)]
     if not params:
         return None
     rows = tuple(
-        (str(p.get("name", MISSING)), str(p.get("unit") or MISSING), fmt(p.get("nominal")), fmt(p.get("estimate")),
-         _interval(p.get("ci95_low"), p.get("ci95_high")),
-         _interval(p.get("tolerance_low"), p.get("tolerance_high")),
-         fmt(p.get("identifiable")) if isinstance(p.get("identifiable"), bool) else MISSING, in_band(p))
+        (str(p.get("name", MISSING)), str(p.get("unit") or MISSING), _prior(p), fmt(p.get("estimate")),
+         _interval(p.get("ci95_low"), p.get("ci95_high")), fmt(p.get("std_ratio"), 2), _share(p.get("data_share")),
+         str(p.get("determination") or MISSING), _used(p), in_band(p))
         for p in params
     )
-    return Table(f"Calibrated parameters of {folder.name} (SI units)",
-                 ("Parameter", "Unit", "Nominal", "Estimate", "95 % interval", "Tolerance band", "Identifiable",
-                  "In band"), rows, widths=(1.5, 0.9, 0.9, 0.9, 1.5, 1.5, 0.7, 0.6), mono=(0,),
-                 verdict_column=7, size="tiny")
+    return Table(f"Calibrated parameters of {folder.name} (SI units): prior, posterior, what the runs determined",
+                 ("Parameter", "Unit", "Prior: nominal ± σ", "Posterior estimate", "95 % interval",
+                  "σ post/prior", "Data share", "Determination", "Value used", "In band"), rows,
+                 widths=(1.5, 0.6, 1.2, 0.9, 1.5, 0.6, 0.6, 0.9, 0.7, 0.5), mono=(0,), verdict_column=9,
+                 size="tiny")
 
 
 def correlation_table(folder: Folder) -> Table | None:
@@ -133,13 +155,18 @@ def solver_blocks(folder: Folder) -> list[Block]:
 
 def _intro(folder: Folder) -> Paragraph:
     params = [p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)]
-    identifiable = sum(1 for p in params if p.get("identifiable") is True)
+    counts = {k: sum(1 for p in params if p.get("determination") == k)
+              for k in ("determined", "partly determined", "not determined")}
     status = (folder.summary.get("solver") or {}).get("status", MISSING) if isinstance(
         folder.summary.get("solver"), dict) else MISSING
     return Paragraph(
-        f"{len(params)} parameter(s) estimated, {identifiable} identifiable from the runs used; solver status: "
-        f"{status}. Intervals are 95 % confidence intervals; the tolerance band is the production tolerance the "
-        "estimate was bounded by.")
+        f"{len(params)} parameter(s) estimated: {counts['determined']} determined, {counts['partly determined']} "
+        f"partly determined and {counts['not determined']} not determined by the runs used; solver status: "
+        f"{status}. The prior is the production tolerance (nominal ± 1 σ); the estimate is the posterior mode and "
+        "the interval the 95 % posterior interval, the unestimated toleranced parameters and the sensor gains "
+        "included as nuisance uncertainty. A parameter is determined when its posterior σ is at most half its "
+        "prior σ; the data share is 1 − posterior variance / prior variance. \"Value used\" is what "
+        "calibrated.toml holds; the tolerance band of \"In band\" is nominal ± 3 σ.")
 
 
 def build(ctx: Context) -> Section | None:

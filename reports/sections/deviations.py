@@ -1,4 +1,4 @@
-"""Deviations and anomalies: requirements not met, non-identifiable parameters, solver warnings, excluded data."""
+"""Deviations and anomalies: requirements not met, parameters not determined, solver warnings, excluded data."""
 
 from __future__ import annotations
 
@@ -24,9 +24,11 @@ def _requirements(ctx: Context) -> Iterator[Row]:
 def _parameters(ctx: Context) -> Iterator[Row]:
     for f in ctx.of_kind("fit"):
         for p in f.summary.get("parameters") or []:
-            if isinstance(p, dict) and p.get("identifiable") is False:
-                yield ("Non-identifiable parameter", f.name, str(p.get("name", MISSING)),
-                       str(p.get("note") or "not determined by these runs; held at its nominal value"))
+            if isinstance(p, dict) and p.get("determination") == "not determined":
+                held = ("calibrated.toml keeps its nominal value" if p.get("used_value") == p.get("nominal")
+                        else "calibrated.toml holds its estimate")
+                yield ("Parameter not determined", f.name, str(p.get("name", MISSING)),
+                       f"{p.get('determination_reason') or 'not determined by these runs'}; {held}")
 
 
 def _warnings(ctx: Context) -> Iterator[Row]:
