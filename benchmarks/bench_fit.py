@@ -413,13 +413,13 @@ def _reference_lines() -> tuple[list[str], np.ndarray, object]:
     import os
 
     t_ref, cal = _reference_fit()
-    ident = sum(p.identifiable for p in cal.parameters_)
+    ident = sum(p.determination == "determined" for p in cal.parameters_)
     fits = {(f.run, f.channel): f.fit_percent for f in cal.validation_}
     lines = [
         f"Reference fit (defaults: {len(cal.parameters_)} parameters, {len(cal.result_.fit_runs)} runs, held out "
         f"{', '.join(cal.result_.holdout_runs)}), one thread: **{t_ref[0]:.0f} s** wall (target <= "
         f"{TARGET_S:g} s: {'met' if t_ref[0] <= TARGET_S else 'missed'}), {t_ref[1]:.0f} s CPU, load average "
-        f"{os.getloadavg()[0]:.1f} at the end; {ident} of {len(cal.parameters_)} parameters identifiable; "
+        f"{os.getloadavg()[0]:.1f} at the end; {ident} of {len(cal.parameters_)} parameters determined; "
         "held-out fit: "
         + ", ".join(f"{c} {v:.1f} %" for (_, c), v in fits.items()) + ".",
         "",

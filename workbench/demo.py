@@ -115,7 +115,7 @@ def headline_figures(inspected: list[Any], fit: dict[str, Any], lin: dict[str, A
         "runs inspected": len(inspected),
         "runs valid": sum(r.valid for r in inspected),
         "parameters estimated": len(params),
-        "parameters identifiable": sum(bool(p.get("identifiable")) for p in params),
+        "parameters determined": sum(p.get("determination") == "determined" for p in params),
         "worst held-out fit, rod position (%)": worst("rod_position"),
         "worst held-out fit, delta p (%)": worst("delta_p"),
         "pressure gain Kp (bar/mm)": _scaled(lin.get("Kp"), 1e-5 * 1e-3),

@@ -81,9 +81,10 @@ def evaluate(chosen, names, space, value, prob, r, J):
 
 def show(title, chosen, *args):
     u = evaluate(chosen, *args)
-    print(f"\n{title}: {int(u.identifiable.sum())} of {len(chosen)} identifiable")
-    for n, sd, s, e, ok in zip(u.names, u.std_tolerances, u.std, u.estimate, u.identifiable, strict=True):
-        print(f"  {n:32s} std {sd:8.3f} tolerances, 95 % half-width {196 * s / abs(e):8.2f} % {'*' if ok else ''}")
+    determined = [d == "determined" for d in u.determination]
+    print(f"\n{title}: {sum(determined)} of {len(chosen)} determined")
+    for n, sd, s, e, d in zip(u.names, u.std_tolerances, u.std, u.estimate, u.determination, strict=True):
+        print(f"  {n:32s} std {sd:8.3f} tolerances, 95 % half-width {196 * s / abs(e):8.2f} % {d}")
 
 
 def main(folder: Path) -> None:
@@ -93,11 +94,12 @@ def main(folder: Path) -> None:
     show("DEFAULT_ESTIMATED", DEFAULT_ESTIMATED, *args)
     seen = [n for i, n in enumerate(names) if np.linalg.norm(J[: prob.n_data, i]) > 0.0]
     chosen: list[str] = []
-    print("\nforward selection (identifiable count after each addition):")
+    print("\nforward selection (determined count after each addition):")
     for _ in range(14):
         def score(n):
             u = evaluate(chosen + [n], *args)
-            return int(u.identifiable.sum()), -float(np.sum(np.log(np.minimum(u.std_tolerances, 1e6))))
+            count = sum(d == "determined" for d in u.determination)
+            return count, -float(np.sum(np.log(np.minimum(u.std_tolerances, 1e6))))
         best = max((n for n in seen if n not in chosen), key=score)
         chosen.append(best)
         print(f"  + {best:32s} {score(best)[0]}")
