@@ -196,7 +196,8 @@ def run() -> str:
         f"seeds {SEED0}+, used nowhere else): " + ", ".join(
             f"{sum(sc.label == g for sc in scores)} {g}" for g in groups) + ". Each calibrated with the "
         "Calibrator defaults (prior = production tolerances, posterior mode, consider covariance of the 3 "
-        "unestimated toleranced parameters and the sensor gains, prewhitened noise model) on 3 runs of 2 s, one run held out. "
+        "unestimated toleranced parameters and the sensor gains, prewhitened noise model) on 3 runs of 2 s, "
+        "one run held out. "
         f"{wall:.0f} s wall, {cpu:.0f} s CPU (fits alone: {sum(sc.cpu_s for sc in scores):.0f} s CPU), "
         f"load average {os.getloadavg()[0]:.1f} at the end.",
         "",

@@ -96,7 +96,8 @@ def make_fit(out: Path, *, param_out_of_band: bool = False, low_fit: bool = Fals
         verdict = "determined" if ratio <= 0.5 else "not determined" if ratio >= 0.9 else "partly determined"
         params.append({
             "name": name, "unit": unit, "nominal": nominal, "estimate": est, "ci95_low": est - 1.96 * std,
-            "ci95_high": est + 1.96 * std, "tolerance_low": nominal - half_tol, "tolerance_high": nominal + half_tol,
+            "ci95_high": est + 1.96 * std, "tolerance_low": nominal - half_tol,
+            "tolerance_high": nominal + half_tol,
             "bound_low": nominal - 4 * prior_std, "bound_high": nominal + 4 * prior_std, "std": std,
             "prior_std": prior_std, "std_ratio": ratio, "data_share": 1.0 - ratio**2,
             "determination": verdict if ident else "not determined",
