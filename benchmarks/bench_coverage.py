@@ -3,11 +3,11 @@
 Hidden units are drawn from the production tolerances in *every* toleranced parameter (the estimated ones and
 the ones the calibration holds at nominal, so the consider term is exercised), from three distributions of the
 same 1-sigma spread: normal (as the prior assumes), uniform (+-sqrt(3) sigma) and skewed (a standardised gamma
-with shape 2: skewness sqrt(2)); and a bench the identification does not model: the same normal draws measured
-through transducers with an unmodelled first-order lag (`VARIANT_LAG_S`), a model variant of the measurement
-chain. Each unit's campaign (three supply/load conditions fitted, one held out, 2 s at 500 Hz with white sensor
-noise) is calibrated with the `Calibrator` defaults (prior = tolerances, MAP, consider covariance,
-prewhitened noise model), and scored against its truth:
+with shape 2: skewness sqrt(2)); and a bench the identification does not model: the same normal draws with the
+chamber pressures and the rod position measured through an unmodelled first-order lag (`VARIANT_LAG_S`), a model
+variant of the measurement chain. Each unit's campaign (three supply/load conditions fitted, one held out, 2 s
+at 500 Hz with white sensor noise) is calibrated with the `Calibrator` defaults (prior = tolerances, MAP,
+consider covariance, prewhitened noise model), and scored against its truth:
 
 - empirical coverage of the 95 % intervals per parameter and overall (target 90-98 %),
 - mean posterior/prior std ratio per parameter and the classes the runs gave,
@@ -38,9 +38,12 @@ CONDITIONS = ((300e5, 0.0), (345e5, 2e4), (320e5, 4e4), (335e5, 3e4))
 NOISE = {"rod_position": 2e-6, "delta_p": 2e4, "p1": 2e4, "p2": 2e4, "spool_position": 2e-7,
          "coil_current_1": 2e-5, "coil_current_2": 2e-5}
 OUTPUTS = tuple(NOISE)
-#: model variant: every transducer with an unmodelled first-order lag of this time constant (s); plausible for
-#: a piezo-resistive pressure transducer with its amplifier (0.5-2 ms), not in the identification's model
+#: model variant: the pressure transducers and the rod LVDT with an unmodelled first-order lag of this time
+#: constant (s): plausible for a strain-gauge pressure transducer with its amplifier and an LVDT demodulator's
+#: output filter (0.5-2 ms, plausible estimate); not in the identification's model. The coil-current shunts and
+#: the spool LVDT of a servo-valve bench are far faster and are left unlagged.
 VARIANT_LAG_S = 1.0e-3
+VARIANT_CHANNELS = ("rod_position", "delta_p", "p1", "p2")
 #: the study: (distribution, variant, number of units); seeds from 5000 up, used nowhere else
 STUDY = (("normal", False, 8), ("uniform", False, 6), ("skewed", False, 6), ("normal", True, 4))
 SEED0 = 5000
@@ -70,8 +73,9 @@ def hidden_unit(distribution: str, seed: int):
 
 
 def campaign(unit, seed: int, variant: bool = False, duration: float = 2.0, rate: float = 500.0) -> list:
-    """Bench runs of `unit` (IDAS at rtol 1e-9 plus white sensor noise); with `variant`, every output through
-    a first-order lag of `VARIANT_LAG_S` first (a measurement chain the identification does not model)."""
+    """Bench runs of `unit` (IDAS at rtol 1e-9 plus white sensor noise); with `variant`, the outputs of
+    `VARIANT_CHANNELS` through a first-order lag of `VARIANT_LAG_S` first (a measurement chain the
+    identification does not model)."""
     from scipy.signal import lfilter
 
     from identification.data import RunData
@@ -92,7 +96,7 @@ def campaign(unit, seed: int, variant: bool = False, duration: float = 2.0, rate
         channels = {n: st[n] for n in model.input_names}
         for k, o in enumerate(OUTPUTS):
             y = Y[:, k]
-            if variant:  # zero-state lag started at the first sample's value (the run starts at rest)
+            if variant and o in VARIANT_CHANNELS:  # the lag started at the first sample (the run starts at rest)
                 y = lfilter([1.0 - a], [1.0, -a], y - y[0]) + y[0]
             channels[o] = y + NOISE[o] * rng.standard_normal(len(y))
         runs.append(RunData(f"s{supply / 1e5:.0f}_l{load / 1e3:.0f}", st["time"], channels,
@@ -156,7 +160,7 @@ def units(limit: int | None = None) -> list[tuple[str, str, int, bool]]:
     seed = SEED0
     for distribution, variant, n in STUDY:
         for _ in range(n):
-            out.append((f"{distribution}{' + sensor lag' if variant else ''}", distribution, seed, variant))
+            out.append((f"{distribution}{' + transducer lag' if variant else ''}", distribution, seed, variant))
             seed += 10
     if limit is not None and limit < len(out):
         pick = np.linspace(0, len(out) - 1, limit).round().astype(int)
