@@ -609,11 +609,13 @@ class Calibrator(BaseEstimator):
     def _leakage(self, model, leak: Sequence[RunData], held: Sequence[RunData], theta: np.ndarray,
                  outputs: Sequence[str], ctx: StageContext):
         """Leak-path coefficient and 270 bar flow of each injected-leakage run, with the calibrated unit; the
-        held-out ones also simulated with their estimated coefficient (validation)."""
+        held-out ones are not fitted: their coefficient is predicted from the flowmeter alone and they are
+        simulated with it (validation)."""
         from identification.leakage import COEFFICIENT, estimate_leakage, with_unit_restrictor
 
         rho, internal = self._leak_references(model, self.calibrated_table_, leak[0])
-        found = estimate_leakage(leak, ctx, theta, rho, internal, tuple(self.window.lengths_s))
+        found = estimate_leakage(leak, ctx, theta, rho, internal, tuple(self.window.lengths_s),
+                                 held=[r.name for r in held])
         names = {r.name for r in held}
         fits, sims = [], []
         for run, est in zip(leak, found, strict=True):

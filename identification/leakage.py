@@ -7,6 +7,11 @@ closed-loop response (the servo-valve must feed the by-pass flow, which shows in
 with the unit's calibrated parameters held: the model is run with `restrictor_area = 1 m^2` so that the estimated
 `restrictor_cd` *is* `Cd A`. The flowmeter reading is used only as the starting guess; the comparison is against
 the bench's steady flowmeter reading scaled to 270 bar (`leakage_at_270bar` in the run metadata).
+
+A held-out injected-leakage run is truly held out: its signals are not fitted; its coefficient is predicted from
+the flowmeter alone (the steady reading and pressure drop, `Cd A = Q / sqrt(2 dp / rho)`), and the validation
+simulates the run with that prediction (`source = "flowmeter"`; no interval: the flowmeter's own uncertainty is
+not in the run metadata).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from bench_data.errors import BadInputError
 from identification.data import RunData
 from identification.problem import ParameterSpace
 from identification.stages import StageContext, default_stages, fit_stage
@@ -34,16 +40,29 @@ class LeakageEstimate:
     internal_flow_270bar: float  # m^3/s through the unit's own seal at 270 bar (calibrated h_leak)
     flowmeter: float | None  # m^3/s: the bench's steady reading scaled to 270 bar
     relative_error: float | None  # estimated / flowmeter - 1
+    source: str = "fit"  # "fit": from the run's signals; "flowmeter": predicted from the flowmeter (held out)
 
 
 def _orifice_flow(cd_area: float, delta_p: float, rho: float) -> float:
     return float(cd_area * np.sqrt(2.0 * delta_p / rho))
 
 
+def flowmeter_coefficient(run: RunData, rho: float) -> float | None:
+    """`Cd A` (m^2) of the by-pass from the run's steady flowmeter reading and pressure drop, or None without
+    them (metadata `leakage_flowmeter_steady`, `leakage_delta_p_steady`)."""
+    q_meter = run.extra("leakage_flowmeter_steady")
+    dp_meter = run.extra("leakage_delta_p_steady")
+    if q_meter and dp_meter and abs(dp_meter) > 1e5:
+        return abs(float(q_meter)) / np.sqrt(2.0 * abs(float(dp_meter)) / rho)
+    return None
+
+
 def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
-                     internal_flow: float, windows: Sequence[float | None] = (2.5,)) -> list[LeakageEstimate]:
+                     internal_flow: float, windows: Sequence[float | None] = (2.5,),
+                     held: Sequence[str] = ()) -> list[LeakageEstimate]:
     """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held), fitted
-    on the calibration's windows."""
+    on the calibration's windows; the runs named in `held` are not fitted: their coefficient is the flowmeter's
+    (`flowmeter_coefficient`)."""
     model = ctx.model
     k = list(model.param_names).index(COEFFICIENT)
     # one coefficient per run: a pass that stops on its iteration limit keeps its best iterate (logged) rather
@@ -51,11 +70,18 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
     closed = replace(default_stages(model, tuple(windows))[-1], strict=False)
     out = []
     for run in runs:
-        q_meter = run.extra("leakage_flowmeter_steady")
-        dp_meter = run.extra("leakage_delta_p_steady")
-        guess = 1e-7
-        if q_meter and dp_meter and abs(dp_meter) > 1e5:
-            guess = abs(float(q_meter)) / np.sqrt(2.0 * abs(float(dp_meter)) / rho)
+        meter = run.extra("leakage_at_270bar")
+        meter = float(meter) if meter else None
+        predicted = flowmeter_coefficient(run, rho)
+        if run.name in held:
+            if predicted is None:
+                raise BadInputError(run.name, "a held-out injected-leakage run needs its steady flowmeter reading "
+                                    "(metadata leakage_flowmeter_steady, leakage_delta_p_steady)")
+            flow = _orifice_flow(predicted, REFERENCE_DELTA_P, rho)
+            out.append(LeakageEstimate(run.name, predicted, (float("nan"), float("nan")), flow, internal_flow,
+                                       meter, flow / meter - 1.0 if meter else None, "flowmeter"))
+            continue
+        guess = 1e-7 if predicted is None else predicted
         space = ParameterSpace((COEFFICIENT,), (k,), np.array([guess]), np.array([0.3 * guess]), ("m^2",),
                                np.array([-3.0]), np.array([3.0]))
         unit_area = with_unit_restrictor(run)
@@ -65,8 +91,6 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
         unc = analyse(result.jacobian, result.residuals, problem.segments, space, result.x)
         cda, sd = float(unc.estimate[0]), float(unc.std[0])
         flow = _orifice_flow(cda, REFERENCE_DELTA_P, rho)
-        meter = run.extra("leakage_at_270bar")
-        meter = float(meter) if meter else None
         out.append(LeakageEstimate(run.name, cda, (cda - Z95 * sd, cda + Z95 * sd), flow, internal_flow, meter,
                                    flow / meter - 1.0 if meter else None))
     return out

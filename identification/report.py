@@ -131,7 +131,10 @@ def fit_summary(cal: Calibrator, data) -> dict:
                             "not_determined": sum(p["determination"] == "not determined" for p in params)},
         "noise_model": res.noise_model,
         "leakage": [{"run": e.run, "estimated_flow_270bar": e.estimated_flow_270bar, "flowmeter": e.flowmeter,
-                     "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar}
+                     "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar,
+                     "leak_coefficient_ci95_low": e.leak_coefficient_ci95[0],
+                     "leak_coefficient_ci95_high": e.leak_coefficient_ci95[1], "source": e.source,
+                     "held_out": e.run in res.holdout_runs}
                     for e in res.leakage],
         "method": res.settings,
         "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model"}

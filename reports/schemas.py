@@ -100,7 +100,9 @@ SCHEMAS: dict[str, Schema] = {
         "identifiability": obj,
         "noise_model": obj,
         "leakage": [{"run": string, "estimated_flow_270bar": number, "flowmeter": number,
-                     "leak_coefficient": number}],
+                     "leak_coefficient": number, "internal_flow_270bar": number,
+                     "leak_coefficient_ci95_low": number, "leak_coefficient_ci95_high": number, "source": string,
+                     "held_out": boolean}],
     },
     "linearize": {
         "Kq": number, "Kc": number, "Kp": number, "omega_h": number, "zeta_h": number, "margins": _MARGINS,

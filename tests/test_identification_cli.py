@@ -20,9 +20,12 @@ RUNS = [REFERENCE / f"{n}.parquet" for n in ("run_01_s085_l30_q0p00", "run_04_s0
                                               "run_11_s100_l60_q0p00", "run_07_s095_l30_q0p00")]
 
 
-def _fit(tmp_path: Path, *args: str) -> tuple[int, Path]:
+LEAK_RUN = REFERENCE / "run_14_s100_l30_q3p00.parquet"
+
+
+def _fit(tmp_path: Path, *args: str, runs: tuple[Path, ...] = tuple(RUNS)) -> tuple[int, Path]:
     out = tmp_path / "fit"
-    return main(["fit", *map(str, RUNS), "--out", str(out), *args]), out
+    return main(["fit", *map(str, runs), "--out", str(out), *args]), out
 
 
 def test_unknown_parameter_exits_2_and_writes_nothing(tmp_path, capsys):
@@ -73,9 +76,10 @@ def test_a_bad_undetermined_value_exits_2_naming_the_flag(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_short_fit_writes_the_schema_folder(tmp_path):
     cfg = tmp_path / "fit.toml"
-    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\nholdout = ["run_07_s095_l30_q0p00"]\n'
+    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\n'
+                   'holdout = ["run_07_s095_l30_q0p00", "run_14_s100_l30_q3p00"]\n'
                    '[window]\nlengths_s = [1.0]\nrate_hz = 50.0\n', encoding="utf-8")
-    rc, out = _fit(tmp_path, "--config", str(cfg))
+    rc, out = _fit(tmp_path, "--config", str(cfg), runs=(*RUNS, LEAK_RUN))
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["kind"] == "fit"
@@ -91,6 +95,17 @@ def test_a_short_fit_writes_the_schema_folder(tmp_path):
         assert p["determination"] in ("determined", "partly determined", "not determined")
         assert p["bound_low"] < p["tolerance_low"] < p["nominal"] < p["tolerance_high"] < p["bound_high"]
     assert summary["validation"][0]["run"] == "s095_l30_q0p00"
+    # the held-out leakage run is truly held out: not fitted, its by-pass predicted from the flowmeter alone
+    # (Cd A = Q / sqrt(2 dp / rho), so the 270 bar flow is Q sqrt(270 bar / dp) whatever the density)
+    md = read_run(LEAK_RUN).metadata.extra
+    (leak,) = summary["leakage"]
+    assert leak["source"] == "flowmeter" and leak["held_out"] is True and leak["leak_coefficient_ci95_low"] is None
+    expect = abs(md["leakage_flowmeter_steady"]) * (270e5 / abs(md["leakage_delta_p_steady"])) ** 0.5
+    assert leak["estimated_flow_270bar"] == pytest.approx(expect, rel=1e-9)
+    assert [v["run"] for v in summary["validation"]] == ["s095_l30_q0p00", "s100_l30_q3p00"]
+    roles = {r["id"]: r["role"] for r in summary["runs"]}
+    assert roles["s100_l30_q3p00"] == "holdout"
+    assert "s100_l30_q3p00" not in summary["method"]["window_offsets_s"]  # never fitted
     assert set(summary["validation"][0]["fit"]) >= {"rod_position", "delta_p"}
     for name in ("calibrated.toml", "solver.log", "correlation.parquet", "estimates.parquet",
                  "validation.parquet", "overlay_s095_l30_q0p00.svg", "manifest.json"):
