@@ -64,7 +64,8 @@ def strings(v: Any) -> str | None:
 
 Schema = dict[str, "Check | Schema | list"]  # a key -> a check, a nested object schema, or [item schema]
 
-_INTERVALS = (("ci95_low", "ci95_high"), ("tolerance_low", "tolerance_high"))
+_INTERVALS = (("ci95_low", "ci95_high"), ("tolerance_low", "tolerance_high"), ("bound_low", "bound_high"),
+              ("leak_coefficient_ci95_low", "leak_coefficient_ci95_high"))
 _MARGINS: Schema = {k: margin for k in ("gain_db", "phase_deg", "gain_crossover_rad_s", "phase_crossover_rad_s",
                                         "bandwidth_rad_s")}
 _LINEAR_POINT: Schema = {"value": number, "Kq": number, "Kc": number, "Kp": number, "omega_h": number,
