@@ -83,6 +83,10 @@ def test_a_short_fit_writes_the_schema_folder(tmp_path):
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["kind"] == "fit"
+    from reports.folders import load_folder
+    from reports.schemas import check_summary
+
+    check_summary(load_folder(out))  # the report reads it as SCHEMAS.md says (raises on a bad key)
     assert [p["name"] for p in summary["parameters"]] == ["valve_discharge_coefficient", "h_leak"]
     from identification.report import PARAMETER_FIELDS
 
