@@ -64,7 +64,8 @@ def strings(v: Any) -> str | None:
 
 Schema = dict[str, "Check | Schema | list"]  # a key -> a check, a nested object schema, or [item schema]
 
-_INTERVALS = (("ci95_low", "ci95_high"), ("tolerance_low", "tolerance_high"))
+_INTERVALS = (("ci95_low", "ci95_high"), ("tolerance_low", "tolerance_high"), ("bound_low", "bound_high"),
+              ("leak_coefficient_ci95_low", "leak_coefficient_ci95_high"))
 _MARGINS: Schema = {k: margin for k in ("gain_db", "phase_deg", "gain_crossover_rad_s", "phase_crossover_rad_s",
                                         "bandwidth_rad_s")}
 _LINEAR_POINT: Schema = {"value": number, "Kq": number, "Kc": number, "Kp": number, "omega_h": number,
@@ -85,9 +86,11 @@ SCHEMAS: dict[str, Schema] = {
                   "metadata": obj, "problems": strings, "valid": boolean}],
     },
     "fit": {
-        "parameters": [{"name": string, "unit": string, "estimate": number, "ci95_low": number,
-                        "ci95_high": number, "identifiable": boolean, "nominal": number, "tolerance_low": number,
-                        "tolerance_high": number, "note": string}],
+        "parameters": [{"name": string, "unit": string, "nominal": number, "tolerance_low": number,
+                        "tolerance_high": number, "bound_low": number, "bound_high": number, "estimate": number,
+                        "ci95_low": number, "ci95_high": number, "std": number, "prior_std": number,
+                        "std_ratio": number, "data_share": number, "determination": string,
+                        "determination_reason": string, "at_bound": boolean, "used_value": number}],
         "validation": [{"run": string, "fit": obj}],
         "runs": [{"id": string, "role": string, "reason": string, "supply_fraction": number,
                   "load_fraction": number, "leakage_setting": number}],
@@ -96,8 +99,11 @@ SCHEMAS: dict[str, Schema] = {
                    "warnings": strings},
         "solver_log": string,
         "identifiability": obj,
+        "noise_model": obj,
         "leakage": [{"run": string, "estimated_flow_270bar": number, "flowmeter": number,
-                     "leak_coefficient": number}],
+                     "leak_coefficient": number, "internal_flow_270bar": number,
+                     "leak_coefficient_ci95_low": number, "leak_coefficient_ci95_high": number, "source": string,
+                     "held_out": boolean}],
     },
     "linearize": {
         "Kq": number, "Kc": number, "Kp": number, "omega_h": number, "zeta_h": number, "margins": _MARGINS,

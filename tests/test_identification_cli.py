@@ -20,9 +20,12 @@ RUNS = [REFERENCE / f"{n}.parquet" for n in ("run_01_s085_l30_q0p00", "run_04_s0
                                               "run_11_s100_l60_q0p00", "run_07_s095_l30_q0p00")]
 
 
-def _fit(tmp_path: Path, *args: str) -> tuple[int, Path]:
+LEAK_RUN = REFERENCE / "run_14_s100_l30_q3p00.parquet"
+
+
+def _fit(tmp_path: Path, *args: str, runs: tuple[Path, ...] = tuple(RUNS)) -> tuple[int, Path]:
     out = tmp_path / "fit"
-    return main(["fit", *map(str, RUNS), "--out", str(out), *args]), out
+    return main(["fit", *map(str, runs), "--out", str(out), *args]), out
 
 
 def test_unknown_parameter_exits_2_and_writes_nothing(tmp_path, capsys):
@@ -63,21 +66,50 @@ def test_bad_config_key_exits_2(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_a_bad_undetermined_value_exits_2_naming_the_flag(tmp_path, capsys):
+    rc, out = _fit(tmp_path, "--undetermined-value", "prior")
+    assert rc == 2
+    assert "--undetermined-value: must be one of nominal, estimate, got 'prior'" in capsys.readouterr().err
+    assert not out.exists()
+
+
 @pytest.mark.slow
 def test_a_short_fit_writes_the_schema_folder(tmp_path):
     cfg = tmp_path / "fit.toml"
-    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\nholdout = ["run_07_s095_l30_q0p00"]\n'
+    cfg.write_text('params = ["valve_discharge_coefficient", "h_leak"]\n'
+                   'holdout = ["run_07_s095_l30_q0p00", "run_14_s100_l30_q3p00"]\n'
                    '[window]\nlengths_s = [1.0]\nrate_hz = 50.0\n', encoding="utf-8")
-    rc, out = _fit(tmp_path, "--config", str(cfg))
+    rc, out = _fit(tmp_path, "--config", str(cfg), runs=(*RUNS, LEAK_RUN))
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["kind"] == "fit"
+    from reports.folders import load_folder
+    from reports.schemas import check_summary
+
+    check_summary(load_folder(out))  # the report reads it as SCHEMAS.md says (raises on a bad key)
     assert [p["name"] for p in summary["parameters"]] == ["valve_discharge_coefficient", "h_leak"]
+    from identification.report import PARAMETER_FIELDS
+
     for p in summary["parameters"]:
-        assert {"unit", "estimate", "ci95_low", "ci95_high", "identifiable", "nominal", "sigma"} <= set(p)
-        if p["identifiable"]:
-            assert p["ci95_low"] < p["estimate"] < p["ci95_high"]
+        assert set(PARAMETER_FIELDS) <= set(p) and "identifiable" not in p
+        assert all(p[k] is not None for k in PARAMETER_FIELDS)  # with the prior every interval is finite
+        assert p["ci95_low"] < p["estimate"] < p["ci95_high"]
+        assert p["data_share"] == pytest.approx(1.0 - p["std_ratio"] ** 2)
+        assert p["std"] == pytest.approx(p["std_ratio"] * p["prior_std"])
+        assert p["determination"] in ("determined", "partly determined", "not determined")
+        assert p["bound_low"] < p["tolerance_low"] < p["nominal"] < p["tolerance_high"] < p["bound_high"]
     assert summary["validation"][0]["run"] == "s095_l30_q0p00"
+    # the held-out leakage run is truly held out: not fitted, its by-pass predicted from the flowmeter alone
+    # (Cd A = Q / sqrt(2 dp / rho), so the 270 bar flow is Q sqrt(270 bar / dp) whatever the density)
+    md = read_run(LEAK_RUN).metadata.extra
+    (leak,) = summary["leakage"]
+    assert leak["source"] == "flowmeter" and leak["held_out"] is True and leak["leak_coefficient_ci95_low"] is None
+    expect = abs(md["leakage_flowmeter_steady"]) * (270e5 / abs(md["leakage_delta_p_steady"])) ** 0.5
+    assert leak["estimated_flow_270bar"] == pytest.approx(expect, rel=1e-9)
+    assert [v["run"] for v in summary["validation"]] == ["s095_l30_q0p00", "s100_l30_q3p00"]
+    roles = {r["id"]: r["role"] for r in summary["runs"]}
+    assert roles["s100_l30_q3p00"] == "holdout"
+    assert "s100_l30_q3p00" not in summary["method"]["window_offsets_s"]  # never fitted
     assert set(summary["validation"][0]["fit"]) >= {"rod_position", "delta_p"}
     for name in ("calibrated.toml", "solver.log", "correlation.parquet", "estimates.parquet",
                  "validation.parquet", "overlay_s095_l30_q0p00.svg", "manifest.json"):
@@ -85,6 +117,12 @@ def test_a_short_fit_writes_the_schema_folder(tmp_path):
     from workbench.model import ParameterSet
 
     calibrated = ParameterSet.from_toml(out / "calibrated.toml")
-    est = {p["name"]: p for p in summary["parameters"]}
-    if est["h_leak"]["identifiable"]:
-        assert calibrated["h_leak"] == pytest.approx(est["h_leak"]["estimate"], rel=1e-9)
+    text = (out / "calibrated.toml").read_text()
+    for p in summary["parameters"]:
+        assert calibrated[p["name"]] == pytest.approx(p["used_value"], rel=1e-9)
+        line = next(t for t in text.splitlines() if t.startswith(p["name"] + " ="))
+        assert p["determination"] in line
+        if p["determination"] != "not determined":
+            assert p["used_value"] == p["estimate"] and "# estimate" in line
+        else:
+            assert p["used_value"] == p["nominal"] and "# nominal kept" in line

@@ -38,11 +38,11 @@ def _parameters(ctx: Context) -> Iterator[Row]:
             if not isinstance(p, dict):
                 continue
             determination = p.get("determination")
-            if determination is None and p.get("identifiable") is False:  # folders written before the contract
-                determination = "not determined"
             if determination in ("not determined", "partly determined"):
-                reason = p.get("determination_reason") or p.get("note") or "not determined by these runs"
-                yield (f"Parameter {determination}", f.name, str(p.get("name", MISSING)), str(reason))
+                held = ("calibrated.toml keeps its nominal value" if p.get("used_value") == p.get("nominal")
+                        else "calibrated.toml holds its estimate")
+                reason = p.get("determination_reason") or "not determined by these runs"
+                yield (f"Parameter {determination}", f.name, str(p.get("name", MISSING)), f"{reason}; {held}")
 
 
 def _warnings(ctx: Context) -> Iterator[Row]:
