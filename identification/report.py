@@ -11,6 +11,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from identification.calibrator import Calibrator
 
 
@@ -96,6 +98,21 @@ def summary_entry(p) -> dict:
     return {k: to_jsonable(getattr(p, k)) for k in PARAMETER_FIELDS}
 
 
+def _leakage_u95(e, data) -> dict:
+    """± expanded uncertainties (m^3/s) of a run's leakage at 270 bar: the estimate's from its coefficient's 95 %
+    interval (the orifice flow is proportional to Cd A), the flowmeter's from the stated accuracy in the run's
+    metadata (`flowmeter_accuracy_of_reading` x reading + `flowmeter_accuracy_floor`); None where unknown."""
+    lo, hi = e.leak_coefficient_ci95
+    u_est = (abs(e.estimated_flow_270bar) * 0.5 * (hi - lo) / e.leak_coefficient
+             if e.leak_coefficient and np.isfinite(hi - lo) else None)
+    run = next((r for r in data if getattr(r, "name", None) == e.run), None)
+    rel = run.extra("flowmeter_accuracy_of_reading") if run is not None else None
+    floor = run.extra("flowmeter_accuracy_floor") if run is not None else None
+    u_meter = (float(rel) * abs(e.flowmeter) + float(floor or 0.0)
+               if e.flowmeter is not None and rel is not None else None)
+    return {"estimated_flow_270bar_u95": u_est, "flowmeter_u95": u_meter}
+
+
 def fit_summary(cal: Calibrator, data) -> dict:
     """summary.json of a fit (reports/SCHEMAS.md, `fit`)."""
     res = cal.result_
@@ -134,7 +151,7 @@ def fit_summary(cal: Calibrator, data) -> dict:
                      "leak_coefficient": e.leak_coefficient, "internal_flow_270bar": e.internal_flow_270bar,
                      "leak_coefficient_ci95_low": e.leak_coefficient_ci95[0],
                      "leak_coefficient_ci95_high": e.leak_coefficient_ci95[1], "source": e.source,
-                     "held_out": e.run in res.holdout_runs}
+                     "held_out": e.run in res.holdout_runs, **_leakage_u95(e, data)}
                     for e in res.leakage],
         "method": res.settings,
         "figures": [{"file": stem, "caption": f"Held-out run {run}: measured and calibrated model, residual below"}
