@@ -21,6 +21,7 @@ from workbench.cli.common import Verbosity, error_line, stderr
 #: Modules of this package that register commands, in the order they appear in `--help`.
 COMMAND_MODULES: list[str] = [
     "demo", "bench", "bench_generate", "simulate", "fit", "linearize", "report", "doe", "phm", "export_fmu",
+    "design_test",
 ]
 
 app = typer.Typer(

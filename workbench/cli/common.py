@@ -70,7 +70,7 @@ FLAG_ARGUMENTS = frozenset({
     "workers", "threads", "sweep", "scenario", "rate", "method", "rtol", "step", "holdout", "params", "at", "seed",
     "config", "units", "mat_version", "params_file", "channel_map", "requirements", "scheduler", "actuators",
     "flight_hours", "alpha", "beta", "lam", "forgetting", "growth", "resampling", "feature", "n_particles",
-    "n_trajectories",
+    "n_trajectories", "parameters", "criterion", "restarts",
 })
 
 

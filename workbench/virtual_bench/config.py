@@ -27,6 +27,12 @@ Every key is optional and overrides the documented default of the same name in `
 
     [procedure]                          # slow_ramp_amplitude, steady_time, settle_time, return_time, ...
     steady_time = "4 s"
+
+    [[procedure.sequence]]               # optional: the test sequence after the lead-in (default: the seed's
+    type = "sine"                        # bench-sequence block), repeated to the end of the run; the keys of a
+    amplitude_mm = 2.0                   # scenario file's [[segment]] (workbench.simulation.scenarios) but the
+    frequency_hz = 5.0                   # supply and load, which the reducer and load actuator set per run
+    duration_s = 2.0
 """
 
 from __future__ import annotations
@@ -100,7 +106,11 @@ def config_from_dict(data: Mapping[str, Any], where: str, base: CampaignConfig) 
                      where)
         for part in _BENCH_PARTS
     })
-    procedure = _apply(base.procedure, _section(data, "procedure", where), "procedure", where)
+    procedure_table = dict(_section(data, "procedure", where))
+    sequence = procedure_table.pop("sequence", None)
+    procedure = _apply(base.procedure, procedure_table, "procedure", where)
+    if sequence is not None:
+        procedure = dataclasses.replace(procedure, sequence=_sequence(sequence, where))
     changes: dict[str, Any] = {"acquisition": acq, "bench": bench, "procedure": procedure}
     if "leakage_load" in data:
         changes["leakage_load"] = _number(data["leakage_load"], f"{where}: leakage_load")
@@ -109,6 +119,32 @@ def config_from_dict(data: Mapping[str, Any], where: str, base: CampaignConfig) 
             raise BadInputError(f"{where}: method", "must be the name of a simulation method")
         changes["method"] = data["method"]
     return dataclasses.replace(base, **changes)
+
+
+def _sequence(value: Any, where: str) -> tuple:
+    """`[[procedure.sequence]]` tables -> `Segment`s (SI), validated as a scenario file's segments."""
+    from pydantic import ValidationError
+
+    from bench_data.tomlfile import validation_message
+    from workbench.simulation.scenarios import Segment, SegmentSpec
+
+    if not isinstance(value, list) or not value:
+        raise BadInputError(f"{where}: procedure.sequence", "must be a non-empty list of segment tables")
+    out = []
+    for k, table in enumerate(value, start=1):
+        here = f"{where}: procedure.sequence[{k}]"
+        table = _table(table, f"procedure.sequence[{k}]", where)
+        for key in ("supply_pressure_bar", "load_force_kN"):
+            if key in table:
+                raise BadInputError(here, f"{key} is set per run by the bench (--pressures, --loads), not in "
+                                          "the sequence")
+        try:
+            spec = SegmentSpec.model_validate(table)
+        except ValidationError as err:
+            raise BadInputError(here, validation_message(err)) from None
+        out.append(Segment(spec.type, spec.duration_s, amplitude=spec.amplitude_mm * 1e-3,
+                           frequency=spec.frequency_hz, rise_time=spec.rise_time_s))
+    return tuple(out)
 
 
 def _sensor_units(channel: str) -> dict[str, str]:

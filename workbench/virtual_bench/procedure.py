@@ -62,6 +62,9 @@ class ProcedureConfig:
     hold_time: float = 0.5  # s at zero before the sequence
     restrictor_iterations: int = 3  # full-run attempts at most after the pilot
     restrictor_tolerance: float = 0.2  # stop adjusting within this fraction of the flowmeter's stated accuracy
+    #: the test sequence after the lead-in (`workbench.simulation.scenarios.Segment`s, SI), repeated to the end
+    #: of the run; empty: the seed's on-ground `bench-sequence` block (a designed one: `workbench design-test`)
+    sequence: tuple = ()
 
     def replace(self, **changes: Any) -> ProcedureConfig:
         return dataclasses.replace(self, **changes)
@@ -116,7 +119,12 @@ def position_command(t: np.ndarray, unit: UnitSimulator, bench: Bench, procedure
         Segment("hold", sch.sequence_start - sch.at_zero),
     ]
     duration = max(float(t[-1]), 1e-3)
-    block = sequence_block(max(duration - sch.sequence_start, 0.0), unit.half_stroke)
+    rest = max(duration - sch.sequence_start, 0.0)
+    if procedure.sequence:
+        own = list(procedure.sequence)
+        block = own * max(1, math.ceil(rest / max(sum(s.duration for s in own), 1e-9)))
+    else:
+        block = sequence_block(rest, unit.half_stroke)
     signals = Scenario("section-3.2 procedure", tuple(lead + block)).with_duration(duration).inputs()
     return np.interp(t, signals.time, signals.values["position_command"])
 
@@ -235,6 +243,11 @@ def leakage_at_reference(flow: float, delta_p: float) -> float:
 
 
 def describe_stimulus(unit: UnitSimulator, procedure: ProcedureConfig, sch: Schedule) -> str:
+    if procedure.sequence:
+        return (f"section-3.2 lead-in (slow ramp to {procedure.slow_ramp_amplitude:.0%} of half-stroke, back to "
+                f"zero, hold), then the configured sequence of {len(procedure.sequence)} segments "
+                f"({sum(s.duration for s in procedure.sequence):g} s, repeated) from {sch.sequence_start:g} s; "
+                f"half-stroke {unit.half_stroke * 1e3:g} mm")
     return (f"section-3.2 procedure: pressurisation with slow ramp to {procedure.slow_ramp_amplitude:.0%} of half-"
             f"stroke ({sch.steady_end:g} s), back to zero, hold, then the repeating bench-sequence block from "
             f"{sch.sequence_start:g} s; half-stroke {unit.half_stroke * 1e3:g} mm")
