@@ -301,7 +301,8 @@ class BenchInformation:
         self.dae = reduce_dae(self.model, stage.forced, stage.outputs)
         self.arrays = table_arrays(self.table)
         used = set(self.dae.used_parameters())
-        self.param_names = tuple(n for i, n in enumerate(self.arrays.names) if i in used and self.arrays.sigma[i] > 0)
+        self.param_names = tuple(n for i, n in enumerate(self.arrays.names)
+                                 if i in used and self.arrays.sigma[i] > 0)
         self.space = parameter_space(self.table, self.param_names)
         self.channels = tuple(self.dae.output_names)
         self.gain_channels = tuple(c for c in self.channels if c in GAIN_CHANNELS)
@@ -721,7 +722,8 @@ def design_test(
     considered = tuple(info.param_names[i] for i in range(info.n_params) if i not in est) + tuple(
         f"gain:{c}" for c in info.gain_sigma)
     return TestDesign(
-        parameters=tuple(parameters), estimated=tuple(n for n in estimated if n not in parameters), criterion=criterion, pressures=tuple(P), loads=tuple(L), sequence=segments,
+        parameters=tuple(parameters), estimated=tuple(n for n in estimated if n not in parameters),
+        criterion=criterion, pressures=tuple(P), loads=tuple(L), sequence=segments,
         elements=tuple(family[j].name for j in sel), run_duration=float(run_duration), designed=designed,
         standard=standard, standard_pressures=tuple(pressures), standard_loads=tuple(loads),
         noise=dict(info.noise), considered=considered, limits=limits, approximate_criterion=float(approx),

@@ -179,7 +179,7 @@ def test_design_test_writes_a_result_folder_whose_campaign_bench_generate_runs(d
         for name in ("magnet_flux", "spool_coulomb_friction"):
             p = summary[side]["parameters"][name]
             # a posterior: the prior's tolerance or narrower (the consider term can only add to the data's part)
-            assert 0 < p["std_tolerances"] and p["std"] == pytest.approx(p["std_tolerances"] * p["prior_std"])
+            assert p["std_tolerances"] > 0 and p["std"] == pytest.approx(p["std_tolerances"] * p["prior_std"])
     # the optimiser's objective is no worse than the standard sequence's on the same grid size
     assert summary["designed"]["criterion"] <= summary["standard"]["criterion"] + 1e-9
     lim = summary["limits"]

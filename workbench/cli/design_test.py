@@ -66,8 +66,9 @@ def design_test_command(
 
 def _render(summary: dict) -> None:
     d, s = summary["designed"], summary["standard"]
-    stdout.print(f"{summary['criterion']}-optimal design, {summary['runs']} runs of {summary['run_duration_s']:g} s:"
-                 f" supply {d['pressures_percent']} %, load {d['loads_percent']} % of stall", highlight=False)
+    stdout.print(f"{summary['criterion']}-optimal design, {summary['runs']} runs of "
+                 f"{summary['run_duration_s']:g} s: supply {d['pressures_percent']} %, "
+                 f"load {d['loads_percent']} % of stall", highlight=False)
     for name in summary["parameters"]:
         a, b = s["parameters"][name], d["parameters"][name]
         stdout.print(f"  {name:28s} predicted std {a['std_tolerances']:.3g} -> {b['std_tolerances']:.3g} "
