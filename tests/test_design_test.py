@@ -157,8 +157,8 @@ def designed(tmp_path_factory):
     """A small design through the CLI: one 8 s run (1.5 s of sequence after the lead-in) at full supply, no
     load in the standard campaign."""
     out = tmp_path_factory.mktemp("design") / "d"
-    rc = main(["design-test", "--duration", "8s", "--pressures", "100", "--loads", "0", "--out", str(out),
-               "--parameters", "magnet_flux,spool_coulomb_friction", "--json", "-q"])
+    rc = main(["-q", "design-test", "--duration", "8s", "--pressures", "100", "--loads", "0", "--out", str(out),
+               "--parameters", "magnet_flux,spool_coulomb_friction", "--json"])
     assert rc == 0
     return out
 
