@@ -139,8 +139,8 @@ def test_a_procedure_sequence_in_the_bench_config_drives_the_command(tmp_path):
 
     for body, message in (
         ('[[procedure.sequence]]\ntype = "step"\nduration_s = 1\nload_force_kN = 3\n',
-         "procedure.sequence[1]: load_force_kN is set per run by the bench (--pressures, --loads), not in the "
-         "sequence"),
+         "procedure.sequence[1]: load_force_kN is set per run by the bench (the campaign's pressures and "
+         "loads), not in the sequence"),
         ("[procedure]\nsequence = []\n", "procedure.sequence: must be a non-empty list of segment tables"),
         ('[[procedure.sequence]]\ntype = "chirp"\nduration_s = 1\n', "procedure.sequence[1]"),
     ):

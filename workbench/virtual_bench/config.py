@@ -136,8 +136,8 @@ def _sequence(value: Any, where: str) -> tuple:
         table = _table(table, f"procedure.sequence[{k}]", where)
         for key in ("supply_pressure_bar", "load_force_kN"):
             if key in table:
-                raise BadInputError(here, f"{key} is set per run by the bench (--pressures, --loads), not in "
-                                          "the sequence")
+                raise BadInputError(here, f"{key} is set per run by the bench (the campaign's pressures and "
+                                          "loads), not in the sequence")
         try:
             spec = SegmentSpec.model_validate(table)
         except ValidationError as err:
