@@ -785,6 +785,8 @@ def design_summary(design: TestDesign) -> dict[str, Any]:
         "standard": {"pressures_percent": [p * 100 for p in design.standard_pressures],
                      "loads_percent": [f * 100 for f in design.standard_loads], **design.standard.to_dict()},
         "predicted_narrowing": ratio,
+        # the optimiser scores sums of elements from rest; the exact evaluation of the assembled runs decides
+        "designed_better": bool(design.designed.criterion < design.standard.criterion),
         "approximate_criterion": design.approximate_criterion,
         "noise_scale_si": design.noise,
         "considered": list(design.considered),

@@ -74,3 +74,7 @@ def _render(summary: dict) -> None:
         stdout.print(f"  {name:28s} predicted std {a['std_tolerances']:.3g} -> {b['std_tolerances']:.3g} "
                      f"tolerances (x{summary['predicted_narrowing'][name]:.2f} narrower)", highlight=False)
     stdout.print(f"  campaign file: {summary['campaign_file']}", highlight=False)
+    if not summary["designed_better"]:
+        stdout.print("  warning: the designed campaign is predicted no better than the standard one by the "
+                     f"{summary['criterion']} criterion (too short a sequence budget for the stimulus family?)",
+                     highlight=False)
