@@ -60,17 +60,16 @@ def design():
     return design_summary(d), timing
 
 
-def unit_study(seed: int) -> dict:
+def unit_study(seed: int, which: tuple[str, ...] = ("standard", "designed")) -> dict:
     """Generate and calibrate the standard and the designed campaign of one hidden unit (cached)."""
     from identification import Calibrator, WindowSpec, read_runs, run_files
     from workbench.virtual_bench.campaign import CampaignConfig, generate_campaign
     from workbench.virtual_bench.config import load_campaign_config
     from workbench.virtual_bench.units import draw_unit
 
-    summary, _ = design()
     unit = draw_unit(seed)
     out = {}
-    for name in ("standard", "designed"):
+    for name in which:
         cache = WORK / f"fit-{name}-{seed}.json"
         if cache.is_file():
             out[name] = json.loads(cache.read_text())
@@ -78,6 +77,7 @@ def unit_study(seed: int) -> dict:
         if name == "standard":
             config, P, L = CampaignConfig(), PRESSURES, LOADS
         else:
+            summary, _ = design()
             config = load_campaign_config(WORK / "design" / "designed_campaign.toml")
             P = [p / 100 for p in summary["designed"]["pressures_percent"]]
             L = [f / 100 for f in summary["designed"]["loads_percent"]]
@@ -157,7 +157,7 @@ def run() -> str:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 2 and sys.argv[1] == "--unit":
-        print(json.dumps(unit_study(int(sys.argv[2])), indent=1))
+    if len(sys.argv) > 2 and sys.argv[1] == "--unit":  # --unit SEED [standard|designed]
+        print(json.dumps(unit_study(int(sys.argv[2]), tuple(sys.argv[3:]) or ("standard", "designed")), indent=1))
     else:
         print(run())
