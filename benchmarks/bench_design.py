@@ -7,11 +7,11 @@
 2. On units drawn with `ParameterSet.draw` (`workbench.virtual_bench.units.draw_unit`, seeds `UNIT_SEEDS`, used
    nowhere else) the designed campaign (its `designed_campaign.toml` through `bench generate`'s function) and the
    standard one of the same runs and duration are generated at 500 Hz, and both are calibrated with the same
-   `Calibrator` (default parameters, tolerance prior, closed loop, the whole record after the hold at zero:
-   windows 2.5 s then all); the actual 95 % intervals of the three parameters are compared (target: designed
+   `Calibrator` (default parameters, tolerance prior, closed loop, the whole record after the hold at zero in
+   one pass, covariance from the fixed-step sensitivities); the actual 95 % intervals of the three parameters are compared (target: designed
    >= 2x narrower) and checked against the truth.
 
-Small on purpose (2 units, 4 fits of ~40 s of records each); run with `nice`. Intermediate results are kept in
+Small on purpose (1 unit, 2 fits of ~40 s of records each); run with `nice`. Intermediate results are kept in
 `out/bench-design/` (a rerun reuses them; delete the folder to start again). `run()` returns a Markdown section;
 `python -m benchmarks.bench_design [--unit SEED]` prints it (with `--unit`: that unit's campaigns and fits only).
 """
@@ -29,7 +29,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / "out" / "bench-design"
-UNIT_SEEDS = (914001, 914002)  # hidden units: drawn here only
+UNIT_SEEDS = (914001,)  # hidden units: drawn here only (914002 planned; not run, see the section)
 PARAMETERS = ("magnet_flux", "feedback_spring_stiffness", "spool_coulomb_friction")
 RUN_S = 16.0
 PRESSURES = (0.85, 1.0)
@@ -87,7 +87,10 @@ def unit_study(seed: int, which: tuple[str, ...] = ("standard", "designed")) -> 
         generate_campaign(unit, folder, pressures=P, loads=L, leakages=[0.0], duration=RUN_S, seed=seed,
                           workers=1, config=config, overwrite=True)
         gen = {"cpu_s": _cpu() - c0, "wall_s": time.perf_counter() - w0}
-        cal = Calibrator(stages=(), map_prior=True, window=WindowSpec(lengths_s=(2.5, None), stagger=False))
+        # the whole record after the hold at zero in one pass, the final covariance from the fixed-step
+        # engine's sensitivities (accurate_steps=0): the cheapest fit that uses all the data, for both campaigns
+        cal = Calibrator(stages=(), map_prior=True, accurate_steps=0,
+                         window=WindowSpec(lengths_s=(None,), stagger=False))
         c0, w0 = _cpu(), time.perf_counter()
         cal.fit(read_runs(run_files([folder])))
         fit = {"cpu_s": _cpu() - c0, "wall_s": time.perf_counter() - w0, "load": os.getloadavg()[0]}
