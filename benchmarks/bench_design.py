@@ -8,8 +8,8 @@
    nowhere else) the designed campaign (its `designed_campaign.toml` through `bench generate`'s function) and the
    standard one of the same runs and duration are generated at 500 Hz, and both are calibrated with the same
    `Calibrator` (default parameters, tolerance prior, closed loop, the whole record after the hold at zero in
-   one pass, covariance from the fixed-step sensitivities); the actual 95 % intervals of the three parameters are compared (target: designed
-   >= 2x narrower) and checked against the truth.
+   one pass, covariance from the fixed-step sensitivities); the actual 95 % intervals of the three parameters
+   are compared (target: designed >= 2x narrower) and checked against the truth.
 
 Small on purpose (1 unit, 2 fits of ~40 s of records each); run with `nice`. Intermediate results are kept in
 `out/bench-design/` (a rerun reuses them; delete the folder to start again). `run()` returns a Markdown section;
