@@ -106,9 +106,17 @@ def unit_study(seed: int, which: tuple[str, ...] = ("standard", "designed")) -> 
     return out
 
 
+def _cached(seed: int) -> dict:
+    return {n: json.loads(f.read_text()) for n in ("standard", "designed")
+            if (f := WORK / f"fit-{n}-{seed}.json").is_file()}
+
+
 def run() -> str:
+    """The section; with BENCH_DESIGN_CACHED=1 only what `out/bench-design` already holds (a fit not yet done
+    is reported as missing instead of computed)."""
     summary, timing = design()
-    results = {s: unit_study(s) for s in UNIT_SEEDS}
+    cached = os.environ.get("BENCH_DESIGN_CACHED") == "1"
+    results = {s: (_cached(s) if cached else unit_study(s)) for s in UNIT_SEEDS}
     d, s = summary["designed"], summary["standard"]
     lines = [
         "## Designed bench test vs the seed's standard sequence (`workbench design-test`)",
@@ -134,6 +142,10 @@ def run() -> str:
               "designed error / covered |", "|---|---|---:|---:|---:|---|---|"]
     ratios = {p: [] for p in PARAMETERS}
     for seed, res in results.items():
+        if set(res) != {"standard", "designed"}:
+            lines.append(f"| {seed} | (fits done: {', '.join(res) or 'none'}; the comparison is missing) "
+                         "| | | | | |")
+            continue
         for p in PARAMETERS:
             a, b = res["standard"]["parameters"][p], res["designed"]["parameters"][p]
             sig_a = 2 * Z95 * a["std_tolerances"]
@@ -142,6 +154,8 @@ def run() -> str:
             lines.append(f"| {seed} | {p} | {sig_a:.3g} | {sig_b:.3g} | {sig_a / sig_b:.2f}x | "
                          f"{a['error_tolerances']:+.2f} / {'yes' if a['covered'] else 'NO'} | "
                          f"{b['error_tolerances']:+.2f} / {'yes' if b['covered'] else 'NO'} |")
+    if not all(ratios.values()):
+        return "\n".join(lines) + "\n"
     lines += ["", "Narrowing, geometric mean over the units: " + ", ".join(
         f"{p} {float(np.exp(np.mean(np.log(v)))):.2f}x" for p, v in ratios.items())
         + f" (target >= 2x: {'met' if all(min(v) >= 2 for v in ratios.values()) else 'NOT met'} for every unit "
