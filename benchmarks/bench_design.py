@@ -11,7 +11,7 @@
    one pass, covariance from the fixed-step sensitivities); the actual 95 % intervals of the three parameters
    are compared (target: designed >= 2x narrower) and checked against the truth.
 
-Small on purpose (1 unit, 2 fits of ~40 s of records each); run with `nice`. Intermediate results are kept in
+Small on purpose (2 units, 4 fits of ~40 s of records each); run with `nice`. Intermediate results are kept in
 `out/bench-design/` (a rerun reuses them; delete the folder to start again). `run()` returns a Markdown section;
 `python -m benchmarks.bench_design [--unit SEED]` prints it (with `--unit`: that unit's campaigns and fits only).
 """
@@ -29,7 +29,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / "out" / "bench-design"
-UNIT_SEEDS = (914001,)  # hidden units: drawn here only (914002 planned; not run, see the section)
+UNIT_SEEDS = (914001, 914002)  # hidden units: drawn here only
 PARAMETERS = ("magnet_flux", "feedback_spring_stiffness", "spool_coulomb_friction")
 RUN_S = 16.0
 PRESSURES = (0.85, 1.0)
