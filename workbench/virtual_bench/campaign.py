@@ -352,7 +352,8 @@ def manifest(unit: UnitUnderTest, seed: int, runs: Sequence[RunSettings], config
         },
         "acquisition": config.acquisition.describe(),
         "bench": dataclasses.asdict(config.bench),
-        "procedure": dataclasses.asdict(config.procedure),
+        # a configured test sequence is listed; the seed's default block (an empty sequence) adds no key
+        "procedure": {k: v for k, v in dataclasses.asdict(config.procedure).items() if k != "sequence" or v},
         "schedule": schedule(config.bench, config.procedure).to_dict(),
         "truth_files": [TRUTH_FILE, BENCH_TRUTH_FILE],
         "software": dependency_versions(("ehsa-workbench", "casadi", "numpy", "scipy", "pyarrow")),
