@@ -185,7 +185,9 @@ def test_a_bad_requirements_file_is_one_clear_error(tmp_path, toml, message):
 
 def test_the_shipped_default_requirements_load():
     req = load_requirements()
-    assert [s.id for s in req.specs] == ["BEN-001", "CAL-001", "CAL-002", "CAL-003", "LIN-001", "LIN-002"]
+    assert [s.id for s in req.specs if not s.only_if_given] == ["BEN-001", "CAL-001", "CAL-002", "CAL-003",
+                                                                "LIN-001", "LIN-002"]
+    assert [s.id for s in req.specs if s.only_if_given] == [f"PHM-00{i}" for i in range(1, 9)]
     assert math.isclose(req.specs[1].limit, 95.0)
 
 

@@ -213,7 +213,7 @@ def test_phm_requirements_do_not_apply_to_a_report_without_phm_folders(chain, tm
 def test_a_fleet_without_wear_is_not_detected_and_fails_its_requirements(tmp_path):
     from phm.diagnosis import diagnose_to_folder
 
-    still = fleet_folder(tmp_path / "still", np.random.default_rng(18), wear=False)
+    still = fleet_folder(tmp_path / "still", np.random.default_rng(18), wear=False, wear_flights=15)
     diagnose_to_folder(still, tmp_path / "diag")
     results = {r.id: r for r in evaluate_requirements(load_requirements(), [load_folder(tmp_path / "diag")])}
     assert results["PHM-002"].verdict == "FAIL"  # every wear actuator missed
