@@ -46,12 +46,10 @@ QUICK_LEAK_SWEEP = "leak=0:6 L/min:4"
 
 #: Diagnosis settings of the demo (phm/diagnose_config.py). The full demo uses the shipped defaults (the seed's
 #: rule: 95 % of the last 5 flights beyond the 95th percentile of the first 50 FH). The quick fleet's actuators
-#: wear out in ~20 flights, so its baseline is their first 40 FH (~5 flights) and the running distribution the
-#: last 3 flights, with an alarm when 60 % of it is beyond the threshold: with the defaults no actuator of the
-#: quick fleet is detected before its end of life, and nothing is left to prognose. Its one 2 s descent window
-#: per flight rarely holds a whole slow second, so the leakage feature is watched in cruise only.
-DEMO_QUICK_DIAGNOSIS: dict[str, Any] = {"baseline_fh": 40.0, "min_baseline": 4, "running_window": 3,
-                                        "alarm_fraction": 0.6, "phases": {"f_HALeak": ["cruise"]}}
+#: wear out in ~20 flights, so its baseline is their first 40 FH (~5 flights, at least 3 defined windows per phase:
+#: its one 2 s descent window per flight does not always hold a whole slow second) and the running distribution
+#: the last 3 flights; the alarm rule stays the seed's 95 %.
+DEMO_QUICK_DIAGNOSIS: dict[str, Any] = {"baseline_fh": 40.0, "min_baseline": 3, "running_window": 3}
 DEMO_DIAGNOSIS: dict[str, Any] = {}
 
 #: The quick demo's sweep: the tolerance scatter's three leakage- and gain-setting factors at their +- 2 sigma
