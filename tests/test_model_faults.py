@@ -32,13 +32,29 @@ def _eval(x, params, z=Z0):
 POINT = _with(X0, i1=6e-3, i2=5e-3, theta_jp=-2e-3, x_spool=0.15e-3, v_rod=0.02, b_p1=60e5, b_v_rod=-0.02)
 
 
+def _response(params) -> np.ndarray:
+    """State derivatives and outputs at POINT with unit B's jet pipe deflected too (its torque motor unpowered:
+    the magnetic spring is then the only path of B's magnet), one vector."""
+    ode, out = _eval(_with(POINT, b_theta_jp=-1e-3), params)
+    return np.concatenate([ode, np.array([out[k] for k in sorted(out)], dtype=float)])
+
+
 @pytest.mark.parametrize("name", FAULT_NAMES + tuple("b_" + n for n in FAULT_NAMES) + ("h_leak",))
-def test_zero_severity_is_exactly_healthy(name):
-    same = NOMINAL.replace({name: NOMINAL[name]})
-    ode0, out0 = _eval(POINT, NOMINAL)
-    ode1, out1 = _eval(POINT, same)
-    assert np.array_equal(ode0, ode1)
-    assert out0 == out1
+def test_a_fault_grows_continuously_from_the_healthy_unit(name):
+    """The healthy unit is every fault at 0 (the seal gap at its new-seal value), and a fault's effect starts
+    from there: at small severities e and 2e (1e-4 and 2e-4 of the parameter's range) it changes the state
+    derivatives and outputs, and the change at 2e is twice that at e (a smooth fault law has no jump or kink
+    at zero severity; a law that ignored its severity, or switched on at a threshold, fails)."""
+    spec = NOMINAL.spec(name)
+    if name != "h_leak":
+        assert NOMINAL[name] == 0.0
+    eps = 1e-4 * (spec.upper - spec.lower)
+    base = _response(NOMINAL)
+    d1 = _response(NOMINAL.replace({name: NOMINAL[name] + eps})) - base
+    d2 = _response(NOMINAL.replace({name: NOMINAL[name] + 2 * eps})) - base
+    scale = np.abs(base) + 1e-30
+    assert np.max(np.abs(d1) / scale) > 1e-9, "the fault changes nothing at this point"
+    assert np.linalg.norm(d2 - 2 * d1) <= 0.02 * np.linalg.norm(2 * d1)
 
 
 def test_feedback_spring_loss_scales_the_spring_torque():

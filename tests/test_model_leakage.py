@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from workbench.model import ModelConfig, ParameterSet, build_model, fluid
+from workbench.model import ModelConfig, ParameterSet, build_model
 from workbench.model.leakage import (
     DETECTION_LEAK_FLOW,
     DETECTION_PRESSURE_DROP,
@@ -24,11 +24,24 @@ MODEL = build_model(ModelConfig(standby=False))
 NOMINAL = ParameterSet.nominal()
 
 
+def oil_properties(temperature: float) -> tuple[float, float]:
+    """(dynamic viscosity [Pa s], density [kg/m^3]) of the MIL-PRF-83282 oil at `temperature` [K], written here
+    independently of `workbench.model.fluid`: ASTM D341 (Walther) through the catalogue points 14.3 cSt at
+    40 degC and 3.57 cSt at 100 degC, density 845 kg/m^3 at 40 degC with 7e-4 /K volumetric expansion (the
+    typical data-sheet values the parameter table cites; tests/test_oracle_constitutive.py checks them against
+    the specification)."""
+    w40, w100 = (math.log10(math.log10(nu + 0.7)) for nu in (14.3, 3.57))
+    slope = (w40 - w100) / (math.log10(373.15) - math.log10(313.15))
+    nu_cst = 10 ** (10 ** (w40 - slope * (math.log10(temperature) - math.log10(313.15)))) - 0.7
+    rho = 845.0 * (1.0 - 7.0e-4 * (temperature - 313.15))
+    return nu_cst * 1e-6 * rho, rho
+
+
 def eq5_reference(h: float, dp: float, params, temperature: float) -> float:
     """Eq. 5 exactly as printed, solved by brentq: dp = Rl Q + (Rt1 + Rt2) Q|Q|, Cd = 0.22 sqrt(ln(1 + Re))
-    held at its Re = 5000 value above (the validity limit the seed quotes), Re = rho (Q/(w h)) (2h) / mu."""
-    mu = float(fluid.dynamic_viscosity(temperature, params))
-    rho = float(fluid.density(temperature, params))
+    held at its Re = 5000 value above (the validity limit the seed quotes), Re = rho (Q/(w h)) (2h) / mu; the
+    oil's viscosity and density from `oil_properties`, not from the code under test."""
+    mu, rho = oil_properties(temperature)
     w, L, kc = params["leak_width"], params["leak_length"], params["leak_conformity"]
     rl = 12 * mu * L / (kc * w * h**3) + params["seal_permeability_resistance"]
 

@@ -58,7 +58,7 @@ def test_ninety_five_percent_intervals_cover_the_truth_about_95_percent_of_the_t
         y = X @ TRUE + 0.1 * rng.standard_normal(N)
         x, unc = _fit(y)
         r = X @ x - y
-        hits += int(np.sum((unc.ci95_low <= TRUE) & (TRUE <= unc.ci95_high)))
+        hits += int(np.sum((unc.ci95_low <= TRUE) & (unc.ci95_high >= TRUE)))
         ols += int(np.sum(np.abs(x - TRUE) <= norm.ppf(0.975) * np.sqrt(float(r @ r) / (N - 2) * inv_diag)))
     coverage, coverage_ols = hits / (2 * draws), ols / (2 * draws)
     assert 0.915 <= coverage <= 0.975, coverage
