@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint samples reference
+.PHONY: demo test bench lint samples reference mutation
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,3 +25,13 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# Mutation testing (docs/TESTING.md; slow, not part of `test`): mutmut over the modules and tests listed under
+# [tool.mutmut] in pyproject.toml, one module at a time (MODULES= to pick some), then the survivors.
+MUTATION_MODULES ?= workbench.model.fluid workbench.model.actuator workbench.model.servovalve \
+	workbench.model.leakage identification.uncertainty reports.requirements reports.context phm.metrics \
+	phm.detection phm.features
+mutation: $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[test,mutation]"
+	for m in $(or $(MODULES),$(MUTATION_MODULES)); do nice -n 10 $(BIN)/mutmut run --max-children 2 "$$m.*" || exit 1; done
+	$(BIN)/mutmut results
