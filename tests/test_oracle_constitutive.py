@@ -127,6 +127,20 @@ def test_bulk_modulus_rises_with_pressure_and_falls_with_temperature_and_air():
     assert simscape < 0.8 * el  # 0.2 % air softens the fluid by ~30 % at 10 bar: a large effect, not a nuance
 
 
+@pytest.mark.parametrize("bar_abs", [1.5, 5.0, 345.0])
+def test_bulk_modulus_is_the_stated_series_formula_evaluated_by_hand(bar_abs):
+    """The module's documented law, evaluated here step by step (its parameters: 1.45 GPa, slope 6, 4.5e-3 /K,
+    0.2 % air, n = 1.4) at 60 degC: beta_l = (K0 + m (p - pa)) (1 - k_T dT), X = X0 (pa/p)^(1/n),
+    1/beta_e = (1 - X)/beta_l + X/(n p). Tolerance 1e-4 (the smooth 1 kPa vacuum floor reads p high by
+    (1 kPa)^2 / (4 p), 1.7e-5 relative at 1.5 bar), where the mixture oracle above allows the law's own 0.2 %
+    approximation: a (1 + X) for (1 - X) moves beta_e by 6e-4 at 5 bar."""
+    p, T = bar_abs * 1e5, 60.0 + C_TO_K
+    beta_l = (1.45e9 + 6.0 * (p - P_ATM)) * (1.0 - 4.5e-3 * 20.0)
+    X = 0.002 * (P_ATM / p) ** (1 / 1.4)
+    expected = 1.0 / ((1.0 - X) / beta_l + X / (1.4 * p))
+    assert _f(fluid.bulk_modulus(p, T, P)) == pytest.approx(expected, rel=1e-4)
+
+
 # --- seal friction and the actuator's momentum balance -----------------------------------------------------
 
 def test_seal_friction_in_full_sliding_carries_its_pressure_term():

@@ -23,6 +23,12 @@ def test_simulate_writes_a_result_folder_with_signals_summary_and_figure(tmp_pat
     for channel in ("time", "position_command", "rod_position", "spool_position", "p1", "p2", "leak_flow"):
         assert channel in table.column_names
     summary = json.loads((out / "summary.json").read_text())
+    # the headline numbers are the data's: recomputed here from signals.parquet
+    cols = table.to_pydict()
+    assert summary["max_p1_bar"] == pytest.approx(max(cols["p1"]) / 1e5, rel=1e-9)
+    assert summary["final_position_mm"] == pytest.approx(cols["rod_position"][-1] * 1e3, rel=1e-9, abs=1e-12)
+    assert summary["max_abs_delta_p_bar"] == pytest.approx(
+        max(abs(a - b) for a, b in zip(cols["p1"], cols["p2"], strict=True)) / 1e5, rel=1e-6)
     assert summary["kind"] == "simulate" and summary["method"]["integrator"] == summary["integrator"] == "ida"
     assert summary["solver_stats"]["engine"] == "sundials-ida"  # the direct driver ran, not the fallback
     assert summary["duration_s"] == pytest.approx(0.05)
@@ -61,6 +67,18 @@ def test_bad_flags_are_one_line_and_exit_2(tmp_path, capsys, args, line):
     err = capsys.readouterr().err.strip()
     assert err.startswith(line) and "\n" not in err
     assert not out.exists()
+
+
+def test_an_integrator_failure_is_one_line_exit_1_and_no_folder(tmp_path, capsys):
+    """A tolerance no integrator can meet (1e-18, below the double-precision unit roundoff): IDA fails at its
+    first step, the command ends with exit code 1 (a computation failure, not bad input) and one error line,
+    and nothing is left where the folder was to be written."""
+    out = tmp_path / "sim"
+    rc = main(["simulate", "--scenario", "step", "--duration", "0.05s", "--rtol", "1e-18", "--out", str(out)])
+    assert rc == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: ida failed at t = 0 s: IDA_") and "Traceback" not in "\n".join(err)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_scenario_file_runs_with_the_fixed_step_method(tmp_path, capsys):
