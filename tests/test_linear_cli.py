@@ -25,7 +25,7 @@ def test_summary_holds_the_headline_numbers_in_si(folder):
     assert s["kind"] == "linearize"
     for key in ("Kq", "Kc", "Kp", "omega_h", "zeta_h", "gain_margin_db", "phase_margin_deg", "gain_crossover_hz",
                 "phase_crossover_hz", "bandwidth_hz"):
-        assert isinstance(s[key], float), key
+        assert isinstance(s[key], float) and np.isfinite(s[key]) and s[key] > 0, key
     assert s["Kp"] == pytest.approx(s["Kq"] / s["Kc"], rel=1e-12)
     op = s["operating_point"]
     assert op["supply_pressure"] == 345e5 and op["load_fraction"] == pytest.approx(0.3)
@@ -47,13 +47,26 @@ def test_sweep_is_listed_per_point_with_its_value(folder):
 
 
 def test_state_space_and_figures_are_written(folder):
+    import xml.etree.ElementTree as ET
+
     ss = json.loads((folder / "state_space.json").read_text())
     n = len(ss["states"])
-    assert np.array(ss["A"]).shape == (n, n)
+    A = np.array(ss["A"])
+    assert A.shape == (n, n)
     assert np.array(ss["B"]).shape == (n, len(ss["inputs"]))
     assert "position_command" in ss["inputs"] and "rod_position" in ss["outputs"]
+    # every closed-loop pole of the summary is an eigenvalue of the written whole-model A (numpy, here), and
+    # the loop is stable
+    eig = np.linalg.eigvals(A)
+    poles = json.loads((folder / "summary.json").read_text())["closed_loop_poles"]
+    assert poles
+    for re_, im in poles:
+        pole = complex(re_, im)
+        assert np.min(np.abs(eig - pole)) <= 1e-3 * max(1.0, abs(pole)), pole
+        assert re_ < 0
     for stem in ("bode", "poles", "step", "sweep"):
-        assert (folder / f"{stem}.svg").stat().st_size > 0 and (folder / f"{stem}.png").stat().st_size > 0
+        assert ET.parse(folder / f"{stem}.svg").getroot().tag.endswith("svg")
+        assert (folder / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["command"] == "linearize" and manifest["config"]["at"] == AT
 
