@@ -176,6 +176,26 @@ def test_rod_and_cylinder_accelerations_are_newtons_second_law():
     assert _f(a_cyl) == pytest.approx((-f_int + 1.5e8 * (0.0 - y)) / 25.0, rel=1e-6)
 
 
+def test_end_stops_and_the_attachment_by_hand():
+    """Rod 0.1 mm into the extend stop (x - y = 40.1 mm, stroke_half 40 mm) while the cylinder moves: the stop
+    force -k softplus(x_rel - s, 50 um) = -1e9 N/m * 50 um * ln(1 + e^2) (hand), restoring; the cylinder feels
+    the attachment spring and damper k_s (z - y) + c_s (z' - y') (150 MN/m, 30 kN s/m) and the reaction of every
+    internal force; friction and viscous forces act on v - y'."""
+    p1, p2, y, vy, z, vz = 100e5, 100e5, 0.2e-3, -0.01, 0.5e-3, 0.02
+    x, v = y + 0.0401, 0.05
+    a_rod, a_cyl, f_fr, _ = actuator.mechanics(p1, p2, x, v, y, vy, 0.0, P, z=z, vz=vz)
+    stop = -1e9 * 5e-5 * math.log1p(math.exp(0.1e-3 / 5e-5))
+    v_rel = v - vy  # 60 mm/s: full sliding
+    fr = 300.0 + 1e-5 * (p1 + p2)
+    f_int = p1 * 0.0045 - p2 * 0.0038 - fr - 2.0e3 * v_rel + stop
+    assert _f(f_fr) == pytest.approx(fr, rel=1e-3)
+    assert _f(a_rod) == pytest.approx(f_int / 12.0, rel=1e-6)
+    assert _f(a_cyl) == pytest.approx((-f_int + 1.5e8 * (z - y) + 3e4 * (vz - vy)) / 25.0, rel=1e-6)
+    # and at the retract stop the force reverses
+    assert _f(actuator.end_stop_force(-0.0401, P)) == pytest.approx(-stop, rel=1e-9)
+    assert abs(_f(actuator.end_stop_force(0.0, P))) < 1e-6  # no force away from the stops
+
+
 # --- servo-valve: bridge with radial clearance, flow force, torque motor -----------------------------------
 
 RHO, NU = 845.0, 14.3e-6  # kg/m^3, m^2/s: the fluid at 40 degC (parameter values, passed in explicitly)
