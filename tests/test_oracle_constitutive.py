@@ -196,6 +196,26 @@ def test_end_stops_and_the_attachment_by_hand():
     assert abs(_f(actuator.end_stop_force(0.0, P))) < 1e-6  # no force away from the stops
 
 
+def test_chamber_volumes_and_continuity_by_hand():
+    """Eq. 4 continuity: V1 = V_dead,1 + A1 (s + x), V2 = V_dead,2 + A2 (s - x); dp_i/dt = beta(p_i, T) q_i / V_i,
+    with the dead volumes, areas and stroke of the parameter table and beta from the mixture oracle above."""
+    x = 12e-3
+    v1, v2 = actuator.chamber_volumes(x, P)
+    s_half, a1, a2 = 0.04, 0.0045, 0.0038
+    assert _f(v1) == pytest.approx(P["dead_volume_1"] + a1 * (s_half + x), rel=1e-12)
+    assert _f(v2) == pytest.approx(P["dead_volume_2"] + a2 * (s_half - x), rel=1e-12)
+    T, p1, p2, q1, q2 = 40.0 + C_TO_K, 200e5, 30e5, 2e-4, -1.5e-4
+    d1, d2 = actuator.pressure_derivatives(p1, p2, T, _f(v1), _f(v2), q1, q2, P)
+
+    def beta(p):
+        h = 1e-5 * p
+        dvdp = (_mixture_volume(p + h, T, P) - _mixture_volume(p - h, T, P)) / (2 * h)
+        return -_mixture_volume(p, T, P) / dvdp
+
+    assert _f(d1) == pytest.approx(beta(p1) * q1 / _f(v1), rel=5e-3)
+    assert _f(d2) == pytest.approx(beta(p2) * q2 / _f(v2), rel=5e-3)
+
+
 # --- servo-valve: bridge with radial clearance, flow force, torque motor -----------------------------------
 
 RHO, NU = 845.0, 14.3e-6  # kg/m^3, m^2/s: the fluid at 40 degC (parameter values, passed in explicitly)
