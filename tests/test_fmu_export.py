@@ -218,7 +218,7 @@ def test_report_section_states_the_verdicts():
     assert "Checks: **FAIL**" in text and "| step | 2.00e-03 | FAIL |" in text
 
 
-def test_the_report_has_an_fmu_section_from_the_real_folder(exported, monkeypatch):
+def test_the_report_has_an_fmu_section_from_the_real_folder(exported, monkeypatch, tmp_path):
     """`workbench report` on the export-fmu folder renders the FMU section: the file, its SHA-256 as recorded,
     and that it was exported without checks (`--no-check`)."""
     import pypdf
@@ -226,8 +226,9 @@ def test_the_report_has_an_fmu_section_from_the_real_folder(exported, monkeypatc
     from bench_data.results import read_json
 
     monkeypatch.chdir(exported)  # the manifest names its input relative to where the command ran
-    assert main(["-q", "report", "unit-fmu", "--out", "report.pdf"]) == 0
-    text = " ".join(p.extract_text() for p in pypdf.PdfReader("report.pdf").pages).replace("\u200b", "")
+    pdf = tmp_path / "report.pdf"  # not in the shared folder, whose listing another test checks
+    assert main(["-q", "report", "unit-fmu", "--out", str(pdf)]) == 0
+    text = " ".join(p.extract_text() for p in pypdf.PdfReader(pdf).pages).replace("\u200b", "")
     flat = " ".join(text.split())
     assert "FMU export" in flat and "unit.fmu" in flat
     assert read_json(exported / "unit-fmu" / "summary.json")["fmu_sha256"] in text.replace("\n", "")

@@ -43,17 +43,21 @@ def _rms(w: np.ndarray) -> float:
     return math.sqrt(float(np.mean(w * w)))
 
 
-def test_leakage_feature_is_the_mean_rms_ratio_of_spool_position_to_delta_p_at_low_rod_speed(record):
+def test_leakage_feature_is_the_mean_rms_ratio_of_spool_position_to_delta_p_while_the_rod_is_slow(record):
     x, dp, rod = record["spool_position"], record["delta_p"], record["rod_position"]
     spec = FeatureSpec()
     h = int(round(spec.speed_diff_s / (2 * DT)))  # 10 samples either side: a central difference over 20 ms
+    speeds = []
+    for k in range(rod.size):
+        j = min(max(k, h), rod.size - 1 - h)  # the ends take the nearest central difference
+        speeds.append((rod[j + h] - rod[j - h]) / (2 * h * DT))
+    speeds = np.abs(np.array(speeds))
     ratios = []
     for k, (wx, wdp) in enumerate(zip(_windows(x), _windows(dp), strict=True), start=N - 1):
-        j = min(max(k, h), rod.size - 1 - h)  # the ends take the nearest central difference
-        speed = (rod[j + h] - rod[j - h]) / (2 * h * DT)
-        if abs(speed) <= spec.rod_speed_threshold:
+        if max(speeds[k - N + 1:k + 1]) <= spec.rod_speed_threshold:  # slow throughout the 1 s window
             ratios.append(_rms(wx) / _rms(wdp))
     assert len(ratios) > 100  # the record has slow stretches to average over
+    assert (speeds > spec.rod_speed_threshold).any()  # ... and fast ones the rule must leave out
     expected = float(np.mean(ratios))
     got = window_features(record, DT, spec)["f_HALeak"]
     assert got == pytest.approx(expected, rel=1e-9)
