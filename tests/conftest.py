@@ -18,6 +18,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import pytest
+
 _SESSION_ENV = "EHSA_TEST_SESSION_DIR"
 
 if os.environ.get(_SESSION_ENV) and Path(os.environ[_SESSION_ENV]).is_dir():
@@ -37,3 +39,15 @@ set_hypothesis_home_dir(str(SESSION_DIR / "hypothesis"))
 settings.register_profile("ehsa-session",
                           database=DirectoryBasedExampleDatabase(str(SESSION_DIR / "hypothesis" / "examples")))
 settings.load_profile("ehsa-session")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture()
+def repository_copy(tmp_path, monkeypatch):
+    """A working folder whose shipped data folders link to the repository's: commands run as a user types them
+    from the repository root, and write only into the test's own folder."""
+    for name in ("bench_data", "examples", "reports", "phm"):
+        (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path

@@ -7,8 +7,6 @@ import re
 import shlex
 from pathlib import Path
 
-import pytest
-
 from workbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,14 +50,6 @@ def test_the_session_uses_real_commands_flags_and_shipped_files(capsys):
                 assert any(word.startswith(w) for w in written), (words, word)
             elif "/" in word and not set("=, ") & set(word):
                 assert (ROOT / word).exists(), (words, word)
-
-
-@pytest.fixture()
-def repository_copy(tmp_path, monkeypatch):
-    for name in ("bench_data", "examples", "reports", "phm"):
-        (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 def test_the_quick_session_lines_run_as_written(repository_copy, capsys):

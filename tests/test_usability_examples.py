@@ -6,8 +6,6 @@ import os
 import shlex
 from pathlib import Path
 
-import pytest
-
 from workbench.cli import main
 from workbench.cli.examples import EXAMPLES
 
@@ -17,14 +15,6 @@ SLOW = os.environ.get("EHSA_SLOW_EXAMPLES") == "1"
 
 def _lines(slow: bool) -> list[str]:
     return [ex.line for examples in EXAMPLES.values() for ex in examples if slow or not ex.slow]
-
-
-@pytest.fixture()
-def repository_copy(tmp_path, monkeypatch):
-    for name in ("bench_data", "examples", "reports", "phm"):
-        (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 def test_the_fast_examples_run_as_written_in_order(repository_copy, capsys):
