@@ -91,7 +91,7 @@ def test_demo_report_holds_every_section_and_the_phm_verdicts(demo):
     row = flat[start:flat.index("PHM-002", start)]
     assert row.rstrip().endswith(verdict), row
     passed, failed, open_ = (int(x) for x in result.headline["requirements passed / failed / open"].split(" / "))
-    assert passed + failed + open_ == 14  # 6 calibration and linear-analysis requirements and 8 PHM ones
+    assert passed + failed + open_ == 16  # 8 bench, calibration and linear-analysis requirements, 8 PHM ones
 
 
 @pytest.mark.slow

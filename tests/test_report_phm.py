@@ -95,8 +95,9 @@ def test_the_report_holds_a_section_for_each_phm_folder_and_the_phm_verdicts(cha
     # the figures the folders wrote: the diagnosis's feature trends and the prognosis's three (the synthetic fleet
     # has none)
     assert s.figures == 1 + 3
-    # the six calibration and linear-analysis requirements are open (no such folder), the PHM ones evaluated
-    assert s.passed + s.failed == 8 and s.open == 6
+    # the eight bench, calibration and linear-analysis requirements are open (no such folder), the PHM ones
+    # evaluated
+    assert s.passed + s.failed == 8 and s.open == 8
 
 
 def test_the_fleet_section_tabulates_every_actuator_from_the_truth_table(chain):
@@ -195,7 +196,7 @@ def test_the_detection_leakage_requirement_fails_on_the_worst_actuator_and_is_op
 
     assert verdict(detections).verdict == "PASS"
     late = [*detections[:-1], dict(detections[-1], leak_lpm_270bar_at_detection=3.5)]
-    assert (verdict(late).verdict, verdict(late).value) == ("FAIL", "3.500 L/min (detections[3])")
+    assert (verdict(late).verdict, verdict(late).value) == ("FAIL", "3.500 L/min (detections point 4)")
     missed = [*detections[:-1], dict(detections[-1], leak_lpm_270bar_at_detection=None)]
     assert verdict(missed).verdict == "OPEN"  # PHM-002 fails it: a missed detection is not a pass
 

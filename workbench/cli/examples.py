@@ -76,6 +76,11 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
         Example("workbench export-fmu --out out/unit.fmu --no-check",
                 "the nominal unit as an FMI 3.0 FMU (needs a C compiler and FMPy)", slow=True),
     ),
+    "design-test": (
+        Example("workbench design-test --parameters magnet_flux,feedback_spring_stiffness --out out/design",
+                "a D-optimal bench sequence as long as the seed's standard one, written as a campaign file "
+                "(minutes)", slow=True),
+    ),
     "doe run": (
         Example("workbench doe run examples/bench_grid.toml --out out/bench_grid --workers 2",
                 "the seed's 48-point bench grid (a few minutes on 2 cores)", slow=True),
