@@ -105,9 +105,9 @@ EXAMPLES: dict[str, tuple[Example, ...]] = {
     ),
     "demo": (
         Example("workbench demo --quick --out out/demo-quick",
-                "the main job on a subset (about 15 s on a quiet machine)", slow=True),
-        Example("workbench demo", "the main job on the reference campaign (about 45 s on a quiet machine)",
-                slow=True),
+                "the whole chain on a subset and a 3-actuator fleet (a few minutes on 2 cores)", slow=True),
+        Example("workbench demo", "the whole chain on the reference campaign and the default fleet (the fleet "
+                "alone takes several minutes on 2 cores)", slow=True),
     ),
 }
 
