@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 ARGS = ["bench", "generate", "--unit", "3", "--pressures", "100", "--loads", "0,30", "--leakages", "0",
@@ -41,6 +43,16 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled_model(tmp_path_factory):
+    """One complete run of the same command first: its workers compile the model into the session's code cache
+    (tests/conftest.py), so the runs below are killed while computing, not while a compiler runs."""
+    out = tmp_path_factory.mktemp("warm") / "camp"
+    done = subprocess.run([sys.executable, "-m", "workbench", "-q", *ARGS, "--out", str(out)], env=ENV,
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
 
 
 def _start(out: Path) -> tuple[subprocess.Popen, set[int]]:

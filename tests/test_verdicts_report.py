@@ -48,8 +48,8 @@ ALL_PASS = "".join([
     _req("LE-MAX", PHASE, "<=", 60.0, "max"),  # max 58.3 <= 60
     _req("LT-ALL", GAIN, "<", 15.0),  # all of 14.2 .. 13.0 < 15
     _req("WITHIN-LIMIT", PHASE, "within", [45.0, 60.0]),  # 55.3 .. 58.3 in [45, 60]
-    _req("WITHIN-BAND", "fit:parameters[identifiable=true].estimate", "within",
-         band=("tolerance_low", "tolerance_high")),  # every identifiable estimate inside its tolerance band
+    _req("WITHIN-BAND", "fit:parameters[determination=determined].estimate", "within",
+         band=("tolerance_low", "tolerance_high")),  # every determined estimate inside its tolerance band
 ])
 
 
@@ -146,7 +146,7 @@ def test_each_requirement_kind_fails(folders, tmp_path):
 
 def test_a_band_requirement_fails_when_one_estimate_leaves_its_tolerance(folders, tmp_path):
     """The fit with viscous friction at nominal + 1.4 half-bands (report_examples.make_fit)."""
-    band = _req("WITHIN-BAND", "fit:parameters[identifiable=true].estimate", "within",
+    band = _req("WITHIN-BAND", "fit:parameters[determination=determined].estimate", "within",
                 band=("tolerance_low", "tolerance_high"))
     assert _evaluate(tmp_path, band, [folders["fit"]]) == ({"WITHIN-BAND": "PASS"}, "PASS")
     assert _evaluate(tmp_path, band, [folders["fit_out"]]) == ({"WITHIN-BAND": "FAIL"}, "FAIL")
