@@ -18,7 +18,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 ARGS = ["bench", "generate", "--unit", "3", "--pressures", "100", "--loads", "0,30", "--leakages", "0",
-        "--duration", "12 s", "--workers", "2"]
+        "--duration", "300 s", "--workers", "2"]  # long enough to be killed mid-run with the model compiled
 
 
 def _children(pid: int) -> set[int]:
@@ -50,7 +50,8 @@ def compiled_model(tmp_path_factory):
     """One complete run of the same command first: its workers compile the model into the session's code cache
     (tests/conftest.py), so the runs below are killed while computing, not while a compiler runs."""
     out = tmp_path_factory.mktemp("warm") / "camp"
-    done = subprocess.run([sys.executable, "-m", "workbench", "-q", *ARGS, "--out", str(out)], env=ENV,
+    short = [*ARGS[:ARGS.index("--duration")], "--duration", "8 s", "--workers", "2"]
+    done = subprocess.run([sys.executable, "-m", "workbench", "-q", *short, "--out", str(out)], env=ENV,
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
 
