@@ -302,7 +302,10 @@ def fly(model, params, flight, gap: float, windows: WindowConfig, spec: FeatureS
         res = simulate_window(model, unit, flight, t0, windows)
         rng = flight.window_rng(t0, 3) if windows.sensor_noise else None
         feats = window_features(_sensors(res, rng), 1.0 / windows.rate_hz, spec)
-        rows.append({"window": w, "phase": phase, "t_s": t0, **feats})
+        # the oil temperature the window was simulated at (held over it): the aircraft's hydraulic-fluid
+        # temperature signal, which the diagnosis and prognosis may use to separate temperature from leakage
+        oil_c = float(flight.oil_temperature(t0)) - 273.15
+        rows.append({"window": w, "phase": phase, "t_s": t0, "oil_temperature_c": oil_c, **feats})
         gaps.append(gap)
         if wear:
             worn = float(res["seal_wear"][-1] - res["seal_wear"][0])
@@ -397,7 +400,8 @@ def _record(tables, campaign, actuator, flight, t_fh, fl, rows, gaps, params, mo
     for row in rows:
         _append(tables["features"], {"actuator": actuator, "flight": flight, "window": row["window"],
                                      "phase": row["phase"], "t_fh": t_fh + row["t_s"] / 3600.0,
-                                     "campaign": campaign, **{f: row[f] for f in FEATURES}})
+                                     "campaign": campaign, "oil_temperature_c": row["oil_temperature_c"],
+                                     **{f: row[f] for f in FEATURES}})
     _append(tables["flights"], {"actuator": actuator, "flight": flight, "campaign": campaign,
                                 "t_fh_start": t_fh, "duration_h": fl.duration_h,
                                 "ground_temperature_c": fl.ground_temperature - 273.15, "seed": fl.seed,
@@ -646,35 +650,42 @@ def _figures(rf, data) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from phm.diagnose_config import DiagnoseConfig
+
+    # the phases the diagnosis watches the feature in by default (where the leakage shows, docs/FLEET.md)
+    phases = DiagnoseConfig().phases.get("f_HALeak")
     feats, truth = data["features"], data["truth"]
     fig, ax = plt.subplots(figsize=(7, 4))
     if feats:
-        wear = feats["campaign"] == "wear"
-        for a in np.unique(feats["actuator"][wear]):
-            sel = wear & (feats["actuator"] == a)
-            flights = np.unique(feats["flight"][sel])
-            t = [np.mean(feats["t_fh"][sel & (feats["flight"] == f)]) for f in flights]
-            y = [np.nanmean(feats["f_HALeak"][sel & (feats["flight"] == f)]) for f in flights]
+        wear = (np.asarray(feats["campaign"]) == "wear") & np.isin(feats["phase"], phases or feats["phase"])
+        for a in np.unique(np.asarray(feats["actuator"])[wear]):
+            sel = wear & (np.asarray(feats["actuator"]) == a)
+            flights = np.unique(np.asarray(feats["flight"])[sel])
+            t = [np.mean(np.asarray(feats["t_fh"])[sel & (np.asarray(feats["flight"]) == f)]) for f in flights]
+            y = [np.nanmean(np.asarray(feats["f_HALeak"])[sel & (np.asarray(feats["flight"]) == f)])
+                 for f in flights]
             ax.plot(t, y, marker=".", label=f"actuator {a}")
-    ax.set_xlabel("flight hours")
-    ax.set_ylabel("f_HALeak (m/Pa), flight mean")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    where = f"mean of the {' and '.join(phases)} windows" if phases else "flight mean"
+    _trend_axes(ax, f"f_HALeak (m/Pa), {where}")
     rf.save_figure(fig, "feature_trend")
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4))
     if truth:
-        wear = truth["campaign"] == "wear"
-        starts = data["flights"]["t_fh_start"]
-        for a in np.unique(truth["actuator"][wear]):
-            sel = wear & (truth["actuator"] == a)
-            ax.plot(starts[sel], truth["leak_lpm_270bar"][sel], marker=".", label=f"actuator {a}")
-    ax.set_xlabel("flight hours")
-    ax.set_ylabel("leakage at 270 bar (L/min)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+        wear = np.asarray(truth["campaign"]) == "wear"
+        starts = np.asarray(data["flights"]["t_fh_start"])
+        for a in np.unique(np.asarray(truth["actuator"])[wear]):
+            sel = wear & (np.asarray(truth["actuator"]) == a)
+            ax.plot(starts[sel], np.asarray(truth["leak_lpm_270bar"])[sel], marker=".", label=f"actuator {a}")
+    _trend_axes(ax, "leakage at 270 bar (L/min)")
     rf.save_figure(fig, "leakage_growth")
     plt.close(fig)
+
+
+def _trend_axes(ax, ylabel: str) -> None:
+    ax.set_xlabel("flight hours")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
 
 
 __all__ = ["FAULT_MODES", "FleetConfig", "LEVELS", "actuator_unit", "check_config", "fault_flight_plan",

@@ -81,7 +81,14 @@ def test_folder_schema_and_same_seed_same_bytes(tmp_path):
     for name in ("features.parquet", "flights.parquet", "truth.parquet"):
         assert _sha(a / name) == _sha(b / name)
     feats = pq.read_table(a / "features.parquet").to_pandas()
-    assert list(feats.columns) == ["actuator", "flight", "window", "phase", "t_fh", "campaign", *FEATURES]
+    assert list(feats.columns) == ["actuator", "flight", "window", "phase", "t_fh", "campaign", "oil_temperature_c",
+                                   *FEATURES]
+    # each window's oil temperature is the flight's lumped thermal model at the window's start
+    from workbench.simulation.flight import draw_flight
+    seed = int(pq.read_table(a / "flights.parquet").to_pandas()["seed"].iloc[0])
+    t_s = (feats["t_fh"].to_numpy() - 0.0) * 3600.0
+    np.testing.assert_allclose(feats["oil_temperature_c"], draw_flight(seed).oil_temperature(t_s) - 273.15,
+                               rtol=0, atol=1e-9)
     assert feats["phase"].tolist() == ["takeoff", "climb", "cruise", "descent", "approach", "landing"]
     assert (feats["campaign"] == "wear").all() and np.all(np.diff(feats["t_fh"]) > 0)
     flights = pq.read_table(a / "flights.parquet").to_pandas()
