@@ -42,6 +42,7 @@ __all__ = ["PrognoseSettings", "fleet_folder_of", "prognose", "prognose_to_folde
 
 FEATURES_FILE = "features.parquet"
 TRUTH_FILE = "truth.parquet"
+TEMPERATURE = "oil_temperature_c"
 LEAK_MODE = "internal_leakage"
 
 
@@ -64,6 +65,9 @@ class PrognoseSettings:
     horizon_fh: float = 2000.0
     hazard_halfwidth: float = 0.05  # hazard zone: end-of-life leakage x (1 +- this), uniform
     compensate: bool = True
+    measurement_data: str = "faults"  # y = f(x) fitted to the fault database, or "other-actuators" (wear runs)
+    temperature: bool = True  # the measurement model's oil-temperature term (when the fleet has oil_temperature_c)
+    reference_temperature_c: float = 40.0  # degC, T_ref of that term (the fleet's leakage rating temperature)
     seed: int = 0
 
     def check(self) -> None:
@@ -172,9 +176,13 @@ def _read_inputs(diagnosis_dir: Path, settings: PrognoseSettings) -> _Inputs:
         raise BadInputError(str(fleet / FEATURES_FILE), f"column {settings.feature} has infinite values")
     truth = read_table(fleet / TRUTH_FILE, ("actuator", "flight", "campaign", "fault_mode", "leak_lpm_270bar"))
     # a window where the feature is undefined (NaN: no slow stretch) is left out; so is a flight without any
-    per_flight = (feats.groupby(["campaign", "actuator", "flight"], sort=True)
-                  .agg(t_fh=("t_fh", "mean"), y=(settings.feature, "mean")).reset_index())
-    per_flight = per_flight[np.isfinite(per_flight["y"].to_numpy(float))].reset_index(drop=True)
+    feats = feats[np.isfinite(feats[settings.feature].to_numpy(float))]
+    aggregates = {"t_fh": ("t_fh", "mean"), "y": (settings.feature, "mean")}
+    if settings.temperature and TEMPERATURE in feats.columns:
+        if not np.isfinite(feats[TEMPERATURE].to_numpy(float)).all():
+            raise BadInputError(str(fleet / FEATURES_FILE), f"column {TEMPERATURE} has missing or infinite values")
+        aggregates["temperature"] = (TEMPERATURE, "mean")  # over the windows the flight's feature is from
+    per_flight = feats.groupby(["campaign", "actuator", "flight"], sort=True).agg(**aggregates).reset_index()
     wear = sorted(per_flight.loc[per_flight["campaign"] == "wear", "actuator"].unique().tolist())
     if not wear:
         raise BadInputError(str(fleet / FEATURES_FILE), "no flight of the wear campaign (campaign == 'wear')")
@@ -196,33 +204,35 @@ def _read_inputs(diagnosis_dir: Path, settings: PrognoseSettings) -> _Inputs:
 
 def _measurement_data(
     inp: _Inputs, settings: PrognoseSettings, exclude: int | None
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(leakage, normalised feature) pairs of the fault database's healthy and leakage flights, and True; without
-    a usable fault database, those of the wear campaign of every actuator but `exclude`, and False."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, bool]:
+    """(leakage, normalised feature, temperature or None) of the fault database's healthy and leakage flights,
+    and True; without a usable fault database, those of the wear campaign of every actuator but `exclude`, and
+    False."""
     import pandas as pd
 
     df = pd.merge(inp.features, inp.truth[["campaign", "actuator", "flight", "fault_mode", "leak_lpm_270bar"]],
                   on=["campaign", "actuator", "flight"], how="inner")
     faults = df[(df["campaign"] == "faults") & df["fault_mode"].isin(["healthy", LEAK_MODE])]
-    xs, ys = [], []
-    if faults["leak_lpm_270bar"].nunique() > settings.degree + 2:
+    groups = []
+    if settings.measurement_data == "faults" and faults["leak_lpm_270bar"].nunique() > settings.degree + 2:
         for _, g in faults.groupby("actuator"):
             healthy = g[g["fault_mode"] == "healthy"]
             base = healthy["y"].mean() if len(healthy) else np.nan
             if np.isfinite(base) and base != 0:
-                xs.append(g["leak_lpm_270bar"].to_numpy(float))
-                ys.append(g["y"].to_numpy(float) / base)
-    from_faults = bool(xs)
-    if not xs:  # no usable fault database: the wear campaign of the other actuators
+                groups.append((g, base))
+    from_faults = bool(groups)
+    if not groups:  # no usable fault database: the wear campaign of the other actuators
         wear = df[(df["campaign"] == "wear") & (df["actuator"] != exclude)]
         for _, g in wear.groupby("actuator"):
             g = g.sort_values("flight")
-            base = g["y"].iloc[: settings.baseline_flights].mean()
-            xs.append(g["leak_lpm_270bar"].to_numpy(float))
-            ys.append(g["y"].to_numpy(float) / base)
-    if not xs:
+            groups.append((g, g["y"].iloc[: settings.baseline_flights].mean()))
+    if not groups:
         raise BadInputError(str(inp.fleet / TRUTH_FILE), "no flight to fit the feature-vs-leakage model to")
-    return np.concatenate(xs), np.concatenate(ys), from_faults
+    x = np.concatenate([g["leak_lpm_270bar"].to_numpy(float) for g, _ in groups])
+    y = np.concatenate([g["y"].to_numpy(float) / base for g, base in groups])
+    temps = (np.concatenate([g["temperature"].to_numpy(float) for g, _ in groups])
+             if "temperature" in df.columns else None)
+    return x, y, temps, from_faults
 
 
 def _baseline(inp: _Inputs, actuator: int, y_wear: np.ndarray, n_first: int) -> float:
@@ -237,6 +247,19 @@ def _baseline(inp: _Inputs, actuator: int, y_wear: np.ndarray, n_first: int) -> 
         raise BadInputError(str(inp.fleet / FEATURES_FILE),
                             f"actuator {actuator}: healthy feature level is {base}")
     return base
+
+
+def _describe_measurement(meas, source: str) -> dict[str, Any]:
+    """The fitted measurement model as the summary records it (feature normalised by the healthy level)."""
+    coef = [float(c) for c in meas.coef_]
+    info = {"data": source, "form": "y = p(x)" if meas.temperature_coef_ is None
+            else "y = p(x) + (T - T_ref) (d1 x + d0)", "p_coef_polyval_order": coef,
+            "residual_sd": float(np.std(meas.residuals_)), "kde_bandwidth": meas.bandwidth_, "points": int(
+                meas.residuals_.size)}
+    if meas.temperature_coef_ is not None:
+        info.update(temperature_column=TEMPERATURE, reference_temperature_c=float(meas.reference_temperature),
+                    temperature_coef_d1_d0=[float(c) for c in meas.temperature_coef_])
+    return info
 
 
 # -- computing -------------------------------------------------------------------------------------------------
@@ -259,6 +282,7 @@ def prognose(
     leak_truth = inp.truth[inp.truth["campaign"] == "wear"].set_index(["actuator", "flight"])["leak_lpm_270bar"]
     shared_fit = None
     measurement_source = None
+    measurement_info = None
     rul_rows: list[dict[str, Any]] = []
     track_rows: list[dict[str, Any]] = []
     risk_rows: list[dict[str, Any]] = []
@@ -295,15 +319,18 @@ def prognose(
         if shared_fit is not None:
             meas = shared_fit
         else:
-            x_fit, y_fit, from_faults = _measurement_data(inp, settings, exclude=a)
+            x_fit, y_fit, temp_fit, from_faults = _measurement_data(inp, settings, exclude=a)
             try:
-                meas = KDEMeasurementModel(degree=settings.degree).fit(x_fit, y_fit)
+                meas = KDEMeasurementModel(degree=settings.degree,
+                                           reference_temperature=settings.reference_temperature_c)
+                meas.fit(x_fit, y_fit, temp_fit)
             except ValueError as err:
                 raise BadInputError(str(inp.fleet / TRUTH_FILE),
                                     f"cannot fit the measurement model: {err}") from None
             if from_faults:  # the same fit serves every actuator; a wear-campaign fit leaves each one out
                 shared_fit = meas
             measurement_source = "fault database" if from_faults else "wear campaign of the other actuators"
+            measurement_info = _describe_measurement(meas, measurement_source)
         if progress:
             progress(f"actuator {a}: {t.size} flights, {at.size} predictions from {float(t_detect):.1f} FH")
         res = track_and_predict(
@@ -311,6 +338,7 @@ def prognose(
             n_trajectories=settings.n_trajectories, forgetting=settings.forgetting, growth=settings.growth,
             resampling=settings.resampling, ess_threshold=settings.ess_threshold, horizon=settings.horizon_fh,
             hazard=hazard_zone, compensate=settings.compensate,
+            temperature=g["temperature"].to_numpy(float) if meas.temperature_coef_ is not None else None,
         )
         flights = g["flight"].to_numpy(int)
         for k in range(t.size):
@@ -354,6 +382,7 @@ def prognose(
         "actuators_scored": len(scored), "actuators_prognosed": sum(e["prognosed"] for e in actuators),
         "eol_leak_lpm_270bar": inp.x_eol, "hazard_zone_lpm_270bar": list(hazard_zone),
         "feature": settings.feature, "fleet_folder": str(inp.fleet), "measurement_data": measurement_source,
+        "measurement_model": measurement_info,
         "actuators": actuators,
         "seed_reference": {"mean_RA": 0.882, "mean_CRA": 0.861, "mean_PH_FH": 44.6},
     }

@@ -36,8 +36,12 @@ def _sha(p: Path) -> str:
 
 def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3, windows: int = 8,
                detect_lpm: float = 3.0, classify: str = "internal_leakage", fleet_key: str = "fleet_folder",
-               past_eol_flights: int = 2, fault_database: bool = True) -> tuple[Path, Path, dict]:
-    """Write `root/fleet` and `root/diagnosis`; returns their paths and the truth (t_eol, leak0, base)."""
+               past_eol_flights: int = 2, fault_database: bool = True, temperature_effect: float | None = None
+               ) -> tuple[Path, Path, dict]:
+    """Write `root/fleet` and `root/diagnosis`; returns their paths and the truth (t_eol, leak0, base).
+
+    With `temperature_effect` c [1/K] each flight gets an oil temperature T ~ U(0, 80) degC (column
+    `oil_temperature_c`) and the leakage's share of the feature is scaled by 1 + c (T - 40)."""
     root = Path(root)
     fleet, diag = root / "fleet", root / "diagnosis"
     fleet.mkdir(parents=True)
@@ -52,10 +56,12 @@ def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3
         leak_w = leak_fn(tw)
         shared = FLIGHT_NOISE * rng.standard_normal()
         noise = WINDOW_NOISE * rng.standard_t(5, windows) / np.sqrt(5 / 3)
-        f = base[a] * (1 + HALEAK_PER_LPM * leak_w) * (1 + shared + noise)
+        temp = {} if temperature_effect is None else {"oil_temperature_c": float(rng.uniform(0.0, 80.0))}
+        scale = 1.0 + (temperature_effect or 0.0) * (temp.get("oil_temperature_c", 40.0) - 40.0)
+        f = base[a] * (1 + HALEAK_PER_LPM * leak_w * scale) * (1 + shared + noise)
         for w in range(windows):
             feats.append({"actuator": a, "flight": k, "window": w, "phase": "cruise", "t_fh": float(tw[w]),
-                          "campaign": campaign, "f_HALeak": float(f[w]),
+                          "campaign": campaign, **temp, "f_HALeak": float(f[w]),
                           "f_SVfb": float(1 + 0.01 * rng.standard_normal())})
         flights.append({"actuator": a, "flight": k, "campaign": campaign, "t_fh_start": t0, "duration_h": dur,
                         "ground_temperature_c": 15.0, "seed": 0})

@@ -81,8 +81,8 @@ def test_folder_schema_and_same_seed_same_bytes(tmp_path):
     for name in ("features.parquet", "flights.parquet", "truth.parquet"):
         assert _sha(a / name) == _sha(b / name)
     feats = pq.read_table(a / "features.parquet").to_pandas()
-    assert list(feats.columns) == ["actuator", "flight", "window", "phase", "t_fh", "campaign", "oil_temperature_c",
-                                   *FEATURES]
+    assert list(feats.columns) == ["actuator", "flight", "window", "phase", "t_fh", "campaign",
+                                   "oil_temperature_c", *FEATURES]
     # each window's oil temperature is the flight's lumped thermal model at the window's start
     from workbench.simulation.flight import draw_flight
     seed = int(pq.read_table(a / "flights.parquet").to_pandas()["seed"].iloc[0])

@@ -178,3 +178,25 @@ def test_the_feature_is_read_in_the_phases_the_diagnosis_watched(tmp_path):
     watched = leak(prognose(diag, settings))
     assert not np.allclose(pooled, original, rtol=0.05)
     np.testing.assert_allclose(watched, original, rtol=1e-12)
+
+
+def test_the_oil_temperature_term_takes_the_temperature_out_of_the_tracking(tmp_path):
+    """Synthetic fleet whose leakage share of the feature scales with 1 + 0.015 (T - 40) (T ~ U(0, 80) degC per
+    flight): the fitted temperature slope is the law's (0.08 x 0.015 per K per L/min), and tracking with it errs
+    less than tracking the same flights without it."""
+    import pandas as pd
+
+    from phm.prognose import PrognoseSettings, prognose
+
+    _, diag, _ = write_pair(tmp_path, np.random.default_rng(6), actuators=2, temperature_effect=0.015)
+    errors, results = {}, {}
+    for use in (True, False):
+        results[use] = prognose(diag, PrognoseSettings(n_particles=1000, n_trajectories=300, temperature=use))
+        track = pd.DataFrame(results[use]["track"])
+        errors[use] = float(np.sqrt(np.mean((track["leak_mean_lpm_270bar"] - track["true_leak_lpm_270bar"]) ** 2)))
+    model = results[True]["summary"]["measurement_model"]
+    assert model["form"] == "y = p(x) + (T - T_ref) (d1 x + d0)" and model["reference_temperature_c"] == 40.0
+    d1, d0 = model["temperature_coef_d1_d0"]
+    assert d1 == pytest.approx(0.08 * 0.015, rel=0.2) and abs(d0) < 0.2 * d1 * 6
+    assert "temperature_coef_d1_d0" not in results[False]["summary"]["measurement_model"]
+    assert errors[True] < 0.7 * errors[False]

@@ -47,6 +47,47 @@ def test_measurement_model_fit_and_kde_log_likelihood():
     assert noise.std() == pytest.approx(np.sqrt(m.residuals_.var() + h * h), rel=0.03)
 
 
+def test_measurement_model_temperature_term_recovers_a_known_law():
+    """y = 1 + 0.45 x + (T - 40)(0.010 x + 0.002) with Gaussian noise: least squares recovers the four
+    coefficients, and the likelihood of a (y, T) measurement is the residual density at that temperature."""
+    rng = np.random.default_rng(3)
+    n = 4000
+    x, T = rng.uniform(0, 6, n), rng.uniform(0, 80, n)
+    y = 1.0 + 0.45 * x + (T - 40.0) * (0.010 * x + 0.002) + 0.02 * rng.standard_normal(n)
+    m = KDEMeasurementModel().fit(x, y, T)
+    np.testing.assert_allclose(m.coef_, [0.45, 1.0], atol=2e-3)
+    np.testing.assert_allclose(m.temperature_coef_, [0.010, 0.002], atol=1e-4)
+    assert m.residuals_.std() == pytest.approx(0.02, rel=0.05)  # the temperature no longer adds scatter
+    # f(x, T) by hand from the fitted coefficients, and its polynomial at one temperature
+    (a, b), (d1, d0) = m.coef_, m.temperature_coef_
+    assert m.predict(3.0, 70.0) == pytest.approx(a * 3 + b + 30.0 * (d1 * 3 + d0), rel=1e-12)
+    np.testing.assert_allclose(m.coef_at(70.0), [a + 30.0 * d1, b + 30.0 * d0], rtol=1e-12)
+    parts = np.array([[0.5], [2.0], [5.5]])
+    np.testing.assert_allclose(m.log_likelihood((2.4, 70.0), parts),
+                               m.log_noise_density(2.4 - m.predict(parts[:, 0], 70.0)), atol=1e-3)
+    # the same feature value means less leakage on a hot flight than on a cold one
+    assert m.invert(2.4, 70.0) == pytest.approx((2.4 - b - 30 * d0) / (a + 30 * d1), abs=2e-3)
+    assert m.invert(2.4, 70.0) < m.invert(2.4, 10.0)
+    # without the temperature term the same data scatter by the temperature's share
+    assert KDEMeasurementModel().fit(x, y).residuals_.std() > 3 * m.residuals_.std()
+
+
+def test_measurement_model_temperature_bad_input():
+    x, y = np.array([0.0, 1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0, 2.6])
+    with pytest.raises(ValueError, match=r"^temperature: all equal, the temperature term cannot be fitted$"):
+        KDEMeasurementModel().fit(x, y, [40.0] * 4)
+    with pytest.raises(ValueError, match=r"^temperature: expected 4 finite values, got 3$"):
+        KDEMeasurementModel().fit(x, y, [40.0, 41.0, 42.0])
+    with pytest.raises(ValueError, match=r"^degree: the temperature term's slope in the severity needs degree "
+                                         r">= 1$"):
+        KDEMeasurementModel(degree=0).fit(x, y, [10.0, 20.0, 30.0, 40.0])
+    plain = KDEMeasurementModel().fit(x, y)
+    with pytest.raises(ValueError, match=r"^temperature: the model was fitted without temperatures"):
+        plain.log_likelihood((1.5, 40.0), np.array([1.0, 2.0]))
+    with pytest.raises(ValueError, match=r"^y: expected a feature or a \(feature, temperature\) pair, got 3"):
+        plain.log_likelihood((1.5, 40.0, 1.0), np.array([1.0, 2.0]))
+
+
 def test_measurement_model_bad_input():
     with pytest.raises(ValueError, match=r"^x: need more than 2 distinct severities to fit degree 1 and its "
                                          r"residuals, got 2$"):

@@ -1,6 +1,12 @@
 """Measurement model y = f(x) + ν of the prognosis (seed §5.2): f fitted to feature-vs-severity data, ν a kernel
 density of the residuals around the fit (not an assumed Gaussian).
 
+With the oil temperature T of each measurement, f also carries a temperature term linear in T whose slope is
+linear in the severity, f(x, T) = p(x) + (T - T_ref) (d1 x + d0): on the default fleet the leakage feature rises
+by about 0.5 %/K of its healthy level when healthy and 1.4-1.7 %/K at 1.5-6 L/min (docs/FLEET.md, "Oil
+temperature"), so a flight's temperature, not its leakage, set a third to a half of the flight-to-flight scatter.
+Such a measurement is the pair (y, T); the log-likelihood is then that of the model at the measurement's T.
+
 The log-likelihood must be evaluated for every particle at every step (10,000 of them within a fraction of a
 millisecond), so the log-density is tabulated once on a fine uniform grid (16,384 points over the residuals'
 range ± 6 bandwidths) and looked up at the nearest grid point: an index computed by arithmetic costs a tenth of
@@ -29,6 +35,8 @@ class KDEMeasurementModel(BaseEstimator):
         `bw_method` of `scipy.stats.gaussian_kde` ("scott", "silverman" or a factor).
     grid_points : int
         Points of the tabulated log-density (nearest-point lookup).
+    reference_temperature : float
+        T_ref of the temperature term, in the unit of the temperatures given to `fit` (degC in the fleet).
 
     Attributes
     ----------
@@ -40,15 +48,20 @@ class KDEMeasurementModel(BaseEstimator):
     grid_, log_density_ : ndarray, shape (grid_points,)
     x_range_ : tuple of float
         Severity range of the fitting data.
+    temperature_coef_ : ndarray (2,) or None
+        (d1, d0) of the temperature term, None when fitted without temperatures.
     """
 
-    def __init__(self, degree: int = 1, bandwidth: str | float = "scott", grid_points: int = 16384):
+    def __init__(self, degree: int = 1, bandwidth: str | float = "scott", grid_points: int = 16384,
+                 reference_temperature: float = 40.0):
         self.degree = degree
         self.bandwidth = bandwidth
         self.grid_points = grid_points
+        self.reference_temperature = reference_temperature
 
-    def fit(self, x: np.ndarray, y: np.ndarray) -> KDEMeasurementModel:
-        """Fit f to severities `x` and features `y` (1-D, same length); returns self."""
+    def fit(self, x: np.ndarray, y: np.ndarray, temperature: np.ndarray | None = None) -> KDEMeasurementModel:
+        """Fit f to severities `x` and features `y` (1-D, same length), with the temperature term when each
+        measurement's `temperature` is given; returns self."""
         xa = np.asarray(x, dtype=float).reshape(-1)
         ya = np.asarray(y, dtype=float).reshape(-1)
         if xa.shape != ya.shape:
@@ -62,8 +75,23 @@ class KDEMeasurementModel(BaseEstimator):
                              f"{self.degree} and its residuals, got {np.unique(xa).size}")
         if self.grid_points < 16:
             raise ValueError(f"grid_points: expected at least 16, got {self.grid_points!r}")
-        self.coef_ = np.polyfit(xa, ya, int(self.degree))
-        r = ya - np.polyval(self.coef_, xa)
+        dT = None
+        if temperature is not None:
+            dT = np.asarray(temperature, dtype=float).reshape(-1) - float(self.reference_temperature)
+            if dT.shape != xa.shape or not np.all(np.isfinite(dT)):
+                raise ValueError(f"temperature: expected {xa.size} finite values, got {dT.size}")
+            if not np.ptp(dT) > 0:
+                raise ValueError("temperature: all equal, the temperature term cannot be fitted")
+            if self.degree == 0:
+                raise ValueError("degree: the temperature term's slope in the severity needs degree >= 1")
+        powers = np.vander(xa, int(self.degree) + 1)  # x^k ... x, 1 (polyval order)
+        if dT is None:
+            self.coef_, self.temperature_coef_ = np.polyfit(xa, ya, int(self.degree)), None
+        else:
+            design = np.hstack([powers, (dT * xa)[:, None], dT[:, None]])
+            beta = np.linalg.lstsq(design, ya, rcond=None)[0]
+            self.coef_, self.temperature_coef_ = beta[:-2], beta[-2:]
+        r = ya - self.predict(xa, temperature)
         if not np.ptp(r) > 0:
             raise ValueError("y: the residuals around the fit are all equal, their density is undefined")
         kde = gaussian_kde(r, bw_method=self.bandwidth)
@@ -78,9 +106,38 @@ class KDEMeasurementModel(BaseEstimator):
         self._r_lo, self._r_hi = float(r.min()), float(r.max())
         return self
 
-    def predict(self, x: np.ndarray) -> np.ndarray:
-        """The noiseless feature f(x)."""
-        return np.polyval(self.coef_, np.asarray(x, dtype=float))
+    def coef_at(self, temperature: float | None = None) -> np.ndarray:
+        """The polynomial of f(., T) in the severity at one `temperature` (polyval order); `coef_` without one."""
+        if temperature is None:
+            return self.coef_
+        self._check_temperature_term()
+        c = self.coef_.copy()
+        c[-2:] += (float(temperature) - float(self.reference_temperature)) * self.temperature_coef_
+        return c
+
+    def predict(self, x: np.ndarray, temperature: np.ndarray | float | None = None) -> np.ndarray:
+        """The noiseless feature f(x) (f(x, T) at `temperature`, scalar or one per x)."""
+        x = np.asarray(x, dtype=float)
+        out = np.polyval(self.coef_, x)
+        if temperature is not None:
+            self._check_temperature_term()
+            dT = np.asarray(temperature, dtype=float) - float(self.reference_temperature)
+            out = out + dT * (self.temperature_coef_[0] * x + self.temperature_coef_[1])
+        return out
+
+    def _check_temperature_term(self) -> None:
+        if self.temperature_coef_ is None:
+            raise ValueError("temperature: the model was fitted without temperatures, it has no temperature term")
+
+    @staticmethod
+    def _split(y) -> tuple[float, float | None]:
+        """A measurement: the feature alone, or the pair (feature, temperature)."""
+        if np.ndim(y) == 0:
+            return float(y), None
+        y = np.asarray(y, dtype=float).reshape(-1)
+        if y.size != 2:
+            raise ValueError(f"y: expected a feature or a (feature, temperature) pair, got {y.size} values")
+        return float(y[0]), float(y[1])
 
     def log_noise_density(self, r: np.ndarray) -> np.ndarray:
         """log p_ν(r) of residuals `r` (any shape)."""
@@ -100,14 +157,17 @@ class KDEMeasurementModel(BaseEstimator):
         return out
 
     def log_likelihood(self, y: float, particles: np.ndarray) -> np.ndarray:
-        """log p(y | x_i) for every particle (shape (n, 1) or (n,)): the `SIRFilter` log-likelihood."""
+        """log p(y | x_i) for every particle (shape (n, 1) or (n,)): the `SIRFilter` log-likelihood. `y` is a
+        feature value or the pair (feature, temperature)."""
+        y, temperature = self._split(y)
         x = np.asarray(particles, dtype=float)
         x = x[:, 0] if x.ndim == 2 else x
-        if self.coef_.size != 2:
-            return self.log_noise_density(float(y) - self.predict(x))
+        coef = self.coef_at(temperature)
+        if coef.size != 2:
+            return self.log_noise_density(y - np.polyval(coef, x))
         # linear f (the hot path): the table index u = (y - a x - b) scale + offset in two passes, the residual
         # itself only where a particle falls off the table
-        a, b = self.coef_
+        a, b = coef
         u = x * (-a * self._scale)
         u += (float(y) - b) * self._scale + self._offset
         i = u.astype(np.intp)
@@ -120,11 +180,12 @@ class KDEMeasurementModel(BaseEstimator):
         out[off] = self.log_noise_density(float(y) - (a * x[off] + b))
         return out
 
-    def invert(self, y: float | np.ndarray) -> float | np.ndarray:
-        """The severity whose noiseless feature is `y` (f monotone over the fitted range extended by half)."""
+    def invert(self, y: float | np.ndarray, temperature: float | None = None) -> float | np.ndarray:
+        """The severity whose noiseless feature is `y` (at `temperature`; f monotone over the fitted range
+        extended by half)."""
         lo, hi = self.x_range_
         xs = np.linspace(lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo), 4001)
-        fs = self.predict(xs)
+        fs = self.predict(xs, temperature)
         if fs[-1] < fs[0]:
             xs, fs = xs[::-1], fs[::-1]
         if np.any(np.diff(fs) < 0):

@@ -64,6 +64,7 @@ def track_and_predict(
     horizon: float = 1000.0,
     hazard: tuple[float, float] | None = None,
     compensate: bool = True,
+    temperature: np.ndarray | None = None,
 ) -> TrackResult:
     """Filter the per-flight feature `y` at times `t` and predict the RUL at the flight indices `predict_at`.
 
@@ -84,6 +85,9 @@ def track_and_predict(
         Prediction step; default the mean flight duration of the history.
     horizon, hazard, compensate
         See `predict_rul`.
+    temperature : ndarray (n,), optional
+        The oil temperature of each flight: each measurement is then the pair (y, T) for a measurement model
+        fitted with temperatures.
 
     Returns
     -------
@@ -98,10 +102,16 @@ def track_and_predict(
     wanted = {int(i) for i in np.asarray(predict_at, dtype=int)}
     if wanted and (min(wanted) < 1 or max(wanted) >= t.size):
         raise ValueError(f"predict_at: flight indices must be in 1..{t.size - 1}")
+    if temperature is not None:
+        temperature = np.asarray(temperature, dtype=float)
+        if temperature.shape != t.shape or not np.all(np.isfinite(temperature)):
+            raise ValueError(f"temperature: expected {t.size} finite values, got shape {temperature.shape}")
+    measured = y if temperature is None else np.column_stack([y, temperature])
     dt_mean = float(np.mean(np.diff(t)))
     step = dt_mean if dt_predict is None else float(dt_predict)
 
-    x0 = np.maximum(measurement.invert(y[0] - measurement.sample_noise(n_particles, rng)), 0.0)
+    t0_temperature = None if temperature is None else float(temperature[0])
+    x0 = np.maximum(measurement.invert(y[0] - measurement.sample_noise(n_particles, rng), t0_temperature), 0.0)
     model = RLSDegradationModel(forgetting=forgetting, growth=growth).start(
         float(x0.mean()), float(x0.var()), t[0], dt_mean
     )
@@ -121,7 +131,7 @@ def track_and_predict(
     record(0)
     for k in range(1, n):
         model.set_step(t[k] - t[k - 1])
-        pf.update(y[k])
+        pf.update(measured[k])
         model.observe(pf.particles_, pf.weights_, t[k])
         record(k)
         if k in wanted:

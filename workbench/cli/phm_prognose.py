@@ -35,6 +35,9 @@ def prognose_command(
                                             "multinomial.")] = "systematic",
     feature: Annotated[str, typer.Option("--feature", help="The leakage feature column.")] = "f_HALeak",
     seed: Annotated[int, typer.Option("--seed", help="Seed of every random draw.")] = 0,
+    temperature: Annotated[bool, typer.Option("--temperature/--no-temperature",
+                                              help="Give the measurement model the fleet's oil temperature "
+                                                   "(a term linear in it), when the fleet records it.")] = True,
     overwrite: OverwriteOption = False,
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -43,7 +46,7 @@ def prognose_command(
 
     settings = PrognoseSettings(alpha=alpha, beta=beta, lam=lam, n_particles=particles,
                                 n_trajectories=trajectories, forgetting=forgetting, growth=growth,
-                                resampling=resampling, feature=feature, seed=seed)
+                                resampling=resampling, feature=feature, seed=seed, temperature=temperature)
     summary = prognose_to_folder(diagnosis_dir, out, settings, overwrite=overwrite, progress=info)
     emit({**summary, "out": str(out)}, as_json, _render)
 
