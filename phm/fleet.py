@@ -29,6 +29,9 @@ continuous simulation.
 **Fault database.** On `faults.actuators` actuators (the first ones of the fleet, at their healthy gap, no wear),
 `faults.healthy_flights` healthy flights and, for every Table-1 mode and each of its three levels (onset, mild,
 severe: `faults.levels`, in the fault's own unit), `faults.flights_per_level` flights with the fault injected.
+`faults.leakage_actuators` (a count or "all") extends the healthy and internal-leakage flights to more actuators:
+each unit's own feature-vs-leakage curve, which the prognosis' measurement model is fitted to (the units' leakage
+sensitivity of f_HALeak differs by about +-25 % with their production tolerances, docs/FLEET.md).
 
 Execution runs on the sweep engine: one task per actuator of the wear campaign and one per (actuator, mode) of the
 fault database, stored as they finish in a hidden store next to the output (`.<out>.sweep/`), so a killed run
@@ -40,7 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -109,6 +112,16 @@ class WearConfig(_Strict):
 
 class FaultConfig(_Strict):
     actuators: int = Field(default=3, ge=0)
+    # actuators given the healthy and internal-leakage flights of the plan (each unit's own feature-vs-leakage
+    # curve, for the prognosis' measurement model): "all", or a count (default: `actuators`)
+    leakage_actuators: int | Literal["all"] | None = None
+
+    @field_validator("leakage_actuators")
+    @classmethod
+    def _count(cls, v: int | str | None) -> int | str | None:
+        if isinstance(v, int) and v < 0:
+            raise ValueError("must be 'all' or a count >= 0")
+        return v
     healthy_flights: int = Field(default=3, ge=0)
     flights_per_level: int = Field(default=1, ge=0)
     levels: dict[str, list[float]] = Field(default_factory=lambda: {
@@ -428,12 +441,21 @@ def fleet_points(config: FleetConfig, base) -> list[dict[str, Any]]:
     cfg = config.model_dump(mode="json")
     values = {n: float(v) for n, v in base.as_dict().items()}
     pts = [{"kind": "wear", "config": cfg, "base": values, "actuator": a} for a in range(config.actuators)]
-    modes = ["healthy"] * (config.faults.healthy_flights > 0) + \
-        list(FAULT_MODES) * (config.faults.flights_per_level > 0)
-    for a in range(min(config.faults.actuators, config.actuators)):
-        for mode in modes:
+    healthy = ["healthy"] * (config.faults.healthy_flights > 0)
+    modes = healthy + list(FAULT_MODES) * (config.faults.flights_per_level > 0)
+    leakage = healthy + ["internal_leakage"] * (config.faults.flights_per_level > 0)
+    n_all = min(config.faults.actuators, config.actuators)
+    for a in range(max(n_all, leakage_actuators(config))):
+        for mode in modes if a < n_all else leakage:
             pts.append({"kind": "faults", "config": cfg, "base": values, "actuator": a, "mode": mode})
     return pts
+
+
+def leakage_actuators(config: FleetConfig) -> int:
+    """How many actuators (the first ones) fly the fault database's healthy and internal-leakage flights."""
+    n = config.faults.leakage_actuators
+    n = config.faults.actuators if n is None else config.actuators if n == "all" else n
+    return min(n, config.actuators)
 
 
 def _sweep():

@@ -43,6 +43,7 @@ __all__ = ["PrognoseSettings", "fleet_folder_of", "prognose", "prognose_to_folde
 FEATURES_FILE = "features.parquet"
 TRUTH_FILE = "truth.parquet"
 TEMPERATURE = "oil_temperature_c"
+MEASUREMENT_DATA = ("faults", "other-actuators")
 LEAK_MODE = "internal_leakage"
 
 
@@ -95,6 +96,9 @@ class PrognoseSettings:
         if not 0 <= self.hazard_halfwidth < 1:
             raise BadInputError("hazard_halfwidth",
                                 f"expected a fraction in [0, 1), got {self.hazard_halfwidth!r}")
+        if self.measurement_data not in MEASUREMENT_DATA:
+            raise BadInputError("measurement_data", f"expected one of {', '.join(MEASUREMENT_DATA)}, got "
+                                                    f"{self.measurement_data!r}")
         if not self.horizon_fh > 0:
             raise BadInputError("horizon_fh", f"expected a positive horizon, got {self.horizon_fh!r}")
 

@@ -188,3 +188,21 @@ def _toml(data: dict, prefix: str = "") -> str:
     for k, v in tables:
         text += f"\n[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}.")
     return text
+
+
+def test_leakage_actuators_extend_the_healthy_and_leakage_flights():
+    """faults.leakage_actuators: the first `actuators` fly every mode, the next ones only healthy and leakage."""
+    base = reference_unit()
+    cfg = dict(TINY, actuators=4, faults={"actuators": 1, "leakage_actuators": "all"})
+    faults = [(p["actuator"], p["mode"]) for p in fleet_points(FleetConfig.validated(cfg), base)
+              if p["kind"] == "faults"]
+    assert faults == [(0, "healthy"), *[(0, m) for m in FAULT_MODES],
+                      *[(a, m) for a in (1, 2, 3) for m in ("healthy", "internal_leakage")]]
+    two = dict(cfg, faults={"actuators": 1, "leakage_actuators": 2})
+    assert [p["actuator"] for p in fleet_points(FleetConfig.validated(two), base) if p["kind"] == "faults"
+            ][-2:] == [1, 1]
+    default = [p for p in fleet_points(FleetConfig.validated(dict(TINY, actuators=4, faults={"actuators": 1})),
+                                       base) if p["kind"] == "faults"]
+    assert {p["actuator"] for p in default} == {0}  # unset: the same actuators as every mode
+    with pytest.raises(BadInputError, match=r"faults\.leakage_actuators"):
+        FleetConfig.validated(dict(cfg, faults={"leakage_actuators": -1}))
