@@ -67,6 +67,7 @@ class PrognoseSettings:
     hazard_halfwidth: float = 0.05  # hazard zone: end-of-life leakage x (1 +- this), uniform
     compensate: bool = True
     measurement_data: str = "faults"  # y = f(x) fitted to the fault database, or "other-actuators" (wear runs)
+    per_actuator: bool = True  # each unit's own curve p_a(x), where the fault database holds its leakage flights
     temperature: bool = True  # the measurement model's oil-temperature term (when the fleet has oil_temperature_c)
     reference_temperature_c: float = 40.0  # degC, T_ref of that term (the fleet's leakage rating temperature)
     seed: int = 0
@@ -236,7 +237,37 @@ def _measurement_data(
     y = np.concatenate([g["y"].to_numpy(float) / base for g, base in groups])
     temps = (np.concatenate([g["temperature"].to_numpy(float) for g, _ in groups])
              if "temperature" in df.columns else None)
-    return x, y, temps, from_faults
+    units = np.concatenate([g["actuator"].to_numpy(int) for g, _ in groups])
+    return x, y, temps, units, from_faults
+
+
+def _fit_measurement(inp: _Inputs, settings: PrognoseSettings, exclude: int) -> dict[str, Any]:
+    """The fleet's measurement model (one curve for every unit), and with `per_actuator` the per-unit one (each
+    unit's own curve, shared temperature term; the noise about a unit's own curve is smaller than about the
+    fleet's, which also holds the unit-to-unit spread, so a unit without its own curve keeps the fleet's)."""
+    from phm.prognosis.measurement import KDEMeasurementModel
+
+    x, y, temps, units, from_faults = _measurement_data(inp, settings, exclude=exclude)
+    groups = _own_curves(units, x, settings.degree) if from_faults and settings.per_actuator else None
+    make = lambda: KDEMeasurementModel(degree=settings.degree,  # noqa: E731
+                                       reference_temperature=settings.reference_temperature_c)
+    try:
+        fleet = make().fit(x, y, temps)
+        own = None if groups is None else make().fit(x, y, temps, groups=groups)
+    except ValueError as err:
+        raise BadInputError(str(inp.fleet / TRUTH_FILE), f"cannot fit the measurement model: {err}") from None
+    source = "fault database" if from_faults else "wear campaign of the other actuators"
+    info = _describe_measurement(fleet, source)
+    if own is not None:
+        info["per_unit"] = _describe_measurement(own, source)
+    return {"fleet": fleet, "own": own, "from_faults": from_faults, "info": info}
+
+
+def _own_curves(units: np.ndarray, x: np.ndarray, degree: int) -> np.ndarray | None:
+    """The group labels of a per-unit fit (`units` itself) when every unit holds more than `degree` distinct
+    leakages of its own in the fitting data (its fault-database flights), else None (one fleet curve)."""
+    keep = np.array([np.unique(x[units == u]).size > degree for u in units])
+    return units if keep.all() else None
 
 
 def _baseline(inp: _Inputs, actuator: int, y_wear: np.ndarray, n_first: int) -> float:
@@ -260,6 +291,10 @@ def _describe_measurement(meas, source: str) -> dict[str, Any]:
             else "y = p(x) + (T - T_ref) (d1 x + d0)", "p_coef_polyval_order": coef,
             "residual_sd": float(np.std(meas.residuals_)), "kde_bandwidth": meas.bandwidth_, "points": int(
                 meas.residuals_.size)}
+    if meas.group_coef_ is not None:
+        info["form"] = info["form"].replace("p(x)", "p_unit(x)")
+        info["p_coef_polyval_order"] = coef  # the mean of the units' curves: for a unit without its own
+        info["unit_p_coef_polyval_order"] = {str(u): [float(c) for c in v] for u, v in meas.group_coef_.items()}
     if meas.temperature_coef_ is not None:
         info.update(temperature_column=TEMPERATURE, reference_temperature_c=float(meas.reference_temperature),
                     temperature_coef_d1_d0=[float(c) for c in meas.temperature_coef_])
@@ -275,7 +310,6 @@ def prognose(
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Compute the fleet prognosis (nothing is written): the tables, the per-actuator results and the summary."""
-    from phm.prognosis.measurement import KDEMeasurementModel
     from phm.prognosis.track import track_and_predict
 
     settings = settings or PrognoseSettings()
@@ -285,7 +319,6 @@ def prognose(
     rng = np.random.default_rng(settings.seed)
     leak_truth = inp.truth[inp.truth["campaign"] == "wear"].set_index(["actuator", "flight"])["leak_lpm_270bar"]
     shared_fit = None
-    measurement_source = None
     measurement_info = None
     rul_rows: list[dict[str, Any]] = []
     track_rows: list[dict[str, Any]] = []
@@ -320,21 +353,15 @@ def prognose(
         if at.size == 0:
             entry["reason"] = "no flight between the detection and the end of life"
             continue
-        if shared_fit is not None:
-            meas = shared_fit
-        else:
-            x_fit, y_fit, temp_fit, from_faults = _measurement_data(inp, settings, exclude=a)
-            try:
-                meas = KDEMeasurementModel(degree=settings.degree,
-                                           reference_temperature=settings.reference_temperature_c)
-                meas.fit(x_fit, y_fit, temp_fit)
-            except ValueError as err:
-                raise BadInputError(str(inp.fleet / TRUTH_FILE),
-                                    f"cannot fit the measurement model: {err}") from None
-            if from_faults:  # the same fit serves every actuator; a wear-campaign fit leaves each one out
-                shared_fit = meas
-            measurement_source = "fault database" if from_faults else "wear campaign of the other actuators"
-            measurement_info = _describe_measurement(meas, measurement_source)
+        if shared_fit is None:
+            fits = _fit_measurement(inp, settings, exclude=a)
+            if fits["from_faults"]:  # the same fits serve every actuator; a wear-campaign fit leaves each one out
+                shared_fit = fits
+            measurement_info = fits["info"]
+        fits = shared_fit or fits
+        own_curve = fits["own"] is not None and a in fits["own"].group_coef_
+        entry["measurement_curve"] = "own" if own_curve else "fleet"
+        meas = fits["own"].for_group(a) if own_curve else fits["fleet"]
         if progress:
             progress(f"actuator {a}: {t.size} flights, {at.size} predictions from {float(t_detect):.1f} FH")
         res = track_and_predict(
@@ -385,7 +412,8 @@ def prognose(
         "alpha_lambda_pass_rate": (float(np.mean([bool(e["alpha_lambda"]) for e in scored])) if scored else None),
         "actuators_scored": len(scored), "actuators_prognosed": sum(e["prognosed"] for e in actuators),
         "eol_leak_lpm_270bar": inp.x_eol, "hazard_zone_lpm_270bar": list(hazard_zone),
-        "feature": settings.feature, "fleet_folder": str(inp.fleet), "measurement_data": measurement_source,
+        "feature": settings.feature, "fleet_folder": str(inp.fleet),
+        "measurement_data": (measurement_info or {}).get("data"),
         "measurement_model": measurement_info,
         "actuators": actuators,
         "seed_reference": {"mean_RA": 0.882, "mean_CRA": 0.861, "mean_PH_FH": 44.6},

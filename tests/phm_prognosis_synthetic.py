@@ -36,12 +36,13 @@ def _sha(p: Path) -> str:
 
 def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3, windows: int = 8,
                detect_lpm: float = 3.0, classify: str = "internal_leakage", fleet_key: str = "fleet_folder",
-               past_eol_flights: int = 2, fault_database: bool = True, temperature_effect: float | None = None
-               ) -> tuple[Path, Path, dict]:
+               past_eol_flights: int = 2, fault_database: bool = True, temperature_effect: float | None = None,
+               slope_spread: float = 0.0) -> tuple[Path, Path, dict]:
     """Write `root/fleet` and `root/diagnosis`; returns their paths and the truth (t_eol, leak0, base).
 
     With `temperature_effect` c [1/K] each flight gets an oil temperature T ~ U(0, 80) degC (column
-    `oil_temperature_c`) and the leakage's share of the feature is scaled by 1 + c (T - 40)."""
+    `oil_temperature_c`) and the leakage's share of the feature is scaled by 1 + c (T - 40). With `slope_spread`
+    s each unit's leakage sensitivity is HALEAK_PER_LPM (1 + s u), u = -1 ... 1 evenly over the units."""
     root = Path(root)
     fleet, diag = root / "fleet", root / "diagnosis"
     fleet.mkdir(parents=True)
@@ -49,6 +50,7 @@ def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3
     leak0 = rng.uniform(0.2, 0.4, actuators)
     t_eol = rng.uniform(300.0, 420.0, actuators)
     base = 1.0 + 0.1 * rng.standard_normal(actuators)
+    sensitivity = HALEAK_PER_LPM * (1.0 + slope_spread * np.linspace(-1.0, 1.0, actuators))
     feats, truth, flights, detections, t_eol_out = [], [], [], [], []
 
     def add(a, k, campaign, t0, dur, leak_fn, mode):
@@ -58,7 +60,7 @@ def write_pair(root: str | Path, rng: np.random.Generator, *, actuators: int = 3
         noise = WINDOW_NOISE * rng.standard_t(5, windows) / np.sqrt(5 / 3)
         temp = {} if temperature_effect is None else {"oil_temperature_c": float(rng.uniform(0.0, 80.0))}
         scale = 1.0 + (temperature_effect or 0.0) * (temp.get("oil_temperature_c", 40.0) - 40.0)
-        f = base[a] * (1 + HALEAK_PER_LPM * leak_w * scale) * (1 + shared + noise)
+        f = base[a] * (1 + sensitivity[a] * leak_w * scale) * (1 + shared + noise)
         for w in range(windows):
             feats.append({"actuator": a, "flight": k, "window": w, "phase": "cruise", "t_fh": float(tw[w]),
                           "campaign": campaign, **temp, "f_HALeak": float(f[w]),

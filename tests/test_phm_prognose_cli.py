@@ -200,3 +200,23 @@ def test_the_oil_temperature_term_takes_the_temperature_out_of_the_tracking(tmp_
     assert d1 == pytest.approx(0.08 * 0.015, rel=0.2) and abs(d0) < 0.2 * d1 * 6
     assert "temperature_coef_d1_d0" not in results[False]["summary"]["measurement_model"]
     assert errors[True] < 0.7 * errors[False]
+
+
+def test_each_unit_tracked_on_its_own_curve_when_the_fault_database_holds_it(tmp_path):
+    """Units whose leakage sensitivity differs by -40 ... +40 %: with the fault database's own leakage flights
+    of each unit, its own curve tracks the leakage better than the fleet's one curve."""
+    import pandas as pd
+
+    from phm.prognose import PrognoseSettings, prognose
+
+    _, diag, _ = write_pair(tmp_path, np.random.default_rng(9), actuators=3, slope_spread=0.4)
+    errors = {}
+    for own in (True, False):
+        result = prognose(diag, PrognoseSettings(n_particles=1000, n_trajectories=300, per_actuator=own))
+        track = pd.DataFrame(result["track"])
+        errors[own] = float(np.sqrt(np.mean((track["leak_mean_lpm_270bar"] - track["true_leak_lpm_270bar"]) ** 2)))
+        curves = {e["measurement_curve"] for e in result["summary"]["actuators"] if e["prognosed"]}
+        assert curves == ({"own"} if own else {"fleet"})
+    unit = result["summary"]["measurement_model"]
+    assert "per_unit" not in unit
+    assert errors[True] < 0.6 * errors[False]

@@ -72,6 +72,31 @@ def test_measurement_model_temperature_term_recovers_a_known_law():
     assert KDEMeasurementModel().fit(x, y).residuals_.std() > 3 * m.residuals_.std()
 
 
+def test_measurement_model_per_group_curves_share_the_temperature_term():
+    """Three units with slopes 0.3, 0.4, 0.55 and a common temperature term: the grouped fit recovers each
+    unit's curve and the shared term, its residuals are the noise alone, and a unit's model is its own curve."""
+    rng = np.random.default_rng(8)
+    slopes = {0: 0.30, 1: 0.40, 2: 0.55}
+    units = np.repeat([0, 1, 2], 300)
+    x, T = rng.uniform(0, 6, units.size), rng.uniform(0, 80, units.size)
+    law = np.array([slopes[u] for u in units]) * x + 1.0 + (T - 40.0) * (0.008 * x + 0.001)
+    y = law + 0.01 * rng.standard_normal(units.size)
+    m = KDEMeasurementModel().fit(x, y, T, groups=units)
+    for u, slope in slopes.items():
+        np.testing.assert_allclose(m.group_coef_[u], [slope, 1.0], atol=3e-3)
+        np.testing.assert_allclose(m.for_group(u).coef_, m.group_coef_[u], rtol=0)
+        assert m.for_group(u).predict(2.0, 60.0) == pytest.approx(slope * 2 + 1 + 20 * (0.016 + 0.001), abs=5e-3)
+    np.testing.assert_allclose(m.temperature_coef_, [0.008, 0.001], atol=2e-4)
+    np.testing.assert_allclose(m.coef_, [np.mean(list(slopes.values())), 1.0], atol=3e-3)  # the mean curve
+    assert m.residuals_.std() == pytest.approx(0.01, rel=0.1)
+    assert KDEMeasurementModel().fit(x, y, T).residuals_.std() > 10 * m.residuals_.std()  # + the unit spread
+    with pytest.raises(ValueError, match=r"^group: 7 was not among the groups of the fit$"):
+        m.for_group(7)
+    with pytest.raises(ValueError, match=r"^groups: group 1 has 1 distinct severities, its own degree-1 curve "
+                                         r"needs more than 1$"):
+        KDEMeasurementModel().fit([0.0, 1.0, 2.0, 3.0, 3.0], [1.0, 1.3, 1.6, 1.9, 2.0], groups=[0, 0, 0, 1, 1])
+
+
 def test_measurement_model_temperature_bad_input():
     x, y = np.array([0.0, 1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0, 2.6])
     with pytest.raises(ValueError, match=r"^temperature: all equal, the temperature term cannot be fitted$"):

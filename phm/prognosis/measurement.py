@@ -17,6 +17,8 @@ the extreme residual, which dominates there.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from scipy.stats import gaussian_kde
 from sklearn.base import BaseEstimator
@@ -50,6 +52,10 @@ class KDEMeasurementModel(BaseEstimator):
         Severity range of the fitting data.
     temperature_coef_ : ndarray (2,) or None
         (d1, d0) of the temperature term, None when fitted without temperatures.
+    groups_ : list
+        The group labels of the fit ([None] without groups).
+    group_coef_ : dict or None
+        Each group's polynomial (polyval order), None when fitted without groups.
     """
 
     def __init__(self, degree: int = 1, bandwidth: str | float = "scott", grid_points: int = 16384,
@@ -59,9 +65,15 @@ class KDEMeasurementModel(BaseEstimator):
         self.grid_points = grid_points
         self.reference_temperature = reference_temperature
 
-    def fit(self, x: np.ndarray, y: np.ndarray, temperature: np.ndarray | None = None) -> KDEMeasurementModel:
+    def fit(self, x: np.ndarray, y: np.ndarray, temperature: np.ndarray | None = None,
+            groups: np.ndarray | None = None) -> KDEMeasurementModel:
         """Fit f to severities `x` and features `y` (1-D, same length), with the temperature term when each
-        measurement's `temperature` is given; returns self."""
+        measurement's `temperature` is given; returns self.
+
+        With `groups` (one label per point, e.g. the unit) each group gets its own polynomial p_g(x), the
+        temperature term is shared, and the residual density is that of the points about their own group's
+        curve; `coef_` is then the mean of the groups' polynomials and `for_group(g)` the model of group g.
+        """
         xa = np.asarray(x, dtype=float).reshape(-1)
         ya = np.asarray(y, dtype=float).reshape(-1)
         if xa.shape != ya.shape:
@@ -85,13 +97,20 @@ class KDEMeasurementModel(BaseEstimator):
             if self.degree == 0:
                 raise ValueError("degree: the temperature term's slope in the severity needs degree >= 1")
         powers = np.vander(xa, int(self.degree) + 1)  # x^k ... x, 1 (polyval order)
-        if dT is None:
-            self.coef_, self.temperature_coef_ = np.polyfit(xa, ya, int(self.degree)), None
-        else:
-            design = np.hstack([powers, (dT * xa)[:, None], dT[:, None]])
-            beta = np.linalg.lstsq(design, ya, rcond=None)[0]
-            self.coef_, self.temperature_coef_ = beta[:-2], beta[-2:]
-        r = ya - self.predict(xa, temperature)
+        index, self.groups_ = self._group_index(groups, xa)
+        # one block of polynomial columns per group (one block without groups), then the shared temperature term
+        blocks = [powers * (index == g)[:, None] for g in range(len(self.groups_))]
+        shared = [] if dT is None else [(dT * xa)[:, None], dT[:, None]]
+        beta = np.linalg.lstsq(np.hstack(blocks + shared), ya, rcond=None)[0]
+        n_p = powers.shape[1]
+        own = beta[: n_p * len(self.groups_)].reshape(len(self.groups_), n_p)
+        self.temperature_coef_ = None if dT is None else beta[-2:]
+        self.group_coef_ = None if groups is None else {g: own[k] for k, g in enumerate(self.groups_)}
+        self.coef_ = own.mean(axis=0)
+        fitted = np.einsum("ij,ij->i", powers, own[index])
+        if dT is not None:
+            fitted += dT * (self.temperature_coef_[0] * xa + self.temperature_coef_[1])
+        r = ya - fitted
         if not np.ptp(r) > 0:
             raise ValueError("y: the residuals around the fit are all equal, their density is undefined")
         kde = gaussian_kde(r, bw_method=self.bandwidth)
@@ -105,6 +124,28 @@ class KDEMeasurementModel(BaseEstimator):
         self.x_range_ = (float(xa.min()), float(xa.max()))
         self._r_lo, self._r_hi = float(r.min()), float(r.max())
         return self
+
+    def _group_index(self, groups, xa: np.ndarray) -> tuple[np.ndarray, list]:
+        if groups is None:
+            return np.zeros(xa.size, dtype=int), [None]
+        groups = np.asarray(groups).reshape(-1)
+        if groups.shape != xa.shape:
+            raise ValueError(f"groups: expected {xa.size} labels, got {groups.size}")
+        labels, index = np.unique(groups, return_inverse=True)
+        labels = [g.item() if hasattr(g, "item") else g for g in labels]
+        for k, g in enumerate(labels):
+            if np.unique(xa[index == k]).size <= self.degree:
+                raise ValueError(f"groups: group {g!r} has {np.unique(xa[index == k]).size} distinct severities, "
+                                 f"its own degree-{self.degree} curve needs more than {self.degree}")
+        return index, labels
+
+    def for_group(self, group) -> KDEMeasurementModel:
+        """The model of one group of the fit: its own polynomial, the shared temperature term and noise density."""
+        if not self.group_coef_ or group not in self.group_coef_:
+            raise ValueError(f"group: {group!r} was not among the groups of the fit")
+        view = copy.copy(self)
+        view.coef_ = self.group_coef_[group]
+        return view
 
     def coef_at(self, temperature: float | None = None) -> np.ndarray:
         """The polynomial of f(., T) in the severity at one `temperature` (polyval order); `coef_` without one."""
