@@ -44,6 +44,7 @@ FEATURES_FILE = "features.parquet"
 TRUTH_FILE = "truth.parquet"
 TEMPERATURE = "oil_temperature_c"
 MEASUREMENT_DATA = ("faults", "other-actuators")
+NORMALISATIONS = ("difference", "ratio")
 LEAK_MODE = "internal_leakage"
 
 
@@ -67,6 +68,11 @@ class PrognoseSettings:
     hazard_halfwidth: float = 0.05  # hazard zone: end-of-life leakage x (1 +- this), uniform
     compensate: bool = True
     measurement_data: str = "faults"  # y = f(x) fitted to the fault database, or "other-actuators" (wear runs)
+    # point estimate of each RUL distribution in RA and CRA: the paths that never reach end of life within the
+    # horizon are right-censored there, which leaves the mean undefined by the prediction (it moves with the
+    # horizon) while the median is defined whenever fewer than half are censored; the mean is reported beside it
+    statistic: str = "median"
+    normalisation: str = "difference"  # of each unit's feature by its healthy level: "difference" or "ratio"
     per_actuator: bool = True  # each unit's own curve p_a(x), where the fault database holds its leakage flights
     temperature: bool = True  # the measurement model's oil-temperature term (when the fleet has oil_temperature_c)
     reference_temperature_c: float = 40.0  # degC, T_ref of that term (the fleet's leakage rating temperature)
@@ -97,6 +103,11 @@ class PrognoseSettings:
         if not 0 <= self.hazard_halfwidth < 1:
             raise BadInputError("hazard_halfwidth",
                                 f"expected a fraction in [0, 1), got {self.hazard_halfwidth!r}")
+        if self.statistic not in ("mean", "median"):
+            raise BadInputError("statistic", f"expected 'mean' or 'median', got {self.statistic!r}")
+        if self.normalisation not in NORMALISATIONS:
+            raise BadInputError("normalisation", f"expected one of {', '.join(NORMALISATIONS)}, got "
+                                                 f"{self.normalisation!r}")
         if self.measurement_data not in MEASUREMENT_DATA:
             raise BadInputError("measurement_data", f"expected one of {', '.join(MEASUREMENT_DATA)}, got "
                                                     f"{self.measurement_data!r}")
@@ -234,11 +245,21 @@ def _measurement_data(
     if not groups:
         raise BadInputError(str(inp.fleet / TRUTH_FILE), "no flight to fit the feature-vs-leakage model to")
     x = np.concatenate([g["leak_lpm_270bar"].to_numpy(float) for g, _ in groups])
-    y = np.concatenate([g["y"].to_numpy(float) / base for g, base in groups])
+    scale = float(np.mean([base for _, base in groups]))  # the fleet's healthy level: "difference" stays O(1)
+    y = np.concatenate([normalise(g["y"].to_numpy(float), base, scale, settings.normalisation)
+                        for g, base in groups])
     temps = (np.concatenate([g["temperature"].to_numpy(float) for g, _ in groups])
              if "temperature" in df.columns else None)
     units = np.concatenate([g["actuator"].to_numpy(int) for g, _ in groups])
-    return x, y, temps, units, from_faults
+    return x, y, temps, units, from_faults, scale
+
+
+def normalise(y: np.ndarray, base: float, scale: float, how: str) -> np.ndarray:
+    """A unit's feature free of its healthy level `base`: y / base ("ratio") or (y - base) / `scale`
+    ("difference", `scale` the fleet's mean healthy level). Measured on the default fleet's wear runs: the
+    leakage slope of the raw feature varies 11 % between units while its healthy level varies 2x, so the slope
+    of y / base varies 28 % and that of y - base 11 % (docs/FLEET.md)."""
+    return y / base if how == "ratio" else (y - base) / scale
 
 
 def _fit_measurement(inp: _Inputs, settings: PrognoseSettings, exclude: int) -> dict[str, Any]:
@@ -247,7 +268,7 @@ def _fit_measurement(inp: _Inputs, settings: PrognoseSettings, exclude: int) -> 
     fleet's, which also holds the unit-to-unit spread, so a unit without its own curve keeps the fleet's)."""
     from phm.prognosis.measurement import KDEMeasurementModel
 
-    x, y, temps, units, from_faults = _measurement_data(inp, settings, exclude=exclude)
+    x, y, temps, units, from_faults, scale = _measurement_data(inp, settings, exclude=exclude)
     groups = _own_curves(units, x, settings.degree) if from_faults and settings.per_actuator else None
     make = lambda: KDEMeasurementModel(degree=settings.degree,  # noqa: E731
                                        reference_temperature=settings.reference_temperature_c)
@@ -260,7 +281,9 @@ def _fit_measurement(inp: _Inputs, settings: PrognoseSettings, exclude: int) -> 
     info = _describe_measurement(fleet, source)
     if own is not None:
         info["per_unit"] = _describe_measurement(own, source)
-    return {"fleet": fleet, "own": own, "from_faults": from_faults, "info": info}
+    info["normalisation"] = settings.normalisation
+    info["fleet_healthy_level"] = scale
+    return {"fleet": fleet, "own": own, "from_faults": from_faults, "info": info, "scale": scale}
 
 
 def _own_curves(units: np.ndarray, x: np.ndarray, degree: int) -> np.ndarray | None:
@@ -346,7 +369,7 @@ def prognose(
             continue
         t = g["t_fh"].to_numpy(float)
         y_raw = g["y"].to_numpy(float)
-        y = y_raw / _baseline(inp, a, y_raw, settings.baseline_flights)
+        base = _baseline(inp, a, y_raw, settings.baseline_flights)
         end = np.inf if t_eol is None else t_eol
         at = np.flatnonzero((t >= float(t_detect) - 1e-9) & (t < end))
         at = at[at >= 1]
@@ -359,6 +382,7 @@ def prognose(
                 shared_fit = fits
             measurement_info = fits["info"]
         fits = shared_fit or fits
+        y = normalise(y_raw, base, fits["scale"], settings.normalisation)
         own_curve = fits["own"] is not None and a in fits["own"].group_coef_
         entry["measurement_curve"] = "own" if own_curve else "fleet"
         meas = fits["own"].for_group(a) if own_curve else fits["fleet"]
@@ -391,8 +415,15 @@ def prognose(
         entry.update(prognosed=True, predictions=int(at.size), reason=None)
         curves[a] = {"t": t_pred, "samples": samples, "t_eol": t_eol}
         if t_eol is not None:
-            entry["RA"] = metrics.relative_accuracy(t_pred, samples, t_eol, lam=settings.lam)
-            entry["CRA"] = metrics.cumulative_relative_accuracy(t_pred, samples, t_eol, lam=1.0)
+            entry["RA"] = metrics.relative_accuracy(t_pred, samples, t_eol, lam=settings.lam,
+                                                    statistic=settings.statistic)
+            entry["CRA"] = metrics.cumulative_relative_accuracy(t_pred, samples, t_eol, lam=1.0,
+                                                                statistic=settings.statistic)
+            other = "mean" if settings.statistic == "median" else "median"
+            entry[f"RA_{other}"] = metrics.relative_accuracy(t_pred, samples, t_eol, lam=settings.lam,
+                                                             statistic=other)
+            entry[f"CRA_{other}"] = metrics.cumulative_relative_accuracy(t_pred, samples, t_eol, lam=1.0,
+                                                                         statistic=other)
             entry["PH_FH"] = metrics.prognostic_horizon(t_pred, samples, t_eol, settings.alpha, settings.beta)
             entry["alpha_lambda"] = metrics.alpha_lambda(t_pred, samples, t_eol, settings.alpha, settings.lam,
                                                          settings.beta)
@@ -408,6 +439,9 @@ def prognose(
 
     summary = {
         "mean_RA": mean_of("RA"), "mean_CRA": mean_of("CRA"), "mean_PH_FH": mean_of("PH_FH"),
+        "statistic": settings.statistic,
+        **{f"mean_{k}_{o}": mean_of(f"{k}_{o}") for k in ("RA", "CRA")
+           for o in ("mean", "median") if o != settings.statistic},
         "alpha": settings.alpha, "beta": settings.beta, "lam": settings.lam,
         "alpha_lambda_pass_rate": (float(np.mean([bool(e["alpha_lambda"]) for e in scored])) if scored else None),
         "actuators_scored": len(scored), "actuators_prognosed": sum(e["prognosed"] for e in actuators),

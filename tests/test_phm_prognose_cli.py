@@ -58,11 +58,14 @@ def test_rul_table_and_metrics_are_consistent_and_sensible(run):
         assert t[0] >= a["t_detect_fh"] - 1e-9 and t[-1] < a["t_eol_fh"]  # from detection to end of life
         assert np.all(rows["rul_q05_fh"] <= rows["rul_q50_fh"])
         assert np.all(rows["rul_q50_fh"] <= rows["rul_q95_fh"])
-        # RA in the summary is the table's mean RUL at the last prediction at or before t_lambda
+        # RA in the summary is the table's median RUL at the last prediction at or before t_lambda (the default
+        # statistic), RA_mean its mean RUL's
         t_lam = t[0] + 0.5 * (a["t_eol_fh"] - t[0])
         i = np.flatnonzero(t <= t_lam)[-1]
         true = rows["true_rul_fh"].iloc[i]
-        assert a["RA"] == pytest.approx(1 - abs(true - rows["rul_mean_fh"].iloc[i]) / true, rel=1e-9)
+        assert s["statistic"] == "median"
+        assert a["RA"] == pytest.approx(1 - abs(true - rows["rul_q50_fh"].iloc[i]) / true, rel=1e-9)
+        assert a["RA_mean"] == pytest.approx(1 - abs(true - rows["rul_mean_fh"].iloc[i]) / true, rel=1e-9)
         assert 0 <= a["PH_FH"] <= a["t_eol_fh"] - t[0] + 1e-9
     # known truth: the synthetic leakage law is within the model class, so the predictions are good ...
     assert s["mean_RA"] > 0.7
