@@ -97,6 +97,32 @@ def test_measurement_model_per_group_curves_share_the_temperature_term():
         KDEMeasurementModel().fit([0.0, 1.0, 2.0, 3.0, 3.0], [1.0, 1.3, 1.6, 1.9, 2.0], groups=[0, 0, 0, 1, 1])
 
 
+def test_partial_pooling_borrows_strength_between_units():
+    """20 units, true slopes N(0.4, 0.04^2), each seen at 4 leakages with noise 0.1: the curves shrunk towards
+    the mean are closer to the true ones than each unit's own fit (the empirical-Bayes gain), while units known
+    precisely keep their own curves."""
+    rng = np.random.default_rng(11)
+    errs = {"partial": [], "none": []}
+    for _ in range(10):
+        slopes = 0.4 + 0.04 * rng.standard_normal(20)
+        units = np.repeat(np.arange(20), 4)
+        x = np.tile([0.3, 1.0, 3.0, 6.0], 20)
+        y = slopes[units] * x + 1.0 + 0.1 * rng.standard_normal(units.size)
+        for pooling in errs:
+            m = KDEMeasurementModel(pooling=pooling).fit(x, y, groups=units)
+            errs[pooling].append(np.mean([(m.group_coef_[u][0] - slopes[u]) ** 2 for u in range(20)]))
+    assert np.mean(errs["partial"]) < 0.6 * np.mean(errs["none"])
+    slopes = np.array([0.2, 0.4, 0.6, 0.8])
+    units = np.repeat(np.arange(4), 50)
+    x = rng.uniform(0, 6, units.size)
+    y = slopes[units] * x + 1.0 + 0.001 * rng.standard_normal(units.size)
+    precise = KDEMeasurementModel().fit(x, y, groups=units)
+    for u in range(4):
+        np.testing.assert_allclose(precise.group_coef_[u][0], slopes[u], atol=1e-3)
+    with pytest.raises(ValueError, match=r"^pooling: expected 'partial' or 'none', got 'full'$"):
+        KDEMeasurementModel(pooling="full").fit(x, y, groups=units)
+
+
 def test_measurement_model_temperature_bad_input():
     x, y = np.array([0.0, 1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0, 2.6])
     with pytest.raises(ValueError, match=r"^temperature: all equal, the temperature term cannot be fitted$"):

@@ -39,6 +39,11 @@ class KDEMeasurementModel(BaseEstimator):
         Points of the tabulated log-density (nearest-point lookup).
     reference_temperature : float
         T_ref of the temperature term, in the unit of the temperatures given to `fit` (degC in the fleet).
+    pooling : {"partial", "none"}
+        With groups: "none" keeps each group's own least-squares curve; "partial" shrinks it towards the mean
+        curve by the empirical-Bayes weight B (B + C_g)^-1, C_g the covariance of the group's estimate from its
+        own points and B the spread of the true curves between groups (the spread of the estimates less the mean
+        C_g, floored at 0), so a group with few points borrows from the others.
 
     Attributes
     ----------
@@ -59,11 +64,12 @@ class KDEMeasurementModel(BaseEstimator):
     """
 
     def __init__(self, degree: int = 1, bandwidth: str | float = "scott", grid_points: int = 16384,
-                 reference_temperature: float = 40.0):
+                 reference_temperature: float = 40.0, pooling: str = "partial"):
         self.degree = degree
         self.bandwidth = bandwidth
         self.grid_points = grid_points
         self.reference_temperature = reference_temperature
+        self.pooling = pooling
 
     def fit(self, x: np.ndarray, y: np.ndarray, temperature: np.ndarray | None = None,
             groups: np.ndarray | None = None) -> KDEMeasurementModel:
@@ -85,6 +91,8 @@ class KDEMeasurementModel(BaseEstimator):
         if np.unique(xa).size <= self.degree + 1:
             raise ValueError(f"x: need more than {self.degree + 1} distinct severities to fit degree "
                              f"{self.degree} and its residuals, got {np.unique(xa).size}")
+        if self.pooling not in ("partial", "none"):
+            raise ValueError(f"pooling: expected 'partial' or 'none', got {self.pooling!r}")
         if self.grid_points < 16:
             raise ValueError(f"grid_points: expected at least 16, got {self.grid_points!r}")
         dT = None
@@ -105,12 +113,14 @@ class KDEMeasurementModel(BaseEstimator):
         n_p = powers.shape[1]
         own = beta[: n_p * len(self.groups_)].reshape(len(self.groups_), n_p)
         self.temperature_coef_ = None if dT is None else beta[-2:]
-        self.group_coef_ = None if groups is None else {g: own[k] for k, g in enumerate(self.groups_)}
-        self.coef_ = own.mean(axis=0)
         fitted = np.einsum("ij,ij->i", powers, own[index])
         if dT is not None:
             fitted += dT * (self.temperature_coef_[0] * xa + self.temperature_coef_[1])
         r = ya - fitted
+        self.coef_ = own.mean(axis=0)
+        if groups is not None and self.pooling == "partial" and len(self.groups_) > 2:
+            own = self._shrink(own, powers, index, float(r @ r) / max(r.size - beta.size, 1))
+        self.group_coef_ = None if groups is None else {g: own[k] for k, g in enumerate(self.groups_)}
         if not np.ptp(r) > 0:
             raise ValueError("y: the residuals around the fit are all equal, their density is undefined")
         kde = gaussian_kde(r, bw_method=self.bandwidth)
@@ -124,6 +134,17 @@ class KDEMeasurementModel(BaseEstimator):
         self.x_range_ = (float(xa.min()), float(xa.max()))
         self._r_lo, self._r_hi = float(r.min()), float(r.max())
         return self
+
+    def _shrink(self, own: np.ndarray, powers: np.ndarray, index: np.ndarray, noise_var: float) -> np.ndarray:
+        """Each group's curve shrunk towards the mean curve (see `pooling`); the residuals stay those about the
+        groups' own least-squares curves (the measurement noise)."""
+        covs = [noise_var * np.linalg.pinv(powers[index == g].T @ powers[index == g]) for g in range(len(own))]
+        spread = np.cov(own.T).reshape(own.shape[1], own.shape[1]) - np.mean(covs, axis=0)
+        vals, vecs = np.linalg.eigh(spread)
+        between = (vecs * np.maximum(vals, 0.0)) @ vecs.T  # the PSD part: a negative spread is no spread
+        centre = own.mean(axis=0)
+        return np.array([centre + between @ np.linalg.solve(between + c, o - centre) for o, c in zip(own, covs,
+                                                                                                   strict=True)])
 
     def _group_index(self, groups, xa: np.ndarray) -> tuple[np.ndarray, list]:
         if groups is None:
