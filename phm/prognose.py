@@ -257,8 +257,8 @@ def _measurement_data(
 def normalise(y: np.ndarray, base: float, scale: float, how: str) -> np.ndarray:
     """A unit's feature free of its healthy level `base`: y / base ("ratio") or (y - base) / `scale`
     ("difference", `scale` the fleet's mean healthy level). Measured on the default fleet's wear runs: the
-    leakage slope of the raw feature varies 11 % between units while its healthy level varies 2x, so the slope
-    of y / base varies 28 % and that of y - base 11 % (docs/FLEET.md)."""
+    leakage slope of the raw feature varies 10 % between units while its healthy level varies 3x, so the slope
+    of y / base varies 27 % and that of y - base 10 % (docs/FLEET.md, "Oil temperature")."""
     return y / base if how == "ratio" else (y - base) / scale
 
 
