@@ -56,9 +56,12 @@ def _ours() -> dict[str, float]:
     from phm.prognosis.state import RLSDegradationModel
 
     rng = np.random.default_rng(1)
-    xs = rng.uniform(0, 8, 500)
-    meas = KDEMeasurementModel().fit(xs, B_FEAT + A_FEAT * xs + NOISE * rng.standard_normal(xs.size))
+    xs, ts = rng.uniform(0, 8, 500), rng.uniform(0, 80, 500)
+    # the default configuration's measurement model: with the oil-temperature term (here a zero one), each
+    # measurement the pair (feature, temperature)
+    meas = KDEMeasurementModel().fit(xs, B_FEAT + A_FEAT * xs + NOISE * rng.standard_normal(xs.size), ts)
     t, x, y = _truth()
+    temps = np.random.default_rng(2).uniform(0, 80, t.size)
     times = []
     predicts = []
     pf = model = None
@@ -69,7 +72,7 @@ def _ours() -> dict[str, float]:
         for k in range(1, t.size):
             t0 = _clock()
             model.set_step(t[k] - t[k - 1])
-            pf.update(y[k])
+            pf.update((y[k], temps[k]))
             model.observe(pf.particles_, pf.weights_, t[k])
             if rep:
                 times.append(_clock() - t0)
@@ -190,7 +193,9 @@ def run() -> str:
         "## Prognosis: SIR filter with RLS, RUL prediction (`bench_prognosis`)",
         "",
         f"Synthetic leakage history: {STEPS} flights of {DT_FH:g} FH, x' = {THETA[0]:g} + {THETA[1]:g} t/100 FH "
-        f"L/min/FH, feature 1 + {A_FEAT:g} x with {NOISE:g} noise; median of {ours['n_updates']} timed updates "
+        f"L/min/FH, feature 1 + {A_FEAT:g} x with {NOISE:g} noise; ours with the default measurement model's "
+        "oil-temperature term (each measurement the pair feature, temperature; ProgPy's without); median of "
+        f"{ours['n_updates']} timed updates "
         f"and {ours['n_predicts']} predictions (from flight {STEPS // 2}, {ours['predict_steps']} steps of "
         f"{DT_FH:g} FH to the last path's end, {HORIZON_FH:g} FH horizon). One process; load average {load:.2f} "
         f"on {os.cpu_count()} cores at the start: other work on the machine inflates the wall times, less the CPU "
