@@ -36,6 +36,29 @@ from sklearn.utils.validation import check_is_fitted
 from bench_data.errors import BadInputError
 
 DIRECTIONS = ("upper", "lower", "two-sided")
+
+
+def latch(alarm: np.ndarray, history: np.ndarray) -> np.ndarray:
+    """Alarms latched within each history: once a feature's alarm is raised it stays raised for the rest of its
+    history (a declared fault stands until maintenance clears it; an internal leakage does not heal).
+
+    Parameters
+    ----------
+    alarm : array of bool (n_flights, n_features)
+        Per-flight alarms, rows in time order within each history (as `Detection` gives them).
+    history : array (n_flights,)
+        The history of each row; a history's rows are contiguous.
+    """
+    alarm = np.asarray(alarm, dtype=bool)
+    history = np.asarray(history)
+    if alarm.ndim != 2 or history.shape != (alarm.shape[0],):
+        raise BadInputError("history", f"needs one label per row of alarm ({alarm.shape[0]}), got shape "
+                                       f"{history.shape}")
+    out = alarm.copy()
+    starts = np.flatnonzero(np.r_[True, history[1:] != history[:-1]])
+    for a, b in zip(starts, np.r_[starts[1:], len(history)], strict=True):
+        out[a:b] = np.logical_or.accumulate(alarm[a:b], axis=0)
+    return out
 RUNNING_UNITS = ("flights", "windows")
 
 

@@ -13,6 +13,9 @@ one and stated choices where it does not:
     alarm_fraction = 0.95     # alarm when this fraction of the running distribution is beyond (the seed: 95 %)
     running_window = 5        # length of the running distribution ...
     running_unit = "flights"  # ... in flights (or "windows") of the wear campaign's histories
+    latch = true              # an alarm, once raised, stays for the rest of the actuator's history (a declared
+                              # fault stands until maintenance; a leakage does not heal); false: the seed's rule
+                              # decides afresh at every flight
     direction = "two-sided"   # "upper" (the seed's rule for the leakage), "lower", or "two-sided"
     features = []             # feature columns used (default: every f_* column of features.parquet)
     C = 1.0                   # SVM hinge-loss weight
@@ -65,6 +68,7 @@ class DiagnoseConfig(BaseModel):
     alarm_fraction: float = Field(0.95, ge=0.5, lt=1)
     running_window: int = Field(5, ge=1)
     running_unit: Literal["flights", "windows"] = "flights"
+    latch: bool = True
     direction: Direction = "two-sided"
     directions: dict[str, Direction] = Field(default_factory=lambda: {"f_HALeak": "upper"})
     features: list[str] = Field(default_factory=list)

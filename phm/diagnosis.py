@@ -50,7 +50,7 @@ from bench_data.checksums import sha256_file
 from bench_data.errors import BadInputError
 from bench_data.results import read_table
 from phm.classification import LinearSVMQP
-from phm.detection import BaselineDetector
+from phm.detection import BaselineDetector, latch
 from phm.diagnose_config import DiagnoseConfig, config_from_dict, load_diagnose_config
 
 FEATURES_FILE = "features.parquet"
@@ -262,6 +262,9 @@ def diagnose(
     per_flight = per_flight.reset_index(drop=True)
     rows = per_flight["_row"].to_numpy()
     feat_pf, conf, alarm = det.features[rows], det.confidence[rows], det.alarm[rows]
+    raised = alarm  # the seed's rule at each flight; latched, the alarm stays once raised (config latch)
+    if config.latch:
+        alarm = latch(alarm, det.history[rows])
     zf = z_flight.loc[pd.MultiIndex.from_frame(per_flight[list(KEYS)])].to_numpy(dtype=float)
     pf_actuator = per_flight["actuator"].to_numpy()
     any_alarm = alarm.any(axis=1)
@@ -311,6 +314,8 @@ def diagnose(
         alarms[f] = feat_pf[:, j]
     for j, f in enumerate(names):
         alarms[f"alarm_{f}"] = alarm[:, j]
+    for j, f in enumerate(names):
+        alarms[f"raised_{f}"] = raised[:, j]
     for j, f in enumerate(names):
         alarms[f"conf_{f}"] = conf[:, j]
     for j, f in enumerate(names):

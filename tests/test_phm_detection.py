@@ -155,3 +155,17 @@ def test_a_feature_never_defined_in_a_group_is_not_watched_there():
         BaselineDetector(min_baseline=20).fit(X, groups=groups)
     assert str(err.value) == ("X: the baseline of group 'b' has 5 defined windows of feature 1, fewer than "
                               "min_baseline=20")
+
+
+def test_latch_keeps_an_alarm_raised_within_its_history_only():
+    """Hand case: two histories; an alarm raised at flight 2 of history 'a' stays for its flights 3-4, and
+    history 'b' starts unraised; a feature never raised stays unraised."""
+    from phm.detection import latch
+
+    alarm = np.array([[0, 0], [1, 0], [0, 0], [0, 0], [0, 0], [0, 1], [0, 0]], dtype=bool)
+    history = np.array(["a", "a", "a", "a", "b", "b", "b"])
+    expected = np.array([[0, 0], [1, 0], [1, 0], [1, 0], [0, 0], [0, 1], [0, 1]], dtype=bool)
+    np.testing.assert_array_equal(latch(alarm, history), expected)
+    assert not latch(alarm, history)[4].any()  # history b is not touched by a's alarm
+    with pytest.raises(BadInputError, match=r"^history: needs one label per row of alarm \(7\), got shape \(6,\)$"):
+        latch(alarm, history[:6])

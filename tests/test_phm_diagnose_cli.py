@@ -86,7 +86,9 @@ def test_confidences_recomputed_from_the_fleet_tables(folder, fleet):
             run = wear[(wear.flight <= k) & (wear.flight > k - 5)]
             conf = run.above.mean()
             assert alarms.loc[("wear", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
-            assert alarms.loc[("wear", a, k), f"alarm_{f}"] == (conf >= 0.95)
+            assert alarms.loc[("wear", a, k), f"raised_{f}"] == (conf >= 0.95)
+            # latched (the default): raised at this flight or at any earlier one of the history
+            assert alarms.loc[("wear", a, k), f"alarm_{f}"] == alarms.loc[("wear", a), f"raised_{f}"].loc[:k].any()
         for k, flight in mine[mine.campaign == "faults"].groupby("flight"):  # each fault flight on its own
             conf = flight.above.mean()
             assert alarms.loc[("faults", a, k), f"conf_{f}"] == pytest.approx(conf, abs=1e-12)
@@ -249,3 +251,26 @@ def test_balanced_class_weights_match_scikit_learn():
                                rtol=1e-15)
     np.testing.assert_allclose(class_weights(labels, "balanced")[[0, 7, 9]], [10 / 21, 10 / 6, 10 / 3], rtol=1e-15)
     assert class_weights(labels, "none") is None
+
+
+def test_a_latched_alarm_stays_through_a_flight_that_reads_healthy(fleet):
+    """After actuator 0's first leakage alarm, one flight whose cruise/descent windows read the healthy median
+    (a cold flight, say) drops the seed's rule for the running windows holding it; latched, the alarm stays."""
+    from phm.diagnosis import diagnose
+
+    feats, truth = pd.read_parquet(fleet / "features.parquet"), pd.read_parquet(fleet / "truth.parquet")
+    first = diagnose(feats, truth, {"latch": False}).alarms
+    wear0 = first[(first.campaign == "wear") & (first.actuator == 0)].set_index("flight")
+    k = int(wear0.index[wear0["raised_f_HALeak"]][0]) + 2  # two flights after the first alarm
+    quiet = feats.copy()
+    mine = (quiet.campaign == "wear") & (quiet.actuator == 0)
+    healthy = quiet.loc[mine & (quiet.flight == 0), "f_HALeak"].median()
+    quiet.loc[mine & (quiet.flight == k), "f_HALeak"] = healthy
+    free = diagnose(quiet, truth, {"latch": False}).alarms
+    held = diagnose(quiet, truth, {"latch": True}).alarms
+    row = lambda t: t[(t.campaign == "wear") & (t.actuator == 0) & (t.flight == k)].iloc[0]  # noqa: E731
+    assert not row(free)["alarm_f_HALeak"] and not row(free)["any_alarm"]
+    assert row(free)["predicted_mode"] == "healthy"
+    assert row(held)["alarm_f_HALeak"] and not row(held)["raised_f_HALeak"]
+    assert row(held)["any_alarm"] and row(held)["predicted_mode"] != "healthy"
+    np.testing.assert_array_equal(free["alarm_f_HALeak"], free["raised_f_HALeak"])  # unlatched: the rule itself
