@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
 
 from bench_data.errors import BadInputError, ComputationError
 from bench_data.tomlfile import read_toml
@@ -104,7 +104,7 @@ class WindowConfig(_Strict):
 class WearConfig(_Strict):
     archard_mean: float = Field(default=1.7e-9, gt=0.0, le=1e-5)
     archard_spread: float = Field(default=0.25, ge=0.0, le=2.0)  # sigma of ln k
-    eol_leak_lpm_270bar: float = Field(default=6.0, gt=0.0)
+    eol_leak_lpm_270bar: float = Field(default=6.0, gt=0.0)  # or a leakage as text (_leakage_flows)
 
 
 class FaultConfig(_Strict):
@@ -141,6 +141,12 @@ class FleetConfig(_Strict):
     windows: WindowConfig = WindowConfig()
     wear: WearConfig = WearConfig()
     faults: FaultConfig = FaultConfig()
+    _leakage_notes: tuple[str, ...] = PrivateAttr(default=())
+
+    @property
+    def leakage_notes(self) -> tuple[str, ...]:
+        """The conversions of the leakage levels written as text (`_leakage_flows`), one line each, to echo."""
+        return self._leakage_notes
 
     @classmethod
     def from_toml(cls, path: str | Path, **overrides: Any) -> FleetConfig:
@@ -152,13 +158,52 @@ class FleetConfig(_Strict):
 
     @classmethod
     def validated(cls, data: Mapping[str, Any], where: str = "config") -> FleetConfig:
+        data, notes = _leakage_flows(data, where)
         try:
-            return cls.model_validate(dict(data))
+            config = cls.model_validate(data)
+            config._leakage_notes = tuple(notes)
+            return config
         except ValidationError as err:
             e = err.errors()[0]
             loc = ".".join(str(p) for p in e["loc"])
             msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"].removeprefix("Value error, ")
             raise BadInputError(f"{where}: {loc}" if loc else where, msg) from None
+
+
+def _leakage_flows(data: Mapping[str, Any], where: str) -> tuple[dict[str, Any], list[str]]:
+    """`wear.eol_leak_lpm_270bar` and `faults.levels.internal_leakage` written in the one leakage vocabulary (a
+    seal gap "23.4 um", a flow "3.03 L/min", a flow at a stated pressure "3 L/min @ 200 bar";
+    `workbench.model.leakage.parse_leakage`) as the flows at 270 bar and 40 degC (L/min) the campaign runs on,
+    converted with the base unit (`params`, else the reference unit); a plain number stays L/min at 270 bar.
+    Returns the data and one echo line per converted text."""
+    import copy
+
+    from workbench.model.leakage import parse_leakage
+
+    data = copy.deepcopy(dict(data))
+    texts: list[tuple[Any, Any, str]] = []  # (container, key, key path)
+    wear = data.get("wear")
+    if isinstance(wear, dict) and isinstance(wear.get("eol_leak_lpm_270bar"), str):
+        texts.append((wear, "eol_leak_lpm_270bar", "wear.eol_leak_lpm_270bar"))
+    levels = (data.get("faults") or {}).get("levels") if isinstance(data.get("faults"), dict) else None
+    leak_levels = levels.get("internal_leakage") if isinstance(levels, dict) else None
+    if isinstance(leak_levels, list):
+        texts += [(leak_levels, i, f"faults.levels.internal_leakage[{i}]")
+                  for i, v in enumerate(leak_levels) if isinstance(v, str)]
+    if not texts:
+        return data, []
+    from workbench.model.parameters import ParameterSet
+
+    params = data.get("params")
+    base = ParameterSet.from_toml(params) if isinstance(params, str) and params else reference_unit()
+    notes = []
+    for container, key, loc in texts:
+        level = parse_leakage(container[key], base, temperature=T_RATING, where=f"{where}: {loc}")
+        flow = level.flow if level.reference_pressure == DP_RATING else leak_at_rating(base, level.gap)
+        container[key] = flow / LPM
+        at_rating = "" if level.reference_pressure == DP_RATING else f" ({flow / LPM:.3g} L/min at 270 bar)"
+        notes.append(f"{loc}: {level.describe()}{at_rating}")
+    return data, notes
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -55,6 +55,8 @@ def fleet_command(
     cfg = FleetConfig.from_toml(path, seed=seed, actuators=actuators, flight_hours=flight_hours,
                                 params=str(params) if params else None)
     base = base_unit(cfg)
+    for note in cfg.leakage_notes:
+        info(note)
     check_config(cfg, base)
     info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
     unit_file = Path(cfg.params) if cfg.params else REFERENCE_UNIT

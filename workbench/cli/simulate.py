@@ -44,11 +44,12 @@ def simulate_command(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Simulate the EHSA under a scenario and write signals.parquet, summary.json and response.svg/png."""
+    from bench_data.errors import BadInputError
     from bench_data.units import parse_quantity
-    from workbench.cli.words import parameters_from_cli
+    from workbench.cli.words import parameters_from_cli, set_by_cli
     from workbench.model.ehsa import default_model
     from workbench.simulation.folder import check_signals, simulate_to_folder
-    from workbench.simulation.scenarios import half_stroke, resolve_scenario
+    from workbench.simulation.scenarios import half_stroke, resolve_scenario, scenario_leakage
     from workbench.simulation.simulate import check_method, check_sizes
 
     check_method(method)
@@ -60,6 +61,13 @@ def simulate_command(
     notes: list[str] = []  # a leakage is converted at the scenario's oil temperature and echoed once
     params = parameters_from_cli(param or (), fault or (), params_file, temperature=scen.oil_temperature,
                                  echo=notes.append)
+    level = scenario_leakage(scen, params, where=f"{scenario}: leakage")
+    if level is not None:
+        if "h_leak" in set_by_cli(param or (), fault or (), params):
+            raise BadInputError(f"{scenario}: leakage", "the scenario file sets the seal's leakage; drop "
+                                "--fault leakage / --param h_leak or the file's key")
+        params = params.replace(h_leak=level.gap)
+        notes.append(f"{scenario}: {level.describe()}")
     check_sizes(scen.duration, rate, h, rtol)  # before the model is built
     config = {"scenario_arg": scenario, "params": list(param or ()), "faults": list(fault or ()),
               "params_file": str(params_file) if params_file else None}

@@ -75,6 +75,20 @@ def parameters_from_cli(
         raise BadInputError(f"--param {err.where}", err.what) from None
 
 
+def set_by_cli(params: Iterable[str], faults: Iterable[str], pset) -> set[str]:
+    """The parameter names that `--param NAME=VALUE` and `--fault NAME=LEVEL` items set (names as given are
+    checked by `parameters_from_cli`)."""
+    from workbench.model.parameters import fault_parameter
+
+    names = {_split(item, "--param")[0] for item in params}
+    for item in faults:
+        try:
+            names.add(fault_parameter(_split(item, "--fault")[0], pset))
+        except BadInputError:
+            pass
+    return names
+
+
 def leakage_in_at(at: str, params, fault_names: tuple[str, ...] = ()):
     """`--at` of linearize with its leakage in the one vocabulary: (OperatingPoint, LeakageLevel or None).
 

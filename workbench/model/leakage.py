@@ -129,7 +129,7 @@ def gap_for_leak_flow(q: float, params, dp: float = LEAK_REFERENCE_DELTA_P, temp
     f = lambda h: leak_flow(h, dp, params, temperature) - q  # noqa: E731
     if not f(lo) < 0 < f(hi):
         raise BadInputError("leak flow", f"{q:g} m^3/s at {dp:g} Pa is outside the gaps {lo:g}-{hi:g} m")
-    return float(brentq(f, lo, hi, xtol=1e-13, rtol=1e-12))
+    return float(brentq(f, lo, hi, xtol=1e-19, rtol=1e-14))  # ~1e-14 relative in h
 
 
 def slot_flow(h: float, dp: float, params, temperature: float = 313.15) -> float:
@@ -171,6 +171,71 @@ class LeakageLevel:
                 "oil_temperature_degC": self.temperature - 273.15, "given": self.given}
 
 
+def read_leakage(text: str | float, where: str = "leakage") -> tuple[str, float, float | None]:
+    """The spelling of a leakage level, not yet converted: (`"gap"` or `"flow"`, its SI value [m or m^3/s], the
+    stated reference pressure [Pa] or None). The one reader of the vocabulary, used by `parse_leakage` and by the
+    files (DOE factors, fleet levels) whose conversion happens later, with each point's parameters.
+
+    Raises
+    ------
+    BadInputError
+        Naming `where`, as `parse_leakage` does for the spelling.
+    """
+    from bench_data.errors import BadInputError
+    from bench_data.units import parse_quantity
+
+    raw = str(text).strip() if not isinstance(text, int | float) or isinstance(text, bool) else text
+    value_text, at_text = (raw.split("@", 1) + [""])[:2] if isinstance(raw, str) else (raw, "")
+    dp = None
+    if str(at_text).strip():
+        dp = parse_quantity(at_text.strip(), "Pa", where)
+        if not dp > 0:
+            raise BadInputError(where, f"the reference pressure must be positive, got {at_text.strip()!r}")
+    try:
+        value = parse_quantity(value_text, "m", where)
+        kind = "gap"
+    except BadInputError:
+        try:
+            value = parse_quantity(value_text, "m^3/s", where)
+        except BadInputError:
+            raise BadInputError(where, f"{str(value_text).strip()!r} is neither a seal gap (um, mm) nor a flow "
+                                       "(L/min, optionally '@ 270 bar')") from None
+        kind = "flow"
+    if kind == "gap" and dp is not None:
+        raise BadInputError(where, "a reference pressure ('@ ...') goes with a flow, not with a seal gap")
+    if not value >= 0:
+        raise BadInputError(where, f"a leakage cannot be negative, got {str(value_text).strip()!r}")
+    return kind, float(value), dp
+
+
+def leakage_level(kind: str, value: float, params, *, reference_pressure: float | None = None,
+                  temperature: float | None = None, where: str = "leakage") -> LeakageLevel:
+    """A leakage level from its read spelling (`read_leakage`): `value` a seal gap [m] (`kind` "gap") or a flow
+    [m^3/s] ("flow") at `reference_pressure` [Pa, default 270 bar], converted by the model's leak law (Eq. 5)
+    with `params` at `temperature` [K, default 40 degC].
+
+    Raises
+    ------
+    BadInputError
+        Naming `where`, for a flow beyond what the seal model passes.
+    """
+    from bench_data.errors import BadInputError
+
+    temp = LEAKAGE_DEFAULT_TEMPERATURE if temperature is None else float(temperature)
+    dp = LEAK_REFERENCE_DELTA_P if reference_pressure is None else float(reference_pressure)
+    if kind == "gap":
+        return LeakageLevel(value, leak_flow(value, dp, params, temp) if value > 0 else 0.0, dp, temp, "gap")
+    if value == 0:
+        return LeakageLevel(0.0, 0.0, dp, temp, "flow")
+    try:
+        gap = gap_for_leak_flow(value, params, dp, temp)
+    except BadInputError:
+        top = leak_flow(1e-3, dp, params, temp)
+        raise BadInputError(where, f"{value / LPM:.4g} L/min at {dp / 1e5:.4g} bar is beyond the seal model's "
+                                   f"range (< {top / LPM:.4g} L/min)") from None
+    return LeakageLevel(gap, value, dp, temp, "flow")
+
+
 def parse_leakage(text: str | float, params, *, temperature: float | None = None,
                   where: str = "leakage") -> LeakageLevel:
     """A leakage level written as a seal gap ("23.4 um", a bare number is a gap in m) or as a flow at a stated
@@ -199,47 +264,13 @@ def parse_leakage(text: str | float, params, *, temperature: float | None = None
         Naming `where`, for a value that is neither a length nor a flow, a negative level, a reference pressure
         that is not a positive pressure, or a flow beyond what the seal model passes.
     """
-    from bench_data.errors import BadInputError
-    from bench_data.units import parse_quantity
-
-    temp = LEAKAGE_DEFAULT_TEMPERATURE if temperature is None else float(temperature)
-    raw = str(text).strip() if not isinstance(text, int | float) or isinstance(text, bool) else text
-    value_text, at_text = (raw.split("@", 1) + [""])[:2] if isinstance(raw, str) else (raw, "")
-    dp = LEAK_REFERENCE_DELTA_P
-    if str(at_text).strip():
-        dp = parse_quantity(at_text.strip(), "Pa", where)
-        if not dp > 0:
-            raise BadInputError(where, f"the reference pressure must be positive, got {at_text.strip()!r}")
-    try:
-        value = parse_quantity(value_text, "m", where)
-        kind = "gap"
-    except BadInputError:
-        try:
-            value = parse_quantity(value_text, "m^3/s", where)
-        except BadInputError:
-            raise BadInputError(where, f"{str(value_text).strip()!r} is neither a seal gap (um, mm) nor a flow "
-                                       "(L/min, optionally '@ 270 bar')") from None
-        kind = "flow"
-    if kind == "gap" and str(at_text).strip():
-        raise BadInputError(where, "a reference pressure ('@ ...') goes with a flow, not with a seal gap")
-    if not value >= 0:
-        raise BadInputError(where, f"a leakage cannot be negative, got {str(value_text).strip()!r}")
-    if kind == "gap":
-        return LeakageLevel(value, leak_flow(value, dp, params, temp) if value > 0 else 0.0, dp, temp, "gap")
-    if value == 0:
-        return LeakageLevel(0.0, 0.0, dp, temp, "flow")
-    try:
-        gap = gap_for_leak_flow(value, params, dp, temp)
-    except BadInputError:
-        top = leak_flow(1e-3, dp, params, temp)
-        raise BadInputError(where, f"{value / LPM:.4g} L/min at {dp / 1e5:.4g} bar is beyond the seal model's "
-                                   f"range (< {top / LPM:.4g} L/min)") from None
-    return LeakageLevel(gap, value, dp, temp, "flow")
+    kind, value, dp = read_leakage(text, where)
+    return leakage_level(kind, value, params, reference_pressure=dp, temperature=temperature, where=where)
 
 
 DETECTION_LEAK_FLOW = 3.03 * LPM  # seed: average detection at 3.03 L/min ...
 DETECTION_PRESSURE_DROP = LEAK_REFERENCE_DELTA_P  # ... under a 270 bar pressure drop
 
-__all__ = ["parse_leakage", "LeakageLevel", "LEAKAGE_DEFAULT_TEMPERATURE",
+__all__ = ["parse_leakage", "read_leakage", "leakage_level", "LeakageLevel", "LEAKAGE_DEFAULT_TEMPERATURE",
            "leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
            "couette_flow", "leak_residual", "DETECTION_LEAK_FLOW", "DETECTION_PRESSURE_DROP", "LPM"]

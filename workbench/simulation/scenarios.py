@@ -13,6 +13,9 @@ A scenario file (TOML) has this schema; every key is optional except the segment
     load_force_kN = 0.0                # positive resists extension
     oil_temperature_degC = 40.0
     restrictor_area_mm2 = 0.0          # bench by-pass restrictor (leakage injection), 0 = closed
+    leakage = "3.03 L/min @ 270 bar"   # internal leakage of the piston seal: a seal gap ("23.4 um") or a flow
+                                       # at 270 bar unless '@ ...' says otherwise (workbench.model.leakage),
+                                       # converted at oil_temperature_degC; a bare number is a gap in m
     lane_1_health = 1.0                # controller lane 1: 1 = healthy, 0 = failed (for the whole run)
     lane_2_health = 1.0
 
@@ -84,6 +87,7 @@ class ScenarioSpec(BaseModel):
         default=DEFAULT_INPUTS["oil_temperature"] - 273.15, gt=-60, lt=200
     )
     restrictor_area_mm2: float = Field(default=0.0, ge=0)
+    leakage: str | float | None = None  # the one leakage vocabulary (workbench.model.leakage.read_leakage)
     lane_1_health: float = Field(default=1.0, ge=0, le=1)  # controller lanes: 1 healthy, 0 failed (whole run)
     lane_2_health: float = Field(default=1.0, ge=0, le=1)
     segment: list[SegmentSpec] = Field(min_length=1)
@@ -130,6 +134,7 @@ class Scenario:
     restrictor_area: float = DEFAULT_INPUTS["restrictor_area"]
     description: str = ""
     extra_inputs: dict[str, float] = field(default_factory=dict)
+    leakage: str | float | None = None  # the seal's leakage as written in the file (see `scenario_leakage`)
 
     @property
     def duration(self) -> float:
@@ -264,6 +269,10 @@ def load_scenario_file(path: str | Path) -> Scenario:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as err:
         raise BadInputError(str(path), validation_message(err)) from None
+    if spec.leakage is not None:
+        from workbench.model.leakage import read_leakage
+
+        read_leakage(spec.leakage, f"{path}: leakage")  # a bad spelling is refused before anything is built
     return scenario_from_spec(spec, default_name=path.stem)
 
 
@@ -283,6 +292,7 @@ def scenario_from_spec(spec: ScenarioSpec, default_name: str = "scenario") -> Sc
         oil_temperature=spec.oil_temperature_degC + 273.15, restrictor_area=spec.restrictor_area_mm2 * 1e-6,
         extra_inputs={name: value for name in ("lane_1_health", "lane_2_health")
                       if (value := getattr(spec, name)) != DEFAULT_INPUTS[name]},
+        leakage=spec.leakage,
     )
     return scen.with_duration(spec.duration_s) if spec.duration_s else scen
 
@@ -293,6 +303,23 @@ def resolve_scenario(name_or_path: str, duration: float | None = None, *, half_s
         scen = load_scenario_file(name_or_path)
         return scen.with_duration(duration) if duration else scen
     return builtin_scenario(name_or_path, duration, half_stroke=half_stroke)
+
+
+def scenario_leakage(scen: Scenario, params, where: str = "scenario: leakage"):
+    """The scenario file's `leakage` as a `workbench.model.leakage.LeakageLevel` converted by the model's leak
+    law with `params` at the scenario's oil temperature (None when the scenario sets none). Its `gap` is the
+    h_leak the simulation runs with; `describe()` is the line to echo.
+
+    Raises
+    ------
+    BadInputError
+        Naming `where`, for a bad spelling or a flow beyond the seal model.
+    """
+    if scen.leakage is None:
+        return None
+    from workbench.model.leakage import parse_leakage
+
+    return parse_leakage(scen.leakage, params, temperature=scen.oil_temperature, where=where)
 
 
 def segments_summary(segments: Sequence[Segment]) -> list[dict]:
