@@ -35,6 +35,8 @@ def run_command(
     from workbench.doe import load_sweep, run_doe_to_folder
 
     sweep = load_sweep(sweep_file)
+    for note in sweep.notes:
+        info(note)
     info(f"{sweep.name}: {len(sweep.design)} points ({sweep.design.kind}), responses {', '.join(sweep.responses)}")
     with ProgressReporter(f"doe {sweep.name}", len(sweep.design)) as reporter:
         summary = run_doe_to_folder(sweep, out, scheduler=scheduler, workers=workers, overwrite=overwrite,

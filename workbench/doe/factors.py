@@ -6,9 +6,14 @@ A factor is one of
 - a **fault** severity (`magnet`, `feedback_spring`, ... or `fault_magnet`; the parameter table's bounds apply);
 - an **operating condition**: `supply` (a fraction of the nominal 345 bar supply in `%`, or an absolute
   pressure), `load` (a fraction of the stall force in `%`, or a force), `temperature` (oil, e.g. `degC`),
-  `leakage` (internal leakage of EHSA A's piston seal at 270 bar and 40 degC, a flow such as `L/min`, set
-  through the seal gap of Eq. 5; a flow below what the table's tightest gap, 1 um, passes takes that gap; or
-  the seal gap itself as a length);
+  `leakage` (internal leakage of EHSA A's piston seal in the one leakage vocabulary of
+  `workbench.model.leakage`: a flow at 270 bar and 40 degC such as `L/min`, or at a stated pressure
+  (`unit = "L/min @ 200 bar"`), set through the seal gap of Eq. 5 with each point's parameters; a flow below
+  what the table's tightest gap, 1 um, passes takes that gap; or the seal gap itself as a length). Its levels,
+  `low` and `high` may also be text ("3.03 L/min", "3 L/min @ 200 bar", "23.4 um"): read by
+  `workbench.model.leakage.read_leakage` and held in the factor's unit (from the first text when `unit` is
+  empty); one factor holds either gaps or flows, at one reference pressure. A leakage parameter (`h_leak`)
+  takes text seal gaps the same way;
 - a **scenario setting**: `scenario` (a built-in scenario name, text levels) or `duration` (s).
 
 Levels are written in the factor's `unit` (parsed by `bench_data.units`) and held in SI inside (`Factor.to_si`).
@@ -78,6 +83,7 @@ class Factor:
     levels: tuple[Any, ...] = ()
     low: float | None = None
     high: float | None = None
+    reference_pressure: float | None = None  # Pa: a leakage flow factor's stated pressure (None: 270 bar)
 
     @property
     def categorical(self) -> bool:
@@ -110,9 +116,32 @@ class Factor:
                                        f"[{lo:.6g}, {hi:.6g}]{unit}")
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "kind": self.kind, "target": self.target, "unit": self.unit,
-                "si_unit": self.si_unit, "meaning": self.meaning, "levels": list(self.levels),
-                "low": self.low, "high": self.high}
+        described = {"name": self.name, "kind": self.kind, "target": self.target, "unit": self.unit,
+                     "si_unit": self.si_unit, "meaning": self.meaning, "levels": list(self.levels),
+                     "low": self.low, "high": self.high}
+        if self.reference_pressure is not None:
+            described["reference_pressure_bar"] = self.reference_pressure / 1e5
+        return described
+
+    def leakage_note(self) -> str | None:
+        """The one echo line of a leakage flow factor: its levels (or range) and the seal gaps they give the
+        nominal unit at 40 degC (each point converts with its own parameters); None for any other factor."""
+        if not (self.target == "leakage" and self.meaning == "flow"):
+            return None
+        from workbench.model.leakage import leakage_level
+        from workbench.model.parameters import ParameterSet
+
+        values = list(self.levels) or [v for v in (self.low, self.high) if v is not None]
+        nominal = ParameterSet.nominal()
+        levels = [leakage_level("flow", self.to_si(v), nominal, reference_pressure=self.reference_pressure,
+                                where=f"factor {self.name}") for v in values]
+        if not levels:
+            return None
+        dp = levels[0].reference_pressure / 1e5
+        shown = ", ".join(f"{v:g}" for v in values)
+        gaps = ", ".join(f"{max(lv.gap, nominal.spec('h_leak').lower) * 1e6:.3g}" for lv in levels)
+        return (f"factor {self.name}: leakage {shown} {self.unit} at {dp:.4g} bar = seal gap {gaps} um of the "
+                "nominal unit at 40 °C (each point converts with its own parameters)")
 
 
 def _conversion(unit: str, where: str):
@@ -139,13 +168,57 @@ def _kind_of(target: str) -> str:
                                 f"({', '.join(CONDITIONS)}) or scenario setting ({', '.join(SCENARIO_SETTINGS)}))")
 
 
+def _is_leakage_parameter(name: str) -> bool:
+    return name == "h_leak" or name.endswith("_h_leak")
+
+
+def _leakage_levels(target: str, unit: str, levels: Sequence[Any], low: Any, high: Any, where: str):
+    """A leakage factor's unit, levels, low and high with every text read by `read_leakage` and expressed in the
+    factor's unit (the first text's, "um" or "L/min", when `unit` is empty), and its stated reference pressure
+    (Pa, None for the default 270 bar). One factor holds gaps or flows, at one reference pressure."""
+    from bench_data.units import LEAK_REFERENCE_DELTA_P
+    from workbench.model.leakage import read_leakage
+
+    unit_text, at, _ = str(unit).partition("@")
+    stated, kind_u = None, None
+    if at:
+        kind_u, _, stated = read_leakage(f"1 {unit}", where)
+    elif unit_text.strip():
+        quantity = _conversion(unit_text.strip(), where).quantity
+        kind_u = {"length": "gap", "volume flow": "flow"}.get(quantity)
+    texts = [(f"{where}.levels[{i}]", v) for i, v in enumerate(levels) if isinstance(v, str)]
+    texts += [(f"{where}.{k}", v) for k, v in (("low", low), ("high", high)) if isinstance(v, str)]
+    read = {}
+    for loc, text in texts:
+        kind, si, dp = read_leakage(text, loc)
+        if kind_u is None:
+            kind_u, stated, unit_text = kind, dp, ("um" if kind == "gap" else "L/min")
+        if kind != kind_u:
+            spelled = "seal gaps" if kind_u == "gap" else "flows"
+            raise BadInputError(loc, f"{text!r} is a {'seal gap' if kind == 'gap' else 'flow'}; the factor's "
+                                     f"levels are {spelled} (one factor holds gaps or flows)")
+        if (dp or LEAK_REFERENCE_DELTA_P) != (stated or LEAK_REFERENCE_DELTA_P):
+            raise BadInputError(loc, f"{text!r} is quoted at another pressure than the factor's "
+                                     f"{(stated or LEAK_REFERENCE_DELTA_P) / 1e5:.4g} bar (one reference "
+                                     "pressure per factor)")
+        read[loc] = si
+    if kind_u == "flow" and target != "leakage":
+        raise BadInputError(where, f"{target} is a seal gap; give a leakage flow as the 'leakage' factor")
+    if not texts:
+        return unit_text.strip(), levels, low, high, stated
+    conv = _conversion(unit_text.strip(), where)
+    as_unit = lambda loc, v: float(conv.from_si(read[loc])) if loc in read else v  # noqa: E731
+    levels = [as_unit(f"{where}.levels[{i}]", v) for i, v in enumerate(levels)]
+    return (unit_text.strip(), levels, as_unit(f"{where}.low", low), as_unit(f"{where}.high", high), stated)
+
+
 def make_factor(
     name: str,
     *,
     unit: str = "",
     levels: Sequence[Any] = (),
-    low: float | None = None,
-    high: float | None = None,
+    low: float | str | None = None,
+    high: float | str | None = None,
     target: str | None = None,
     kind: str | None = None,
     where: str | None = None,
@@ -159,9 +232,10 @@ def make_factor(
     unit : str
         Unit of the levels ("%", "bar", "L/min", "degC", "um", "cSt", ...); "" for SI / dimensionless.
     levels : sequence
-        Levels in `unit` (factorial designs, explicit points).
-    low, high : float, optional
-        Range in `unit` (continuous designs).
+        Levels in `unit` (factorial designs, explicit points); a leakage factor's may be text with its unit
+        ("3.03 L/min @ 270 bar", "23.4 um").
+    low, high : float or str, optional
+        Range in `unit` (continuous designs); text for a leakage factor, as `levels`.
     target : str, optional
         The parameter, fault, condition or scenario setting it sets (default `name`).
     kind : str, optional
@@ -182,6 +256,9 @@ def make_factor(
             raise BadInputError(where, f"unknown kind {kind!r} (use {', '.join(KINDS)})")
         raise BadInputError(where, f"{target!r} is a {inferred}, not a {kind}")
     kind = inferred
+    reference_pressure = None
+    if target == "leakage" or (kind == "parameter" and _is_leakage_parameter(target)):
+        unit, levels, low, high, reference_pressure = _leakage_levels(target, unit, levels, low, high, where)
     if kind == "scenario" and target == "scenario":
         f = Factor(name, kind, target, "", "", 1.0, 0.0, -math.inf, math.inf, "scenario", tuple(levels))
         if low is not None or high is not None:
@@ -212,7 +289,7 @@ def make_factor(
                 spec = ParameterSet.nominal().spec("h_leak")
                 lo, hi = spec.lower, spec.upper
             f = Factor(name, kind, target, unit, conv.si_unit, conv.factor, conv.offset, lo, hi, meaning,
-                       tuple(levels), low, high)
+                       tuple(levels), low, high, reference_pressure if meaning == "flow" else None)
         else:  # duration
             if conv.quantity != "time":
                 raise BadInputError(where, f"unit {unit!r} is a {conv.quantity}; duration takes a time")

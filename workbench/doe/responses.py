@@ -177,7 +177,8 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     import dataclasses
 
     from workbench.linear import roles
-    from workbench.linear.trim import seal_gap_for_flow, stall_force
+    from workbench.linear.trim import stall_force
+    from workbench.model.leakage import leakage_level
     from workbench.model.parameters import ParameterSet
     from workbench.simulation.inputs import DEFAULT_INPUTS
     from workbench.simulation.scenarios import half_stroke
@@ -186,6 +187,7 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     meaning = {f["name"]: f for f in setup["factors"]}
     updates = dict(setup.get("parameters", {}))
     cond: dict[str, tuple[str, float]] = {}
+    leak_dp = None  # Pa: a leakage flow factor's stated reference pressure (None: 270 bar)
     scen_name, duration = setup.get("scenario", LEAK_CHECK), setup.get("duration")
     for name, value in x.items():
         f = meaning[name]
@@ -193,6 +195,8 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
             updates[f["target"]] = float(value)
         elif f["kind"] == "condition":
             cond[f["target"]] = (f["meaning"], float(value))
+            if f["target"] == "leakage":
+                leak_dp = f.get("reference_pressure")
         elif f["target"] == "scenario":
             scen_name = str(value)
         else:
@@ -209,8 +213,10 @@ def point_context(setup: Mapping[str, Any], x: Mapping[str, Any]) -> PointContex
     p = roles.param_vector(model, params)
     if "leakage" in cond:
         kind, q = cond["leakage"]
-        # A flow below what the tightest gap of the parameter table passes means that gap ("no leakage").
-        gap = q if kind == "gap" else max(seal_gap_for_flow(model, params, p, q), params.spec("h_leak").lower)
+        # The one leakage conversion (workbench.model.leakage, Eq. 5 with this point's parameters, at 40 degC);
+        # a flow below what the tightest gap of the parameter table passes means that gap ("no leakage").
+        level = leakage_level(kind, q, params, reference_pressure=leak_dp, where="factor leakage")
+        gap = max(level.gap, params.spec("h_leak").lower)
         params = params.replace(h_leak=gap)
         p = roles.param_vector(model, params)
     load = scen.load_force

@@ -13,7 +13,7 @@ A sweep file (unknown keys are an error; everything is validated before anything
     rtol = 1e-6
     rate_hz = 1000.0
     signals = []                              # model outputs kept per point (signals.parquet)
-    parameters = { oil_viscosity_40C = "14.3 cSt" }
+    parameters = { oil_viscosity_40C = "14.3 cSt" }   # h_leak in the leakage vocabulary ("3 L/min", "23.4 um")
     options = { window_s = "1 s", speed_threshold = "2 mm/s", settle_s = "1 s" }
 
     [[factor]]
@@ -49,8 +49,8 @@ class FactorSpec(BaseModel):
     name: str = Field(min_length=1)
     unit: str = ""
     levels: list[float | str] = Field(default_factory=list)
-    low: float | None = None
-    high: float | None = None
+    low: float | str | None = None  # text only for a leakage factor ("3 L/min @ 200 bar", "23.4 um")
+    high: float | str | None = None
     target: str | None = None
     kind: Literal["parameter", "fault", "condition", "scenario"] | None = None
 
@@ -106,6 +106,7 @@ class Sweep:
     seed: int = 0
     source: Path | None = None
     spec: Mapping[str, Any] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()  # the leakage conversions to echo (one line each)
 
     @property
     def factors(self) -> tuple[Factor, ...]:
@@ -114,7 +115,9 @@ class Sweep:
     def task_setup(self) -> dict[str, Any]:
         """What every point's task receives besides its factor values (JSON)."""
         return {**self.setup, "responses": list(self.responses),
-                "factors": [{"name": f.name, "kind": f.kind, "target": f.target, "meaning": f.meaning}
+                "factors": [{"name": f.name, "kind": f.kind, "target": f.target, "meaning": f.meaning,
+                             **({"reference_pressure": f.reference_pressure}
+                                if f.reference_pressure is not None else {})}
                             for f in self.factors]}
 
     def points(self) -> list[dict[str, Any]]:
@@ -167,15 +170,34 @@ def make_sweep(
         raise BadInputError("setup.method", f"unknown method {method!r} (use {', '.join(METHODS)})")
     nominal = ParameterSet.nominal()
     params_si: dict[str, float] = {}
+    leak_texts: dict[str, str | float] = {}
     for pname, text in (parameters or {}).items():
         spec = nominal.spec(pname) if pname in nominal else None
         if spec is None:
             raise BadInputError(f"setup.parameters.{pname}", "unknown parameter")
+        if pname == "h_leak" or pname.endswith("_h_leak"):
+            leak_texts[pname] = text  # after the others: converted with them
+            continue
         params_si[pname] = parse_quantity(text, spec.unit, f"setup.parameters.{pname}")
+    notes: list[str] = []
+    try:
+        base = nominal.replace(params_si)
+    except BadInputError as err:
+        raise BadInputError(f"setup.parameters.{err.where}", err.what) from None
+    for pname, text in leak_texts.items():
+        # the one leakage vocabulary: a seal gap, or a flow at 270 bar or a stated pressure, converted at 40 degC
+        # with the setup's other parameters (workbench.model.leakage.parse_leakage)
+        from workbench.model.leakage import parse_leakage
+
+        level = parse_leakage(text, base, where=f"setup.parameters.{pname}")
+        params_si[pname] = level.gap
+        if level.given == "flow":
+            notes.append(f"setup.parameters.{pname}: {level.describe()}")
     try:
         nominal.replace(params_si)
     except BadInputError as err:
         raise BadInputError(f"setup.parameters.{err.where}", err.what) from None
+    notes += [note for f in design.factors if (note := f.leakage_note())]
     opts: dict[str, float] = {}
     for key, text in (options or {}).items():
         if key not in _OPTION_UNITS:
@@ -195,7 +217,7 @@ def make_sweep(
                 raise BadInputError(f"setup.signals.{s}", "not an output of the model")
     setup = {"scenario": scenario, "duration": duration_s, "method": method, "rtol": rtol, "rate": rate_hz,
              "signals": list(signals), "parameters": params_si, "options": opts}
-    return Sweep(name, design, tuple(responses), setup, seed)
+    return Sweep(name, design, tuple(responses), setup, seed, notes=tuple(notes))
 
 
 def build_design(factors: Sequence[Factor], spec: DesignSpec, seed: int) -> Design:
@@ -247,7 +269,8 @@ def sweep_from_dict(data: Mapping[str, Any], source: Path | None = None) -> Swee
     sweep = make_sweep(design, spec.responses, name=spec.name, scenario=s.scenario,
                        duration_s=s.duration_s, method=s.method, rtol=s.rtol, rate_hz=s.rate_hz,
                        signals=s.signals, parameters=s.parameters, options=s.options, seed=spec.seed)
-    return Sweep(sweep.name, sweep.design, sweep.responses, sweep.setup, sweep.seed, source, spec.model_dump())
+    return Sweep(sweep.name, sweep.design, sweep.responses, sweep.setup, sweep.seed, source, spec.model_dump(),
+                 sweep.notes)
 
 
 def load_sweep(path: str | Path) -> Sweep:
