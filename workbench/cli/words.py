@@ -7,6 +7,7 @@ flags.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -82,10 +83,8 @@ def set_by_cli(params: Iterable[str], faults: Iterable[str], pset) -> set[str]:
 
     names = {_split(item, "--param")[0] for item in params}
     for item in faults:
-        try:
+        with contextlib.suppress(BadInputError):
             names.add(fault_parameter(_split(item, "--fault")[0], pset))
-        except BadInputError:
-            pass
     return names
 
 
