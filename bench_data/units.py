@@ -156,6 +156,16 @@ def convert_difference(value: float, src: str, dst: str) -> float:
     return _affine(src, dst)[0] * float(value)
 
 
+def typed_unit(text: Any) -> str:
+    """The unit a quantity was written in ("3000 psi" -> "psi", "0.8 gal/min" -> "gal/min"); "" for a bare
+    number or anything `parse_quantity` would not read as a number with a unit. For echoing a value back in the
+    user's unit."""
+    if isinstance(text, bool | int | float):
+        return ""
+    match = _NUMBER_UNIT.match(str(text).strip())
+    return match.group(2) if match else ""
+
+
 def parse_quantity(text: Any, si_unit: str, where: str) -> float:
     """A scalar written with its unit ("345 bar", "0.3mm", "40 degC") in `si_unit`; a bare number is taken as
     SI. Every problem is one `BadInputError` naming `where`: the workbench's one parser of quantities."""

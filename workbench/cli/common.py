@@ -118,11 +118,15 @@ class ProgressReporter:
         Force the bar (True) or the plain lines (False); None asks stderr.
     clock
         The time source (seconds), `time.monotonic` by default.
+    heartbeat
+        With stderr redirected, also print the line every `interval` seconds between updates (a stage that
+        reports only at its start and end is not silent), the caller's ETA counted down meanwhile.
     """
 
     def __init__(self, label: str, total: int | None = None, *, interval: float = 10.0,
                  terminal: bool | None = None, clock: Callable[[], float] | None = None,
-                 console: Console | None = None) -> None:
+                 console: Console | None = None, heartbeat: bool = False) -> None:
+        import threading
         import time
 
         self.label = label
@@ -138,9 +142,27 @@ class ProgressReporter:
         self._bar = None
         self._task = None
         self._eta: float | None = None
+        self._eta_at = 0.0
+        self.heartbeat = heartbeat
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+
+    def _beat(self) -> None:
+        """The heartbeat thread: the plain line whenever `interval` seconds passed without one."""
+        while not self._stop.wait(min(1.0, self.interval)):
+            with self._lock:
+                if self.clock() - self._last_line >= self.interval:
+                    self._last_line = self.clock()
+                    self.console.print(self.line(), highlight=False)
 
     def __enter__(self) -> ProgressReporter:
         self._start = self.clock()
+        if self.heartbeat and not self.terminal and Verbosity.level >= 0:
+            import threading
+
+            self._thread = threading.Thread(target=self._beat, name=f"progress {self.label}", daemon=True)
+            self._thread.start()
         if Verbosity.level >= 0 and self.terminal:
             from rich.progress import (
                 BarColumn,
@@ -159,6 +181,9 @@ class ProgressReporter:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
         if self._bar is not None:
             self._bar.__exit__(*exc)
         elif exc[0] is None and Verbosity.level >= 0 and self.done:
@@ -168,7 +193,7 @@ class ProgressReporter:
         """Seconds still to go: the caller's estimate if it gave one, else from the mean time per finished step;
         None before the first step."""
         if self._eta is not None:
-            return self._eta
+            return max(self._eta - (self.clock() - self._eta_at), 0.0)
         if not self.total or not self.done:
             return None
         elapsed = self.clock() - self._start
@@ -186,10 +211,13 @@ class ProgressReporter:
         tail = ", done" if final else (f", ETA {_clock(eta)}" if eta is not None else "")
         return f"{head}{tail}" + (f" - {self.detail}" if self.detail else "")
 
-    def update(self, done: int, total: int | None = None, detail: str = "", eta: float | None = None) -> None:
+    def update(self, done: int, total: int | None = None, detail: str = "", eta: float | None = None,
+               *, now: bool = False) -> None:
         """Record progress: `done` steps of `total` finished, `detail` what is running now, `eta` the caller's
-        estimate of the seconds to go (None: the reporter's own)."""
+        estimate of the seconds to go (None: the reporter's own); `now` prints the plain line at once (a new
+        stage), whatever the interval."""
         self._eta = eta
+        self._eta_at = self.clock()
         self.done = int(done)
         if total is not None:
             self.total = int(total)
@@ -200,10 +228,11 @@ class ProgressReporter:
             description = f"{self.label}: {detail}" if detail else self.label
             self._bar.update(self._task, completed=self.done, total=self.total, description=description)
             return
-        now = self.clock()
-        if now - self._last_line >= self.interval:
-            self._last_line = now
-            self.console.print(self.line(), highlight=False)
+        with self._lock:
+            t = self.clock()
+            if now or t - self._last_line >= self.interval:
+                self._last_line = t
+                self.console.print(self.line(), highlight=False)
 
     def sweep_callback(self) -> Callable[[Any], None]:
         """A progress callback for `workbench.sweep.run_sweep` (fleet, DOE): its `SweepProgress` to `update`."""

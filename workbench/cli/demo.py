@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from workbench.cli.common import JSON_OPTION, emit, progress, stdout
+from workbench.cli.common import JSON_OPTION, ProgressReporter, emit, stdout
 
 
 def register(app: typer.Typer) -> None:
@@ -28,14 +28,19 @@ def demo_command(
     prognose a fleet of the calibrated unit, run a tolerance sweep and issue the report."""
     from workbench.demo import STAGES, run_demo
 
-    with progress() as bar:
-        task = bar.add_task("demo", total=len(STAGES))
+    # The one progress display: a bar on a terminal; redirected, a plain line at every stage and at least every
+    # 10 s (the heartbeat: the fit reports only its start and end), with the demo's own ETA counted down.
+    with ProgressReporter("demo", len(STAGES), heartbeat=True) as reporter:
 
         def on_progress(p) -> None:
-            bar.update(task, completed=p.index + p.stage_fraction, description=p.line())
+            share = f" {100 * p.stage_fraction:.0f} %" if 0 < p.stage_fraction < 1 else ""
+            detail = f", {p.detail}" if p.detail else ""
+            new_stage = p.index != reporter.done or p.stage_fraction == 0  # its line at once
+            reporter.update(p.index, len(STAGES), f"stage {min(p.index + 1, len(STAGES))}/{len(STAGES)} "
+                            f"{p.stage}{share}{detail}", eta=p.eta_s, now=new_stage)
 
         result = run_demo(out, quick=quick, workers=workers, progress=on_progress)
-        bar.update(task, completed=len(STAGES), description="demo: done")
+        reporter.update(len(STAGES), len(STAGES), "every stage done", eta=0.0)
     payload = {"out": str(result.out), "report": str(result.report), "headline": result.headline,
                "stages": {s.name: round(s.seconds, 2) for s in result.stages},
                "stages_cpu": {s.name: round(s.cpu_seconds, 2) for s in result.stages}}

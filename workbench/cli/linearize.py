@@ -67,7 +67,10 @@ def linearize_command(
               "leakage": level.to_dict() if level is not None else None}
     summary = linearize_to_folder(default_model(), params, op, out, sweep=spec, config=config, inputs=inputs,
                                   overwrite=overwrite, progress=info, covariance=cov)
-    emit(engineering_summary(summary, out, level, spec), as_json, _render)
+    from workbench.linear.spec import given_units
+
+    typed = given_units(at, tuple(FAULT_NAMES))
+    emit(engineering_summary(summary, out, level, spec, op=op, typed=typed), as_json, _render)
 
 
 #: Headline figures in engineering units: SI key -> (printed name, unit, factor from SI). One frequency unit
@@ -113,32 +116,98 @@ def _eng(record: dict[str, Any], keys) -> dict[str, dict[str, Any]]:
     return out
 
 
-def engineering_summary(summary: dict[str, Any], out: Path, level: Any = None, spec: Any = None) -> dict[str, Any]:
-    """What linearize prints and --json gives: every figure {value, unit} in engineering units, the leakage in
-    both spellings (flow with its reference pressure), the sweep in the unit it was given."""
-    result: dict[str, Any] = {"out": str(out), "figures": _eng(summary, ENGINEERING)}
+#: The operating point as printed: OperatingPoint attribute -> (printed name, SI unit, engineering unit).
+OPERATING_POINT = {
+    "supply_pressure": ("supply_pressure", "Pa", "bar"), "return_pressure": ("return_pressure", "Pa", "bar"),
+    "load_fraction": ("load", "1", "% of stall"), "load_force": ("load", "N", "kN"),
+    "rod_position": ("rod_position", "m", "mm"), "oil_temperature": ("oil_temperature", "K", "degC"),
+}
+#: Figures that echo a quantity of --at: figure name -> (OperatingPoint attribute the unit was typed for, SI unit).
+TYPED_FIGURES = {"load": ("load", "N"), "seal_gap": ("leak", "m")}
+
+
+def _as_typed(value_si: float, si_unit: str, typed: str | None, shown: dict[str, Any]) -> dict[str, Any]:
+    """`shown` ({value, unit} in the engineering unit), or the value in the `typed` unit with `shown` under
+    "engineering" when the user typed this quantity in another unit of the same dimension."""
+    from bench_data.units import convert
+
+    if not typed or typed == shown["unit"]:
+        return shown
+    try:
+        value = convert(value_si, si_unit, typed)
+    except Exception:  # noqa: BLE001 - typed in another quantity (a load in % shown in kN): the default
+        return shown
+    if abs(value - shown["value"]) <= 1e-12 * abs(value):  # the same unit spelled otherwise
+        return shown
+    return {"value": value, "unit": typed, "engineering": shown}
+
+
+def operating_point_figures(op: Any, typed: dict[str, str]) -> dict[str, dict[str, Any]]:
+    """The operating point of --at as printed: each quantity the user typed in the unit they typed, with the
+    engineering default under "engineering"; the others in the engineering default (bar, % of stall or kN,
+    mm, degC). The leakage is the separate `leakage` entry."""
+    from bench_data.units import convert
+
+    out: dict[str, dict[str, Any]] = {}
+    for attr, (name, si_unit, eng_unit) in OPERATING_POINT.items():
+        value = getattr(op, attr)
+        if value is None:
+            continue
+        if si_unit == "1":
+            out[name] = {"value": 100.0 * value, "unit": eng_unit}
+            continue
+        shown = {"value": convert(value, si_unit, eng_unit), "unit": eng_unit}
+        out[name] = _as_typed(value, si_unit, typed.get("load" if attr == "load_force" else attr), shown)
+    return out
+
+
+def engineering_summary(summary: dict[str, Any], out: Path, level: Any = None, spec: Any = None, *,
+                        op: Any = None, typed: dict[str, str] | None = None) -> dict[str, Any]:
+    """What linearize prints and --json gives, by one rule: a quantity the user typed (in --at or --sweep) comes
+    back in the unit they typed, with the engineering default next to it (`engineering`); every other figure
+    is {value, unit} in its engineering unit (bar, mm, L/min, kN, bar/mm, ...); every frequency in Hz. The
+    leakage in both spellings (the flow with its reference pressure), the sweep in the unit it was given."""
+    typed = typed or {}
+    figures = _eng(summary, ENGINEERING)
+    for name, (attr, si_unit) in TYPED_FIGURES.items():
+        key = next(k for k, v in ENGINEERING.items() if v[0] == name)
+        if name in figures and attr in typed:
+            figures[name] = _as_typed(float(summary[key]), si_unit, typed[attr], figures[name])
+    result: dict[str, Any] = {"out": str(out), "figures": figures}
+    if op is not None:
+        result["operating_point"] = operating_point_figures(op, typed)
     if level is not None:
         result["leakage"] = {"text": level.describe(), **level.to_dict()}
     if spec is not None and summary.get("sweep"):
         variable = summary.get("sweep_variable", spec.key)
-        unit, factor = SWEEP_ENGINEERING.get(variable, (spec.unit, None))
+        unit = spec.unit or SWEEP_ENGINEERING.get(variable, ("", None))[0]
+        if variable == "leakage":
+            unit = f"{unit} at 270 bar"
         rows = []
         for record in summary["sweep"]:
-            shown = record["value"] * factor if factor is not None else record["display_value"]
-            rows.append({"value": shown, **{k: v["value"] for k, v in _eng(record, SWEEP_SHOWN).items()}})
+            rows.append({"value": record["display_value"],
+                         **{k: v["value"] for k, v in _eng(record, SWEEP_SHOWN).items()}})
         units = {ENGINEERING[k][0]: ENGINEERING[k][1] for k in SWEEP_SHOWN}
         result["sweep"] = {"variable": variable, "unit": unit, "units": units, "points": rows}
     result["warnings"] = list(summary.get("warnings", []))
     return result
 
 
+def _figure_text(fig: dict[str, Any]) -> str:
+    """`3000 psi (206.8 bar)`, `57.66 (L/min)/mm`, `0.05478` (dimensionless)."""
+    unit = "" if fig["unit"] == "1" else f" {fig['unit']}"
+    text = f"{fig['value']:.4g}{unit}"
+    return f"{text} ({_figure_text(fig['engineering'])})" if "engineering" in fig else text
+
+
 def _render(result: dict[str, Any]) -> None:
     from rich.table import Table
 
     table = Table(title=f"linearize -> {result['out']}", show_header=False)
+    for name, fig in result.get("operating_point", {}).items():
+        table.add_row(f"at: {name}", _figure_text(fig))
     for name, fig in result["figures"].items():
-        unit = "" if fig["unit"] == "1" else f" {fig['unit']}"
-        table.add_row(name, f"{fig['value']:.4g}{unit}")
+        table.add_row(name, _figure_text(fig))
     if "leakage" in result:
         table.add_row("leakage", result["leakage"]["text"].removeprefix("leakage "))
     stdout.print(table)

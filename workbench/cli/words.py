@@ -34,14 +34,24 @@ def parameters_from_cli(
     """A ParameterSet: `base` (nominal) <- `params_file` (TOML) <- `--param NAME=VALUE` <- `--fault NAME=SEV`.
 
     A leakage (`--fault leakage=...`, `--param h_leak=...`) is a seal gap or a flow at a reference pressure
-    (`workbench.model.leakage.parse_leakage`, at the oil `temperature` in K); `echo` receives its one line.
+    (`workbench.model.leakage.parse_leakage`, at the oil `temperature` in K); `echo` receives its one line,
+    and one line for each other value typed in another unit than the parameter's engineering one
+    ("--param stroke_half: 1.4 in = 35.56 mm").
     """
+    from bench_data.units import convert, typed_unit
     from workbench.model.leakage import parse_leakage
     from workbench.model.parameters import ParameterSet, fault_parameter
 
     def value_of(target: str, text: str, where: str, pset) -> float:
         if not is_leakage_parameter(target):
-            return parse_quantity(text, pset.spec(target).unit, where)
+            spec = pset.spec(target)
+            value = parse_quantity(text, spec.unit, where)
+            typed = typed_unit(text)
+            if echo is not None and typed and spec.eng_unit and _differs(value, spec.unit, typed, spec.eng_unit):
+                # a value typed in another unit than the table's engineering one: echoed in both (one rule)
+                echo(f"{where}: {convert(value, spec.unit, typed):.6g} {typed} = "
+                     f"{convert(value, spec.unit, spec.eng_unit):.6g} {spec.eng_unit}")
+            return value
         level = parse_leakage(text, pset, temperature=temperature, where=where)
         if echo is not None:
             echo(f"{where}: {level.describe()}")
@@ -74,6 +84,17 @@ def parameters_from_cli(
         return pset.replace(updates)
     except BadInputError as err:
         raise BadInputError(f"--param {err.where}", err.what) from None
+
+
+def _differs(value: float, si_unit: str, typed: str, eng_unit: str) -> bool:
+    """Whether `typed` is another unit than `eng_unit` for this value (not merely another spelling)."""
+    from bench_data.units import convert
+
+    try:
+        a, b = convert(1.0, typed, si_unit), convert(1.0, eng_unit, si_unit)
+    except Exception:  # noqa: BLE001 - pint's errors: not comparable, say it
+        return True
+    return abs(a - b) > 1e-12 * abs(b)
 
 
 def set_by_cli(params: Iterable[str], faults: Iterable[str], pset) -> set[str]:

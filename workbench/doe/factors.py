@@ -182,7 +182,7 @@ def _leakage_levels(target: str, unit: str, levels: Sequence[Any], low: Any, hig
     unit_text, at, _ = str(unit).partition("@")
     stated, kind_u = None, None
     if at:
-        kind_u, _, stated = read_leakage(f"1 {unit}", where)
+        kind_u, _, stated = read_leakage(f"1 {unit}", where)[:3]
     elif unit_text.strip():
         quantity = _conversion(unit_text.strip(), where).quantity
         kind_u = {"length": "gap", "volume flow": "flow"}.get(quantity)
@@ -190,7 +190,7 @@ def _leakage_levels(target: str, unit: str, levels: Sequence[Any], low: Any, hig
     texts += [(f"{where}.{k}", v) for k, v in (("low", low), ("high", high)) if isinstance(v, str)]
     read = {}
     for loc, text in texts:
-        kind, si, dp = read_leakage(text, loc)
+        kind, si, dp = read_leakage(text, loc)[:3]
         if kind_u is None:
             kind_u, stated, unit_text = kind, dp, ("um" if kind == "gap" else "L/min")
         if kind != kind_u:

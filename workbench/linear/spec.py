@@ -47,7 +47,9 @@ _UNITS_LOWER = {k.lower(): v for k, v in _UNITS.items()}
 # key -> (attribute of OperatingPoint, accepted quantities); aliases share an attribute.
 _KEYS: dict[str, tuple[str, tuple[str, ...]]] = {
     "ps": ("supply_pressure", ("pressure",)),
+    "p_s": ("supply_pressure", ("pressure",)),
     "pr": ("return_pressure", ("pressure",)),
+    "p_r": ("return_pressure", ("pressure",)),
     "load": ("load", ("fraction", "force")),
     "x": ("rod_position", ("length",)),
     "leak": ("leak", ("flow", "length")),
@@ -167,6 +169,24 @@ def parse_at(text: str, fault_names: tuple[str, ...] = (), base: OperatingPoint 
         _check_range(key, attr, si, quantity)
         op = with_value(op, attr, si, quantity)
     return op
+
+
+def given_units(text: str, fault_names: tuple[str, ...] = ()) -> dict[str, str]:
+    """The unit each key of an `--at` text was typed in, by `OperatingPoint` attribute ("supply_pressure",
+    "load", "leak", ...): `"ps=3000 psi, x=0 mm"` -> {"supply_pressure": "psi", "rod_position": "mm"}. Keys
+    without a unit and items `parse_at` would refuse are left out (it reports them)."""
+    units: dict[str, str] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        key, sep, value = item.partition("=")
+        match = _VALUE.match(value.partition("@")[0])
+        try:
+            attr = _key_spec(key, fault_names)[0]
+        except BadInputError:
+            continue
+        unit = match.group(2) if match else value.strip().partition(" ")[2].partition("@")[0].strip()
+        if sep and unit:
+            units[attr] = unit
+    return units
 
 
 def parse_sweep(text: str, fault_names: tuple[str, ...] = ()) -> SweepSpec:

@@ -22,6 +22,7 @@ of the model (`seal_wear`) and, for fleet prognosis over flight hours, the expli
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 
@@ -149,32 +150,83 @@ LEAKAGE_DEFAULT_TEMPERATURE = 313.15  # K
 class LeakageLevel:
     """A leakage level in both spellings, SI: the seal gap `gap` [m] and the flow `flow` [m^3/s] it passes under
     `reference_pressure` [Pa] at `temperature` [K] (the model's Eq. 5, no Couette term). `given` says which one
-    the user wrote ("gap" or "flow")."""
+    the user wrote ("gap" or "flow"); `unit` and `pressure_unit` the units they wrote it in ("" for none), so
+    that it is echoed back in them next to the engineering defaults (um, L/min, bar)."""
 
     gap: float
     flow: float
     reference_pressure: float
     temperature: float
     given: str
+    unit: str = ""
+    pressure_unit: str = ""
 
     def describe(self) -> str:
-        """The one echo line: "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C"."""
-        flow = f"{self.flow / LPM:.3g} L/min at {self.reference_pressure / 1e5:.4g} bar"
-        gap = f"seal gap {self.gap * 1e6:.3g} um"
+        """The one echo line: "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C"; a value typed in
+        another unit comes first in that unit: "leakage 0.8 gal/min (3.03 L/min) at 270 bar = ..."."""
+        typed = self.unit
+        flow = _shown(self.flow, "m^3/s", typed if self.given == "flow" else "", "L/min", LPM, ".3g")
+        pressure = _shown(self.reference_pressure, "Pa", self.pressure_unit, "bar", 1e5, ".4g")
+        gap = "seal gap " + _shown(self.gap, "m", typed if self.given == "gap" else "", "um", 1e-6, ".3g")
         at = f"at {self.temperature - 273.15:.4g} °C"
+        flow = f"{flow} at {pressure}"
         return f"leakage {flow} = {gap} {at}" if self.given == "flow" else f"leakage {gap} = {flow} {at}"
 
     def to_dict(self) -> dict[str, float | str]:
-        """Engineering units with the unit in the key (for summaries and --json)."""
-        return {"seal_gap_um": self.gap * 1e6, "flow_L_min": self.flow / LPM,
-                "reference_pressure_bar": self.reference_pressure / 1e5,
-                "oil_temperature_degC": self.temperature - 273.15, "given": self.given}
+        """Engineering units with the unit in the key (for summaries and --json), and the value as typed
+        (`given_value`, `given_unit`) when it was typed in another unit."""
+        out: dict[str, float | str] = {"seal_gap_um": self.gap * 1e6, "flow_L_min": self.flow / LPM,
+                                       "reference_pressure_bar": self.reference_pressure / 1e5,
+                                       "oil_temperature_degC": self.temperature - 273.15, "given": self.given}
+        default = "L/min" if self.given == "flow" else "um"
+        if self.unit and not _same_unit(self.unit, default):
+            from bench_data.units import convert
+
+            si = self.flow if self.given == "flow" else self.gap
+            out |= {"given_value": convert(si, "m^3/s" if self.given == "flow" else "m", self.unit),
+                    "given_unit": self.unit}
+        if self.pressure_unit and not _same_unit(self.pressure_unit, "bar"):
+            from bench_data.units import convert
+
+            out |= {"reference_pressure_given": convert(self.reference_pressure, "Pa", self.pressure_unit),
+                    "reference_pressure_unit": self.pressure_unit}
+        return out
 
 
-def read_leakage(text: str | float, where: str = "leakage") -> tuple[str, float, float | None]:
-    """The spelling of a leakage level, not yet converted: (`"gap"` or `"flow"`, its SI value [m or m^3/s], the
-    stated reference pressure [Pa] or None). The one reader of the vocabulary, used by `parse_leakage` and by the
-    files (DOE factors, fleet levels) whose conversion happens later, with each point's parameters.
+def _same_unit(unit: str, default: str) -> bool:
+    from bench_data.units import convert
+
+    try:
+        return abs(convert(1.0, unit, default) - 1.0) < 1e-12
+    except Exception:  # noqa: BLE001 - pint's errors for a unit of another dimension: not the same
+        return False
+
+
+def _shown(si: float, si_unit: str, typed: str, default: str, factor: float, fmt: str) -> str:
+    """`si` in the engineering `default` unit, or first in the `typed` unit with the default in brackets."""
+    eng = f"{si / factor:{fmt}} {default}"
+    if not typed or _same_unit(typed, default):
+        return eng
+    from bench_data.units import convert
+
+    return f"{convert(si, si_unit, typed):{fmt}} {typed} ({eng})"
+
+
+class LeakageSpelling(NamedTuple):
+    """A leakage level as read, before conversion (`read_leakage`)."""
+
+    kind: str  # "gap" or "flow"
+    value: float  # m or m^3/s
+    reference_pressure: float | None  # Pa, None when not stated (270 bar)
+    unit: str  # as typed ("" for a bare number)
+    pressure_unit: str  # of the stated reference pressure ("" when none)
+
+
+def read_leakage(text: str | float, where: str = "leakage") -> LeakageSpelling:
+    """The spelling of a leakage level, not yet converted: `"gap"` or `"flow"`, its SI value [m or m^3/s], the
+    stated reference pressure [Pa] or None, and the units typed. The one reader of the vocabulary, used by
+    `parse_leakage` and by the files (DOE factors, fleet levels) whose conversion happens later, with each
+    point's parameters.
 
     Raises
     ------
@@ -205,14 +257,18 @@ def read_leakage(text: str | float, where: str = "leakage") -> tuple[str, float,
         raise BadInputError(where, "a reference pressure ('@ ...') goes with a flow, not with a seal gap")
     if not value >= 0:
         raise BadInputError(where, f"a leakage cannot be negative, got {str(value_text).strip()!r}")
-    return kind, float(value), dp
+    from bench_data.units import typed_unit
+
+    return LeakageSpelling(kind, float(value), dp, typed_unit(value_text), typed_unit(str(at_text).strip()))
 
 
 def leakage_level(kind: str, value: float, params, *, reference_pressure: float | None = None,
-                  temperature: float | None = None, where: str = "leakage") -> LeakageLevel:
+                  temperature: float | None = None, where: str = "leakage", unit: str = "",
+                  pressure_unit: str = "") -> LeakageLevel:
     """A leakage level from its read spelling (`read_leakage`): `value` a seal gap [m] (`kind` "gap") or a flow
     [m^3/s] ("flow") at `reference_pressure` [Pa, default 270 bar], converted by the model's leak law (Eq. 5)
-    with `params` at `temperature` [K, default 40 degC].
+    with `params` at `temperature` [K, default 40 degC]; `unit` and `pressure_unit` are the units it was typed
+    in (echoed by `LeakageLevel.describe`).
 
     Raises
     ------
@@ -223,17 +279,19 @@ def leakage_level(kind: str, value: float, params, *, reference_pressure: float 
 
     temp = LEAKAGE_DEFAULT_TEMPERATURE if temperature is None else float(temperature)
     dp = LEAK_REFERENCE_DELTA_P if reference_pressure is None else float(reference_pressure)
+    typed = {"unit": unit, "pressure_unit": pressure_unit}
     if kind == "gap":
-        return LeakageLevel(value, leak_flow(value, dp, params, temp) if value > 0 else 0.0, dp, temp, "gap")
+        flow = leak_flow(value, dp, params, temp) if value > 0 else 0.0
+        return LeakageLevel(value, flow, dp, temp, "gap", **typed)
     if value == 0:
-        return LeakageLevel(0.0, 0.0, dp, temp, "flow")
+        return LeakageLevel(0.0, 0.0, dp, temp, "flow", **typed)
     try:
         gap = gap_for_leak_flow(value, params, dp, temp)
     except BadInputError:
         top = leak_flow(1e-3, dp, params, temp)
         raise BadInputError(where, f"{value / LPM:.4g} L/min at {dp / 1e5:.4g} bar is beyond the seal model's "
                                    f"range (< {top / LPM:.4g} L/min)") from None
-    return LeakageLevel(gap, value, dp, temp, "flow")
+    return LeakageLevel(gap, value, dp, temp, "flow", **typed)
 
 
 def parse_leakage(text: str | float, params, *, temperature: float | None = None,
@@ -264,13 +322,15 @@ def parse_leakage(text: str | float, params, *, temperature: float | None = None
         Naming `where`, for a value that is neither a length nor a flow, a negative level, a reference pressure
         that is not a positive pressure, or a flow beyond what the seal model passes.
     """
-    kind, value, dp = read_leakage(text, where)
-    return leakage_level(kind, value, params, reference_pressure=dp, temperature=temperature, where=where)
+    read = read_leakage(text, where)
+    return leakage_level(read.kind, read.value, params, reference_pressure=read.reference_pressure,
+                         temperature=temperature, where=where, unit=read.unit, pressure_unit=read.pressure_unit)
 
 
 DETECTION_LEAK_FLOW = 3.03 * LPM  # seed: average detection at 3.03 L/min ...
 DETECTION_PRESSURE_DROP = LEAK_REFERENCE_DELTA_P  # ... under a 270 bar pressure drop
 
-__all__ = ["parse_leakage", "read_leakage", "leakage_level", "LeakageLevel", "LEAKAGE_DEFAULT_TEMPERATURE",
+__all__ = ["parse_leakage", "read_leakage", "leakage_level", "LeakageLevel", "LeakageSpelling",
+           "LEAKAGE_DEFAULT_TEMPERATURE",
            "leak_flow", "gap_for_leak_flow", "slot_flow", "archard_rate", "archard_gap_increment",
            "couette_flow", "leak_residual", "DETECTION_LEAK_FLOW", "DETECTION_PRESSURE_DROP", "LPM"]
