@@ -1,7 +1,7 @@
 """The README's code blocks: the first is exactly `make demo` and `make test`; every line of the bench session
-names a real command with real flags and only shipped files (or outputs of an earlier line), and the lines that
-take seconds run as written from the repository root (a fit, a full campaign, the report that needs the fit and
-an FMU export are checked but not run here: their help examples are, in tests/test_usability_examples.py)."""
+names a real command with real flags and only shipped files (or outputs of an earlier line). Every line runs, in
+one session with the help examples, in tests/test_usability_examples.py (the full campaign and the whole-campaign
+fit as the help examples `README_SHORT` names)."""
 
 import re
 import shlex
@@ -13,7 +13,6 @@ ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 BLOCKS = re.findall(r"```sh\n(.*?)```", README, flags=re.S)
 GROUPS = ("bench", "doe", "phm")
-RUN_HERE = ("bench channels", "bench convert", "bench inspect", "simulate")
 
 
 def _commands(block: str) -> list[list[str]]:
@@ -50,17 +49,3 @@ def test_the_session_uses_real_commands_flags_and_shipped_files(capsys):
                 assert any(word.startswith(w) for w in written), (words, word)
             elif "/" in word and not set("=, ") & set(word):
                 assert (ROOT / word).exists(), (words, word)
-
-
-def test_the_quick_session_lines_run_as_written(repository_copy, capsys):
-    ran = []
-    for words in SESSION:
-        if _path(words) in RUN_HERE:
-            rc = main(words[1:])
-            assert rc == 0, (words, capsys.readouterr().err[-1500:])
-            ran.append(_path(words))
-    assert sorted(set(ran)) == sorted(RUN_HERE)
-    # the 60 s simulation the README sizes: the bench channels, about 5.6 MB
-    size = (repository_copy / "out" / "sim" / "signals.parquet").stat().st_size
-    assert 3e6 < size < 8e6
-    assert "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C" in capsys.readouterr().err

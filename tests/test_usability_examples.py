@@ -1,38 +1,152 @@
-"""Every command's help examples run as written from the repository root (in a scratch folder holding the
-repository's shipped files, so `out/` lands there). Examples marked slow (a fit, a fleet, the demo, a 48-point
-DOE, an FMU) run only with EHSA_SLOW_EXAMPLES=1."""
+"""Every command's help examples and every line of the README's bench session run, from the repository root,
+in one session (a scratch folder holding links to the repository's shipped folders, so `out/` lands there):
+the examples in list order, each once. An example that takes minutes runs as its `short` line (the same
+command, flags and `--out` on smaller inputs, `workbench/cli/examples.py`); a README line that takes minutes as
+the help example `README_SHORT` names; every other line exactly as written. The one campaign, the one fit and
+the one quick demo of this session serve every line after them. The CPU seconds of each line (this process and
+its finished child processes) are printed with -s (`pytest -s`), the slowest first."""
 
+import contextlib
+import io
 import os
+import re
+import resource
 import shlex
+import time
 from pathlib import Path
 
+import pytest
+
 from workbench.cli import main
-from workbench.cli.examples import EXAMPLES
+from workbench.cli.examples import EXAMPLES, README_SHORT
 
 ROOT = Path(__file__).resolve().parents[1]
-SLOW = os.environ.get("EHSA_SLOW_EXAMPLES") == "1"
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+BLOCKS = re.findall(r"```sh\n(.*?)```", README, flags=re.S)
+#: Flags a short line may change or add (the size of the inputs), beside the input files it may substitute.
+SIZE_FLAGS = {"--parameters", "--pressures", "--loads", "--duration", "--quick"}
 
 
-def _lines(slow: bool) -> list[str]:
-    return [ex.line for examples in EXAMPLES.values() for ex in examples if slow or not ex.slow]
+def _words(line: str) -> list[str]:
+    return shlex.split(line, comments=True)
 
 
-def test_the_fast_examples_run_as_written_in_order(repository_copy, capsys):
-    for line in _lines(slow=SLOW):
-        words = shlex.split(line)
-        assert words[0] == "workbench"
-        rc = main(words[1:])
-        captured = capsys.readouterr()
-        assert rc == 0, f"{line}\n{captured.err[-2000:]}"
-    assert (repository_copy / "out" / "inspect" / "manifest.json").is_file()
-    assert (repository_copy / "out" / "campaign" / "manifest.json").is_file()  # bench generate: a result folder
-    assert (repository_copy / "out" / "report.pdf").is_file()
+def readme_session() -> list[str]:
+    block = next(b for b in BLOCKS if "workbench bench" in b)
+    joined = re.sub(r"\\\n\s*", " ", block)
+    return [shlex.join(_words(line)) for line in joined.splitlines() if _words(line)]
+
+
+def _cpu() -> float:
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """Run every tested line once in one scratch folder: {line: (exit code, stderr, CPU s, wall s)}."""
+    folder = tmp_path_factory.mktemp("session")
+    for name in ("bench_data", "examples", "reports", "phm", "tests"):
+        (folder / name).symlink_to(ROOT / name, target_is_directory=True)
+    lines = [ex.tested for examples in EXAMPLES.values() for ex in examples]
+    lines += [README_SHORT.get(line, line) for line in readme_session()]
+    ran: dict[str, tuple[int, str, float, float]] = {}
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        for line in lines:
+            key = shlex.join(_words(line))
+            if key in ran:
+                continue
+            err = io.StringIO()
+            cpu, wall = _cpu(), time.perf_counter()
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                rc = main(_words(line)[1:])
+            ran[key] = (rc, err.getvalue(), _cpu() - cpu, time.perf_counter() - wall)
+    finally:
+        os.chdir(cwd)
+    print("\nCPU s  wall s  line")
+    for key, (_, _, cpu, wall) in sorted(ran.items(), key=lambda kv: -kv[1][2]):
+        print(f"{cpu:6.1f} {wall:7.1f}  {key}")
+    print(f"{sum(v[2] for v in ran.values()):6.1f} {sum(v[3] for v in ran.values()):7.1f}  in all")
+    return folder, ran
+
+
+def test_every_help_example_runs(session):
+    folder, ran = session
+    for examples in EXAMPLES.values():
+        for ex in examples:
+            rc, err, _, _ = ran[shlex.join(_words(ex.tested))]
+            assert rc == 0, f"{ex.tested}\n{err[-2000:]}"
+    assert (folder / "out" / "inspect" / "manifest.json").is_file()
+    assert (folder / "out" / "campaign" / "manifest.json").is_file()  # bench generate: a result folder
+    assert (folder / "out" / "report.pdf").is_file() and (folder / "out" / "unit.fmu").is_file()
+    assert (folder / "out" / "demo-quick" / "report.pdf").is_file()
+    assert (folder / "out" / "prognosis" / "summary.json").is_file()
+
+
+def test_every_readme_line_runs(session):
+    folder, ran = session
+    lines = readme_session()
+    assert len(lines) >= 9
+    for line in lines:
+        rc, err, _, _ = ran[shlex.join(_words(README_SHORT.get(line, line)))]
+        assert rc == 0, f"{line}\n{err[-2000:]}"
+    # the 60 s simulation the README sizes: the bench channels, about 5.6 MB
+    size = (folder / "out" / "sim" / "signals.parquet").stat().st_size
+    assert 3e6 < size < 8e6
+    err = ran[next(shlex.join(_words(x)) for x in lines if "bench-sequence" in x)][1]
+    assert "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C" in err
+
+
+def test_the_fit_prints_every_figure_in_its_engineering_unit(session, capsys):
+    """The suite's one fit (`out/fit`): its terminal lines and --json give each estimate in the parameter's
+    engineering unit (uWb for the magnet flux), converted from the SI of summary.json by hand."""
+    import json
+
+    from workbench.cli.fit import _render, engineering_parameters
+
+    folder, _ = session
+    summary = json.loads((folder / "out" / "fit" / "summary.json").read_text())
+    si = {p["name"]: p for p in summary["parameters"]}
+    shown = engineering_parameters(summary["parameters"])
+    flux = next(p for p in shown if p["name"] == "magnet_flux")
+    assert flux["unit"] == "uWb" and flux["si_unit"] == "Wb"
+    for key in ("estimate", "nominal", "ci95_low", "ci95_high", "std"):
+        assert flux[key] == pytest.approx(si["magnet_flux"][key] * 1e6, rel=1e-12), key
+    _render({**summary, "parameters": shown})
+    text = capsys.readouterr().out
+    from workbench.model.parameters import ParameterSet
+
+    table = ParameterSet.nominal()
+    for p in shown:
+        assert p["unit"] == table.spec(p["name"]).eng_unit, p["name"]
+        estimate = re.escape(f"{p['estimate']:.6g}")
+        assert re.search(rf"{p['name']}\s+{estimate} {re.escape(p['unit'])}  \[", text), p["name"]
+    for line in text.splitlines():
+        if line.strip().startswith("validation"):
+            assert re.fullmatch(r"\s+validation \S+: (\S+ -?[0-9.]+ %(, )?)+", line), line
+
+
+def test_short_lines_differ_from_theirs_only_in_the_size_of_the_inputs():
+    pairs = [(ex.line, ex.short) for examples in EXAMPLES.values() for ex in examples if ex.short]
+    pairs += list(README_SHORT.items())
+    for line, short in pairs:
+        a, b = _words(line), _words(short)
+        assert a[:2] == b[:2], (line, short)  # the same command
+        out = [w for w in (a, b) if "--out" in w]
+        assert len(out) in (0, 2) and len({w[w.index("--out") + 1] for w in out}) <= 1, (line, short)
+        flags = {w for w in b if w.startswith("--")} - {w for w in a if w.startswith("--")}
+        assert flags <= SIZE_FLAGS | {"--params", "--out"}, (line, short, flags)
+    for ex in (ex for examples in EXAMPLES.values() for ex in examples):
+        assert not ex.short or ex.slow, ex.line  # only a slow example runs shorter
 
 
 def test_examples_name_only_shipped_files_or_earlier_outputs():
     written: set[str] = set()
-    for line in _lines(slow=True):
-        words = shlex.split(line)
+    for line in [ex.line for examples in EXAMPLES.values() for ex in examples]:
+        words = _words(line)
         for i, word in enumerate(words):
             if words[i - 1] in ("--out", "--map-out") or word.startswith("out/"):
                 if words[i - 1] not in ("--out", "--map-out") and word not in written and \
@@ -43,7 +157,7 @@ def test_examples_name_only_shipped_files_or_earlier_outputs():
                 assert (ROOT / word).exists(), (line, word)
 
 
-def test_the_demo_and_fit_examples_are_marked_slow_with_their_time():
-    for path in ("fit", "demo", "phm fleet", "doe run"):
+def test_slow_examples_say_how_long_they_take():
+    for path in ("fit", "demo", "phm fleet", "design-test"):
         assert all(ex.slow for ex in EXAMPLES[path]), path
     assert all("quiet machine" in ex.what for ex in EXAMPLES["fit"])  # the help says how long it takes
