@@ -208,3 +208,25 @@ def test_doe_responses_are_printed_in_engineering_units():
     assert shown["leak_270bar"]["max"] == pytest.approx(3.03, rel=1e-12)
     assert shown["f_HALeak"]["unit"] == "um/bar" and shown["f_HALeak"]["mean"] == pytest.approx(0.2, rel=1e-12)
     assert result["responses"]["f_HALeak"]["unit"] == "m/Pa"  # the summary itself is left in SI
+
+
+def test_the_heartbeat_prints_between_updates_with_the_callers_eta_counted_down():
+    import time
+
+    buffer = io.StringIO()
+    console = Console(file=buffer, width=200, force_terminal=False)
+    with ProgressReporter("demo", 8, interval=0.05, terminal=False, console=console, heartbeat=True) as reporter:
+        reporter.update(1, 8, "stage 2/8 fit", eta=100.0, now=True)
+        time.sleep(0.5)  # no update meanwhile: the heartbeat speaks
+    lines = buffer.getvalue().splitlines()
+    assert len(lines) >= 3 and lines[-1].endswith("done - stage 2/8 fit")
+    found = map(re.compile(r"ETA (\d+):(\d\d)").search, lines)
+    etas = [int(m.group(1)) * 60 + int(m.group(2)) for m in found if m]
+    assert etas[0] == 100 and all(a >= b for a, b in zip(etas, etas[1:], strict=False)) and len(etas) >= 2
+    # without the heartbeat, nothing between updates
+    buffer = io.StringIO()
+    console = Console(file=buffer, width=200, force_terminal=False)
+    with ProgressReporter("demo", 8, interval=0.05, terminal=False, console=console) as reporter:
+        reporter.update(1, 8, "stage 2/8 fit", eta=100.0)
+        time.sleep(0.3)
+    assert len(buffer.getvalue().splitlines()) == 2

@@ -84,6 +84,13 @@ def test_every_help_example_runs(session):
     assert (folder / "out" / "report.pdf").is_file() and (folder / "out" / "unit.fmu").is_file()
     assert (folder / "out" / "demo-quick" / "report.pdf").is_file()
     assert (folder / "out" / "prognosis" / "summary.json").is_file()
+    # the demo, redirected: a plain line with an ETA at every stage and at least every 10 s between them (20 s
+    # allowed on a loaded machine: the heartbeat is a thread)
+    lines = [m for m in re.finditer(r"demo: (\d)/8 \(\d+ %\), (\d+):(\d\d) elapsed, (ETA \d+:\d\d|done)",
+                                    ran[shlex.join(_words("workbench demo --quick --out out/demo-quick"))][1])]
+    assert {int(m.group(1)) for m in lines} == set(range(9)) and lines[-1].group(4) == "done"
+    elapsed = [int(m.group(2)) * 60 + int(m.group(3)) for m in lines]
+    assert max(b - a for a, b in zip(elapsed, elapsed[1:], strict=False)) <= 20
 
 
 def test_every_readme_line_runs(session):

@@ -21,12 +21,14 @@ def register(app: typer.Typer) -> None:
 
 def design_test_command(
     out: Annotated[Path, typer.Option("--out", help="Result folder to write.")],
-    params: Annotated[Path | None, typer.Option("--params", help="Parameter TOML of the unit to design for "
+    params: Annotated[Path | None, typer.Option("--params", metavar="FILE.toml",
+                                                help="Parameter TOML of the unit to design for "
                                                 "(e.g. a fit's calibrated.toml; default: nominal).")] = None,
     parameters: Annotated[str, typer.Option(
-        "--parameters", help="Parameters to pin, NAME,NAME,...")] = (
+        "--parameters", metavar="NAME,...", help="Parameters to pin, NAME,NAME,...")] = (
         "magnet_flux,feedback_spring_stiffness,spool_coulomb_friction"),
-    criterion: Annotated[str, typer.Option("--criterion", help="D (log det, default), A (trace) or E (largest "
+    criterion: Annotated[str, typer.Option("--criterion", metavar="D|A|E",
+                                           help="D (log det, default), A (trace) or E (largest "
                                            "eigenvalue) of the predicted covariance.")] = "D",
     duration: Annotated[str, typer.Option("--duration", help="Length of each run (as bench generate "
                                           "--duration); the campaign's total is runs x duration.")] = "30s",

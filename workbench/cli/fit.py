@@ -38,7 +38,8 @@ def fit_command(
                                                      "others are held at them; the prior stays the production "
                                                      "tolerance around nominal (default: the nominal table).")
                            ] = None,
-    undetermined: Annotated[str | None, typer.Option("--undetermined-value", help="Value in calibrated.toml of "
+    undetermined: Annotated[str | None, typer.Option("--undetermined-value", metavar="nominal|estimate",
+                                                     help="Value in calibrated.toml of "
                                                      "a parameter the runs did not determine: nominal "
                                                      "(default) or estimate.")] = None,
     threads: Annotated[int | None, typer.Option("--threads", metavar="N", help="Threads simulating the runs "
