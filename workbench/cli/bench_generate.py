@@ -112,7 +112,7 @@ def generate_command(
     total = len(plan_for(config, **settings))  # every flag checked before the progress bar shows
     check_workers(workers)
     check_output(out, overwrite=overwrite)
-    with ProgressReporter(f"campaign of {the_unit.serial_number}", total) as reporter:
+    with ProgressReporter(f"campaign of {the_unit.serial_number}", total, heartbeat=True) as reporter:
         campaign = generate_campaign(
             the_unit, out, **settings, seed=seed, workers=workers, config=config, overwrite=overwrite,
             progress=lambda done, n, test_id: reporter.update(done, n, f"{test_id} written"),

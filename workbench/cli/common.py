@@ -168,14 +168,23 @@ class ProgressReporter:
                 BarColumn,
                 MofNCompleteColumn,
                 Progress,
+                ProgressColumn,
                 TextColumn,
                 TimeElapsedColumn,
-                TimeRemainingColumn,
             )
+            from rich.text import Text
+
+            reporter = self
+
+            class EtaColumn(ProgressColumn):
+                """The reporter's own ETA (the caller's, counted down), the same as its plain lines."""
+
+                def render(self, task: Any) -> Text:
+                    eta = reporter.eta()
+                    return Text("ETA " + ("-:--" if eta is None else _clock(eta)), style="progress.remaining")
 
             self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                 TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                                 console=self.console, transient=False)
+                                 TimeElapsedColumn(), EtaColumn(), console=self.console, transient=False)
             self._bar.__enter__()
             self._task = self._bar.add_task(self.label, total=self.total)
         return self

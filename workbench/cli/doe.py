@@ -38,7 +38,7 @@ def run_command(
     for note in sweep.notes:
         info(note)
     info(f"{sweep.name}: {len(sweep.design)} points ({sweep.design.kind}), responses {', '.join(sweep.responses)}")
-    with ProgressReporter(f"doe {sweep.name}", len(sweep.design)) as reporter:
+    with ProgressReporter(f"doe {sweep.name}", len(sweep.design), heartbeat=True) as reporter:
         summary = run_doe_to_folder(sweep, out, scheduler=scheduler, workers=workers, overwrite=overwrite,
                                     progress=reporter.sweep_callback() if Verbosity.level >= 0 else False)
     emit(engineering_responses({**summary, "out": str(out)}), as_json, _render)

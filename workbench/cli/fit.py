@@ -77,7 +77,7 @@ def fit_command(
     cal = Calibrator(table=ParameterSet.from_toml(params_file) if params_file else None, **kwargs)
     data = read_runs(files)
     cal.check(data)  # every bad input is reported before anything is computed
-    with ProgressReporter("fit") as reporter:
+    with ProgressReporter("fit", heartbeat=True) as reporter:
         summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite,
                                 progress=fit_progress(reporter))
         reporter.update(reporter.done, reporter.done, "every pass done")  # stages without a parameter are skipped

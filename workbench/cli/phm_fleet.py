@@ -60,7 +60,7 @@ def fleet_command(
     check_config(cfg, base)
     info(f"fleet: {cfg.actuators} actuators x {cfg.flight_hours:g} FH, faults on {cfg.faults.actuators} ...")
     unit_file = Path(cfg.params) if cfg.params else REFERENCE_UNIT
-    with ProgressReporter("fleet") as reporter:
+    with ProgressReporter("fleet", heartbeat=True) as reporter:
         summary = fleet_to_folder(cfg, out, base=base, scheduler=scheduler, workers=workers,
                                   inputs=[p for p in (config, unit_file) if p], overwrite=overwrite,
                                   progress=reporter.sweep_callback() if Verbosity.level >= 0 else False)
