@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 BLOCKS = re.findall(r"```sh\n(.*?)```", README, flags=re.S)
 #: Flags a short line may change or add (the size of the inputs), beside the input files it may substitute.
-SIZE_FLAGS = {"--parameters", "--pressures", "--loads", "--duration", "--quick"}
+SIZE_FLAGS = {"--parameters", "--pressures", "--loads", "--leakages", "--duration", "--quick"}
 
 
 def _words(line: str) -> list[str]:
@@ -142,8 +142,8 @@ def test_short_lines_differ_from_theirs_only_in_the_size_of_the_inputs():
     for line, short in pairs:
         a, b = _words(line), _words(short)
         assert a[:2] == b[:2], (line, short)  # the same command
-        out = [w for w in (a, b) if "--out" in w]
-        assert len(out) in (0, 2) and len({w[w.index("--out") + 1] for w in out}) <= 1, (line, short)
+        if "--out" in a:  # the same result folder (a line without one writes the command's default folder)
+            assert b[b.index("--out") + 1] == a[a.index("--out") + 1], (line, short)
         flags = {w for w in b if w.startswith("--")} - {w for w in a if w.startswith("--")}
         assert flags <= SIZE_FLAGS | {"--params", "--out"}, (line, short, flags)
     for ex in (ex for examples in EXAMPLES.values() for ex in examples):
