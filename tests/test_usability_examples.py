@@ -73,6 +73,7 @@ def session(tmp_path_factory):
     return folder, ran
 
 
+@pytest.mark.slow
 def test_every_help_example_runs(session):
     folder, ran = session
     for examples in EXAMPLES.values():
@@ -93,6 +94,7 @@ def test_every_help_example_runs(session):
     assert max(b - a for a, b in zip(elapsed, elapsed[1:], strict=False)) <= 20
 
 
+@pytest.mark.slow
 def test_every_readme_line_runs(session):
     folder, ran = session
     lines = readme_session()
@@ -107,6 +109,7 @@ def test_every_readme_line_runs(session):
     assert "leakage 3.03 L/min at 270 bar = seal gap 23.4 um at 40 °C" in err
 
 
+@pytest.mark.slow
 def test_the_fit_prints_every_figure_in_its_engineering_unit(session, capsys):
     """The suite's one fit (`out/fit`): its terminal lines and --json give each estimate in the parameter's
     engineering unit (uWb for the magnet flux), converted from the SI of summary.json by hand."""
