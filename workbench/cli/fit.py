@@ -38,7 +38,8 @@ def fit_command(
                                                      "others are held at them; the prior stays the production "
                                                      "tolerance around nominal (default: the nominal table).")
                            ] = None,
-    undetermined: Annotated[str | None, typer.Option("--undetermined-value", help="Value in calibrated.toml of "
+    undetermined: Annotated[str | None, typer.Option("--undetermined-value", metavar="nominal|estimate",
+                                                     help="Value in calibrated.toml of "
                                                      "a parameter the runs did not determine: nominal "
                                                      "(default) or estimate.")] = None,
     threads: Annotated[int | None, typer.Option("--threads", metavar="N", help="Threads simulating the runs "
@@ -76,7 +77,7 @@ def fit_command(
     cal = Calibrator(table=ParameterSet.from_toml(params_file) if params_file else None, **kwargs)
     data = read_runs(files)
     cal.check(data)  # every bad input is reported before anything is computed
-    with ProgressReporter("fit") as reporter:
+    with ProgressReporter("fit", heartbeat=True) as reporter:
         summary = fit_to_folder(data, cal, out, inputs=inputs, overwrite=overwrite,
                                 progress=fit_progress(reporter))
         reporter.update(reporter.done, reporter.done, "every pass done")  # stages without a parameter are skipped
