@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from reports.folders import Folder
-from reports.model import MISSING, Block, Figure, Heading, Table
+from reports.model import MISSING, Block, Figure, Heading, Paragraph, Section, Table
 from reports.units import fmt
+
+if TYPE_CHECKING:
+    from reports.context import Context
+
+#: One part of a section's content for one folder: a block, several blocks, or None (nothing to show).
+Part = Callable[[Folder], "Block | Iterable[Block] | None"]
 
 
 def flatten(obj: Any, prefix: str = "") -> list[tuple[str, str]]:
@@ -49,6 +55,57 @@ def paired_table(caption: str, pairs: list[tuple[str, str]]) -> Table:
 def folder_heading(folder: Folder, folders: Sequence[Folder], level: int = 2) -> list[Block]:
     """A sub-heading naming the folder, only when a section covers more than one."""
     return [Heading(f"Result folder {folder.name}", level)] if len(folders) > 1 else []
+
+
+def folder_section(ctx: Context, kind: str, title: str, folder_kinds: Sequence[str], intro: str | None,
+                   parts: Sequence[Part]) -> Section | None:
+    """The one skeleton of a section over result folders.
+
+    Parameters
+    ----------
+    ctx : Context
+        The report's context; the folders of `folder_kinds` are taken from it, in the order given.
+    kind, title : str
+        The section kind (its template part) and its heading.
+    folder_kinds : sequence of str
+        Result-folder kinds the section presents.
+    intro : str or None
+        The opening paragraph (None: none).
+    parts : sequence of callables
+        Called with each folder in turn, in this order; each returns a block, an iterable of blocks or None
+        (a table the folder has no data for). Before them, a heading naming the folder when there are several.
+
+    Returns
+    -------
+    Section or None
+        None when the context holds no folder of those kinds.
+    """
+    folders = ctx.of_kind(*folder_kinds)
+    if not folders:
+        return None
+    blocks: list[Block] = [Paragraph(intro)] if intro else []
+    for folder in folders:
+        blocks += folder_heading(folder, folders)
+        for part in parts:
+            made = part(folder)
+            if made is None:
+                continue
+            items = [made] if isinstance(made, Block) else list(made)
+            blocks += [b for b in items if b is not None]
+    return Section(kind, title, tuple(blocks))
+
+
+def named_figures(folder: Folder, captions: Mapping[str, str], width: str, *, every: bool = False) -> list[Figure]:
+    """The folder's figures with the captions of `captions` (stem -> caption), the folder named after each: the
+    stems of `captions` in that order, or with `every` every figure of the folder in its order (a stem not in
+    `captions` captioned from its name)."""
+    stems = folder.figure_stems() if every else list(captions)
+    out = []
+    for stem in stems:
+        path = folder.figure(stem)
+        if path is not None:
+            out.append(Figure(f"{captions.get(stem) or caption_from_stem(stem)} ({folder.name})", path, width))
+    return out
 
 
 def caption_from_stem(stem: str) -> str:

@@ -12,8 +12,8 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
-from reports.sections._common import folder_heading
+from reports.model import MISSING, Figure, Paragraph, Section, Table
+from reports.sections._common import folder_section, named_figures
 from reports.units import as_number, fmt, fmt_percent
 
 KIND = "diagnosis"
@@ -157,29 +157,23 @@ def confusion_table(folder: Folder, level: str) -> Table | None:
 
 
 def figures(folder: Folder) -> list[Figure]:
-    out = []
-    for stem, caption in FIGURES.items():
-        path = folder.figure(stem)
-        if path is not None:
-            out.append(Figure(f"{caption} ({folder.name})", path, "80%"))
-    return out
+    return named_figures(folder, FIGURES, "80%")
+
+
+def false_alarm_note(folder: Folder) -> Paragraph | None:
+    """The actuators with false alarms, when there are any."""
+    if not as_number(folder.summary.get("false_alarms")):
+        return None
+    which = ", ".join(str(a) for a in folder.summary.get("false_alarm_actuators") or [])
+    return Paragraph(f"{folder.name}: false alarms on actuator(s) {which or MISSING}.")
+
+
+INTRO = ("Detection against each actuator's healthy baseline (Actuators 2021, 10, 215, section 5.1, Eq. 8) and "
+         "classification of the alarmed flights by a linear support-vector machine, cross-validated by actuator. "
+         "A flight is scored at the severity its fault (or, on the wear campaign, its leakage) has reached.")
 
 
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = [Paragraph(
-        "Detection against each actuator's healthy baseline (Actuators 2021, 10, 215, section 5.1, Eq. 8) and "
-        "classification of the alarmed flights by a linear support-vector machine, cross-validated by actuator. "
-        "A flight is scored at the severity its fault (or, on the wear campaign, its leakage) has reached.")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        tables = (settings_table(folder), headline_table(folder), detections_table(folder), onset_table(folder),
-                  thresholds_table(folder), confusion_table(folder, "onset"), confusion_table(folder, "mild"))
-        blocks += [t for t in tables if t is not None]
-        blocks += figures(folder)
-        if as_number(folder.summary.get("false_alarms")):
-            which = ", ".join(str(a) for a in folder.summary.get("false_alarm_actuators") or [])
-            blocks.append(Paragraph(f"{folder.name}: false alarms on actuator(s) {which or MISSING}."))
-    return Section(KIND, "Fleet diagnosis", tuple(blocks))
+    return folder_section(ctx, KIND, "Fleet diagnosis", FOLDER_KINDS, INTRO, (
+        settings_table, headline_table, detections_table, onset_table, thresholds_table,
+        lambda f: confusion_table(f, "onset"), lambda f: confusion_table(f, "mild"), figures, false_alarm_note))

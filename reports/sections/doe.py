@@ -15,7 +15,7 @@ from typing import Any
 from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Block, Paragraph, Section, Table
-from reports.sections._common import folder_heading
+from reports.sections._common import folder_section
 from reports.units import ENGINEERING, as_number, fmt
 
 KIND = "doe"
@@ -161,30 +161,30 @@ def intro(folder: Folder, sweep: dict[str, Any]) -> Paragraph:
         f"{fmt(s.get('done'))} done, {fmt(s.get('failed'))} failed.")
 
 
-def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
+def folder_blocks(folder: Folder) -> list[Block]:
+    """Everything the section shows of one folder: the design and the analysis of each response."""
     from bench_data.results import read_table
 
-    blocks: list[Block] = [Paragraph(
-        "Design-of-experiment sweeps of the model on the sweep engine: each point one evaluation of the model "
-        "with the factors set as the design gives them.")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        sweep = _sweep(folder)
-        path = folder.file("points.parquet")
-        if sweep is None or path is None:
-            recorded = ", ".join(f"{k} {fmt(v)}" for k, v in sorted(folder.summary.items())
-                                 if isinstance(v, int | float | str) and k != "kind")
-            blocks.append(Paragraph(f"{folder.name}: no sweep.json or points.parquet; only its summary is "
-                                    f"recorded: {recorded}."))
-            continue
-        table = read_table(path)
-        factors = [str(f.get("name")) for f in sweep.get("factors") or [] if f.get("name") in table.columns]
-        responses = _responses(folder, table, factors)
-        blocks += [intro(folder, sweep), factor_table(folder, sweep),
-                   design_table(folder, table, factors, responses)]
-        for response in responses:
-            blocks += analysis_blocks(folder, sweep, table, response)
-    return Section(KIND, "Design of experiments", tuple(blocks))
+    sweep = _sweep(folder)
+    path = folder.file("points.parquet")
+    if sweep is None or path is None:
+        recorded = ", ".join(f"{k} {fmt(v)}" for k, v in sorted(folder.summary.items())
+                             if isinstance(v, int | float | str) and k != "kind")
+        return [Paragraph(f"{folder.name}: no sweep.json or points.parquet; only its summary is recorded: "
+                          f"{recorded}.")]
+    table = read_table(path)
+    factors = [str(f.get("name")) for f in sweep.get("factors") or [] if f.get("name") in table.columns]
+    responses = _responses(folder, table, factors)
+    blocks: list[Block] = [intro(folder, sweep), factor_table(folder, sweep),
+                           design_table(folder, table, factors, responses)]
+    for response in responses:
+        blocks += analysis_blocks(folder, sweep, table, response)
+    return blocks
+
+
+INTRO = ("Design-of-experiment sweeps of the model on the sweep engine: each point one evaluation of the model "
+         "with the factors set as the design gives them.")
+
+
+def build(ctx: Context) -> Section | None:
+    return folder_section(ctx, KIND, "Design of experiments", FOLDER_KINDS, INTRO, (folder_blocks,))

@@ -11,8 +11,8 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
-from reports.sections._common import caption_from_stem, folder_heading
+from reports.model import MISSING, Figure, Paragraph, Section, Table
+from reports.sections._common import folder_section, named_figures
 from reports.units import as_number, fmt
 
 KIND = "fleet"
@@ -111,12 +111,7 @@ def fault_table(folder: Folder) -> Table | None:
 
 
 def figures(folder: Folder) -> list[Figure]:
-    out = []
-    for stem in folder.figure_stems():
-        path = folder.figure(stem)
-        if path is not None:
-            out.append(Figure(f"{FIGURES.get(stem, caption_from_stem(stem))} ({folder.name})", path, "75%"))
-    return out
+    return named_figures(folder, FIGURES, "75%", every=True)
 
 
 def intro(folder: Folder) -> Paragraph:
@@ -139,18 +134,11 @@ def intro(folder: Folder) -> Paragraph:
         + ". The units are drawn from the production tolerances of the parameter table around the base unit.")
 
 
+INTRO = ("The fleet database of the PHM chain (Actuators 2021, 10, 215, sections 4 and 5.3): simulated flights of "
+         "a fleet of actuators whose piston seal wears to end of life, and a fault database of every Table-1 "
+         "fault mode at three severities, from which the diagnosis and the prognosis are computed.")
+
+
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = [Paragraph(
-        "The fleet database of the PHM chain (Actuators 2021, 10, 215, sections 4 and 5.3): simulated flights of "
-        "a fleet of actuators whose piston seal wears to end of life, and a fault database of every Table-1 fault "
-        "mode at three severities, from which the diagnosis and the prognosis are computed.")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        blocks.append(intro(folder))
-        tables = (actuator_table(folder), scatter_table(folder), fault_table(folder))
-        blocks += [t for t in tables if t is not None]
-        blocks += figures(folder)
-    return Section(KIND, "Fleet database", tuple(blocks))
+    return folder_section(ctx, KIND, "Fleet database", FOLDER_KINDS, INTRO,
+                          (intro, actuator_table, scatter_table, fault_table, figures))

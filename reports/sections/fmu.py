@@ -6,8 +6,9 @@ from pathlib import PurePath
 from typing import Any
 
 from reports.context import Context
+from reports.folders import Folder
 from reports.model import Block, Paragraph, Section, Table
-from reports.sections._common import folder_heading, kv_table
+from reports.sections._common import folder_section, kv_table
 from reports.units import fmt
 
 KIND = "fmu"
@@ -51,18 +52,20 @@ def _checks(folder_name: str, checks: dict[str, Any]) -> list[Block]:
     ]
 
 
+def identity_table(folder: Folder) -> Table:
+    return kv_table(f"The FMU of {folder.name}", _identity(folder.summary), mono_values=True)
+
+
+def checks_blocks(folder: Folder) -> list[Block]:
+    checks = folder.summary.get("checks")
+    return _checks(folder.name, checks) if checks else [Paragraph(
+        f"{folder.name}: exported without checks; its agreement with the model is not shown here.")]
+
+
+INTRO = ("The calibrated actuator exported as an FMI 3.0 model-exchange FMU for other simulation tools: every "
+         "parameter tunable (the production tolerances in the model description's annotations), the bench "
+         "channels as outputs.")
+
+
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = [Paragraph(
-        "The calibrated actuator exported as an FMI 3.0 model-exchange FMU for other simulation tools: every "
-        "parameter tunable (the production tolerances in the model description's annotations), the bench "
-        "channels as outputs.")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        blocks.append(kv_table(f"The FMU of {folder.name}", _identity(folder.summary), mono_values=True))
-        checks = folder.summary.get("checks")
-        blocks += _checks(folder.name, checks) if checks else [Paragraph(
-            f"{folder.name}: exported without checks; its agreement with the model is not shown here.")]
-    return Section(KIND, "FMU export", tuple(blocks))
+    return folder_section(ctx, KIND, "FMU export", FOLDER_KINDS, INTRO, (identity_table, checks_blocks))

@@ -11,8 +11,8 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
-from reports.sections._common import folder_heading
+from reports.model import MISSING, Figure, Paragraph, Section, Table
+from reports.sections._common import folder_section, named_figures
 from reports.units import as_number, fmt, fmt_percent
 
 KIND = "prognosis"
@@ -95,12 +95,7 @@ def rul_table(folder: Folder, limit: int = 40) -> Table | None:
 
 
 def figures(folder: Folder) -> list[Figure]:
-    out = []
-    for stem, caption in FIGURES.items():
-        path = folder.figure(stem)
-        if path is not None:
-            out.append(Figure(f"{caption} ({folder.name})", path, "75%"))
-    return out
+    return named_figures(folder, FIGURES, "75%")
 
 
 def intro(folder: Folder) -> Paragraph:
@@ -116,18 +111,11 @@ def intro(folder: Folder) -> Paragraph:
         "± α t_EoL of the true RUL (Saxena et al. 2010).")
 
 
+INTRO = ("Every actuator whose detection was classified as internal leakage is tracked by a particle filter with "
+         "an RLS-tuned degradation model, and its remaining useful life predicted at every flight from the "
+         "detection until its end of life (Actuators 2021, 10, 215, sections 4.3 and 5.3).")
+
+
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = [Paragraph(
-        "Every actuator whose detection was classified as internal leakage is tracked by a particle filter with "
-        "an RLS-tuned degradation model, and its remaining useful life predicted at every flight from the "
-        "detection until its end of life (Actuators 2021, 10, 215, sections 4.3 and 5.3).")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        blocks.append(intro(folder))
-        tables = (fleet_table(folder), actuator_table(folder), rul_table(folder))
-        blocks += [t for t in tables if t is not None]
-        blocks += figures(folder)
-    return Section(KIND, "Fleet prognosis", tuple(blocks))
+    return folder_section(ctx, KIND, "Fleet prognosis", FOLDER_KINDS, INTRO,
+                          (intro, fleet_table, actuator_table, rul_table, figures))
