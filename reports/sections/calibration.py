@@ -8,7 +8,7 @@ from typing import Any
 from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Block, Listing, Paragraph, Section, Table
-from reports.sections._common import folder_figures, folder_heading, kv_table
+from reports.sections._common import folder_figures, folder_section, kv_table
 from reports.units import as_number, fmt
 
 KIND = "calibration"
@@ -178,16 +178,6 @@ def _intro(folder: Folder) -> Paragraph:
 
 
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = []
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        blocks.append(_intro(folder))
-        tables = (parameter_table(folder), runs_table(folder), correlation_table(folder), validation_table(folder),
-                  leakage_table(folder))
-        blocks += [t for t in tables if t is not None]
-        blocks += folder_figures(folder)
-        blocks += solver_blocks(folder)
-    return Section(KIND, "Calibration", tuple(blocks))
+    return folder_section(ctx, KIND, "Calibration", FOLDER_KINDS, None, (
+        _intro, parameter_table, runs_table, correlation_table, validation_table, leakage_table, folder_figures,
+        solver_blocks))

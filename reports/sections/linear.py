@@ -9,8 +9,8 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Paragraph, Section, Table
-from reports.sections._common import folder_figures, folder_heading
+from reports.model import MISSING, Block, Section, Table
+from reports.sections._common import folder_figures, folder_section
 from reports.units import as_number, fmt, fmt_percent, fmt_si
 
 KIND = "linear"
@@ -166,22 +166,16 @@ def _figures(folder: Folder) -> list[Block]:
                                            f"({folder.name})") for f in folder_figures(folder, width="75%")]
 
 
+INTRO = (
+    "The nonlinear model is trimmed at the operating point and linearised (algebraic variables eliminated). "
+    "Kq and Kc are the valve's flow gain and flow-pressure coefficient, Kp = Kq/Kc its pressure gain "
+    "(Merritt 1967). The hydraulic natural frequency fh and damping ratio ζh are those of one pole pair, the "
+    "lowest lightly damped pair of spool to rod velocity; the rigid-link formula sqrt(Kh/m) is shown beside "
+    "it for comparison only. U95 is the expanded uncertainty (95 %) propagated from the calibrated "
+    "parameters' covariance by first-order sensitivities; \"—\" where the folder records none. "
+    "Frequencies are in Hz throughout.")
+
+
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = [Paragraph(
-        "The nonlinear model is trimmed at the operating point and linearised (algebraic variables eliminated). "
-        "Kq and Kc are the valve's flow gain and flow-pressure coefficient, Kp = Kq/Kc its pressure gain "
-        "(Merritt 1967). The hydraulic natural frequency fh and damping ratio ζh are those of one pole pair, the "
-        "lowest lightly damped pair of spool to rod velocity; the rigid-link formula sqrt(Kh/m) is shown beside "
-        "it for comparison only. U95 is the expanded uncertainty (95 %) propagated from the calibrated "
-        "parameters' covariance by first-order sensitivities; \"—\" where the folder records none. "
-        "Frequencies are in Hz throughout.")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        tables = (operating_point_table(folder), coefficient_table(folder), margins_table(folder),
-                  poles_table(folder), sweep_table(folder))
-        blocks += [t for t in tables if t is not None]
-        blocks += _figures(folder)
-    return Section(KIND, "Linear analysis", tuple(blocks))
+    return folder_section(ctx, KIND, "Linear analysis", FOLDER_KINDS, INTRO, (
+        operating_point_table, coefficient_table, margins_table, poles_table, sweep_table, _figures))
