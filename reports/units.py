@@ -1,13 +1,15 @@
 """Numbers for people: SI values shown in engineering units, with a fixed number of significant digits.
 
 Result folders hold SI values; the document shows bar, mm, L/min, mA and degC where the channel vocabulary
-(`bench_data.channels`) does, and SI elsewhere. Formatting is deterministic (no locale), and a value that is
-not there is shown as "—".
+(`bench_data.channels`) does, a model parameter in the engineering unit its fit recorded from the parameter
+table (`parameter_unit`: µm, GPa, kN/mm, ...), and SI elsewhere. Formatting is deterministic (no locale), and a
+value that is not there is shown as "—".
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from reports.model import MISSING
@@ -84,3 +86,41 @@ def fmt_percent(fraction: Any) -> str:
     if number is None:
         return MISSING
     return f"{100 * number:.1f}".rstrip("0").rstrip(".").replace("-", "−") + " %"
+
+
+#: How the document writes the pint spellings of engineering units (the parameter table's `eng_unit`).
+UNIT_LABELS = {"um": "µm", "uWb": "µWb", "degC": "°C", "dimensionless": "1", "ohm": "Ω", "mH": "mH"}
+
+
+def unit_label(unit: str) -> str:
+    """A pint unit spelling as the document writes it: `unit_label("N*s/m") == "N·s/m"`, "um" -> "µm"."""
+    text = UNIT_LABELS.get(unit, unit)
+    return text.replace("*", "·").replace("^2", "²").replace("^3", "³")
+
+
+def parameter_unit(name: str, si_unit: str, recorded: Mapping[str, str] | None = None) -> str:
+    """The display unit (pint spelling) of a model parameter: the engineering unit `recorded` for it (a fit
+    folder's estimates.parquet, written from the model's parameter table: µm, GPa, kN/mm, ...) when that unit
+    converts from `si_unit`, else the engineering unit of `si_unit` (ENGINEERING), else `si_unit` itself."""
+    unit = (recorded or {}).get(name)
+    if unit:
+        try:
+            in_unit(1.0, si_unit, unit)
+        except Exception:  # pint's errors for an unknown unit or a dimension clash: not a unit to show it in
+            pass
+        else:
+            return unit
+    return ENGINEERING.get(si_unit, (si_unit, 1.0, 0.0))[0]
+
+
+def in_unit(value: Any, si_unit: str, unit: str, *, difference: bool = False) -> float | None:
+    """A SI value (or, with `difference`, a SI difference such as a standard deviation: no offset) in `unit`,
+    converted by `bench_data.units`; None for a value that is not a number."""
+    from bench_data.units import convert, convert_difference
+
+    number = as_number(value)
+    if number is None or unit == si_unit:
+        return number
+    if math.isinf(number):
+        return number
+    return (convert_difference if difference else convert)(number, si_unit, unit)

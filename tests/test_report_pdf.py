@@ -46,7 +46,7 @@ META = ReportMeta(doc_number="EHSA-TR-0042", revision="B", prepared=Signatory("A
 
 def flat(pages: list[str]) -> str:
     """The text of the pages with every run of white space as one space (cells wrap anywhere)."""
-    text = re.sub(r"(?<=\w-)\s+(?=\w)", "", " ".join(pages))  # a word broken after its hyphen
+    text = re.sub(r"(?<=\w[-_])\s+(?=\w)", "", " ".join(pages))  # a word broken after its hyphen or "_"
     return re.sub(r"\s+", " ", text)
 
 
@@ -502,8 +502,76 @@ def test_no_text_leaves_its_table_cell(report, tmp_path):
     from report_examples import table_overflows
 
     _, _, _, out = report
-    # The calibrated-parameter table is being rewritten under issue 14 (its own contract); checked there.
-    assert table_overflows(out, skip_tables=("Calibrated parameters of",)) == []
+    assert table_overflows(out) == []
+
+
+def test_the_calibrated_parameters_are_shown_in_their_engineering_units(report):
+    """The summary holds SI; without a recorded unit (the example fit has no estimates.parquet) each value is
+    shown in the document's unit of its SI unit (m: mm, Pa: bar). Hand conversions of the example fit
+    (tests/report_examples.py PARAMS; prior σ = half band / 2)."""
+    _, _, pages, _ = report
+    text = flat(pages)
+    # spool_underlap: nominal 5e-6 m, σ 1e-6 m, estimate 5.6e-6 m, 95 % 5.3e-6 .. 5.9e-6 m
+    assert "spool_underlap mm 0.005000 ± 0.001000 0.005600 [0.005300, 0.005900]" in text
+    # bulk_modulus: 1.4e9 Pa = 14000 bar, σ 1e8 Pa = 1000 bar, estimate 1.32e9 Pa = 13200 bar
+    assert "bulk_modulus bar 14000 ± 1000 13200 [12800, 13600]" in text
+    # coulomb_friction: 800 N = 0.8 kN, σ 100 N; valve_discharge_coefficient dimensionless, unchanged
+    assert "coulomb_friction kN 0.8000 ± 0.1000 0.7600 [0.7200, 0.8000]" in text
+    assert "valve_discharge_coefficient 1 0.6100 ± 0.01500 0.6030 [0.5990, 0.6070]" in text
+    assert "(engineering units)" in text and "(SI units)" not in text
+
+
+def _fit_with_recorded_units(root: Path, summary: dict, units: dict[str, str]) -> Path:
+    from bench_data.results import ResultFolder
+
+    with ResultFolder(root / "fit", command="fit", kind="fit") as rf:
+        rf.write_summary(summary)
+        rf.write_table("estimates", {"parameter": list(units), "unit": list(units.values())})
+    return root / "fit"
+
+
+def test_a_parameter_is_shown_in_the_unit_its_fit_recorded(tmp_path):
+    """A real fit records each parameter's engineering unit (estimates.parquet, from the parameter table):
+    h_leak in um, bulk_modulus_ref in GPa; a recorded unit of another dimension is not used."""
+    from report_examples import parameter_entry
+
+    from reports.folders import load_folder
+    from reports.sections.calibration import parameter_table
+
+    params = [parameter_entry("h_leak", "m", 7.2e-6, 7.5e-6, 0.4e-6, 1.2e-6, "determined"),
+              parameter_entry("bulk_modulus_ref", "Pa", 1.45e9, 1.25e9, 0.085e9, 0.15e9, "partly determined"),
+              parameter_entry("spool_mass", "kg", 0.02, 0.021, 0.001, 0.004, "determined")]
+    recorded = {"h_leak": "um", "bulk_modulus_ref": "GPa", "spool_mass": "bar"}
+    folder = load_folder(_fit_with_recorded_units(tmp_path, {"parameters": params}, recorded))
+    rows = {r[0]: r for r in parameter_table(folder).rows}
+    # 7.2e-6 m = 7.2 um, σ = 1.2e-6 / 2 m = 0.6 um, estimate 7.5 um, 95 % 7.1 .. 7.9 um
+    assert rows["h_leak"][1:5] == ("µm", "7.200 ± 0.6000", "7.500", "[7.100, 7.900]")
+    # 1.45e9 Pa = 1.45 GPa, σ 0.075 GPa, estimate 1.25 GPa, 95 % 1.165 .. 1.335 GPa
+    assert rows["bulk_modulus_ref"][1:5] == ("GPa", "1.450 ± 0.07500", "1.250", "[1.165, 1.335]")
+    assert rows["spool_mass"][1:4] == ("kg", "0.02000 ± 0.002000", "0.02100")  # "bar" is no mass unit
+
+
+def test_solver_warnings_and_lags_are_shown_in_engineering_units(tmp_path):
+    from reports.folders import load_folder
+    from reports.sections.calibration import identifiability_rows, solver_rows
+
+    summary = {"parameters": [{"name": "h_leak", "unit": "m"}, {"name": "feedback_spring_stiffness",
+                                                                  "unit": "N/m"}, {"name": "x", "unit": "V"}],
+               "solver": {"status": "ok", "warnings": [
+                   "h_leak: not determined by these runs (posterior std 1.18 prior std); the calibrated table "
+                   "uses its nominal value, 7.2e-06",
+                   "feedback_spring_stiffness: not determined; the calibrated table uses its nominal value, 17000",
+                   "something else, 3"]},
+               "identifiability": {"hac_lag_samples": 43, "condition_number": 193.4},
+               "method": {"window": {"rate_hz": 100.0}}}
+    folder = load_folder(_fit_with_recorded_units(tmp_path, summary, {"h_leak": "um",
+                                                                      "feedback_spring_stiffness": "N/mm"}))
+    warnings = dict(solver_rows(folder))["Warnings"]
+    assert warnings == ("h_leak: not determined by these runs (posterior std 1.18 prior std); the calibrated "
+                        "table uses its nominal value, 7.200 µm; feedback_spring_stiffness: not determined; the "
+                        "calibrated table uses its nominal value, 17.00 N/mm; something else, 3")
+    lag = dict(identifiability_rows(folder))["HAC lag"]
+    assert lag == "43 samples (430.0 ms at 100.0 Hz)"  # 43 / 100 Hz
 
 
 def test_the_overflow_check_finds_a_word_too_wide_for_its_cell(tmp_path):

@@ -3,13 +3,14 @@ value used, correlation map, validation table, leakage check, fit overlays and t
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Block, Listing, Paragraph, Section, Table
 from reports.sections._common import folder_figures, folder_section, kv_table
-from reports.units import as_number, fmt
+from reports.units import as_number, fmt, in_unit, parameter_unit, unit_label
 
 KIND = "calibration"
 ORDER = 60
@@ -37,6 +38,34 @@ def _share(value: Any) -> str:
     return MISSING if v is None else f"{100.0 * v:.0f} %".replace("-", "−")
 
 
+def recorded_units(folder: Folder) -> dict[str, str]:
+    """parameter -> engineering unit, as the fit recorded them in estimates.parquet (from the model's parameter
+    table); empty when the folder has no such table."""
+    from bench_data.results import read_table
+
+    path = folder.file("estimates.parquet")
+    if path is None:
+        return {}
+    table = read_table(path)
+    if not {"parameter", "unit"} <= set(table.columns):
+        return {}
+    return {str(n): str(u) for n, u in zip(table["parameter"], table["unit"], strict=True) if isinstance(u, str)}
+
+
+def shown_parameter(p: dict[str, Any], recorded: dict[str, str] | None = None) -> dict[str, Any]:
+    """A `parameters` entry of a fit summary with its values in the parameter's display unit
+    (`reports.units.parameter_unit`) and that unit under "unit"; σ fields converted as differences."""
+    si = str(p.get("unit") or "")
+    unit = parameter_unit(str(p.get("name", "")), si, recorded) if si else si
+    shown = dict(p, unit=unit)
+    for key in ("nominal", "estimate", "ci95_low", "ci95_high", "used_value", "tolerance_low", "tolerance_high",
+                "bound_low", "bound_high"):
+        shown[key] = in_unit(p.get(key), si, unit)
+    for key in ("prior_std", "std"):
+        shown[key] = in_unit(p.get(key), si, unit, difference=True)
+    return shown
+
+
 def _prior(p: dict[str, Any]) -> str:
     if as_number(p.get("nominal")) is None or as_number(p.get("prior_std")) is None:
         return MISSING
@@ -54,19 +83,23 @@ def _used(p: dict[str, Any]) -> str:
 
 def parameter_table(folder: Folder) -> Table | None:
     """Prior (nominal ± production tolerance), posterior (estimate, 95 % interval, std ratio, data share), the
-    classification and the value the calibrated table holds, per estimated parameter."""
+    classification and the value the calibrated table holds, per estimated parameter, each in its display unit
+    (the engineering unit of the parameter table)."""
     params = [p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)]
     if not params:
         return None
-    rows = tuple(
-        (str(p.get("name", MISSING)), str(p.get("unit") or MISSING), _prior(p), fmt(p.get("estimate")),
-         _interval(p.get("ci95_low"), p.get("ci95_high")), fmt(p.get("std_ratio"), 2), _share(p.get("data_share")),
-         str(p.get("determination") or MISSING), _used(p), in_band(p))
-        for p in params
-    )
-    return Table(f"Calibrated parameters of {folder.name} (SI units): prior, posterior, what the runs determined",
+    recorded = recorded_units(folder)
+    rows = []
+    for si in params:
+        p = shown_parameter(si, recorded)
+        rows.append((str(p.get("name", MISSING)), unit_label(str(p.get("unit") or MISSING)), _prior(p),
+                     fmt(p.get("estimate")), _interval(p.get("ci95_low"), p.get("ci95_high")),
+                     fmt(p.get("std_ratio"), 2), _share(p.get("data_share")),
+                     str(p.get("determination") or MISSING), _used(p), in_band(si)))
+    return Table(f"Calibrated parameters of {folder.name} (engineering units): prior, posterior, what the runs "
+                 "determined",
                  ("Parameter", "Unit", "Prior: nominal ± σ", "Posterior estimate", "95 % interval",
-                  "σ post/prior", "Data share", "Determination", "Value used", "In band"), rows,
+                  "σ post/prior", "Data share", "Determination", "Value used", "In band"), tuple(rows),
                  widths=(1.5, 0.6, 1.2, 0.9, 1.5, 0.6, 0.6, 0.9, 0.7, 0.5), mono=(0,), verdict_column=9,
                  size="tiny")
 
@@ -142,16 +175,82 @@ def leakage_table(folder: Folder) -> Table | None:
                   "Difference (L/min)", "Cd·A (mm²)"), tuple(rows), mono=(0,), size="small")
 
 
+#: Labels of the fit summary's `solver` and `identifiability` entries (reports/SCHEMAS.md); others as named.
+SOLVER_LABELS = {
+    "name": "Method", "status": "Status", "converged": "Converged", "iterations": "Iterations",
+    "cost": "Final cost (weighted squared residuals, dimensionless)", "warnings": "Warnings",
+}
+IDENTIFIABILITY_LABELS = {
+    "rank": "Rank of the sensitivity matrix", "n_parameters": "Parameters estimated",
+    "condition_number": "Condition number (scaled sensitivities)", "hac_lag_samples": "HAC lag",
+    "determined": "Determined", "partly_determined": "Partly determined", "not_determined": "Not determined",
+}
+_NOMINAL_VALUE = re.compile(r"^(?P<name>[A-Za-z_][A-Za-z0-9_]*): (?P<text>.*nominal value), (?P<value>\S+)$")
+
+
+def shown_warning(text: str, params: dict[str, dict[str, Any]], recorded: dict[str, str] | None = None) -> str:
+    """A solver warning with the SI value it ends on ("...its nominal value, 7.2e-06") in the parameter's
+    display unit ("...its nominal value, 7.200 µm"); other warnings unchanged."""
+    match = _NOMINAL_VALUE.match(text)
+    p = params.get(match["name"]) if match else None
+    number = as_number(float(match["value"])) if match and _is_float(match["value"]) else None
+    if p is None or number is None:
+        return text
+    si = str(p.get("unit") or "")
+    unit = parameter_unit(match["name"], si, recorded)
+    label = unit_label(unit)
+    shown = fmt(in_unit(number, si, unit)) + ("" if label == "1" else f" {label}")
+    return f"{match['name']}: {match['text']}, {shown}"
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def solver_rows(folder: Folder) -> list[tuple[str, Any]]:
+    """(label, value) rows of the solver outcome, its warnings' values in engineering units."""
+    solver = folder.summary.get("solver")
+    if not isinstance(solver, dict):
+        return []
+    params = {str(p.get("name")): p for p in folder.summary.get("parameters") or [] if isinstance(p, dict)}
+    recorded = recorded_units(folder)
+    rows = []
+    for key, value in sorted(solver.items()):
+        if isinstance(value, list):
+            value = "; ".join(shown_warning(str(v), params, recorded) for v in value) or "none"
+        rows.append((SOLVER_LABELS.get(key, key), value))
+    return rows
+
+
+def identifiability_rows(folder: Folder) -> list[tuple[str, Any]]:
+    """(label, value) rows of the identifiability entry; the HAC lag also in ms at the fit's sample rate."""
+    ident = folder.summary.get("identifiability")
+    if not isinstance(ident, dict):
+        return []
+    method = folder.summary.get("method") if isinstance(folder.summary.get("method"), dict) else {}
+    window = method.get("window") if isinstance(method.get("window"), dict) else {}
+    rate = as_number(window.get("rate_hz"))
+    rows = []
+    for key, value in sorted(ident.items()):
+        if key == "hac_lag_samples" and as_number(value) is not None:
+            at = f" ({fmt(1e3 * value / rate)} ms at {fmt(rate)} Hz)" if rate else ""
+            value = f"{fmt(value)} samples{at}"
+        rows.append((IDENTIFIABILITY_LABELS.get(key, key), value))
+    return rows
+
+
 def solver_blocks(folder: Folder) -> list[Block]:
     blocks: list[Block] = []
-    solver = folder.summary.get("solver")
-    if isinstance(solver, dict) and solver:
-        pairs = [(k, (", ".join(map(str, v)) or "none") if isinstance(v, list) else v)
-                 for k, v in sorted(solver.items())]
-        blocks.append(kv_table(f"Solver outcome of {folder.name}", pairs, size="small"))
-    ident = folder.summary.get("identifiability")
-    if isinstance(ident, dict) and ident:
-        blocks.append(kv_table(f"Identifiability of {folder.name}", sorted(ident.items()), size="small"))
+    solver = solver_rows(folder)
+    if solver:
+        blocks.append(kv_table(f"Solver outcome of {folder.name}", solver, size="small"))
+    ident = identifiability_rows(folder)
+    if ident:
+        blocks.append(kv_table(f"Identifiability of {folder.name}", ident, size="small"))
     log = folder.file(str(folder.summary.get("solver_log") or "solver.log"))
     if log is not None:
         lines = log.read_text(encoding="utf-8", errors="replace").splitlines()

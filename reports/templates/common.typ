@@ -20,8 +20,13 @@
 
 // Text is set as given: no zero-width or soft characters are inserted into digests, numbers or paths, so what
 // is copied from the text layer is what the result folders hold (a digest copied from the PDF verifies). Paths
-// break after "/" by the line-breaking rules; tables give digests a column they fit in.
-#let breakable(s) = s
+// break after "/" by the line-breaking rules; tables give digests a column they fit in. An identifier may break
+// after each "_": its pieces are set as boxes, between which a line may break, and a box adds no character to
+// the text layer.
+#let breakable(s) = if s.contains("_") {
+  let parts = s.split("_")
+  parts.enumerate().map(((i, p)) => if i + 1 < parts.len() { box(p + "_") } else { box(p) }).join()
+} else { s }
 
 #let heading-numbering(part) = if part == "body" { "1.1" } else if part == "appendix" { "A.1" } else { none }
 
@@ -40,7 +45,7 @@
 // A cell's first line is its value; further lines are notes, set smaller and grey.
 #let cell-text(b, x, c) = {
   let lines = c.split("\n")
-  let first = if b.mono.contains(x) { text(font: mono-font, size: 0.9em, breakable(lines.at(0))) } else { lines.at(0) }
+  let first = if b.mono.contains(x) { text(font: mono-font, size: 0.9em, breakable(lines.at(0))) } else { breakable(lines.at(0)) }
   if lines.len() == 1 { first } else {
     first
     for note in lines.slice(1) { linebreak(); text(size: 0.85em, fill: luma(85), breakable(note)) }
