@@ -20,7 +20,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -412,6 +412,80 @@ class ResultFolder:
                 fig.savefig(target, format=ext, dpi=150, bbox_inches="tight", metadata=meta)
                 paths.append(target)
         return paths
+
+
+def amend_result_folder(folder: str | Path, name: str, write: Callable[[Path], None], *, command: str,
+                        config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Add or replace the subfolder `name` of a finished result folder and re-sign its manifest.
+
+    The one way a later step extends a result folder (`workbench doe analyze` writes `analysis/`), so that the
+    folder stays verifiable evidence (`reports.evidence`). The folder's manifest and every file it lists outside
+    `name` must verify first: a modified or extended folder is refused (`BadInputError`), never re-signed.
+    `write(path)` fills a fresh hidden folder; only when it returns does that folder replace `folder/name`.
+    The manifest's `files` are then recomputed, the step is recorded under `amendments` (command, config,
+    created, workbench version, the files it wrote) and the manifest re-signed. On an exception in `write` the
+    folder is left as it was.
+
+    Returns
+    -------
+    dict
+        The new manifest.
+    """
+    folder = Path(folder)
+    mpath = folder / MANIFEST
+    if not is_result_folder(folder):
+        raise BadInputError(str(folder), "is not a result folder the workbench wrote (no manifest)")
+    if Path(name).name != name or name.startswith(".") or name == MANIFEST:
+        raise BadInputError(name, "must be a plain subfolder name")
+    lock = _OutputLock(folder)
+    lock.acquire()
+    try:
+        manifest = _verified_manifest(folder, f"{name}/")
+        tmp = Path(tempfile.mkdtemp(prefix=f".{name}{_TMP_TAG}{os.getpid()}-", dir=folder))
+        os.chmod(tmp, _umask_mode())
+        try:
+            write(tmp)
+            replace_folder(tmp, folder / name)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        files = folder_files(folder)
+        written = sorted(k for k in files if k.startswith(f"{name}/"))
+        amendment = {"command": command, "config": dict(config or {}), "created": _created_timestamp(),
+                     "workbench": _workbench_version(), "files": written}
+        manifest = {k: v for k, v in manifest.items() if k != SELF_DIGEST_KEY}
+        manifest = to_jsonable({**manifest, "files": files,
+                                "amendments": [*(manifest.get("amendments") or []), amendment]})
+        manifest[SELF_DIGEST_KEY] = manifest_digest(manifest)
+        write_json(mpath, manifest)
+    finally:
+        lock.release()
+    return manifest
+
+
+def _verified_manifest(folder: Path, skip: str) -> dict[str, Any]:
+    """The folder's manifest once it and every (non-hidden) file it lists outside `skip` verify; else the first
+    problem as a `BadInputError`."""
+    mpath = folder / MANIFEST
+    manifest = read_json(mpath)
+    if manifest.get(SELF_DIGEST_KEY) != manifest_digest(manifest):
+        raise BadInputError(str(mpath), "content does not match its recorded SHA-256 (modified after it was "
+                                        "written); the folder is not amended")
+
+    def kept(rel: str) -> bool:
+        return not rel.startswith(skip) and not any(part.startswith(".") for part in rel.split("/"))
+
+    listed = {k: v for k, v in (manifest.get("files") or {}).items() if kept(k)}
+    actual = {k: v for k, v in folder_files(folder).items() if kept(k)}
+    for rel in sorted(set(listed) | set(actual)):
+        if rel not in actual:
+            raise BadInputError(str(folder / rel), "listed in the manifest but missing; the folder is not amended")
+        if rel not in listed:
+            raise BadInputError(str(folder / rel), "not listed in the manifest (added after the folder was "
+                                                   "written); the folder is not amended")
+        if listed[rel] != actual[rel]:
+            raise BadInputError(str(folder / rel), "does not match its SHA-256 in the manifest (modified after "
+                                                   "the folder was written); the folder is not amended")
+    return manifest
 
 
 def _workbench_version() -> str:

@@ -242,6 +242,51 @@ def doe(tmp_path_factory):
     return {"folder": root / "doe", "summary": summary, "pages": pages}
 
 
+def test_an_analysed_doe_folder_reports_and_a_tampered_analysis_is_refused(doe, tmp_path, monkeypatch):
+    """`doe analyze` amends the folder's manifest (analysis/ listed, the step recorded, re-signed): the report
+    takes the folder and shows the analysis figures; an analysis file changed afterwards is refused, and so is
+    an analysis of a folder whose summary was changed."""
+    import json
+    import shutil
+
+    from bench_data.errors import BadInputError
+    from workbench.doe.analysis import analyze_folder
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", CREATED)
+    folder = tmp_path / "doe"
+    shutil.copytree(doe["folder"], folder)
+    analyze_folder(folder)
+    analyze_folder(folder)  # again: analysis/ replaced, one more amendment
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert {"analysis/analysis.json", "analysis/main_effects_leak_270bar.svg",
+            "analysis/interactions_leak_270bar.svg"} <= set(manifest["files"])
+    assert [a["command"] for a in manifest["amendments"]] == ["doe analyze", "doe analyze"]
+    assert manifest["amendments"][-1]["config"] == {"responses": ["leak_270bar"]}
+    summary = build_report([folder], tmp_path / "r.pdf")
+    text = " ".join(_pages(tmp_path / "r.pdf"))
+    assert "Design of experiments" in summary.sections
+    assert "Main effects on leak_270bar: mean response at each factor level (doe, workbench doe analyze)" in text
+    assert "Two-factor interactions of leak_270bar (doe, workbench doe analyze)" in text
+    assert summary.figures == doe["summary"].figures + 2
+
+    result = folder / "analysis" / "analysis.json"
+    result.write_text(result.read_text().replace('"design"', '"Design"'))
+    with pytest.raises(BadInputError, match=r"analysis/analysis\.json: file does not match its SHA-256 in the "
+                                            r"manifest \(modified after the folder was written\); result folder "
+                                            r"'doe' refused \(not verified\)$"):
+        build_report([folder], tmp_path / "r2.pdf")
+
+    shutil.rmtree(folder)
+    shutil.copytree(doe["folder"], folder)
+    recorded = folder / "summary.json"
+    recorded.write_text(recorded.read_text().replace('"done": 4', '"done": 5'))
+    with pytest.raises(BadInputError, match=r"summary\.json: does not match its SHA-256 in the manifest "
+                                            r"\(modified after the folder was written\); the folder is not "
+                                            r"amended$"):
+        analyze_folder(folder)
+    assert not (folder / "analysis").exists()
+
+
 def test_the_doe_section_gives_the_design_table_main_effects_and_interactions(doe):
     assert "Design of experiments" in doe["summary"].sections and "Other results" not in doe["summary"].sections
     text = _section(doe["pages"], "Design of experiments", "Deviations and anomalies")

@@ -79,11 +79,13 @@ STAGE_SECONDS = {
 
 @dataclass(frozen=True)
 class StageTime:
-    """Wall and CPU seconds (this process; the sweeps' worker processes not included) of one stage."""
+    """Wall and CPU seconds of one stage: `cpu_seconds` of this process, `worker_cpu_seconds` of the child
+    processes that ended during the stage (the sweep engine's workers, which it stops at the end of a sweep)."""
 
     name: str
     seconds: float
     cpu_seconds: float = 0.0
+    worker_cpu_seconds: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,14 @@ class DemoResult:
     report: Path
     headline: dict[str, Any]
     stages: list[StageTime] = field(default_factory=list)
+
+
+def _children_cpu() -> float:
+    """User + system CPU seconds of this process's ended (and waited-for) child processes so far."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _hms(seconds: float) -> str:
@@ -229,10 +239,10 @@ def run_demo(out: str | Path, *, quick: bool = False, workers: int = 2,
 
     def stage(name: str, fn: Callable[[], Any]) -> Any:
         clock.tell(name, 0.0)
-        start, cpu = time.perf_counter(), time.process_time()
+        start, cpu, workers_cpu = time.perf_counter(), time.process_time(), _children_cpu()
         value = fn()
         seconds = time.perf_counter() - start
-        stages.append(StageTime(name, seconds, time.process_time() - cpu))
+        stages.append(StageTime(name, seconds, time.process_time() - cpu, _children_cpu() - workers_cpu))
         clock.finished(name, seconds)
         return value
 

@@ -3,8 +3,9 @@ design: main effects and two-factor interactions (factorial and explicit designs
 (central composite and Box-Behnken designs) or Sobol indices (space-filling designs).
 
 The report reads `sweep.json`, `points.parquet` and `summary.json` of the folder and computes the analysis with
-the same functions as `workbench doe analyze` (`workbench.doe.analysis`): a folder's `analysis/` subfolder is not
-in its manifest, so the report does not cite it.
+the same functions as `workbench doe analyze` (`workbench.doe.analysis`). After `workbench doe analyze` the
+folder's manifest lists its `analysis/` subfolder (verified like every other file), and the section also shows
+the analysis figures there (main effects, interactions, response surface, Sobol indices).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Paragraph, Section, Table
+from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
 from reports.sections._common import folder_section
 from reports.units import ENGINEERING, as_number, fmt
 
@@ -179,7 +180,28 @@ def folder_blocks(folder: Folder) -> list[Block]:
                            design_table(folder, table, factors, responses)]
     for response in responses:
         blocks += analysis_blocks(folder, sweep, table, response)
+        blocks += analysis_figures(folder, response)
     return blocks
+
+
+#: Figures `workbench doe analyze` writes to analysis/ (workbench.doe.analysis) -> caption, per response.
+ANALYSIS_FIGURES = {
+    "main_effects": "Main effects on {response}: mean response at each factor level",
+    "interactions": "Two-factor interactions of {response}",
+    "surface": "Quadratic response surface of {response} over the first two factors",
+    "sobol": "Sobol indices of {response}",
+}
+
+
+def analysis_figures(folder: Folder, response: str) -> list[Figure]:
+    """The figures of the folder's analysis/ for `response` (present after `workbench doe analyze`)."""
+    out = []
+    for stem, caption in ANALYSIS_FIGURES.items():
+        path = folder.figure(f"analysis/{stem}_{response}")
+        if path is not None:
+            out.append(Figure(f"{caption.format(response=response)} ({folder.name}, workbench doe analyze)", path,
+                              "70%"))
+    return out
 
 
 INTRO = ("Design-of-experiment sweeps of the model on the sweep engine: each point one evaluation of the model "

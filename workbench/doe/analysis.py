@@ -10,7 +10,8 @@
   given-data (binned conditional mean) estimator.
 
 `analyze_folder(folder)` picks what fits the folder's design and writes the tables and figures to
-`folder/analysis/`.
+`folder/analysis/`, through `bench_data.results.amend_result_folder`: the folder must verify against its manifest
+first, and its re-signed manifest then lists `analysis/` and records the step, so `workbench report` takes it.
 """
 
 from __future__ import annotations
@@ -18,8 +19,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import os
-import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -223,11 +222,12 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
 
     Factorial and explicit designs: main effects (+ interactions when there are two or more numeric factors);
     CCD and Box-Behnken: main effects, interactions and the quadratic surface; space-filling designs: Sobol
-    indices. Returns what `analysis/analysis.json` holds.
+    indices. Returns what `analysis/analysis.json` holds. The folder's manifest is amended to list `analysis/`
+    (module docstring); a folder that does not verify against its manifest is refused (`BadInputError`).
     """
     import pandas as pd
 
-    from bench_data.results import write_json
+    from bench_data.results import amend_result_folder, write_json
     from workbench.doe import plots
     from workbench.doe.designs import SPACE_FILLING
     from workbench.doe.run import read_points
@@ -244,55 +244,57 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
     for r in wanted:
         if r not in known:
             raise BadInputError(r, f"no response column {r!r} in {folder / 'points.parquet'}")
-    tmp = folder / ".analysis.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
     result: dict[str, Any] = {"design": kind, "factors": names, "responses": {}}
     figures: list[tuple[Any, str]] = []
-    try:
-        for r in wanted:
-            entry: dict[str, Any] = {}
-            finite = int(np.isfinite(np.asarray(table[r], float)).sum())
-            entry["finite_points"] = finite
-            if finite == 0:
-                result["responses"][r] = entry
-                continue
-            if kind in SPACE_FILLING:
-                rows = sobol_indices(table, names, r, kind, sweep["design"].get("n"))
-                entry["sobol"] = rows
-                pd.DataFrame(rows).to_parquet(tmp / f"sobol_{r}.parquet")
-                figures.append((plots.sobol_figure(rows, r), f"sobol_{r}"))
-            else:
-                me = main_effects(table, [f["name"] for f in sweep["factors"]], r)
-                entry["main_effects"] = me
-                pd.DataFrame(me).astype({"level": str}).to_parquet(tmp / f"main_effects_{r}.parquet")
-                figures.append((plots.main_effects_figure(me, r), f"main_effects_{r}"))
-                if len(names) >= 2:
-                    try:
-                        lm = factorial_effects(table, names, r, spans)
-                        entry["effects"] = lm.effects()
-                        entry["effects_r2"] = lm.r2
-                        figures.append((plots.interaction_figure(table, names, r), f"interactions_{r}"))
-                    except BadInputError as err:
-                        entry["effects_error"] = err.what
-                if kind in ("ccd", "box-behnken"):
-                    rs = response_surface(table, names, r, spans)
-                    entry["surface"] = {"terms": list(rs.model.terms), "coefficients": rs.model.coefficients,
-                                        "r2": rs.model.r2, "stationary": rs.stationary,
-                                        "stationary_value": rs.stationary_value, "kind": rs.kind}
-                    figures.append((plots.surface_figure(rs, names[:2], r), f"surface_{r}"))
+    tables: dict[str, Any] = {}
+    for r in wanted:
+        entry: dict[str, Any] = {}
+        finite = int(np.isfinite(np.asarray(table[r], float)).sum())
+        entry["finite_points"] = finite
+        if finite == 0:
             result["responses"][r] = entry
+            continue
+        if kind in SPACE_FILLING:
+            rows = sobol_indices(table, names, r, kind, sweep["design"].get("n"))
+            entry["sobol"] = rows
+            tables[f"sobol_{r}"] = pd.DataFrame(rows)
+            figures.append((plots.sobol_figure(rows, r), f"sobol_{r}"))
+        else:
+            me = main_effects(table, [f["name"] for f in sweep["factors"]], r)
+            entry["main_effects"] = me
+            tables[f"main_effects_{r}"] = pd.DataFrame(me).astype({"level": str})
+            figures.append((plots.main_effects_figure(me, r), f"main_effects_{r}"))
+            if len(names) >= 2:
+                try:
+                    lm = factorial_effects(table, names, r, spans)
+                    entry["effects"] = lm.effects()
+                    entry["effects_r2"] = lm.r2
+                    figures.append((plots.interaction_figure(table, names, r), f"interactions_{r}"))
+                except BadInputError as err:
+                    entry["effects_error"] = err.what
+            if kind in ("ccd", "box-behnken"):
+                rs = response_surface(table, names, r, spans)
+                entry["surface"] = {"terms": list(rs.model.terms), "coefficients": rs.model.coefficients,
+                                    "r2": rs.model.r2, "stationary": rs.stationary,
+                                    "stationary_value": rs.stationary_value, "kind": rs.kind}
+                figures.append((plots.surface_figure(rs, names[:2], r), f"surface_{r}"))
+        result["responses"][r] = entry
+
+    def write(tmp: Path) -> None:
+        for name, frame in tables.items():
+            frame.to_parquet(tmp / f"{name}.parquet")
         write_json(tmp / "analysis.json", result)
         for fig, name in figures:
             _save(fig, tmp, name)
-        target = folder / "analysis"
-        old = folder / ".analysis.old"
-        if target.exists():
-            os.replace(target, old)
-        os.replace(tmp, target)
-        shutil.rmtree(old, ignore_errors=True)
+
+    try:
+        # the folder's manifest lists analysis/ and records this step: the folder stays verifiable evidence
+        amend_result_folder(folder, "analysis", write, command="doe analyze", config={"responses": wanted})
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        import matplotlib.pyplot as plt
+
+        for fig, _ in figures:
+            plt.close(fig)
     return result
 
 
