@@ -391,8 +391,15 @@ def plot_alpha_lambda(curves: Mapping[int, Mapping[str, Any]], alpha: float, lam
     return fig
 
 
-def plot_rul_vs_time(curves: Mapping[int, Mapping[str, Any]]):
-    """Per actuator: RUL mean and 5-95 % band against flight hours, with the true RUL."""
+def plot_rul_vs_time(curves: Mapping[int, Mapping[str, Any]], alpha: float | None = None,
+                     lam: float | None = None):
+    """Per actuator: the predicted RUL (median and 5-95 % interval of the samples) against flight hours, the true
+    RUL, and, with `alpha` and `lam`, the α-λ cone of Saxena et al. 2010: (1 ± α) times the true RUL from the
+    first prediction t_P to the end of life, and t_λ = t_P + λ (t_EoL - t_P) marked.
+
+    The drawn lines carry gids for reading them back: "true_rul", "cone_upper", "cone_lower", "t_lambda",
+    "rul_median".
+    """
     import matplotlib.pyplot as plt
 
     n = max(len(curves), 1)
@@ -400,15 +407,27 @@ def plot_rul_vs_time(curves: Mapping[int, Mapping[str, Any]]):
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
     for ax, (a, c) in zip(axes.flat, curves.items(), strict=False):
-        t, smp = c["t"], c["samples"]
-        q = np.quantile(smp, [0.05, 0.95], axis=1)
-        ax.fill_between(t, q[0], q[1], alpha=0.3, label="5-95 %")
-        ax.plot(t, smp.mean(1), "o-", ms=3, label="mean")
-        if c["t_eol"] is not None:
-            ax.plot(t, c["t_eol"] - t, "k--", label="true")
+        t, smp = np.asarray(c["t"], dtype=float), np.asarray(c["samples"], dtype=float)
+        q = np.quantile(smp, [0.05, 0.5, 0.95], axis=1)
+        eol = c["t_eol"]
+        if eol is not None:
+            t_p = float(t[0])
+            tt = np.array([t_p, float(eol)])
+            ax.plot(tt, eol - tt, "k-", lw=1.2, label="true RUL", gid="true_rul")
+            if alpha is not None:
+                upper, lower = (1 + alpha) * (eol - tt), (1 - alpha) * (eol - tt)
+                ax.fill_between(tt, lower, upper, color="0.88", lw=0, label=f"±α cone (α = {alpha:g})")
+                ax.plot(tt, upper, color="0.5", lw=0.8, gid="cone_upper")
+                ax.plot(tt, lower, color="0.5", lw=0.8, gid="cone_lower")
+            if lam is not None:
+                t_lam = t_p + lam * (eol - t_p)
+                ax.axvline(t_lam, color="0.3", ls=":", lw=1, label=f"t_λ (λ = {lam:g})", gid="t_lambda")
+        ax.fill_between(t, q[0], q[2], color="C0", alpha=0.3, lw=0, label="5-95 %")
+        ax.plot(t, q[1], "o-", color="C0", ms=3, lw=1, label="median", gid="rul_median")
         ax.set_title(f"actuator {a}", fontsize=9)
         ax.set_xlabel("t (FH)")
         ax.set_ylabel("RUL (FH)")
+        ax.set_ylim(bottom=0)
     for ax in list(axes.flat)[len(curves):]:
         ax.set_visible(False)
     if curves:
@@ -506,7 +525,7 @@ def prognose_to_folder(
         rf.write_table("track", _columns(result["track"], TRACK_COLUMNS))
         rf.write_table("risk", _columns(result["risk"], RISK_COLUMNS))
         for name, fig in (("alpha_lambda", plot_alpha_lambda(result["curves"], settings.alpha, settings.lam)),
-                          ("rul_vs_time", plot_rul_vs_time(result["curves"])),
+                          ("rul_vs_time", plot_rul_vs_time(result["curves"], settings.alpha, settings.lam)),
                           ("risk_of_failure", plot_risk(result["risk"], result["curves"]))):
             rf.save_figure(fig, name)
             plt.close(fig)

@@ -149,8 +149,12 @@ def test_the_prognosis_section_gives_the_metrics_per_actuator_and_the_fleet_mean
         row = f"\n{a['actuator']} {fmt(a['t_detect_fh'])} {fmt(a['t_eol_fh'])} {a['predictions']} "
         assert row in prog, a
     # the three figures the prognosis wrote are in the document
+    flat = re.sub(r"\s+", " ", prog)
     for caption in ("Predicted RUL", "Alpha-lambda: the RUL predictions", "Risk of failure"):
-        assert caption in prog.replace("\n", " ")
+        assert caption in flat
+    # the RUL-vs-time caption states the cone and the folder's α and λ
+    assert re.search(r"Predicted RUL \(median and 5-95 % interval\) against the true RUL, per actuator, inside "
+                     rf"the α-λ cone.*; α = {fmt(s['alpha'])}, λ = {fmt(s['lam'])} \(prognose\)", flat)
 
 
 def test_every_phm_requirement_passes_or_fails_as_its_value_says(chain):
@@ -309,3 +313,34 @@ def test_the_doe_section_gives_the_design_table_main_effects_and_interactions(do
     # the underlap does not reach the piston seal: no main effect, no interaction (to the solver's tolerance)
     assert abs(float(effects["spool_underlap"].replace("−", "-"))) < 1e-6 * effect_h + 1e-9
     assert abs(interaction) < 1e-6 * effect_h + 1e-9
+
+
+def test_the_rul_plot_draws_the_alpha_lambda_cone_where_it_must_be():
+    """A hand-made actuator: first prediction at 100 FH, end of life at 200 FH, α = 0.2, λ = 0.5. The cone runs
+    from (100, 0.8 x 100 .. 1.2 x 100 FH) to (200, 0); t_λ = 100 + 0.5 x 100 = 150 FH; the median of the samples
+    is drawn at every prediction time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phm.prognose import plot_rul_vs_time
+
+    t = np.array([100.0, 120.0, 140.0, 160.0])
+    samples = np.array([[90.0, 100.0, 130.0], [70.0, 80.0, 85.0], [50.0, 60.0, 61.0], [30.0, 45.0, 48.0]])
+    fig = plot_rul_vs_time({3: {"t": t, "samples": samples, "t_eol": 200.0}}, alpha=0.2, lam=0.5)
+    ax = fig.axes[0]
+    lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
+    assert set(lines) == {"true_rul", "cone_upper", "cone_lower", "t_lambda", "rul_median"}
+    np.testing.assert_allclose(lines["true_rul"].get_xydata(), [[100, 100], [200, 0]])
+    np.testing.assert_allclose(lines["cone_upper"].get_xydata(), [[100, 120], [200, 0]])
+    np.testing.assert_allclose(lines["cone_lower"].get_xydata(), [[100, 80], [200, 0]])
+    assert list(lines["t_lambda"].get_xdata()) == [150.0, 150.0]
+    np.testing.assert_allclose(lines["rul_median"].get_xydata(), np.c_[t, [100, 80, 60, 45]])
+    legend = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert "±α cone (α = 0.2)" in legend and "t_λ (λ = 0.5)" in legend
+    plt.close(fig)
+    # without α and λ: the truth and the predictions only
+    fig = plot_rul_vs_time({3: {"t": t, "samples": samples, "t_eol": 200.0}})
+    assert {ln.get_gid() for ln in fig.axes[0].get_lines()} == {"true_rul", "rul_median"}
+    plt.close(fig)

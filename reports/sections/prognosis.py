@@ -23,7 +23,9 @@ FOLDER_KINDS = ("phm-prognosis",)
 SEED = {"mean_RA": 0.882, "mean_CRA": 0.861, "mean_PH_FH": 44.6}
 #: Figures the prognosis writes (phm/prognose.py) -> caption.
 FIGURES = {
-    "rul_vs_time": "Predicted RUL (mean and 5-95 % interval) against the true RUL, per actuator",
+    "rul_vs_time": "Predicted RUL (median and 5-95 % interval) against the true RUL, per actuator, inside the "
+                   "α-λ cone: (1 ± α) times the true RUL from the first prediction t_P to the end of life, "
+                   "t_λ = t_P + λ (t_EoL − t_P) dotted",
     "alpha_lambda": "Alpha-lambda: the RUL predictions (median, 5-95 %) normalised by the time from the first "
                     "prediction to the end of life, inside the cone of ± α about the true RUL",
     "risk_of_failure": "Risk of failure: probability of reaching the hazard zone by a given time",
@@ -95,7 +97,11 @@ def rul_table(folder: Folder, limit: int = 40) -> Table | None:
 
 
 def figures(folder: Folder) -> list[Figure]:
-    return named_figures(folder, FIGURES, "75%")
+    """The prognosis figures; the captions of the cone figures state the folder's α and λ."""
+    s = folder.summary
+    stated = f"; α = {fmt(s.get('alpha'))}, λ = {fmt(s.get('lam'))}"
+    captions = {k: v + stated if k in ("rul_vs_time", "alpha_lambda") else v for k, v in FIGURES.items()}
+    return named_figures(folder, captions, "75%")
 
 
 def intro(folder: Folder) -> Paragraph:
