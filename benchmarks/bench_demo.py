@@ -1,10 +1,20 @@
-"""Wall and CPU time of the main job, `workbench demo` (target 10 min on 2 cores, warm cache); `bench_demo_quick`
-times `--quick` (target 2 min), the run the test suite makes."""
+"""Wall and CPU time of the main job, `workbench demo` (target 10 min on 2 cores, warm cache), per stage;
+`bench_demo_quick` times `--quick` (target 2 min), the run the test suite makes.
+
+The demo runs in a child process exactly as `workbench demo` runs it (`workbench.demo.run_demo` with the command's
+defaults: 2 sweep workers), so the stages' CPU can be split into the demo process's own and that of the sweep
+workers (the fleet's and the DOE's, which the sweep engine stops at the end of its stage). The compiled-code cache
+is made warm first: when it holds nothing yet, one untimed `--quick` run fills it (the full demo uses the same
+compiled model). Recorded with the machine, the load average before and after, and the cache's state.
+
+    python -m benchmarks.run demo_quick demo
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import platform
 import resource
 import subprocess
 import sys
@@ -12,55 +22,97 @@ import tempfile
 import time
 from pathlib import Path
 
+#: The child: the demo as `workbench demo [--quick]` runs it, its stage times as JSON on stdout.
+CHILD = """
+import json, sys
+from workbench.demo import run_demo
+result = run_demo(sys.argv[1], quick=sys.argv[2] == "quick", workers=int(sys.argv[3]))
+print(json.dumps({"stages": [[s.name, s.seconds, s.cpu_seconds, s.worker_cpu_seconds] for s in result.stages],
+                  "headline": result.headline}, default=str))
+"""
+WORKERS = 2  # `workbench demo --workers` default
 
-def _time_demo(*flags: str) -> tuple[float, float, int, dict]:
-    """(wall s, CPU s of the demo and its worker processes, exit code, the --json payload)."""
+
+def _cpu_children() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run_child(quick: bool, out: Path) -> tuple[float, float, int, dict, str]:
+    """(wall s, CPU s of the child and its workers, exit code, the child's JSON, its stderr tail)."""
+    before = _cpu_children()
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", CHILD, str(out), "quick" if quick else "full", str(WORKERS)],
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    cpu = _cpu_children() - before
+    try:
+        payload = json.loads(done.stdout.strip().splitlines()[-1]) if done.returncode == 0 else {}
+    except (json.JSONDecodeError, IndexError):
+        payload = {}
+    return wall, cpu, done.returncode, payload, done.stderr[-2000:]
+
+
+def cache_state() -> tuple[Path | None, int]:
+    """The compiled-code cache folder (`workbench.simulation.compile`) and how many files it holds."""
+    from workbench.simulation.compile import _cache_dir
+
+    path = _cache_dir()
+    return path, (sum(1 for p in path.rglob("*") if p.is_file()) if path is not None else 0)
+
+
+def warm_cache() -> str:
+    """Fill the compiled-code cache by one untimed quick run when it is empty; a sentence saying what was done."""
+    path, files = cache_state()
+    if path is None:
+        return "compiled-code cache off (WORKBENCH_CODEGEN_CACHE): every run compiles."
+    if files:
+        return f"compiled-code cache warm ({files} files in {path})."
     with tempfile.TemporaryDirectory() as tmp:
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        start = time.perf_counter()
-        done = subprocess.run(
-            [sys.executable, "-m", "workbench", "-q", "demo", "--out", str(Path(tmp) / "demo"), "--json", *flags],
-            capture_output=True, text=True,
-        )
-        wall = time.perf_counter() - start
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-        try:
-            payload = json.loads(done.stdout) if done.returncode == 0 else {}
-        except json.JSONDecodeError:
-            payload = {}
-        return wall, cpu, done.returncode, payload
+        wall, _, rc, _, _ = run_child(True, Path(tmp) / "demo")
+    return (f"compiled-code cache was empty: filled by one untimed `--quick` run ({wall:.0f} s wall, exit {rc}); "
+            f"now {cache_state()[1]} files in {path}.")
 
 
-def section(title: str, flags: tuple[str, ...], target: float) -> str:
+def machine_line() -> str:
+    from benchmarks.run import _cpu_model
+
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{_cpu_model()}, {usable} usable cores, Python {platform.python_version()}, {platform.platform()}"
+
+
+def section(title: str, quick: bool, target: float) -> str:
     """A Markdown section with the wall and CPU time of one demo run against its target, and its stages."""
-    load_before = os.getloadavg()[0]
-    seconds, cpu, rc, payload = _time_demo(*flags)
-    name = " ".join(("workbench demo", *flags))
-    verdict = "met" if rc == 0 and seconds <= target else (f"FAILED (exit {rc})" if rc else "missed")
-    load = os.getloadavg()[0]
+    cache = warm_cache()
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        wall, cpu, rc, payload, err = run_child(quick, Path(tmp) / "demo")
+    load_after = os.getloadavg()
+    name = "workbench demo" + (" --quick" if quick else "")
+    verdict = "met" if rc == 0 and wall <= target else (f"FAILED (exit {rc})" if rc else "missed")
     lines = [
         f"## {title}",
         "",
-        "One run on both cores, compiled-code cache warm (the first run on a fresh machine compiles the model's C "
-        "code once). CPU: the demo process and its sweep workers (user + system).",
+        f"One run of `{name}` (`workbench.demo.run_demo`, {WORKERS} sweep workers) in a child process; {cache} "
+        "CPU: user + system of the demo process and its sweep workers.",
         "",
         "| command | wall (s) | CPU (s) | target wall (s) | |",
         "|---|---:|---:|---:|---|",
-        f"| `{name}` | {seconds:.1f} | {cpu:.1f} | {target:.0f} | {verdict} |",
+        f"| `{name}` | {wall:.1f} | {cpu:.1f} | {target:.0f} | {verdict} |",
         "",
     ]
-    from workbench.demo import STAGES
-
-    stages, stages_cpu = payload.get("stages") or {}, payload.get("stages_cpu") or {}
+    stages = payload.get("stages") or []
     if stages:
-        lines += ["| stage | wall (s) | CPU of the demo process (s) |", "|---|---:|---:|"]
-        lines += [f"| {k} | {stages[k]:.1f} | {stages_cpu.get(k, 0.0):.1f} |" for k in STAGES if k in stages]
-        lines.append("")
-    lines.append(f"Load average (1 min): {load_before:.2f} before, {load:.2f} at the end, on {os.cpu_count()} "
-                 "cores (other work on a shared machine inflates the wall time, less the CPU time).")
+        lines += ["| stage | wall (s) | CPU, demo process (s) | CPU, sweep workers (s) |", "|---|---:|---:|---:|"]
+        lines += [f"| {n} | {w:.1f} | {c:.1f} | {wc:.1f} |" for n, w, c, wc in stages]
+        lines += [f"| all stages | {sum(s[1] for s in stages):.1f} | {sum(s[2] for s in stages):.1f} | "
+                  f"{sum(s[3] for s in stages):.1f} |", ""]
+    elif rc:
+        lines += ["```", err.strip(), "```", ""]
+    lines.append("Load average (1, 5, 15 min): " + ", ".join(f"{x:.2f}" for x in load_before) + " before, "
+                 + ", ".join(f"{x:.2f}" for x in load_after) + f" after. Machine: {machine_line()}.")
     return "\n".join(lines)
 
 
 def run() -> str:
-    return section("Main job (`bench_demo`)", (), 600.0)
+    return section("Main job (`bench_demo`)", False, 600.0)
