@@ -427,7 +427,10 @@ def plot_rul_vs_time(curves: Mapping[int, Mapping[str, Any]], alpha: float | Non
         ax.set_title(f"actuator {a}", fontsize=9)
         ax.set_xlabel("t (FH)")
         ax.set_ylabel("RUL (FH)")
-        ax.set_ylim(bottom=0)
+        if eol is not None:  # the cone in view: up to twice its top, a wider interval cut off
+            ax.set_ylim(0, 2 * (1 + (alpha or 0)) * (eol - float(t[0])))
+        else:
+            ax.set_ylim(bottom=0)
     for ax in list(axes.flat)[len(curves):]:
         ax.set_visible(False)
     if curves:

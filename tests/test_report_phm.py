@@ -337,6 +337,7 @@ def test_the_rul_plot_draws_the_alpha_lambda_cone_where_it_must_be():
     np.testing.assert_allclose(lines["cone_lower"].get_xydata(), [[100, 80], [200, 0]])
     assert list(lines["t_lambda"].get_xdata()) == [150.0, 150.0]
     np.testing.assert_allclose(lines["rul_median"].get_xydata(), np.c_[t, [100, 80, 60, 45]])
+    assert ax.get_ylim() == (0.0, 240.0)  # the cone in view: twice its top, 2 x 1.2 x 100 FH
     legend = [x.get_text() for x in ax.get_legend().get_texts()]
     assert "±α cone (α = 0.2)" in legend and "t_λ (λ = 0.5)" in legend
     plt.close(fig)

@@ -17,7 +17,7 @@ from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
 from reports.sections._common import folder_section
-from reports.units import ENGINEERING, as_number, fmt
+from reports.units import ENGINEERING, as_number, fmt, unit_label
 
 KIND = "doe"
 ORDER = 76
@@ -25,14 +25,15 @@ FOLDER_KINDS = ("doe",)
 
 #: Design points shown in the design table (the whole table is points.parquet of the folder).
 MAX_POINTS = 40
-#: SI units of the responses (workbench.doe.responses.UNITS) -> (engineering unit, factor), beyond reports.units.
-RESPONSE_UNITS = {"Pa/m": ("bar/mm", 1e-8), "m/Pa": ("mm/bar", 1e8)}
 _SKIP = ("point", "status", "error", "attempts", "key")
 
 
 def _unit(si: str) -> tuple[str, float]:
-    if si in RESPONSE_UNITS:
-        return RESPONSE_UNITS[si]
+    """The display unit of a response (workbench.doe.responses.DISPLAY_UNITS, else reports.units.ENGINEERING)."""
+    from workbench.doe.responses import DISPLAY_UNITS
+
+    if si in DISPLAY_UNITS:
+        return DISPLAY_UNITS[si]
     eng, factor, _ = ENGINEERING.get(si, (si, 1.0, 0.0))
     return eng, factor
 
@@ -72,7 +73,8 @@ def factor_table(folder: Folder, sweep: dict[str, Any]) -> Table:
     rows = []
     for f in sweep.get("factors") or []:
         levels = ", ".join(fmt(v) for v in f.get("levels") or [])
-        rows.append((str(f.get("name")), str(f.get("unit") or MISSING), fmt(f.get("low")), fmt(f.get("high")),
+        rows.append((str(f.get("name")), unit_label(str(f.get("unit") or MISSING)), fmt(f.get("low")),
+                     fmt(f.get("high")),
                      levels or MISSING, str(f.get("kind") or MISSING)))
     return Table(f"Factors of {folder.name}", ("Factor", "Unit", "Low", "High", "Levels", "Kind"), tuple(rows),
                  mono=(0,), widths=(2, 0.9, 0.7, 0.7, 1.2, 0.9), size="small")

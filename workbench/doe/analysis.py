@@ -230,6 +230,7 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
     from bench_data.results import amend_result_folder, write_json
     from workbench.doe import plots
     from workbench.doe.designs import SPACE_FILLING
+    from workbench.doe.responses import display_unit
     from workbench.doe.run import read_points
 
     folder = Path(folder)
@@ -247,7 +248,9 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
     result: dict[str, Any] = {"design": kind, "factors": names, "responses": {}}
     figures: list[tuple[Any, str]] = []
     tables: dict[str, Any] = {}
+    units = {name: info.get("unit", "") for name, info in (_summary_responses(folder)).items()}
     for r in wanted:
+        unit, scale = display_unit(units.get(r, ""))
         entry: dict[str, Any] = {}
         finite = int(np.isfinite(np.asarray(table[r], float)).sum())
         entry["finite_points"] = finite
@@ -263,13 +266,13 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
             me = main_effects(table, [f["name"] for f in sweep["factors"]], r)
             entry["main_effects"] = me
             tables[f"main_effects_{r}"] = pd.DataFrame(me).astype({"level": str})
-            figures.append((plots.main_effects_figure(me, r), f"main_effects_{r}"))
+            figures.append((plots.main_effects_figure(me, r, unit, scale), f"main_effects_{r}"))
             if len(names) >= 2:
                 try:
                     lm = factorial_effects(table, names, r, spans)
                     entry["effects"] = lm.effects()
                     entry["effects_r2"] = lm.r2
-                    figures.append((plots.interaction_figure(table, names, r), f"interactions_{r}"))
+                    figures.append((plots.interaction_figure(table, names, r, unit, scale), f"interactions_{r}"))
                 except BadInputError as err:
                     entry["effects_error"] = err.what
             if kind in ("ccd", "box-behnken"):
@@ -277,7 +280,7 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
                 entry["surface"] = {"terms": list(rs.model.terms), "coefficients": rs.model.coefficients,
                                     "r2": rs.model.r2, "stationary": rs.stationary,
                                     "stationary_value": rs.stationary_value, "kind": rs.kind}
-                figures.append((plots.surface_figure(rs, names[:2], r), f"surface_{r}"))
+                figures.append((plots.surface_figure(rs, names[:2], r, unit=unit, scale=scale), f"surface_{r}"))
         result["responses"][r] = entry
 
     def write(tmp: Path) -> None:
@@ -296,6 +299,16 @@ def analyze_folder(folder: str | Path, responses: Sequence[str] | None = None) -
         for fig, _ in figures:
             plt.close(fig)
     return result
+
+
+def _summary_responses(folder: Path) -> dict[str, Any]:
+    """The `responses` entry of the folder's summary.json (name -> {"unit": SI unit, ...}), {} when absent."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    responses = summary.get("responses") if isinstance(summary, dict) else None
+    return {k: v for k, v in responses.items() if isinstance(v, dict)} if isinstance(responses, dict) else {}
 
 
 def _response_columns(table: Any, sweep: dict[str, Any]) -> list[str]:

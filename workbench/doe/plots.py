@@ -19,30 +19,35 @@ def _figure(cols: int, size: tuple[float, float]):
     return fig, axes[0]
 
 
-def main_effects_figure(rows: Sequence[dict[str, Any]], response: str):
-    """One panel per factor: the mean response at each of its levels."""
+def _label(response: str, unit: str) -> str:
+    return f"{response} ({unit})" if unit else response
+
+
+def main_effects_figure(rows: Sequence[dict[str, Any]], response: str, unit: str = "", scale: float = 1.0):
+    """One panel per factor: the mean response at each of its levels, times `scale` (SI to `unit`)."""
     factors = list(dict.fromkeys(r["factor"] for r in rows))
     fig, axes = _figure(len(factors), (3.2 * len(factors), 3.0))
     for ax, f in zip(axes, factors, strict=True):
         pts = [r for r in rows if r["factor"] == f]
         labels = [r["level"] for r in pts]
         x = labels if all(isinstance(v, (int, float)) for v in labels) else list(range(len(labels)))
-        ax.plot(x, [r["mean"] for r in pts], "o-")
+        ax.plot(x, [r["mean"] * scale for r in pts], "o-")
         if x is not labels:
             ax.set_xticks(x, [str(v) for v in labels])
         ax.set_xlabel(f)
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel(f"mean {response}")
+    axes[0].set_ylabel(f"mean {_label(response, unit)}")
     fig.suptitle(f"main effects on {response}")
     fig.tight_layout()
     return fig
 
 
-def interaction_figure(table: Any, factors: Sequence[str], response: str):
-    """One panel per factor pair: the mean response against the first factor, a line per level of the second."""
+def interaction_figure(table: Any, factors: Sequence[str], response: str, unit: str = "", scale: float = 1.0):
+    """One panel per factor pair: the mean response (times `scale`: SI to `unit`) against the first factor, a
+    line per level of the second."""
     pairs = list(itertools.combinations(factors, 2))[:6]
     fig, axes = _figure(len(pairs), (3.4 * len(pairs), 3.0))
-    y = np.asarray(table[response], dtype=float)
+    y = np.asarray(table[response], dtype=float) * scale
     for ax, (a, b) in zip(axes, pairs, strict=True):
         xa, xb = np.asarray(table[a], float), np.asarray(table[b], float)
         for level in np.unique(xb):
@@ -54,14 +59,16 @@ def interaction_figure(table: Any, factors: Sequence[str], response: str):
         ax.set_xlabel(a)
         ax.legend(fontsize=7)
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel(f"mean {response}")
+    axes[0].set_ylabel(f"mean {_label(response, unit)}")
     fig.suptitle(f"interactions on {response}")
     fig.tight_layout()
     return fig
 
 
-def surface_figure(surface: Any, pair: Sequence[str], response: str, others: float = 0.0):
-    """Contours of the fitted quadratic over two factors (the others at coded `others`), in the factors' units."""
+def surface_figure(surface: Any, pair: Sequence[str], response: str, others: float = 0.0, unit: str = "",
+                   scale: float = 1.0):
+    """Contours of the fitted quadratic over two factors (the others at coded `others`), in the factors' units,
+    the response times `scale` (SI to `unit`)."""
     model = surface.model
     a, b = pair
     ia, ib = model.factors.index(a), model.factors.index(b)
@@ -69,12 +76,12 @@ def surface_figure(surface: Any, pair: Sequence[str], response: str, others: flo
     A, B = np.meshgrid(g, g)
     X = np.full((A.size, len(model.factors)), others)
     X[:, ia], X[:, ib] = A.ravel(), B.ravel()
-    Z = model.predict(X).reshape(A.shape)
+    Z = model.predict(X).reshape(A.shape) * scale
     (la, ha), (lb, hb) = model.spans[a], model.spans[b]
     fig, axes = _figure(1, (4.5, 3.8))
     ax = axes[0]
     cs = ax.contourf((la + ha) / 2 + A * (ha - la) / 2, (lb + hb) / 2 + B * (hb - lb) / 2, Z, levels=15)
-    fig.colorbar(cs, ax=ax, label=response)
+    fig.colorbar(cs, ax=ax, label=_label(response, unit))
     ax.set_xlabel(a)
     ax.set_ylabel(b)
     ax.set_title(f"quadratic surface of {response} (R² = {model.r2:.3f})")

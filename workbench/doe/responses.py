@@ -39,6 +39,17 @@ BUILTIN = {"f_HALeak": True, "tracking_error": True, "settling_time": True, "pre
 #: Units of the built-in responses (SI).
 UNITS = {"f_HALeak": "m/Pa", "tracking_error": "m", "settling_time": "s", "pressure_gain": "Pa/m",
          "leak_270bar": "m^3/s"}
+#: The one table of the responses' display units: SI unit -> (engineering unit, factor from SI). f_HALeak in
+#: µm/bar, the pressure gain in bar/mm, the leakage in L/min (at 270 bar for leak_270bar).
+DISPLAY_UNITS = {"m/Pa": ("µm/bar", 1e6 * 1e5), "m": ("mm", 1e3), "Pa/m": ("bar/mm", 1e-5 * 1e-3),
+                 "m^3/s": ("L/min", 6e4), "s": ("s", 1.0)}
+
+
+def display_unit(si_unit: str) -> tuple[str, float]:
+    """(engineering unit, factor from SI) a response in `si_unit` is shown in (DISPLAY_UNITS; others as is)."""
+    return DISPLAY_UNITS.get(si_unit, (si_unit, 1.0))
+
+
 #: Defaults of the response options (SI).
 OPTIONS = {
     "window_s": 1.0,  # s: the seed's moving window (section 4.1)
