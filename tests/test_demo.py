@@ -95,6 +95,26 @@ def test_demo_report_holds_every_section_and_the_phm_verdicts(demo):
 
 
 @pytest.mark.slow
+def test_no_text_of_the_demo_report_leaves_its_table_cell(demo, tmp_path):
+    """The real folders' long identifiers (parameter, run and file names) wrap inside their cells; the report is
+    rebuilt with a document number (the DRAFT watermark would overprint every page) from the same folders."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from report_examples import table_overflows
+
+    from reports import ReportMeta, Signatory, build_report
+
+    _, out, _, _ = demo
+    meta = ReportMeta(doc_number="EHSA-TR-0001", revision="A", prepared=Signatory("A. Tester", "Test engineer"))
+    build_report([out / name for name in FOLDERS], tmp_path / "r.pdf", meta=meta)
+    assert table_overflows(tmp_path / "r.pdf") == []
+    text = _text(tmp_path / "r.pdf")[1]
+    assert "Calibrated parameters of fit (engineering units)" in text and " µm " in text.replace("\n", " ")
+
+
+@pytest.mark.slow
 def test_progress_reports_every_stage_in_order_with_an_eta_from_the_stage_times(demo):
     result, _, events, _ = demo
     starts = [e for e in events if e.stage_fraction == 0.0 and not e.detail]
