@@ -284,3 +284,76 @@ def test_numbers_are_shown_in_engineering_units_with_fixed_digits():
     assert fmt_percent(0.925) == "92.5 %" and fmt_percent(0.3) == "30 %" and fmt_percent(1.0) == "100 %"
     assert fmt(None) == "—" and fmt(float("nan")) == "—" and fmt("inf") == "∞" and fmt(True) == "yes"
     assert as_number("-inf") == -math.inf and as_number(float("nan")) is None and as_number("3") is None
+
+
+def _small_folder(out: Path) -> Path:
+    from bench_data.results import ResultFolder
+
+    with ResultFolder(out, command="doe run", kind="doe") as rf:
+        rf.write_summary({"points": 2})
+        rf.file("points.csv").write_text("a\n1\n2\n")
+    return out
+
+
+def test_an_amended_folder_verifies_and_records_the_step(tmp_path, monkeypatch):
+    from bench_data.results import amend_result_folder
+    from reports.evidence import verify_folder
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", CREATED)
+    folder = _small_folder(tmp_path / "doe")
+    before = json.loads((folder / "manifest.json").read_text())
+
+    def write(path: Path) -> None:
+        (path / "result.txt").write_text("effect 4\n")
+
+    manifest = amend_result_folder(folder, "analysis", write, command="doe analyze", config={"responses": ["y"]})
+    assert (folder / "analysis" / "result.txt").read_text() == "effect 4\n"
+    assert set(manifest["files"]) == {*before["files"], "analysis/result.txt"}
+    version = before["software"]["workbench"]
+    assert manifest["amendments"] == [{"command": "doe analyze", "config": {"responses": ["y"]},
+                                       "created": "2026-01-01T00:00:00+00:00", "workbench": version,
+                                       "files": ["analysis/result.txt"]}]
+    assert {k: v for k, v in manifest.items() if k not in ("files", "amendments", "manifest_sha256")} == \
+        {k: v for k, v in before.items() if k not in ("files", "manifest_sha256")}
+    assert verify_folder(load_folder(folder)) == ()
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary folder left
+
+    def broken(path: Path) -> None:
+        (path / "half.txt").write_text("x")
+        raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError, match="interrupted"):
+        amend_result_folder(folder, "analysis", broken, command="doe analyze")
+    assert json.loads((folder / "manifest.json").read_text()) == manifest  # left as it was
+    assert sorted(p.name for p in (folder / "analysis").iterdir()) == ["result.txt"]
+    assert verify_folder(load_folder(folder)) == ()
+
+
+def test_a_folder_that_does_not_verify_is_not_amended(tmp_path):
+    from bench_data.results import amend_result_folder
+
+    def write(path: Path) -> None:
+        (path / "result.txt").write_text("x")
+
+    folder = _small_folder(tmp_path / "a")
+    (folder / "points.csv").write_text("a\n1\n3\n")
+    with pytest.raises(BadInputError, match=r"points\.csv: does not match its SHA-256 in the manifest \(modified "
+                                            r"after the folder was written\); the folder is not amended$"):
+        amend_result_folder(folder, "analysis", write, command="doe analyze")
+    folder = _small_folder(tmp_path / "b")
+    (folder / "extra.png").write_bytes(b"\x89PNG")
+    with pytest.raises(BadInputError, match=r"extra\.png: not listed in the manifest \(added after the folder was "
+                                            r"written\); the folder is not amended$"):
+        amend_result_folder(folder, "analysis", write, command="doe analyze")
+    folder = _small_folder(tmp_path / "c")
+    manifest = json.loads((folder / "manifest.json").read_text())
+    (folder / "manifest.json").write_text(json.dumps({**manifest, "command": "doe run --other"}))
+    with pytest.raises(BadInputError, match=r"manifest\.json: content does not match its recorded SHA-256"):
+        amend_result_folder(folder, "analysis", write, command="doe analyze")
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    with pytest.raises(BadInputError, match=r"plain: is not a result folder the workbench wrote \(no manifest\)$"):
+        amend_result_folder(plain, "analysis", write, command="doe analyze")
+    with pytest.raises(BadInputError, match=r"^\.\./x: must be a plain subfolder name$"):
+        amend_result_folder(_small_folder(tmp_path / "d"), "../x", write, command="doe analyze")
+    assert not any((tmp_path / n / "analysis").exists() for n in "abcd")
