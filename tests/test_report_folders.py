@@ -357,3 +357,16 @@ def test_a_folder_that_does_not_verify_is_not_amended(tmp_path):
     with pytest.raises(BadInputError, match=r"^\.\./x: must be a plain subfolder name$"):
         amend_result_folder(_small_folder(tmp_path / "d"), "../x", write, command="doe analyze")
     assert not any((tmp_path / n / "analysis").exists() for n in "abcd")
+
+
+def test_the_operating_point_names_the_leakage_to_a_hundredth_of_a_litre_per_minute(tmp_path):
+    """A trim at "no leakage" leaks 4.4e-12 m^3/s through the minimum seal gap: shown as 0 L/min, not 2.66e-7."""
+    from bench_data.results import ResultFolder
+    from reports.sections.linear import operating_point_text
+
+    for name, leak, shown in (("a", 4.431624824023003e-12, "0 L/min"), ("b", 3.03 / 6e4, "3.03 L/min")):
+        with ResultFolder(tmp_path / name, command="linearize") as rf:
+            rf.write_summary({"operating_point": {"supply_pressure": 345e5, "load_fraction": 0.3, "leakage": leak,
+                                                  "oil_temperature": 313.15}})
+        assert operating_point_text(load_folder(tmp_path / name)) == \
+            f"345 bar, 30 % load, {shown} leakage, 40.0 degC"

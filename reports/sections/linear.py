@@ -72,8 +72,9 @@ def operating_point_text(folder: Folder) -> str:
         parts.append(fmt_si(op["supply_pressure"], "Pa", 3))
     if as_number(op.get("load_fraction")) is not None:
         parts.append(f"{fmt_percent(op['load_fraction'])} load")
-    if as_number(op.get("leakage")) is not None:
-        parts.append(f"{fmt_si(op['leakage'], 'm^3/s', 3)} leakage")
+    if as_number(op.get("leakage")) is not None:  # to 0.01 L/min: a trim at "no leakage" leaks ~1e-7 L/min
+        lpm = as_number(op["leakage"]) * 6e4  # m^3/s -> L/min
+        parts.append(f"{fmt(round(lpm, 2), 3)} L/min leakage")
     if as_number(op.get("oil_temperature")) is not None:
         parts.append(fmt_si(op["oil_temperature"], "K", 3))
     return ", ".join(parts) or "operating point not recorded"
