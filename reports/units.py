@@ -89,12 +89,14 @@ def fmt_percent(fraction: Any) -> str:
 
 
 #: How the document writes the pint spellings of engineering units (the parameter table's `eng_unit`).
-UNIT_LABELS = {"um": "µm", "uWb": "µWb", "degC": "°C", "dimensionless": "1", "ohm": "Ω", "mH": "mH"}
+UNIT_LABELS = {"degC": "°C", "dimensionless": "1", "ohm": "Ω"}
 
 
 def unit_label(unit: str) -> str:
-    """A pint unit spelling as the document writes it: `unit_label("N*s/m") == "N·s/m"`, "um" -> "µm"."""
-    text = UNIT_LABELS.get(unit, unit)
+    """A pint unit spelling as the document writes it: `unit_label("N*s/m") == "N·s/m"`, "um/bar" -> "µm/bar"."""
+    import re
+
+    text = re.sub(r"(?<![A-Za-z])u(?=[A-Za-z])", "µ", UNIT_LABELS.get(unit, unit))  # the micro prefix
     return text.replace("*", "·").replace("^2", "²").replace("^3", "³")
 
 
@@ -124,3 +126,22 @@ def in_unit(value: Any, si_unit: str, unit: str, *, difference: bool = False) ->
     if math.isinf(number):
         return number
     return (convert_difference if difference else convert)(number, si_unit, unit)
+
+
+#: The Table-1 features' SI units (phm/features.py, each feature's definition) -> the unit the document shows.
+FEATURE_UNITS: dict[str, tuple[str, str]] = {
+    "f_SVfb": ("m/A", "mm/A"), "f_SVtm": ("A/m", "mA/mm"), "f_SVjpd": ("1", "1"), "f_SVjpo": ("1", "1"),
+    "f_LVDT": ("1", "1"), "f_HALeak": ("m/Pa", "um/bar"), "f_HAsb": ("Pa*s^2/m^2", "bar*s^2/mm^2"),
+}
+
+
+def feature_label(feature: str) -> str:
+    """A feature's name with the unit it is shown in: "f_HALeak (µm/bar)"; a dimensionless one as named."""
+    unit = FEATURE_UNITS.get(feature, ("1", "1"))[1]
+    return feature if unit == "1" else f"{feature} ({unit_label(unit)})"
+
+
+def feature_value(value: Any, feature: str) -> float | None:
+    """A feature value (SI, as phm writes it) in the unit `feature_label` names."""
+    si, unit = FEATURE_UNITS.get(feature, ("1", "1"))
+    return in_unit(value, si, unit)

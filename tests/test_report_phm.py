@@ -138,6 +138,29 @@ def test_the_diagnosis_section_shows_the_folder_figures_beside_the_seed(chain):
         assert f"{row['true_mode']} {counts}" in diag.replace("\n", " ").replace("_ ", "_"), row["true_mode"]
 
 
+def test_thresholds_and_the_tolerance_scatter_are_in_the_features_display_units(chain):
+    """f_HALeak is m/Pa in the folders (phm/features.py) and µm/bar in the document: x 1e6 um/m x 1e5 Pa/bar;
+    f_SVfb m/A -> mm/A: x 1e3; a dimensionless feature (f_LVDT) unchanged."""
+    from reports.sections.diagnosis import thresholds_table
+    from reports.sections.fleet import scatter_table
+
+    table = thresholds_table(load_folder(chain["diagnosis"]))
+    th = pd.read_parquet(chain["diagnosis"] / "thresholds.parquet")
+    pooled = th[th["actuator"] == (-1 if (th["actuator"] == -1).any() else th["actuator"].min())]
+    rows = {r[0]: r[1:] for r in table.rows}
+    assert {"f_HALeak (µm/bar)", "f_SVfb (mm/A)", "f_LVDT"} <= set(rows)
+    for feature, label, factor in (("f_HALeak", "f_HALeak (µm/bar)", 1e11), ("f_SVfb", "f_SVfb (mm/A)", 1e3),
+                                   ("f_LVDT", "f_LVDT", 1.0)):
+        first = pooled[pooled["feature"] == feature].iloc[0]
+        column = list(table.columns).index(str(first["phase"])) - 1 if "phase" in pooled else 0
+        expected = f"{fmt(first['lower'] * factor, 3)} .. {fmt(first['upper'] * factor, 3)}"
+        assert rows[label][column] == expected, feature
+    scatter = {r[0]: r for r in scatter_table(load_folder(chain["fleet"])).rows}
+    features = pd.read_parquet(chain["fleet"] / "features.parquet")
+    means = features[(features["campaign"] == "wear") & (features["flight"] == 0)].groupby("actuator")["f_SVfb"]
+    assert scatter["f_SVfb (mm/A)"][2] == fmt(means.mean().mean() * 1e3)
+
+
 def test_the_prognosis_section_gives_the_metrics_per_actuator_and_the_fleet_means(chain):
     prog = _section(chain["pages"], "Fleet prognosis", "Deviations and anomalies")
     s = load_folder(chain["prognosis"]).summary

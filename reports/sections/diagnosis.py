@@ -14,7 +14,7 @@ from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Figure, Paragraph, Section, Table
 from reports.sections._common import folder_section, named_figures
-from reports.units import as_number, fmt, fmt_percent
+from reports.units import as_number, feature_label, feature_value, fmt, fmt_percent
 
 KIND = "diagnosis"
 ORDER = 73
@@ -116,7 +116,7 @@ def onset_table(folder: Folder) -> Table | None:
 
 def thresholds_table(folder: Folder) -> Table | None:
     """The thresholds of one baseline group (the pooled one, else the first actuator): lower .. upper per feature
-    and flight phase."""
+    and flight phase, in the feature's display unit (`reports.units.FEATURE_UNITS`)."""
     th = _table(folder, "thresholds")
     if th is None or not {"actuator", "feature", "lower", "upper"} <= set(th.columns):
         return None
@@ -128,9 +128,12 @@ def thresholds_table(folder: Folder) -> Table | None:
         cells = []
         for phase in phases:
             row = sub[(sub["feature"] == feature) & ((sub["phase"] == phase) if "phase" in sub.columns else True)]
-            cells.append(f"{fmt(row['lower'].iloc[0], 3)} .. {fmt(row['upper'].iloc[0], 3)}" if len(row)
-                         else MISSING)
-        rows.append((str(feature), *cells))
+            if len(row):
+                low, high = (feature_value(row[k].iloc[0], str(feature)) for k in ("lower", "upper"))
+                cells.append(f"{fmt(low, 3)} .. {fmt(high, 3)}")
+            else:
+                cells.append(MISSING)
+        rows.append((feature_label(str(feature)), *cells))
     who = "the pooled baseline" if group == -1 else f"actuator {group}'s baseline"
     return Table(f"Thresholds (lower .. upper) of {who}, {folder.name}", ("Feature", *phases), tuple(rows),
                  mono=(0,), size="tiny")

@@ -13,7 +13,7 @@ from reports.context import Context
 from reports.folders import Folder
 from reports.model import MISSING, Figure, Paragraph, Section, Table
 from reports.sections._common import folder_section, named_figures
-from reports.units import as_number, fmt
+from reports.units import as_number, feature_label, feature_value, fmt
 
 KIND = "fleet"
 ORDER = 72
@@ -88,7 +88,8 @@ def scatter_table(folder: Folder) -> Table | None:
         col = per_actuator[name]
         mean = float(col.mean())
         cv = float(col.std(ddof=1)) / abs(mean) if len(col) > 1 and mean else None
-        rows.append((name, fmt(float(col.min())), fmt(mean), fmt(float(col.max())),
+        rows.append((feature_label(name), *(fmt(feature_value(v, name)) for v in (float(col.min()), mean,
+                                                                                 float(col.max()))),
                      MISSING if cv is None else f"{100 * cv:.1f}"))
     return Table(f"Tolerance scatter of the healthy units, {folder.name}: feature means over each actuator's "
                  f"first flight, across its {len(per_actuator)} actuators",
