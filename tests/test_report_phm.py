@@ -138,6 +138,29 @@ def test_the_diagnosis_section_shows_the_folder_figures_beside_the_seed(chain):
         assert f"{row['true_mode']} {counts}" in diag.replace("\n", " ").replace("_ ", "_"), row["true_mode"]
 
 
+def test_thresholds_and_the_tolerance_scatter_are_in_the_features_display_units(chain):
+    """f_HALeak is m/Pa in the folders (phm/features.py) and µm/bar in the document: x 1e6 um/m x 1e5 Pa/bar;
+    f_SVfb m/A -> mm/A: x 1e3; a dimensionless feature (f_LVDT) unchanged."""
+    from reports.sections.diagnosis import thresholds_table
+    from reports.sections.fleet import scatter_table
+
+    table = thresholds_table(load_folder(chain["diagnosis"]))
+    th = pd.read_parquet(chain["diagnosis"] / "thresholds.parquet")
+    pooled = th[th["actuator"] == (-1 if (th["actuator"] == -1).any() else th["actuator"].min())]
+    rows = {r[0]: r[1:] for r in table.rows}
+    assert {"f_HALeak (µm/bar)", "f_SVfb (mm/A)", "f_LVDT"} <= set(rows)
+    for feature, label, factor in (("f_HALeak", "f_HALeak (µm/bar)", 1e11), ("f_SVfb", "f_SVfb (mm/A)", 1e3),
+                                   ("f_LVDT", "f_LVDT", 1.0)):
+        first = pooled[pooled["feature"] == feature].iloc[0]
+        column = list(table.columns).index(str(first["phase"])) - 1 if "phase" in pooled else 0
+        expected = f"{fmt(first['lower'] * factor, 3)} .. {fmt(first['upper'] * factor, 3)}"
+        assert rows[label][column] == expected, feature
+    scatter = {r[0]: r for r in scatter_table(load_folder(chain["fleet"])).rows}
+    features = pd.read_parquet(chain["fleet"] / "features.parquet")
+    means = features[(features["campaign"] == "wear") & (features["flight"] == 0)].groupby("actuator")["f_SVfb"]
+    assert scatter["f_SVfb (mm/A)"][2] == fmt(means.mean().mean() * 1e3)
+
+
 def test_the_prognosis_section_gives_the_metrics_per_actuator_and_the_fleet_means(chain):
     prog = _section(chain["pages"], "Fleet prognosis", "Deviations and anomalies")
     s = load_folder(chain["prognosis"]).summary
@@ -149,8 +172,12 @@ def test_the_prognosis_section_gives_the_metrics_per_actuator_and_the_fleet_mean
         row = f"\n{a['actuator']} {fmt(a['t_detect_fh'])} {fmt(a['t_eol_fh'])} {a['predictions']} "
         assert row in prog, a
     # the three figures the prognosis wrote are in the document
+    flat = re.sub(r"\s+", " ", prog)
     for caption in ("Predicted RUL", "Alpha-lambda: the RUL predictions", "Risk of failure"):
-        assert caption in prog.replace("\n", " ")
+        assert caption in flat
+    # the RUL-vs-time caption states the cone and the folder's α and λ
+    assert re.search(r"Predicted RUL \(median and 5-95 % interval\) against the true RUL, per actuator, inside "
+                     rf"the α-λ cone.*; α = {fmt(s['alpha'])}, λ = {fmt(s['lam'])} \(prognose\)", flat)
 
 
 def test_every_phm_requirement_passes_or_fails_as_its_value_says(chain):
@@ -242,6 +269,51 @@ def doe(tmp_path_factory):
     return {"folder": root / "doe", "summary": summary, "pages": pages}
 
 
+def test_an_analysed_doe_folder_reports_and_a_tampered_analysis_is_refused(doe, tmp_path, monkeypatch):
+    """`doe analyze` amends the folder's manifest (analysis/ listed, the step recorded, re-signed): the report
+    takes the folder and shows the analysis figures; an analysis file changed afterwards is refused, and so is
+    an analysis of a folder whose summary was changed."""
+    import json
+    import shutil
+
+    from bench_data.errors import BadInputError
+    from workbench.doe.analysis import analyze_folder
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", CREATED)
+    folder = tmp_path / "doe"
+    shutil.copytree(doe["folder"], folder)
+    analyze_folder(folder)
+    analyze_folder(folder)  # again: analysis/ replaced, one more amendment
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert {"analysis/analysis.json", "analysis/main_effects_leak_270bar.svg",
+            "analysis/interactions_leak_270bar.svg"} <= set(manifest["files"])
+    assert [a["command"] for a in manifest["amendments"]] == ["doe analyze", "doe analyze"]
+    assert manifest["amendments"][-1]["config"] == {"responses": ["leak_270bar"]}
+    summary = build_report([folder], tmp_path / "r.pdf")
+    text = " ".join(_pages(tmp_path / "r.pdf"))
+    assert "Design of experiments" in summary.sections
+    assert "Main effects on leak_270bar: mean response at each factor level (doe, workbench doe analyze)" in text
+    assert "Two-factor interactions of leak_270bar (doe, workbench doe analyze)" in text
+    assert summary.figures == doe["summary"].figures + 2
+
+    result = folder / "analysis" / "analysis.json"
+    result.write_text(result.read_text().replace('"design"', '"Design"'))
+    with pytest.raises(BadInputError, match=r"analysis/analysis\.json: file does not match its SHA-256 in the "
+                                            r"manifest \(modified after the folder was written\); result folder "
+                                            r"'doe' refused \(not verified\)$"):
+        build_report([folder], tmp_path / "r2.pdf")
+
+    shutil.rmtree(folder)
+    shutil.copytree(doe["folder"], folder)
+    recorded = folder / "summary.json"
+    recorded.write_text(recorded.read_text().replace('"done": 4', '"done": 5'))
+    with pytest.raises(BadInputError, match=r"summary\.json: does not match its SHA-256 in the manifest "
+                                            r"\(modified after the folder was written\); the folder is not "
+                                            r"amended$"):
+        analyze_folder(folder)
+    assert not (folder / "analysis").exists()
+
+
 def test_the_doe_section_gives_the_design_table_main_effects_and_interactions(doe):
     assert "Design of experiments" in doe["summary"].sections and "Other results" not in doe["summary"].sections
     text = _section(doe["pages"], "Design of experiments", "Deviations and anomalies")
@@ -264,3 +336,35 @@ def test_the_doe_section_gives_the_design_table_main_effects_and_interactions(do
     # the underlap does not reach the piston seal: no main effect, no interaction (to the solver's tolerance)
     assert abs(float(effects["spool_underlap"].replace("−", "-"))) < 1e-6 * effect_h + 1e-9
     assert abs(interaction) < 1e-6 * effect_h + 1e-9
+
+
+def test_the_rul_plot_draws_the_alpha_lambda_cone_where_it_must_be():
+    """A hand-made actuator: first prediction at 100 FH, end of life at 200 FH, α = 0.2, λ = 0.5. The cone runs
+    from (100, 0.8 x 100 .. 1.2 x 100 FH) to (200, 0); t_λ = 100 + 0.5 x 100 = 150 FH; the median of the samples
+    is drawn at every prediction time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phm.prognose import plot_rul_vs_time
+
+    t = np.array([100.0, 120.0, 140.0, 160.0])
+    samples = np.array([[90.0, 100.0, 130.0], [70.0, 80.0, 85.0], [50.0, 60.0, 61.0], [30.0, 45.0, 48.0]])
+    fig = plot_rul_vs_time({3: {"t": t, "samples": samples, "t_eol": 200.0}}, alpha=0.2, lam=0.5)
+    ax = fig.axes[0]
+    lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
+    assert set(lines) == {"true_rul", "cone_upper", "cone_lower", "t_lambda", "rul_median"}
+    np.testing.assert_allclose(lines["true_rul"].get_xydata(), [[100, 100], [200, 0]])
+    np.testing.assert_allclose(lines["cone_upper"].get_xydata(), [[100, 120], [200, 0]])
+    np.testing.assert_allclose(lines["cone_lower"].get_xydata(), [[100, 80], [200, 0]])
+    assert list(lines["t_lambda"].get_xdata()) == [150.0, 150.0]
+    np.testing.assert_allclose(lines["rul_median"].get_xydata(), np.c_[t, [100, 80, 60, 45]])
+    assert ax.get_ylim() == (0.0, 240.0)  # the cone in view: twice its top, 2 x 1.2 x 100 FH
+    legend = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert "±α cone (α = 0.2)" in legend and "t_λ (λ = 0.5)" in legend
+    plt.close(fig)
+    # without α and λ: the truth and the predictions only
+    fig = plot_rul_vs_time({3: {"t": t, "samples": samples, "t_eol": 200.0}})
+    assert {ln.get_gid() for ln in fig.axes[0].get_lines()} == {"true_rul", "rul_median"}
+    plt.close(fig)

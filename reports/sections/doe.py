@@ -3,8 +3,9 @@ design: main effects and two-factor interactions (factorial and explicit designs
 (central composite and Box-Behnken designs) or Sobol indices (space-filling designs).
 
 The report reads `sweep.json`, `points.parquet` and `summary.json` of the folder and computes the analysis with
-the same functions as `workbench doe analyze` (`workbench.doe.analysis`): a folder's `analysis/` subfolder is not
-in its manifest, so the report does not cite it.
+the same functions as `workbench doe analyze` (`workbench.doe.analysis`). After `workbench doe analyze` the
+folder's manifest lists its `analysis/` subfolder (verified like every other file), and the section also shows
+the analysis figures there (main effects, interactions, response surface, Sobol indices).
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Paragraph, Section, Table
-from reports.sections._common import folder_heading
-from reports.units import ENGINEERING, as_number, fmt
+from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
+from reports.sections._common import folder_section
+from reports.units import ENGINEERING, as_number, fmt, unit_label
 
 KIND = "doe"
 ORDER = 76
@@ -24,14 +25,15 @@ FOLDER_KINDS = ("doe",)
 
 #: Design points shown in the design table (the whole table is points.parquet of the folder).
 MAX_POINTS = 40
-#: SI units of the responses (workbench.doe.responses.UNITS) -> (engineering unit, factor), beyond reports.units.
-RESPONSE_UNITS = {"Pa/m": ("bar/mm", 1e-8), "m/Pa": ("mm/bar", 1e8)}
 _SKIP = ("point", "status", "error", "attempts", "key")
 
 
 def _unit(si: str) -> tuple[str, float]:
-    if si in RESPONSE_UNITS:
-        return RESPONSE_UNITS[si]
+    """The display unit of a response (workbench.doe.responses.DISPLAY_UNITS, else reports.units.ENGINEERING)."""
+    from workbench.doe.responses import DISPLAY_UNITS
+
+    if si in DISPLAY_UNITS:
+        return DISPLAY_UNITS[si]
     eng, factor, _ = ENGINEERING.get(si, (si, 1.0, 0.0))
     return eng, factor
 
@@ -71,7 +73,8 @@ def factor_table(folder: Folder, sweep: dict[str, Any]) -> Table:
     rows = []
     for f in sweep.get("factors") or []:
         levels = ", ".join(fmt(v) for v in f.get("levels") or [])
-        rows.append((str(f.get("name")), str(f.get("unit") or MISSING), fmt(f.get("low")), fmt(f.get("high")),
+        rows.append((str(f.get("name")), unit_label(str(f.get("unit") or MISSING)), fmt(f.get("low")),
+                     fmt(f.get("high")),
                      levels or MISSING, str(f.get("kind") or MISSING)))
     return Table(f"Factors of {folder.name}", ("Factor", "Unit", "Low", "High", "Levels", "Kind"), tuple(rows),
                  mono=(0,), widths=(2, 0.9, 0.7, 0.7, 1.2, 0.9), size="small")
@@ -161,30 +164,51 @@ def intro(folder: Folder, sweep: dict[str, Any]) -> Paragraph:
         f"{fmt(s.get('done'))} done, {fmt(s.get('failed'))} failed.")
 
 
-def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
+def folder_blocks(folder: Folder) -> list[Block]:
+    """Everything the section shows of one folder: the design and the analysis of each response."""
     from bench_data.results import read_table
 
-    blocks: list[Block] = [Paragraph(
-        "Design-of-experiment sweeps of the model on the sweep engine: each point one evaluation of the model "
-        "with the factors set as the design gives them.")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        sweep = _sweep(folder)
-        path = folder.file("points.parquet")
-        if sweep is None or path is None:
-            recorded = ", ".join(f"{k} {fmt(v)}" for k, v in sorted(folder.summary.items())
-                                 if isinstance(v, int | float | str) and k != "kind")
-            blocks.append(Paragraph(f"{folder.name}: no sweep.json or points.parquet; only its summary is "
-                                    f"recorded: {recorded}."))
-            continue
-        table = read_table(path)
-        factors = [str(f.get("name")) for f in sweep.get("factors") or [] if f.get("name") in table.columns]
-        responses = _responses(folder, table, factors)
-        blocks += [intro(folder, sweep), factor_table(folder, sweep),
-                   design_table(folder, table, factors, responses)]
-        for response in responses:
-            blocks += analysis_blocks(folder, sweep, table, response)
-    return Section(KIND, "Design of experiments", tuple(blocks))
+    sweep = _sweep(folder)
+    path = folder.file("points.parquet")
+    if sweep is None or path is None:
+        recorded = ", ".join(f"{k} {fmt(v)}" for k, v in sorted(folder.summary.items())
+                             if isinstance(v, int | float | str) and k != "kind")
+        return [Paragraph(f"{folder.name}: no sweep.json or points.parquet; only its summary is recorded: "
+                          f"{recorded}.")]
+    table = read_table(path)
+    factors = [str(f.get("name")) for f in sweep.get("factors") or [] if f.get("name") in table.columns]
+    responses = _responses(folder, table, factors)
+    blocks: list[Block] = [intro(folder, sweep), factor_table(folder, sweep),
+                           design_table(folder, table, factors, responses)]
+    for response in responses:
+        blocks += analysis_blocks(folder, sweep, table, response)
+        blocks += analysis_figures(folder, response)
+    return blocks
+
+
+#: Figures `workbench doe analyze` writes to analysis/ (workbench.doe.analysis) -> caption, per response.
+ANALYSIS_FIGURES = {
+    "main_effects": "Main effects on {response}: mean response at each factor level",
+    "interactions": "Two-factor interactions of {response}",
+    "surface": "Quadratic response surface of {response} over the first two factors",
+    "sobol": "Sobol indices of {response}",
+}
+
+
+def analysis_figures(folder: Folder, response: str) -> list[Figure]:
+    """The figures of the folder's analysis/ for `response` (present after `workbench doe analyze`)."""
+    out = []
+    for stem, caption in ANALYSIS_FIGURES.items():
+        path = folder.figure(f"analysis/{stem}_{response}")
+        if path is not None:
+            out.append(Figure(f"{caption.format(response=response)} ({folder.name}, workbench doe analyze)", path,
+                              "70%"))
+    return out
+
+
+INTRO = ("Design-of-experiment sweeps of the model on the sweep engine: each point one evaluation of the model "
+         "with the factors set as the design gives them.")
+
+
+def build(ctx: Context) -> Section | None:
+    return folder_section(ctx, KIND, "Design of experiments", FOLDER_KINDS, INTRO, (folder_blocks,))

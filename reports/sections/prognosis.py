@@ -11,8 +11,8 @@ from typing import Any
 
 from reports.context import Context
 from reports.folders import Folder
-from reports.model import MISSING, Block, Figure, Paragraph, Section, Table
-from reports.sections._common import folder_heading
+from reports.model import MISSING, Figure, Paragraph, Section, Table
+from reports.sections._common import folder_section, named_figures
 from reports.units import as_number, fmt, fmt_percent
 
 KIND = "prognosis"
@@ -23,7 +23,9 @@ FOLDER_KINDS = ("phm-prognosis",)
 SEED = {"mean_RA": 0.882, "mean_CRA": 0.861, "mean_PH_FH": 44.6}
 #: Figures the prognosis writes (phm/prognose.py) -> caption.
 FIGURES = {
-    "rul_vs_time": "Predicted RUL (mean and 5-95 % interval) against the true RUL, per actuator",
+    "rul_vs_time": "Predicted RUL (median and 5-95 % interval) against the true RUL, per actuator, inside the "
+                   "α-λ cone: (1 ± α) times the true RUL from the first prediction t_P to the end of life, "
+                   "t_λ = t_P + λ (t_EoL − t_P) dotted",
     "alpha_lambda": "Alpha-lambda: the RUL predictions (median, 5-95 %) normalised by the time from the first "
                     "prediction to the end of life, inside the cone of ± α about the true RUL",
     "risk_of_failure": "Risk of failure: probability of reaching the hazard zone by a given time",
@@ -95,12 +97,11 @@ def rul_table(folder: Folder, limit: int = 40) -> Table | None:
 
 
 def figures(folder: Folder) -> list[Figure]:
-    out = []
-    for stem, caption in FIGURES.items():
-        path = folder.figure(stem)
-        if path is not None:
-            out.append(Figure(f"{caption} ({folder.name})", path, "75%"))
-    return out
+    """The prognosis figures; the captions of the cone figures state the folder's α and λ."""
+    s = folder.summary
+    stated = f"; α = {fmt(s.get('alpha'))}, λ = {fmt(s.get('lam'))}"
+    captions = {k: v + stated if k in ("rul_vs_time", "alpha_lambda") else v for k, v in FIGURES.items()}
+    return named_figures(folder, captions, "75%")
 
 
 def intro(folder: Folder) -> Paragraph:
@@ -116,18 +117,11 @@ def intro(folder: Folder) -> Paragraph:
         "± α t_EoL of the true RUL (Saxena et al. 2010).")
 
 
+INTRO = ("Every actuator whose detection was classified as internal leakage is tracked by a particle filter with "
+         "an RLS-tuned degradation model, and its remaining useful life predicted at every flight from the "
+         "detection until its end of life (Actuators 2021, 10, 215, sections 4.3 and 5.3).")
+
+
 def build(ctx: Context) -> Section | None:
-    folders = ctx.of_kind(*FOLDER_KINDS)
-    if not folders:
-        return None
-    blocks: list[Block] = [Paragraph(
-        "Every actuator whose detection was classified as internal leakage is tracked by a particle filter with "
-        "an RLS-tuned degradation model, and its remaining useful life predicted at every flight from the "
-        "detection until its end of life (Actuators 2021, 10, 215, sections 4.3 and 5.3).")]
-    for folder in folders:
-        blocks += folder_heading(folder, folders)
-        blocks.append(intro(folder))
-        tables = (fleet_table(folder), actuator_table(folder), rul_table(folder))
-        blocks += [t for t in tables if t is not None]
-        blocks += figures(folder)
-    return Section(KIND, "Fleet prognosis", tuple(blocks))
+    return folder_section(ctx, KIND, "Fleet prognosis", FOLDER_KINDS, INTRO,
+                          (intro, fleet_table, actuator_table, rul_table, figures))
