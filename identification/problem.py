@@ -23,7 +23,7 @@ import numpy as np
 
 from bench_data.errors import BadInputError
 from identification.data import RunData
-from identification.simulator import IntegratorOptions, Simulator, StageDAE, consistent_alg
+from identification.simulator import IntegratorOptions, Simulator, StageDAE, cached_simulator, consistent_alg
 
 
 @dataclass(frozen=True)
@@ -312,10 +312,9 @@ class MultiExperimentProblem:
     # --- evaluation ------------------------------------------------------------------------------------
     def simulator(self, n: int) -> Simulator:
         if n not in self._sims:
-            self._sims[n] = Simulator(
+            self._sims[n] = cached_simulator(
                 self.dae, n, self.dt, self.space.index, method=self.method, options=self._opts,
-                x_scale=self._x_scale, substeps=self._substeps, sens_scale=self.space.sigma,
-                compile=self._compile,
+                x_scale=self._x_scale, substeps=self._substeps, compile=self._compile,
             )
         return self._sims[n]
 
@@ -327,7 +326,7 @@ class MultiExperimentProblem:
         sim = self.simulator(len(e.U))
         x0, z0 = start
         if jac:
-            Y, J = sim.jacobian(x0, z0, p, e.U)
+            Y, J = sim.jacobian(x0, z0, p, e.U, self.space.sigma)
             n, k = len(e.U), J.shape[1]
             # rows of J are channel-major: (ny, n, k) -> filter along time per channel
             J3 = J.reshape(self.ny, n, k).transpose(1, 0, 2).reshape(n, self.ny * k)

@@ -40,14 +40,28 @@ class StageDAE(SymbolicDAE):
     alg_index: tuple[int, ...]
 
 
+#: reduced DAEs built in this process, keyed by (id(model), forced, outputs); each entry holds its model, so the
+#: id cannot be reused while the entry lives. One object per structure lets `cached_simulator` reuse the
+#: simulators (and their compiled code) of every stage pass, leakage run and validation of a structure.
+_REDUCED: dict[tuple, tuple[object, StageDAE]] = {}
+
+
 def reduce_dae(model, forced: Mapping[str, tuple[str, float]], outputs: Sequence[str]) -> StageDAE:
-    """The sub-model driven by measured channels.
+    """The sub-model driven by measured channels (built once per model, forced states and outputs: the same
+    object is returned for the same request).
 
     `forced` maps a state name of `model` to (channel, gain): the state is replaced by channel / gain (it becomes
     an input and its equation is dropped); `outputs` are output names of `model`. States and algebraic variables
     the outputs do not depend on (directly or through the remaining equations) are removed. The surgery is the
     model's DAE toolbox (`workbench.model.dae`), shared with the linear analysis.
     """
+    key = (id(model), tuple(sorted((k, tuple(v)) for k, v in forced.items())), tuple(outputs))
+    if key not in _REDUCED:
+        _REDUCED[key] = (model, _reduce_dae(model, forced, outputs))
+    return _REDUCED[key][1]
+
+
+def _reduce_dae(model, forced: Mapping[str, tuple[str, float]], outputs: Sequence[str]) -> StageDAE:
     rep = replace_states(model, drive=forced, outputs=[model.output_names.index(n) for n in outputs])
     keep_x, need_z = output_closure(model, rep)
     xs, zs = split(model.x), split(model.z)
@@ -119,12 +133,16 @@ class Simulator:
         Zg0 = Z0
         P, D = ca.MX.sym("p", np_), ca.MX.sym("d", len(self.sens))
         U = ca.MX.sym("u", nu, self.n)
-        # derivatives are taken along scaled directions (one sigma each) so the sensitivities are all O(1)
-        scale = np.ones(len(self.sens)) if sens_scale is None else np.asarray(sens_scale, dtype=float)
+        # derivatives are taken along scaled directions (one sigma each) so the sensitivities are all O(1). The
+        # scale is an input of the functions (`sens_scale` is only the default of `simulate`/`jacobian`), so one
+        # simulator, and one compiled step, serves every scaling of the same directions (the leakage runs' priors
+        # differ per run: with the scale baked in, each run compiled its own step)
+        self.scale = np.ones(len(self.sens)) if sens_scale is None else np.asarray(sens_scale, dtype=float)
         E = np.zeros((np_, len(self.sens)))
         for j, i in enumerate(self.sens):
-            E[i, j] = scale[j]
-        Peff = P + ca.mtimes(ca.DM(E), D)
+            E[i, j] = 1.0
+        S = ca.MX.sym("scale", len(self.sens))
+        Peff = P + ca.mtimes(ca.DM(E), S * D)
         if nz:
             # consistent algebraic start (and its parameter sensitivity) from the guess, by Newton in the graph
             g = ca.Function("g0", [dae.z, ca.vertcat(dae.x, dae.u, dae.p)], [dae.alg])
@@ -147,9 +165,10 @@ class Simulator:
             return Y
 
         if method == "fixed":
-            self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [outputs(*self._fixed_step(
+            self._sim = ca.Function("sim", [X0, Zg0, P, U, D, S], [outputs(*self._fixed_step(
                 X0, Z0, Peff, U, max(1, int(substeps)), x_scale))])
             self._jac = None
+            # unit directions: the step's sensitivities are linear in them, the scale multiplies the columns
             self._sens = self._fixed_step_sensitivities(E, max(1, int(substeps)), x_scale)
         elif method in ("idas", "cvodes"):
             # the sensitivities need CasADi's derivatives of the DAE, which a compiled one does not have: the
@@ -157,8 +176,8 @@ class Simulator:
             plain, *native = self._sundials(X0, Z0, Peff, U, opts, x_scale, (False, True) if compile else (False,))
             Y = outputs(*plain)
             Yc = outputs(*native[0]) if native else Y
-            self._sim = ca.Function("sim", [X0, Zg0, P, U, D], [Yc])
-            self._jac = ca.Function("simjac", [X0, Zg0, P, U, D], [Y, ca.jacobian(ca.vec(Y.T), D)])
+            self._sim = ca.Function("sim", [X0, Zg0, P, U, D, S], [Yc])
+            self._jac = ca.Function("simjac", [X0, Zg0, P, U, D, S], [Y, ca.jacobian(ca.vec(Y.T), D)])
         else:
             raise ValueError(f"unknown simulation method {method!r}")
 
@@ -309,25 +328,47 @@ class Simulator:
 
     def simulate(self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Outputs (n // average, ny) for inputs `U` of shape (n, nu), all SI."""
-        Y = self._sim(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
+        Y = self._sim(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)), self.scale)
         return np.asarray(Y).T
 
     def jacobian(
-        self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray
+        self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray, scale: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Outputs (m, ny) and d vec(Y)/d p[sens] of shape (ny*m, len(sens)), channel-major rows
-        (m = n // average)."""
+        (m = n // average); each column along its `scale` (default: the simulator's `sens_scale`)."""
+        scale = self.scale if scale is None else np.asarray(scale, dtype=float)
         if self._jac is not None:
-            Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)))
+            Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)), scale)
             return np.asarray(Y).T, np.asarray(J)
         Y, DY = (np.asarray(v) for v in self._sens(x0, z0, p, np.asarray(U).T))
         ny, ns = Y.shape[0], len(self.sens)
-        dY = DY.reshape(ns, ny, self.n)  # vec of (ny x ns) per sample: direction-major blocks of ny
+        dY = DY.reshape(ns, ny, self.n) * scale[:, None, None]  # direction-major blocks of ny per sample
         m = self.n // self.average
         if self.average > 1:
             Y = Y[:, : m * self.average].reshape(ny, m, self.average).mean(axis=2)
             dY = dY[:, :, : m * self.average].reshape(ns, ny, m, self.average).mean(axis=3)
         return Y.T, dY.transpose(1, 2, 0).reshape(ny * m, ns)
+
+
+_SIMULATORS: dict[tuple, Simulator] = {}
+
+
+def cached_simulator(dae: StageDAE, n: int, dt: float, sens: Sequence[int], method: str = "idas",
+                     options: IntegratorOptions | None = None, x_scale: np.ndarray | None = None,
+                     substeps: int = 4, average: int = 1, compile: bool = False) -> Simulator:
+    """The `Simulator` of these settings, built once per process and reused (its CasADi functions, compiled
+    steps and integrators): a calibration builds each structure once instead of once per solver pass, leakage
+    run and validation. The scale of the sensitivity directions is given per call (`Simulator.jacobian`).
+    Keyed by the DAE object (`reduce_dae` returns one per structure; the entry holds it, so its id stays its)."""
+    opts = options or IntegratorOptions()
+    xs = None if x_scale is None else np.asarray(x_scale, dtype=float)
+    key = (id(dae), int(n), round(float(dt), 12), tuple(int(i) for i in sens), method,
+           (opts.rtol, opts.atol, opts.max_num_steps), None if xs is None else xs.tobytes(), int(substeps),
+           int(average), bool(compile))
+    if key not in _SIMULATORS:
+        _SIMULATORS[key] = Simulator(dae, n, dt, sens, method=method, options=opts, x_scale=xs,
+                                     substeps=substeps, average=average, compile=compile)
+    return _SIMULATORS[key]
 
 
 def _compiled_dae(spec: dict) -> ca.Function | dict:

@@ -15,7 +15,7 @@ from bench_data.channels import CHANNELS
 from bench_data.errors import ComputationError
 from identification.data import RunData, require_channels
 from identification.problem import filter_and_average
-from identification.simulator import IntegratorOptions, Simulator, consistent_alg, full_dae
+from identification.simulator import IntegratorOptions, cached_simulator, consistent_alg, full_dae
 from identification.uncertainty import residual_acf
 
 
@@ -84,8 +84,8 @@ def validate(
         z0 = consistent_alg(dae, x0, e.U[0], params, np.zeros(dae.nz))
         opts = ctx.options
         for attempt in range(3):
-            sim = Simulator(dae, len(e.U), e.run.dt, [], method="idas", options=opts,
-                            x_scale=ctx.x_scale(dae) if ctx.x_scale else None, compile=ctx.compile)
+            sim = cached_simulator(dae, len(e.U), e.run.dt, [], method="idas", options=opts,
+                                   x_scale=ctx.x_scale(dae) if ctx.x_scale else None, compile=ctx.compile)
             try:
                 Y = filter_and_average(e.sos, 1, sim.simulate(x0, z0, params, e.U))[e.skip:]
                 break
