@@ -178,6 +178,16 @@ class Simulator:
             Yc = outputs(*native[0]) if native else Y
             self._sim = ca.Function("sim", [X0, Zg0, P, U, D, S], [Yc])
             self._jac = ca.Function("simjac", [X0, Zg0, P, U, D, S], [Y, ca.jacobian(ca.vec(Y.T), D)])
+            # plain simulations of a DAE on the compiled IDA driver (`workbench.simulation.ida`): no restart of
+            # the integrator at every sample, no CasADi wrapper around each residual call
+            self._ida = None
+            if compile and dae.nz and method == "idas":
+                from workbench.simulation.ida import ida_available
+
+                if ida_available():
+                    xs = np.ones(nx) if x_scale is None else np.maximum(np.abs(np.asarray(x_scale, float)), 1e-30)
+                    self._ida = (opts, np.concatenate([opts.atol * xs, np.full(nz, opts.atol)]),
+                                 ca.Function("fy", [dae.x, dae.z, dae.u, dae.p], [dae.y]).map(self.n))
         else:
             raise ValueError(f"unknown simulation method {method!r}")
 
@@ -328,8 +338,35 @@ class Simulator:
 
     def simulate(self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Outputs (n // average, ny) for inputs `U` of shape (n, nu), all SI."""
+        if getattr(self, "_ida", None) is not None:
+            return self._simulate_ida(x0, z0, p, U)
         Y = self._sim(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)), self.scale)
         return np.asarray(Y).T
+
+    def _simulate_ida(self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """`simulate` on the compiled IDA driver: the same DAE, tolerances (relative; absolute on the scaled
+        states, i.e. `atol * x_scale` on the states, `atol` on the algebraic variables), first-order hold of the
+        inputs (a piecewise-linear polynomial through the samples), z0 as given (consistent)."""
+        from workbench.simulation.ida import run_ida
+        from workbench.simulation.inputs import PiecewiseCubic
+
+        opts, atol, fy = self._ida
+        U = np.asarray(U, dtype=float)
+        t = self.dt * np.arange(self.n)
+        varying = np.flatnonzero(np.ptp(U, axis=0) > 0).astype(np.int32)
+        V = U[:, varying]
+        coef = np.zeros((4, self.n - 1, varying.size))
+        coef[2] = np.diff(V, axis=0) / self.dt
+        coef[3] = V[:-1]
+        inputs = _Held(PiecewiseCubic(U[0].copy(), varying, t, coef))
+        traj = run_ida(self.dae, np.asarray(p, dtype=float), inputs, t, np.asarray(x0, dtype=float),
+                       np.asarray(z0, dtype=float), rtol=opts.rtol, atol=atol, max_num_steps=opts.max_num_steps,
+                       calc_ic=False)
+        Y = np.asarray(fy(traj.x, traj.z, U.T, np.repeat(np.asarray(p, float).reshape(-1, 1), self.n, axis=1)))
+        if self.average > 1:
+            m = self.n // self.average
+            Y = Y[:, : m * self.average].reshape(Y.shape[0], m, self.average).mean(axis=2)
+        return Y.T
 
     def jacobian(
         self, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, U: np.ndarray, scale: np.ndarray | None = None
@@ -348,6 +385,16 @@ class Simulator:
             Y = Y[:, : m * self.average].reshape(ny, m, self.average).mean(axis=2)
             dY = dY[:, :, : m * self.average].reshape(ns, ny, m, self.average).mean(axis=3)
         return Y.T, dY.transpose(1, 2, 0).reshape(ny * m, ns)
+
+
+@dataclass(frozen=True)
+class _Held:
+    """Inputs already in the IDA driver's polynomial form (what `run_ida` asks of an `InputSignals`)."""
+
+    pieces: object
+
+    def piecewise_cubic(self, _names):
+        return self.pieces
 
 
 _SIMULATORS: dict[tuple, Simulator] = {}
