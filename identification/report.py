@@ -226,7 +226,7 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
     rf.write_table("correlation", {"parameter": list(res.correlation_names),
                                    **{n: corr[:, k] for k, n in enumerate(res.correlation_names)}})
     rf.file("solver.log").write_text("\n".join(log_lines) + "\n", encoding="utf-8")
-    annotate_calibrated_toml(rf.file("calibrated.toml"), cal.calibrated_table_, rows)
+    annotate_calibrated_toml(rf.file("calibrated.toml"), cal.calibrated_table_, rows, unit=cal.result_.unit)
     import matplotlib.pyplot as plt
 
     stems = overlay_stems([sim.run for sim in cal.simulations_])
@@ -237,12 +237,16 @@ def write_fit_folder(rf, cal: Calibrator, summary: dict, log_lines: Sequence[str
     rf.write_summary(summary)
 
 
-def annotate_calibrated_toml(path: Path, table, rows: Sequence[Mapping[str, Any]]) -> None:
+def annotate_calibrated_toml(path: Path, table, rows: Sequence[Mapping[str, Any]],
+                             unit: str | None = None) -> None:
     """Write `table` as calibrated.toml and say, in a header and on each estimated parameter's line, which value
     it holds: the estimate (with its classification and 95 % interval) or the nominal value kept for a
-    parameter the runs did not determine. Readers of the file (`ParameterSet.from_toml`) ignore the comments."""
+    parameter the runs did not determine; the same in a `[calibration]` table (`workbench.model.calibrated`),
+    which downstream commands read to say which values they used. Readers of the parameters
+    (`ParameterSet.from_toml`) read `[parameters]` only."""
     from bench_data.atomic import write_text_atomic
     from bench_data.units import convert
+    from workbench.model.calibrated import calibration_table
 
     table.to_toml(path)
     by_name = {r["name"]: r for r in rows}
@@ -267,4 +271,4 @@ def annotate_calibrated_toml(path: Path, table, rows: Sequence[Mapping[str, Any]
             "those the runs did not determine,",
             f"# which keep their nominal value: {', '.join(kept) or 'none'}. Every other parameter is the start "
             "table's value."]
-    write_text_atomic(path, "\n".join(head + out) + "\n")
+    write_text_atomic(path, "\n".join(head + out + calibration_table(rows, unit)) + "\n")

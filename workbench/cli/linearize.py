@@ -46,6 +46,7 @@ def linearize_command(
     from workbench.cli.words import leakage_in_at
     from workbench.linear.folder import linearize_to_folder
     from workbench.linear.spec import parse_sweep
+    from workbench.model.calibrated import calibration_statement
     from workbench.model.ehsa import default_model
     from workbench.model.parameters import FAULT_NAMES, ParameterSet
 
@@ -65,6 +66,9 @@ def linearize_command(
     config = {"at": at, "sweep": sweep, "params_file": str(params_file) if params_file else None,
               "covariance_from": str(covariance_from) if covariance_from else None,
               "leakage": level.to_dict() if level is not None else None}
+    if (used := calibration_statement(params_file)) is not None:  # which values are calibrated, which nominal
+        info(used.text)
+        config["calibration"] = used.to_dict()
     summary = linearize_to_folder(default_model(), params, op, out, sweep=spec, config=config, inputs=inputs,
                                   overwrite=overwrite, progress=info, covariance=cov)
     emit(engineering_summary(summary, out, level, spec), as_json, _render)

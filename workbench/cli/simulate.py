@@ -46,6 +46,7 @@ def simulate_command(
     """Simulate the EHSA under a scenario and write signals.parquet, summary.json and response.svg/png."""
     from bench_data.units import parse_quantity
     from workbench.cli.words import parameters_from_cli
+    from workbench.model.calibrated import calibration_statement
     from workbench.model.ehsa import default_model
     from workbench.simulation.folder import check_signals, simulate_to_folder
     from workbench.simulation.scenarios import half_stroke, resolve_scenario
@@ -63,6 +64,9 @@ def simulate_command(
     check_sizes(scen.duration, rate, h, rtol)  # before the model is built
     config = {"scenario_arg": scenario, "params": list(param or ()), "faults": list(fault or ()),
               "params_file": str(params_file) if params_file else None}
+    if (used := calibration_statement(params_file)) is not None:  # which values are calibrated, which nominal
+        notes.append(used.text)
+        config["calibration"] = used.to_dict()
     inputs = [p for p in (params_file, Path(scenario) if scenario.endswith(".toml") else None) if p]
     for note in notes:
         info(note)
