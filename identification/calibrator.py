@@ -547,7 +547,7 @@ class Calibrator(BaseEstimator):
         self.context_ = ctx
         delta = self._start_delta(table, space)
         reports: list[StageReport] = []
-        planned = sum(len(s.windows) + 1 + bool(s.accurate and s.method != "idas") for s in stages)
+        planned = sum(len(s.windows) + s.reweight + bool(s.accurate and s.method != "idas") for s in stages)
         self._say(f"fit plan: {len(stages)} stages, up to {planned} passes on {len(fit_runs)} runs")
         for stage in stages[:-1]:
             delta, _, _, rep = fit_stage(stage, fit_runs, space, delta, ctx)
@@ -569,16 +569,22 @@ class Calibrator(BaseEstimator):
                 self._warn(f"{n}: not determined by these runs (posterior std {sd:.3g} prior std); the calibrated "
                            f"table uses {kept}, {u:.6g}")
         self._store(table, space, unc, problem, result, used)
+        self._say(f"posterior: {sum(d == 'determined' for d in unc.determination)} of {len(space.names)} "
+                  f"parameters determined")
         theta = base.copy()
         theta[list(space.index)] = used
         self.calibrated_table_ = with_array(table, theta)
         fits, sims = ([], [])
         if held:
             fits, sims = validate(model, held, theta, final.outputs, ctx, self.sensor_)
+            self._say(f"validation: {len(held)} held-out run{'s' if len(held) != 1 else ''} simulated")
         self.leakage_: list[LeakageEstimate] = []
         held_leak = [r for r in leak if r.name in held_names]
         if leak:
             self.leakage_, lfits, lsims = self._leakage(model, leak, held_leak, theta, final.outputs, ctx)
+            if held_leak:
+                self._say(f"validation: {len(held_leak)} held-out injected-leakage run"
+                          f"{'s' if len(held_leak) != 1 else ''} simulated")
             fits, sims = fits + lfits, sims + lsims
         self.validation_, self.simulations_ = fits, sims
         corr = tuple(tuple(float(v) for v in row) for row in unc.correlation)
@@ -618,6 +624,8 @@ class Calibrator(BaseEstimator):
         rho, internal = self._leak_references(model, self.calibrated_table_, leak[0])
         found = estimate_leakage(leak, ctx, theta, rho, internal, tuple(self.window.lengths_s),
                                  held=[r.name for r in held])
+        self._say(f"leakage: by-pass coefficients of {len(leak) - len(held)} injected-leakage runs fitted, "
+                  f"{len(held)} predicted from the flowmeter")
         names = {r.name for r in held}
         fits, sims = [], []
         for run, est in zip(leak, found, strict=True):

@@ -59,15 +59,18 @@ def flowmeter_coefficient(run: RunData, rho: float) -> float | None:
 
 def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
                      internal_flow: float, windows: Sequence[float | None] = (2.5,),
-                     held: Sequence[str] = ()) -> list[LeakageEstimate]:
+                     held: Sequence[str] = (), scales: np.ndarray | None = None) -> list[LeakageEstimate]:
     """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held), fitted
     on the calibration's windows; the runs named in `held` are not fitted: their coefficient is the flowmeter's
-    (`flowmeter_coefficient`)."""
+    (`flowmeter_coefficient`). `scales`: the residual scale per closed-loop output (SI) to fit each run at in one
+    pass; None (the Calibrator's choice): two passes, 2 % of each channel's spread, then the run's own residual
+    RMS (measured on the default campaign: one pass at the unit's scales moved the coefficients by up to 1.5 %
+    and changed their 95 % intervals by -11 to +104 %, so the run's own scales stay)."""
     model = ctx.model
     k = list(model.param_names).index(COEFFICIENT)
     # one coefficient per run: a pass that stops on its iteration limit keeps its best iterate (logged) rather
     # than failing the whole calibration after the unit's parameters were found
-    closed = replace(default_stages(model, tuple(windows))[-1], strict=False)
+    closed = replace(default_stages(model, tuple(windows))[-1], strict=False, reweight=scales is None)
     out = []
     for run in runs:
         meter = run.extra("leakage_at_270bar")
@@ -87,7 +90,7 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
         unit_area = with_unit_restrictor(run)
         c = replace(ctx, base_params=theta.copy(), nuisance="per-run")
         c.base_params[k] = guess
-        delta, result, problem, _ = fit_stage(closed, [unit_area], space, np.zeros(1), c)
+        delta, result, problem, _ = fit_stage(closed, [unit_area], space, np.zeros(1), c, scales=scales)
         unc = analyse(result.jacobian, result.residuals, problem.segments, space, result.x)
         cda, sd = float(unc.estimate[0]), float(unc.std[0])
         flow = _orifice_flow(cda, REFERENCE_DELTA_P, rho)

@@ -21,6 +21,7 @@ state the chosen outputs do not depend on pruned away.
 from __future__ import annotations
 
 import hashlib
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -173,11 +174,17 @@ class Simulator:
         elif method in ("idas", "cvodes"):
             # the sensitivities need CasADi's derivatives of the DAE, which a compiled one does not have: the
             # plain simulation may run on compiled code, the sensitivities stay in the virtual machine
-            plain, *native = self._sundials(X0, Z0, Peff, U, opts, x_scale, (False, True) if compile else (False,))
-            Y = outputs(*plain)
-            Yc = outputs(*native[0]) if native else Y
-            self._sim = ca.Function("sim", [X0, Zg0, P, U, D, S], [Yc])
-            self._jac = ca.Function("simjac", [X0, Zg0, P, U, D, S], [Y, ca.jacobian(ca.vec(Y.T), D)])
+            # built on first use: with the IDA driver below, a calibration never needs them (its accurate passes
+            # and validations are plain simulations), and building them cost seconds per structure
+            def build() -> None:
+                plain, *native = self._sundials(X0, Z0, Peff, U, opts, x_scale,
+                                                (False, True) if compile else (False,))
+                Y = outputs(*plain)
+                Yc = outputs(*native[0]) if native else Y
+                self._sim = ca.Function("sim", [X0, Zg0, P, U, D, S], [Yc])
+                self._jac = ca.Function("simjac", [X0, Zg0, P, U, D, S], [Y, ca.jacobian(ca.vec(Y.T), D)])
+
+            self._build = build
             # plain simulations of a DAE on the compiled IDA driver (`workbench.simulation.ida`): no restart of
             # the integrator at every sample, no CasADi wrapper around each residual call
             self._ida = None
@@ -190,6 +197,13 @@ class Simulator:
                                  ca.Function("fy", [dae.x, dae.z, dae.u, dae.p], [dae.y]).map(self.n))
         else:
             raise ValueError(f"unknown simulation method {method!r}")
+
+    def _built(self) -> None:
+        """Build the SUNDIALS functions of an "idas"/"cvodes" simulator if not done yet."""
+        with _BUILD_LOCK:  # runs share a simulator across threads
+            if getattr(self, "_build", None) is not None:
+                self._build()
+                self._build = None
 
     def _scaled(self, x_scale):
         """States divided by their typical magnitude, so one absolute tolerance fits them all."""
@@ -340,6 +354,7 @@ class Simulator:
         """Outputs (n // average, ny) for inputs `U` of shape (n, nu), all SI."""
         if getattr(self, "_ida", None) is not None:
             return self._simulate_ida(x0, z0, p, U)
+        self._built()
         Y = self._sim(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)), self.scale)
         return np.asarray(Y).T
 
@@ -374,6 +389,7 @@ class Simulator:
         """Outputs (m, ny) and d vec(Y)/d p[sens] of shape (ny*m, len(sens)), channel-major rows
         (m = n // average); each column along its `scale` (default: the simulator's `sens_scale`)."""
         scale = self.scale if scale is None else np.asarray(scale, dtype=float)
+        self._built()
         if self._jac is not None:
             Y, J = self._jac(x0, z0, p, np.asarray(U).T, np.zeros(len(self.sens)), scale)
             return np.asarray(Y).T, np.asarray(J)
@@ -398,6 +414,9 @@ class _Held:
 
 
 _SIMULATORS: dict[tuple, Simulator] = {}
+#: simulators kept per process (a calibration of the EHSA builds about eight)
+SIMULATOR_CACHE_SIZE = 32
+_BUILD_LOCK = threading.Lock()
 
 
 def cached_simulator(dae: StageDAE, n: int, dt: float, sens: Sequence[int], method: str = "idas",
@@ -413,6 +432,8 @@ def cached_simulator(dae: StageDAE, n: int, dt: float, sens: Sequence[int], meth
            (opts.rtol, opts.atol, opts.max_num_steps), None if xs is None else xs.tobytes(), int(substeps),
            int(average), bool(compile))
     if key not in _SIMULATORS:
+        if len(_SIMULATORS) >= SIMULATOR_CACHE_SIZE:  # the oldest out (a study over many record lengths)
+            _SIMULATORS.pop(next(iter(_SIMULATORS)))
         _SIMULATORS[key] = Simulator(dae, n, dt, sens, method=method, options=opts, x_scale=xs,
                                      substeps=substeps, average=average, compile=compile)
     return _SIMULATORS[key]

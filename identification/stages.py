@@ -48,6 +48,10 @@ class Stage:
     strict: bool = True  # a pass that does not converge raises (False: keep its best iterate and go on)
     prior: bool = False  # regularise by the tolerances (MAP) whatever the calibration's switch says
     max_iter: int | None = None  # iterations per pass (None: the calibration's `max_iter`)
+    # refit the last window once more with the residual scales of the first fit (iteratively reweighted); False:
+    # one pass (the open-loop stages, which only start the closed loop: their second pass moved the closed loop's
+    # final estimate by < 0.01 tolerances on the default campaign and cost ~12 s CPU)
+    reweight: bool = True
 
 
 @dataclass(frozen=True)
@@ -116,11 +120,11 @@ def default_stages(model, windows: Sequence[float | None] = (1.0, None)) -> list
         # the open-loop stages only start the closed-loop fit: the tolerance prior keeps directions they cannot
         # see (e.g. the flow gain, seen by the servo-valve stage only through the flow forces) near nominal
         stages.append(Stage("servo-valve", coil, ("spool_position",), short, strict=False, prior=True,
-                            max_iter=OPEN_LOOP_ITERATIONS))
+                            max_iter=OPEN_LOOP_ITERATIONS, reweight=False))
     act = tuple(o for o in ("p1", "p2", "rod_position") if o in outs)
     if spool and act:
         stages.append(Stage("actuator", spool, act, short, strict=False, prior=True,
-                            max_iter=OPEN_LOOP_ITERATIONS))
+                            max_iter=OPEN_LOOP_ITERATIONS, reweight=False))
     # the chamber pressures beside their difference: their mean level is set by the valve's null leakage and
     # the seal gap, which delta_p alone does not see
     closed = tuple(o for o in ("rod_position", "delta_p", "p1", "p2", "spool_position", "coil_current_1")
@@ -279,11 +283,13 @@ def accurate_refinement(problem: MultiExperimentProblem, result: SolverResult, c
 
 
 def fit_stage(
-    stage: Stage, runs: Sequence[RunData], space: ParameterSpace, delta: np.ndarray, ctx: StageContext
+    stage: Stage, runs: Sequence[RunData], space: ParameterSpace, delta: np.ndarray, ctx: StageContext,
+    scales: np.ndarray | None = None,
 ) -> tuple[np.ndarray, SolverResult | None, MultiExperimentProblem | None, StageReport | None]:
     """Fit the parameters of `space` that the stage's sub-model depends on; returns the updated `delta` (all of
     `space`), the last solver result and problem (for the covariance) and a report. A stage that depends on none
-    of the parameters is skipped (returns None for the rest)."""
+    of the parameters is skipped (returns None for the rest). `scales`: the residual scale per output to start
+    from (SI; default 2 % of each channel's spread over the runs)."""
     dae = reduce_dae(ctx.model, stage.forced, stage.outputs)
     require_channels(runs, [n for n in dae.input_names if n in CHANNELS] + list(dae.output_names), stage.name)
     used = set(dae.used_parameters())
@@ -295,7 +301,8 @@ def fit_stage(
     base = ctx.base_params.copy()
     base[list(space.index)] = space.to_si(delta)
     d = delta[pos].copy()
-    scales = sensor = None
+    sensor = None
+    scales = None if scales is None else np.asarray(scales, dtype=float)
     passes = []
     result = problem = None
     for k, duration in enumerate(stage.windows):
@@ -305,7 +312,7 @@ def fit_stage(
             # first guess of the residual scale per channel: 2 % of its spread over all runs
             scales = np.array([0.02 * np.std(np.concatenate([e.Y[:, c] for e in exps])) + 1e-300
                                for c in range(len(dae.output_names))])
-        for reweight in range(2 if last else 1):
+        for reweight in range(2 if last and stage.reweight else 1):
             start_at = base.copy()
             start_at[list(sub.index)] = sub.to_si(d)  # the runs start at equilibrium for the pass's start
             problem = _problem(dae, exps, sub, base, ctx, stage.method, scales, stage.prior, start_at)
@@ -328,7 +335,7 @@ def fit_stage(
                 ctx.log(f"pass: {stage.name}, {count} on {window} ({stage.method}), cost "
                         f"{first:.3g} → {result.cost:.3g} in {result.iterations} iterations ({result.status})")
                 ctx.log(f"  estimates, in production tolerances from nominal: {shown}")
-            if not (last and reweight == 1):
+            if not (last and reweight == (1 if stage.reweight else 0)):
                 # residual scale per channel from this fit (iteratively reweighted least squares)
                 scales = np.maximum(rms, 1e-300)
     if stage.accurate and stage.method != "idas":
