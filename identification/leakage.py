@@ -10,8 +10,10 @@ the bench's steady flowmeter reading scaled to 270 bar (`leakage_at_270bar` in t
 
 A held-out injected-leakage run is truly held out: its signals are not fitted; its coefficient is predicted from
 the flowmeter alone (the steady reading and pressure drop, `Cd A = Q / sqrt(2 dp / rho)`), and the validation
-simulates the run with that prediction (`source = "flowmeter"`; no interval: the flowmeter's own uncertainty is
-not in the run metadata).
+simulates the run with that prediction (`source = "flowmeter"`). Its 95 % interval is the flowmeter's: the
+stated accuracy of a steady reading in the run metadata (`flowmeter_accuracy_of_reading` x reading +
+`flowmeter_accuracy_floor`, taken as the 95 % band; the pressure drop's error, a fraction of a per mille, is
+neglected); without those keys the interval is unknown (NaN).
 """
 
 from __future__ import annotations
@@ -57,6 +59,16 @@ def flowmeter_coefficient(run: RunData, rho: float) -> float | None:
     return None
 
 
+def flowmeter_relative_u95(run: RunData) -> float | None:
+    """Relative 95 % uncertainty of the run's steady flowmeter reading from the stated accuracy in its metadata,
+    (`flowmeter_accuracy_of_reading` x |Q| + `flowmeter_accuracy_floor`) / |Q|, or None without them."""
+    q = run.extra("leakage_flowmeter_steady")
+    rel, floor = run.extra("flowmeter_accuracy_of_reading"), run.extra("flowmeter_accuracy_floor")
+    if not q or rel is None:
+        return None
+    return (float(rel) * abs(float(q)) + float(floor or 0.0)) / abs(float(q))
+
+
 def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
                      internal_flow: float, windows: Sequence[float | None] = (2.5,),
                      held: Sequence[str] = (), scales: np.ndarray | None = None) -> list[LeakageEstimate]:
@@ -81,7 +93,9 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
                 raise BadInputError(run.name, "a held-out injected-leakage run needs its steady flowmeter reading "
                                     "(metadata leakage_flowmeter_steady, leakage_delta_p_steady)")
             flow = _orifice_flow(predicted, REFERENCE_DELTA_P, rho)
-            out.append(LeakageEstimate(run.name, predicted, (float("nan"), float("nan")), flow, internal_flow,
+            rel = flowmeter_relative_u95(run)  # Cd A is proportional to the reading
+            ci = (predicted * (1.0 - rel), predicted * (1.0 + rel)) if rel is not None else (float("nan"),) * 2
+            out.append(LeakageEstimate(run.name, predicted, ci, flow, internal_flow,
                                        meter, flow / meter - 1.0 if meter else None, "flowmeter"))
             continue
         guess = 1e-7 if predicted is None else predicted

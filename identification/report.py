@@ -103,8 +103,10 @@ def _leakage_u95(e, data) -> dict:
     interval (the orifice flow is proportional to Cd A), the flowmeter's from the stated accuracy in the run's
     metadata (`flowmeter_accuracy_of_reading` x reading + `flowmeter_accuracy_floor`); None where unknown."""
     lo, hi = e.leak_coefficient_ci95
+    # a held-out run's estimate is the flowmeter's own reading (source "flowmeter"): its agreement with the
+    # flowmeter is no evidence, so it carries no estimate uncertainty and CAL-005 cannot count it as agreeing
     u_est = (abs(e.estimated_flow_270bar) * 0.5 * (hi - lo) / e.leak_coefficient
-             if e.leak_coefficient and np.isfinite(hi - lo) else None)
+             if e.leak_coefficient and np.isfinite(hi - lo) and e.source != "flowmeter" else None)
     run = next((r for r in data if getattr(r, "name", None) == e.run), None)
     rel = run.extra("flowmeter_accuracy_of_reading") if run is not None else None
     floor = run.extra("flowmeter_accuracy_floor") if run is not None else None

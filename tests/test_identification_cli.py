@@ -103,9 +103,15 @@ def test_a_short_fit_writes_the_schema_folder(tmp_path):
     # (Cd A = Q / sqrt(2 dp / rho), so the 270 bar flow is Q sqrt(270 bar / dp) whatever the density)
     md = read_run(LEAK_RUN).metadata.extra
     (leak,) = summary["leakage"]
-    assert leak["source"] == "flowmeter" and leak["held_out"] is True and leak["leak_coefficient_ci95_low"] is None
+    assert leak["source"] == "flowmeter" and leak["held_out"] is True
     expect = abs(md["leakage_flowmeter_steady"]) * (270e5 / abs(md["leakage_delta_p_steady"])) ** 0.5
     assert leak["estimated_flow_270bar"] == pytest.approx(expect, rel=1e-9)
+    # its interval is the flowmeter's stated accuracy (1 % of reading + 0.02 L/min on this bench)
+    q = abs(md["leakage_flowmeter_steady"])
+    rel = (md["flowmeter_accuracy_of_reading"] * q + md["flowmeter_accuracy_floor"]) / q
+    assert leak["leak_coefficient_ci95_low"] == pytest.approx(leak["leak_coefficient"] * (1 - rel), rel=1e-12)
+    assert leak["leak_coefficient_ci95_high"] == pytest.approx(leak["leak_coefficient"] * (1 + rel), rel=1e-12)
+    assert leak["estimated_flow_270bar_u95"] is None  # the flowmeter against itself: no evidence for CAL-005
     assert [v["run"] for v in summary["validation"]] == ["s095_l30_q0p00", "s100_l30_q3p00"]
     roles = {r["id"]: r["role"] for r in summary["runs"]}
     assert roles["s100_l30_q3p00"] == "holdout"
