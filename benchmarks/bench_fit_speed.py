@@ -123,7 +123,7 @@ def fit(reduced: bool = False):
         cal = Calibrator(holdout=list(HOLDOUT), threads=1, log=log).fit(runs)
     total = _clock() - start
     rest = total - sum(stages.values(), np.zeros(3))
-    if np.any(np.abs(rest) > 1e-9):
+    if rest[1] > 0.05 or rest[0] > 0.05:
         stages["rest (setup, leakage validation)"] = rest
     return cal, stages, total
 
