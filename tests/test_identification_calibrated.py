@@ -110,3 +110,14 @@ def test_simulate_prints_and_records_which_values_it_used(tmp_path, capsys):
     assert main(["simulate", "--scenario", "step", "--duration", "0.02 s", "--params-file", str(plain),
                  "--out", str(tmp_path / "sim2")]) == 0
     assert "calibration" not in json.loads((tmp_path / "sim2" / "manifest.json").read_text())["config"]
+
+
+def test_linearize_prints_and_records_which_values_it_used(tmp_path, capsys):
+    path, _ = _calibrated(tmp_path)
+    out = tmp_path / "lin"
+    at = "ps=345 bar, load=30 %, x=0 mm, leak=0 L/min, T=40 degC"
+    assert main(["linearize", "--params-file", str(path), "--at", at, "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert calibration_statement(path).text in " ".join((printed.out + printed.err).split())
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["calibration"]["estimated"] == ["h_leak", "bulk_modulus_ref"]
