@@ -58,6 +58,8 @@ def reduce_dae(model, forced: Mapping[str, tuple[str, float]], outputs: Sequence
     """
     key = (id(model), tuple(sorted((k, tuple(v)) for k, v in forced.items())), tuple(outputs))
     if key not in _REDUCED:
+        if len(_REDUCED) >= SIMULATOR_CACHE_SIZE:  # the oldest out (a session building many models)
+            _REDUCED.pop(next(iter(_REDUCED)))
         _REDUCED[key] = (model, _reduce_dae(model, forced, outputs))
     return _REDUCED[key][1]
 
