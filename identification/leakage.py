@@ -10,8 +10,10 @@ the bench's steady flowmeter reading scaled to 270 bar (`leakage_at_270bar` in t
 
 A held-out injected-leakage run is truly held out: its signals are not fitted; its coefficient is predicted from
 the flowmeter alone (the steady reading and pressure drop, `Cd A = Q / sqrt(2 dp / rho)`), and the validation
-simulates the run with that prediction (`source = "flowmeter"`; no interval: the flowmeter's own uncertainty is
-not in the run metadata).
+simulates the run with that prediction (`source = "flowmeter"`). Its 95 % interval is the flowmeter's: the
+stated accuracy of a steady reading in the run metadata (`flowmeter_accuracy_of_reading` x reading +
+`flowmeter_accuracy_floor`, taken as the 95 % band; the pressure drop's error, a fraction of a per mille, is
+neglected); without those keys the interval is unknown (NaN).
 """
 
 from __future__ import annotations
@@ -57,17 +59,30 @@ def flowmeter_coefficient(run: RunData, rho: float) -> float | None:
     return None
 
 
+def flowmeter_relative_u95(run: RunData) -> float | None:
+    """Relative 95 % uncertainty of the run's steady flowmeter reading from the stated accuracy in its metadata,
+    (`flowmeter_accuracy_of_reading` x |Q| + `flowmeter_accuracy_floor`) / |Q|, or None without them."""
+    q = run.extra("leakage_flowmeter_steady")
+    rel, floor = run.extra("flowmeter_accuracy_of_reading"), run.extra("flowmeter_accuracy_floor")
+    if not q or rel is None:
+        return None
+    return (float(rel) * abs(float(q)) + float(floor or 0.0)) / abs(float(q))
+
+
 def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarray, rho: float,
                      internal_flow: float, windows: Sequence[float | None] = (2.5,),
-                     held: Sequence[str] = ()) -> list[LeakageEstimate]:
+                     held: Sequence[str] = (), scales: np.ndarray | None = None) -> list[LeakageEstimate]:
     """Per-run `Cd A` of the by-pass restrictor and the flows at 270 bar (calibrated unit `theta` held), fitted
     on the calibration's windows; the runs named in `held` are not fitted: their coefficient is the flowmeter's
-    (`flowmeter_coefficient`)."""
+    (`flowmeter_coefficient`). `scales`: the residual scale per closed-loop output (SI) to fit each run at in one
+    pass; None (the Calibrator's choice): two passes, 2 % of each channel's spread, then the run's own residual
+    RMS (measured on the default campaign: one pass at the unit's scales moved the coefficients by up to 1.5 %
+    and changed their 95 % intervals by -11 to +104 %, so the run's own scales stay)."""
     model = ctx.model
     k = list(model.param_names).index(COEFFICIENT)
     # one coefficient per run: a pass that stops on its iteration limit keeps its best iterate (logged) rather
     # than failing the whole calibration after the unit's parameters were found
-    closed = replace(default_stages(model, tuple(windows))[-1], strict=False)
+    closed = replace(default_stages(model, tuple(windows))[-1], strict=False, reweight=scales is None)
     out = []
     for run in runs:
         meter = run.extra("leakage_at_270bar")
@@ -78,7 +93,9 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
                 raise BadInputError(run.name, "a held-out injected-leakage run needs its steady flowmeter reading "
                                     "(metadata leakage_flowmeter_steady, leakage_delta_p_steady)")
             flow = _orifice_flow(predicted, REFERENCE_DELTA_P, rho)
-            out.append(LeakageEstimate(run.name, predicted, (float("nan"), float("nan")), flow, internal_flow,
+            rel = flowmeter_relative_u95(run)  # Cd A is proportional to the reading
+            ci = (predicted * (1.0 - rel), predicted * (1.0 + rel)) if rel is not None else (float("nan"),) * 2
+            out.append(LeakageEstimate(run.name, predicted, ci, flow, internal_flow,
                                        meter, flow / meter - 1.0 if meter else None, "flowmeter"))
             continue
         guess = 1e-7 if predicted is None else predicted
@@ -87,7 +104,7 @@ def estimate_leakage(runs: Sequence[RunData], ctx: StageContext, theta: np.ndarr
         unit_area = with_unit_restrictor(run)
         c = replace(ctx, base_params=theta.copy(), nuisance="per-run")
         c.base_params[k] = guess
-        delta, result, problem, _ = fit_stage(closed, [unit_area], space, np.zeros(1), c)
+        delta, result, problem, _ = fit_stage(closed, [unit_area], space, np.zeros(1), c, scales=scales)
         unc = analyse(result.jacobian, result.residuals, problem.segments, space, result.x)
         cda, sd = float(unc.estimate[0]), float(unc.std[0])
         flow = _orifice_flow(cda, REFERENCE_DELTA_P, rho)

@@ -167,5 +167,6 @@ def test_latch_keeps_an_alarm_raised_within_its_history_only():
     expected = np.array([[0, 0], [1, 0], [1, 0], [1, 0], [0, 0], [0, 1], [0, 1]], dtype=bool)
     np.testing.assert_array_equal(latch(alarm, history), expected)
     assert not latch(alarm, history)[4].any()  # history b is not touched by a's alarm
-    with pytest.raises(BadInputError, match=r"^history: needs one label per row of alarm \(7\), got shape \(6,\)$"):
+    with pytest.raises(BadInputError,
+                       match=r"^history: needs one label per row of alarm \(7\), got shape \(6,\)$"):
         latch(alarm, history[:6])
