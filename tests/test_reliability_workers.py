@@ -92,8 +92,10 @@ def test_ctrl_c_stops_bench_generate_within_seconds_with_a_message(tmp_path):
     proc, workers = _start(out)
     os.kill(proc.pid, signal.SIGINT)
     started = time.monotonic()
-    _, err = proc.communicate(timeout=30)
-    assert time.monotonic() - started < 15
+    _, err = proc.communicate(timeout=90)
+    # about 5 s on an idle machine; the bound only has to tell a stop from the 300 s runs finishing, and a
+    # loaded machine (the full suite) has taken 27 s to close the workers' cluster
+    assert time.monotonic() - started < 60
     assert proc.returncode != 0 and "interrupted" in err.lower()
     assert "Traceback" not in err
     assert _gone(workers, 20)
