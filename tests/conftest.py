@@ -51,3 +51,18 @@ def repository_copy(tmp_path, monkeypatch):
         (tmp_path / name).symlink_to(ROOT / name, target_is_directory=True)
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+@pytest.fixture(scope="session")
+def examples_session(tmp_path_factory):
+    """Every help example and README line run once (tests/examples_session.py), for the examples' tests and the
+    demo's: (scratch folder, {line: (exit code, stderr, CPU s, wall s)}, {"demo": (DemoResult, events)})."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from examples_session import run_session
+
+    folder = tmp_path_factory.mktemp("session")
+    for name in ("bench_data", "examples", "reports", "phm", "tests"):
+        (folder / name).symlink_to(ROOT / name, target_is_directory=True)
+    return run_session(folder)

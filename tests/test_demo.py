@@ -1,24 +1,40 @@
 """The main job end to end: `workbench demo --quick` on the shipped reference campaign, the whole chain
 inspect -> fit -> linearize -> fleet -> diagnose -> prognose -> doe -> report, through its public function."""
 
+import contextlib
+import dataclasses
 import json
 import math
+import shlex
+import sys
+from pathlib import Path
 
 import pytest
 from pypdf import PdfReader
 
 from workbench.demo import STAGE_SECONDS, STAGES, DemoProgress, run_demo
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from examples_session import DEMO_LINE, _words  # noqa: E402
+
 FOLDERS = {"inspect": "bench-inspect", "fit": "fit", "linearize": "linearize", "fleet": "phm-fleet",
            "diagnose": "phm-diagnosis", "prognose": "phm-prognosis", "doe": "doe"}
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo") / "out"
-    events: list[DemoProgress] = []
-    result = run_demo(out, quick=True, progress=events.append)
+def demo(examples_session):
+    """The quick demo the README's line ran in the examples session (tests/conftest.py): the real `run_demo`,
+    its result and progress events kept, so the suite runs the demo once."""
+    folder, ran, captured = examples_session
+    rc, err, _, _ = ran[shlex.join(_words(DEMO_LINE))]
+    assert rc == 0, err[-2000:]
+    result, events = captured["demo"]
+    out = folder / result.out
+    relative = result.out  # as the command was given it, relative to the session's working folder
+    result = dataclasses.replace(result, out=out, report=folder / result.report)
+    object.__setattr__(result, "relative_out", relative)  # a test-side attribute on the frozen result
     summaries = {name: json.loads((out / name / "summary.json").read_text()) for name in FOLDERS}
+    assert all(isinstance(e, DemoProgress) for e in events) and run_demo.__module__ == "workbench.demo"
     return result, out, events, summaries
 
 
@@ -37,7 +53,7 @@ def test_demo_writes_every_stage_folder_and_the_report(demo):
     assert [s.name for s in result.stages] == list(STAGES)
     # the fleet is the calibrated unit's: its configuration names the fit's calibrated.toml
     fleet_manifest = json.loads((out / "fleet" / "manifest.json").read_text())
-    assert fleet_manifest["config"]["params"] == str(out / "fit" / "calibrated.toml")
+    assert fleet_manifest["config"]["params"] == str(result.relative_out / "fit" / "calibrated.toml")
 
 
 @pytest.mark.slow
@@ -106,9 +122,11 @@ def test_no_text_of_the_demo_report_leaves_its_table_cell(demo, tmp_path):
 
     from reports import ReportMeta, Signatory, build_report
 
-    _, out, _, _ = demo
+    result, out, _, _ = demo
     meta = ReportMeta(doc_number="EHSA-TR-0001", revision="A", prepared=Signatory("A. Tester", "Test engineer"))
-    build_report([out / name for name in FOLDERS], tmp_path / "r.pdf", meta=meta)
+    folders = [result.relative_out / name for name in FOLDERS]  # from the working folder the demo ran in
+    with contextlib.chdir(out.parents[len(result.relative_out.parts) - 1]):
+        build_report(folders, tmp_path / "r.pdf", meta=meta)
     assert table_overflows(tmp_path / "r.pdf") == []
     text = _text(tmp_path / "r.pdf")[1]
     assert "Calibrated parameters of fit (engineering units)" in text and " µm " in text.replace("\n", " ")

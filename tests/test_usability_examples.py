@@ -6,70 +6,25 @@ the help example `README_SHORT` names; every other line exactly as written. The 
 the one quick demo of this session serve every line after them. The CPU seconds of each line (this process and
 its finished child processes) are printed with -s (`pytest -s`), the slowest first."""
 
-import contextlib
-import io
-import os
 import re
-import resource
 import shlex
-import time
+import sys
 from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
 from workbench.cli.examples import EXAMPLES, README_SHORT
 
-ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text(encoding="utf-8")
-BLOCKS = re.findall(r"```sh\n(.*?)```", README, flags=re.S)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from examples_session import DEMO_LINE, ROOT, _words, readme_session  # noqa: E402
+
 #: Flags a short line may change or add (the size of the inputs), beside the input files it may substitute.
 SIZE_FLAGS = {"--parameters", "--pressures", "--loads", "--leakages", "--duration", "--quick"}
 
 
-def _words(line: str) -> list[str]:
-    return shlex.split(line, comments=True)
-
-
-def readme_session() -> list[str]:
-    block = next(b for b in BLOCKS if "workbench bench" in b)
-    joined = re.sub(r"\\\n\s*", " ", block)
-    return [shlex.join(_words(line)) for line in joined.splitlines() if _words(line)]
-
-
-def _cpu() -> float:
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-
-
 @pytest.fixture(scope="module")
-def session(tmp_path_factory):
-    """Run every tested line once in one scratch folder: {line: (exit code, stderr, CPU s, wall s)}."""
-    folder = tmp_path_factory.mktemp("session")
-    for name in ("bench_data", "examples", "reports", "phm", "tests"):
-        (folder / name).symlink_to(ROOT / name, target_is_directory=True)
-    lines = [ex.tested for examples in EXAMPLES.values() for ex in examples]
-    lines += [README_SHORT.get(line, line) for line in readme_session()]
-    ran: dict[str, tuple[int, str, float, float]] = {}
-    cwd = os.getcwd()
-    os.chdir(folder)
-    try:
-        for line in lines:
-            key = shlex.join(_words(line))
-            if key in ran:
-                continue
-            err = io.StringIO()
-            cpu, wall = _cpu(), time.perf_counter()
-            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-                rc = main(_words(line)[1:])
-            ran[key] = (rc, err.getvalue(), _cpu() - cpu, time.perf_counter() - wall)
-    finally:
-        os.chdir(cwd)
-    print("\nCPU s  wall s  line")
-    for key, (_, _, cpu, wall) in sorted(ran.items(), key=lambda kv: -kv[1][2]):
-        print(f"{cpu:6.1f} {wall:7.1f}  {key}")
-    print(f"{sum(v[2] for v in ran.values()):6.1f} {sum(v[3] for v in ran.values()):7.1f}  in all")
+def session(examples_session):
+    folder, ran, _ = examples_session
     return folder, ran
 
 
@@ -88,7 +43,7 @@ def test_every_help_example_runs(session):
     # the demo, redirected: a plain line with an ETA at every stage and at least every 10 s between them (20 s
     # allowed on a loaded machine: the heartbeat is a thread)
     lines = [m for m in re.finditer(r"demo: (\d)/8 \(\d+ %\), (\d+):(\d\d) elapsed, (ETA \d+:\d\d|done)",
-                                    ran[shlex.join(_words("workbench demo --quick --out out/demo-quick"))][1])]
+                                    ran[shlex.join(_words(DEMO_LINE))][1])]
     assert {int(m.group(1)) for m in lines} == set(range(9)) and lines[-1].group(4) == "done"
     elapsed = [int(m.group(2)) * 60 + int(m.group(3)) for m in lines]
     assert max(b - a for a, b in zip(elapsed, elapsed[1:], strict=False)) <= 20
