@@ -42,11 +42,12 @@ def _walther_nu_cst(T_K: float, points: tuple[tuple[float, float], tuple[float, 
 def test_viscosity_meets_the_mil_prf_83282_catalogue_points():
     """MIL-PRF-83282D (performance specification, hydraulic fluid, fire resistant, synthetic hydrocarbon base),
     Table I kinematic viscosity requirements: >= 1.0 cSt at 205 degC, >= 3.45 cSt at 100 degC, >= 14.0 cSt at
-    40 degC, <= 2200 cSt at -40 degC. Qualified fluids sit just above the minima (typical data sheets of
-    qualified fluids: ~3.5-3.6 cSt at 100 degC and ~14-14.5 cSt at 40 degC), hence the 10 % upper margins. At
-    -40 degC the model extrapolates 80 K below its 40 degC point; a fluid at the specification's limit reads
-    2200 cSt, and the tolerance is +-10 % of that limit (the model gives ~2283 cSt, 3.8 % above the limit: see
-    docs/TESTING.md, "findings")."""
+    40 degC, <= 2200 cSt at -40 degC. NOT VERIFIED against a copy of the specification: the stored copy of
+    MIL-PRF-83282D (emilspec.com, oilsgreasescutnglubehydraulic.emilspec.com/MIL-PRF-83282/page11.html, section
+    4.4.1) was found, its Table I was not (docs/TESTING.md). The independent published points are those of
+    `test_viscosity_against_the_nswc_handbook_table_of_mil_h_83282` below. Qualified fluids sit just above the
+    minima, hence the 10 % upper margins. At -40 degC the model extrapolates 80 K below its 40 degC point and
+    gives ~2283 cSt, 3.8 % above the limit: the tolerance is +-10 % of the limit (docs/TESTING.md, findings)."""
     nu = {c: _f(fluid.kinematic_viscosity(c + C_TO_K, P)) * 1e6 for c in (-40.0, 40.0, 100.0, 205.0)}
     assert 14.0 <= nu[40.0] <= 14.0 * 1.1
     assert 3.45 <= nu[100.0] <= 3.45 * 1.1
@@ -57,6 +58,38 @@ def test_viscosity_meets_the_mil_prf_83282_catalogue_points():
     values = [_f(fluid.kinematic_viscosity(t + C_TO_K, P)) for t in temps]
     assert np.all(np.diff(values) < 0)
     assert 100 < nu[-40.0] / nu[40.0] < 200
+
+
+# NSWC-11, "Handbook of Reliability Prediction Procedures for Mechanical Equipment" (Naval Surface Warfare Center,
+# Carderock Division, 2011), Table 3-3 "Fluid viscosity" (p. 3-37), row "Hydraulic fluid MIL-H-83282": the
+# factor C_nu = nu_o / nu with nu_o = 2e-8 lbf min/in^2 (a dynamic viscosity), at 50 degF steps. Read from the
+# transcription in a public reliability-tool repository (the handbook page itself was not read in this
+# session; the handbook is on everyspec.com, NSWC-11). The 300/350 degF entries (0.6114, 0.7766) break the
+# column's trend and are left out, as the transcription does.
+NSWC_NU_O = 2e-8 * 6894.757 * 60.0  # Pa s: 2e-8 lbf min/in^2 (1 lbf/in^2 = 6894.757 Pa, 1 min = 60 s)
+NSWC_C_NU_MIL_H_83282 = {-50.0: 0.0031, 0.0: 0.0432, 50.0: 0.2137, 100.0: 0.6643, 150.0: 1.421, 200.0: 2.585,
+                         250.0: 4.063}  # degF: C_nu (dimensionless)
+
+
+@pytest.mark.parametrize("fahrenheit", [50.0, 100.0, 150.0, 200.0, 250.0])
+def test_viscosity_against_the_nswc_handbook_table_of_mil_h_83282(fahrenheit):
+    """The model's dynamic viscosity against NSWC-11 Table 3-3 (MIL-H-83282) from 10 to 121 degC: within 8 %
+    (measured: +6 % at 10 degC, +4.5 % at 38 degC, within 2 % from 66 to 121 degC; the handbook's fluid is an
+    older MIL-H-83282 lot and its values are a reliability table's, hence not tighter)."""
+    T = (fahrenheit - 32.0) / 1.8 + C_TO_K
+    mu_table = NSWC_NU_O / NSWC_C_NU_MIL_H_83282[fahrenheit]
+    assert _f(fluid.dynamic_viscosity(T, P)) == pytest.approx(mu_table, rel=0.08)
+
+
+def test_viscosity_in_the_cold_is_above_the_nswc_table():
+    """Below 10 degC the Walther line through the 40/100 degC points gives a thicker fluid than NSWC-11 Table 3-3:
+    +23 % at 0 degF (-17.8 degC) and +53 % at -50 degF (-45.6 degC). A finding reported to the lead, not a tested
+    property of the physics (docs/TESTING.md, findings): the assertion bounds the disagreement so a change of
+    the cold-end law is seen, and keeps the order of the two curves."""
+    for fahrenheit, low, high in ((0.0, 1.10, 1.40), (-50.0, 1.30, 1.80)):
+        T = (fahrenheit - 32.0) / 1.8 + C_TO_K
+        ratio = _f(fluid.dynamic_viscosity(T, P)) / (NSWC_NU_O / NSWC_C_NU_MIL_H_83282[fahrenheit])
+        assert low < ratio < high, (fahrenheit, ratio)
 
 
 @pytest.mark.parametrize("celsius", [-54.0, -40.0, 0.0, 20.0, 60.0, 80.0, 150.0, 205.0])
