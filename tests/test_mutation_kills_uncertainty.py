@@ -1,0 +1,112 @@
+"""Hand-computed cases for the building blocks of identification/uncertainty.py (issue 23, item 3): the residual
+autocorrelation (no test reached it), the AR(1) fit and its clip, Andrews' bandwidth, the Bartlett long-run
+sum and the determination verdict at and either side of its two limits, with its reason text in full.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from identification.uncertainty import (
+    DETERMINED_RATIO,
+    UNDETERMINED_RATIO,
+    _ar1,
+    andrews_bandwidth,
+    bartlett_long_run,
+    classify,
+    residual_acf,
+)
+
+
+def test_residual_acf_of_an_alternating_series_by_hand():
+    """r = 1, -1, 1, -1 (mean 0): biased sums 4, -3, 2, -1 at lags 0..3, normalised 1, -0.75, 0.5, -0.25; an
+    offset is removed first; a constant series has no correlation to report (zeros)."""
+    np.testing.assert_allclose(residual_acf([1.0, -1.0, 1.0, -1.0], 3), [1.0, -0.75, 0.5, -0.25], atol=1e-12)
+    np.testing.assert_allclose(residual_acf([6.0, 4.0, 6.0, 4.0], 2), [1.0, -0.75, 0.5], atol=1e-12)
+    np.testing.assert_array_equal(residual_acf([2.0, 2.0, 2.0], 2), [0.0, 0.0, 0.0])
+
+
+def test_ar1_least_squares_and_its_clip():
+    """x = 1, 2, 4: rho = (2*1 + 4*2) / (1 + 4) = 2, clipped to 0.97; innovations 2 - 0.97, 4 - 1.94 ->
+    variance (1.03^2 + 2.06^2) / 2; x = 1, 0.5, 0.25: rho 0.5 exactly, innovations 0; a zero series: rho 0."""
+    rho, s2 = _ar1(np.array([1.0, 2.0, 4.0]))
+    assert rho == 0.97
+    assert s2 == pytest.approx((1.03**2 + 2.06**2) / 2, rel=1e-12)
+    rho, s2 = _ar1(np.array([1.0, 0.5, 0.25]))
+    assert rho == pytest.approx(0.5, rel=1e-12) and s2 == pytest.approx(0.0, abs=1e-30)
+    rho, s2 = _ar1(np.array([-1.0, 2.0, -4.0]))
+    assert rho == -0.97
+    assert _ar1(np.zeros(4)) == (0.0, 0.0)
+
+
+def test_andrews_bandwidth_by_hand():
+    """One column 1, 0.5, 0.25, 0.125 (rho 0.5, innovation variance 0): num and den both 0 -> 0. A column
+    x = 1, -1, 1, -1, 1 with a zero column beside it (skipped): rho = -4/4 clipped to -0.97, s2 = (0.03^2 * 4) / 4;
+    alpha(1) = 4 rho^2 s2^2 / ((1 - rho)^6 (1 + rho)^2) / (s2^2 / (1 - rho)^4)
+    = 4 rho^2 / ((1 - rho)^2 (1 + rho)^2),
+    S = min(n - 1, 1.1447 (alpha n)^(1/3))."""
+    assert andrews_bandwidth(np.array([[1.0], [0.5], [0.25], [0.125]])) == 0.0
+    E = np.column_stack([[1.0, -1.0, 1.0, -1.0, 1.0], np.zeros(5)])
+    rho = -0.97
+    alpha = 4 * rho**2 / ((1 - rho) ** 2 * (1 + rho) ** 2)
+    assert andrews_bandwidth(E) == pytest.approx(min(4.0, 1.1447 * (alpha * 5) ** (1 / 3)), rel=1e-12)
+    # an irregular column: the plug-in formula with its own AR(1) fit, the bandwidth below n - 1
+    x = np.array([1.0, 0.8, 0.1, -0.3, 0.2, 0.6, -0.5, 0.4])
+    rho1, s2 = _ar1(x)
+    alpha1 = 4 * rho1**2 * s2**2 / ((1 - rho1) ** 6 * (1 + rho1) ** 2) / (s2**2 / (1 - rho1) ** 4)
+    expected = min(7.0, 1.1447 * (alpha1 * 8) ** (1 / 3))
+    assert andrews_bandwidth(x[:, None]) == pytest.approx(expected, rel=1e-12)
+    assert andrews_bandwidth(np.zeros((6, 2))) == 0.0
+
+
+def test_bartlett_long_run_by_hand():
+    """E = [[1], [2], [3]], S = 1.5: Gamma_0 = 14, Gamma_1 = 2*1 + 3*2 = 8 with weight 1 - 1/2.5 = 0.6, counted
+    twice (Gamma_1 + Gamma_1'): 14 + 0.6 * 16 = 23.6; lags stop at floor(S) = 1 (Gamma_2 = 3 left out); S = 0
+    gives Gamma_0 alone; S beyond the series stops at n - 1 = 2: 14 + (1 - 1/11) 16 + (1 - 2/11) 6."""
+    E = np.array([[1.0], [2.0], [3.0]])
+    assert bartlett_long_run(E, 1.5)[0, 0] == pytest.approx(23.6, rel=1e-12)
+    assert bartlett_long_run(E, 0.0)[0, 0] == 14.0
+    assert bartlett_long_run(E, 10.0)[0, 0] == pytest.approx(14 + (10 / 11) * 16 + (9 / 11) * 6, rel=1e-12)
+    # two columns: the cross terms are symmetric (Gamma_1 + Gamma_1')
+    E2 = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    got = bartlett_long_run(E2, 1.0)
+    g0 = E2.T @ E2
+    g1 = E2[1:].T @ E2[:-1]
+    np.testing.assert_allclose(got, g0 + 0.5 * (g1 + g1.T), rtol=1e-12)
+    np.testing.assert_allclose(got, got.T)
+
+
+@pytest.mark.parametrize("ratio, null, verdict, reason", [
+    (0.3, False, "determined", "the runs narrowed its spread to 0.30 of the production tolerance (posterior std "
+                               "<= 0.5 prior std; data share 91%)"),
+    (0.5, False, "determined", "the runs narrowed its spread to 0.50 of the production tolerance (posterior std "
+                               "<= 0.5 prior std; data share 75%)"),
+    (0.5000001, False, "partly determined", "the runs narrowed its spread to 0.50 of the production tolerance "
+                                            "(data share 75%), not to 0.5"),
+    (0.8999999, False, "partly determined", "the runs narrowed its spread to 0.90 of the production tolerance "
+                                            "(data share 19%), not to 0.5"),
+    (0.9, False, "not determined", "its posterior spread is 0.90 of the production tolerance (>= 0.9): the runs "
+                                   "removed only 19% of the prior variance"),
+    (1.2, False, "not determined", "its posterior spread is 1.20 of the production tolerance (>= 0.9): the runs "
+                                   "removed only 0% of the prior variance"),
+    (math.inf, False, "not determined", "its posterior spread is inf of the production tolerance (>= 0.9): the "
+                                        "runs removed only 0% of the prior variance"),
+    (0.1, True, "not determined", "it lies along a direction the runs' sensitivities do not see (a null "
+                                  "direction): the posterior is the prior there"),
+])
+def test_determination_at_and_either_side_of_its_limits(ratio, null, verdict, reason):
+    """0.5 and 0.9 are inclusive limits (issue 14: sigma_post <= 0.5 sigma_prior is determined); a null direction
+    is never determined whatever its ratio; the data share is 1 - ratio^2 (0 for an infinite ratio, never
+    negative in the text)."""
+    assert (DETERMINED_RATIO, UNDETERMINED_RATIO) == (0.5, 0.9)
+    assert classify(ratio, null) == (verdict, reason)
+
+
+def test_determination_limits_are_arguments():
+    """Other limits move the verdict: 0.6 is determined under a 0.7 limit and not determined above 0.55."""
+    assert classify(0.6, False, determined=0.7)[0] == "determined"
+    assert classify(0.6, False, undetermined=0.55)[0] == "not determined"
+    assert classify(0.6, False, determined=0.7)[1].endswith("(posterior std <= 0.7 prior std; data share 64%)")
