@@ -1,0 +1,96 @@
+"""Every rule of a requirement's table (reports/requirements.py, `RequirementSpec`) refused with its own text, and
+each accepted at its edge (issue 23, item 3: the validators were outside the mutation selection's reach).
+"""
+
+from __future__ import annotations
+
+import pytest
+from pydantic import ValidationError
+
+from reports.requirements import RequirementSpec
+
+BASE = {"id": "R-1", "text": "a requirement", "source": "fit.summary.x"}
+
+
+def _message(**kwargs) -> str:
+    with pytest.raises(ValidationError) as err:
+        RequirementSpec(**{**BASE, **kwargs})
+    return err.value.errors()[0]["msg"].removeprefix("Value error, ")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"source": [], "compare": ">=", "limit": 1.0}, "must name at least one path"),
+    ({"source": "", "compare": ">=", "limit": 1.0}, "must name at least one path"),
+    ({"compare": "<=", "limit": 1.0, "interval": ["a"], "band": ["l", "h"]},
+     "interval = [low_field, high_field] needs band = [low_field, high_field] (the value is the interval's width "
+     "in per cent of the band's)"),
+    ({"compare": "<=", "limit": 1.0, "interval": ["a", "b"]},
+     "interval = [low_field, high_field] needs band = [low_field, high_field] (the value is the interval's width "
+     "in per cent of the band's)"),
+    ({"compare": "<=", "limit": 1.0, "interval": ["a", "b"], "band": ["l"]},
+     "interval = [low_field, high_field] needs band = [low_field, high_field] (the value is the interval's width "
+     "in per cent of the band's)"),
+    ({"compare": "==", "limit": 1.0, "interval": ["a", "b"], "band": ["l", "h"]},
+     "interval takes compare '<=', '<', '>=' or '>'"),
+    ({"compare": "agrees", "uncertainty": ["u"]},
+     "'agrees' needs reference = field and uncertainty = [field(s) of ± U]"),
+    ({"compare": "agrees", "reference": "r"},
+     "'agrees' needs reference = field and uncertainty = [field(s) of ± U]"),
+    ({"compare": "agrees", "reference": "r", "uncertainty": ["u"], "limit": 1.0},
+     "'agrees' takes no limit or band (the limit is the combined uncertainty)"),
+    ({"compare": "agrees", "reference": "r", "uncertainty": ["u"], "band": ["l", "h"]},
+     "'agrees' takes no limit or band (the limit is the combined uncertainty)"),
+    ({"compare": "inside"}, "'inside' needs band = [low_field, high_field]"),
+    ({"compare": "inside", "band": ["l"]}, "'inside' needs band = [low_field, high_field]"),
+    ({"compare": "inside", "band": ["l", "h"], "aggregate": "min"}, "'inside' takes aggregate = \"all\""),
+    ({"compare": "within"}, "'within' needs limit = [low, high] or band = [low_field, high_field]"),
+    ({"compare": "within", "limit": [1.0]}, "'within' needs limit = [low, high] or band = [low_field, high_field]"),
+    ({"compare": "within", "band": ["l", "h", "x"]}, "band must name two fields [low_field, high_field]"),
+    ({"compare": "within", "limit": [0.0, 1.0], "aggregate": "max"}, "'within' takes aggregate = \"all\""),
+    ({"compare": "=="}, "'==' needs a single limit"),
+    ({"compare": "==", "limit": [1.0, 2.0]}, "'==' needs a single limit"),
+    ({"compare": "==", "limit": 1.0, "aggregate": "min"}, "'==' takes aggregate = \"all\""),
+    ({"compare": ">=", "limit": True}, "'>=' needs a numeric limit"),
+    ({"compare": "<", "limit": "ten"}, "'<' needs a numeric limit"),
+    ({"compare": ">"}, "'>' needs a numeric limit"),
+    ({"compare": "<=", "limit": float("inf")}, "limit inf is not a finite number"),
+    ({"compare": "within", "limit": [0.0, float("nan")]}, "limit [0.0, nan] is not a finite number"),
+    ({"compare": "within", "limit": [2.0, 1.0]}, "limit [2, 1] is not an interval [low, high] with low <= high"),
+    ({"compare": ">=", "limit": 1.0, "uncertainty": []}, "uncertainty names one field (±) or two fields (low, high)"),
+    ({"compare": ">=", "limit": 1.0, "uncertainty": ["a", "b", "c"]},
+     "uncertainty names one field (±) or two fields (low, high)"),
+])
+def test_each_rule_is_refused_with_its_own_text(kwargs, message):
+    assert _message(**kwargs) == message
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"compare": ">=", "limit": 1.0},
+    {"compare": "<", "limit": 3},  # an integer limit is numeric
+    {"compare": "<=", "limit": 1.0, "interval": ["a", "b"], "band": ["l", "h"]},
+    {"compare": ">", "limit": 0.0, "interval": ["a", "b"], "band": ["l", "h"]},
+    {"compare": "agrees", "reference": "r", "uncertainty": ["u"]},
+    {"compare": "agrees", "reference": "r", "uncertainty": ["lo", "hi"], "aggregate": "max"},
+    {"compare": "inside", "band": ["l", "h"]},
+    {"compare": "within", "limit": [1.0, 1.0]},  # a degenerate interval low == high is an interval
+    {"compare": "within", "band": ["l", "h"]},
+    {"compare": "==", "limit": "PASS"},
+    {"compare": "==", "limit": True},
+    {"compare": ">=", "limit": 1.0, "uncertainty": ["u"]},
+    {"compare": ">=", "limit": 1.0, "uncertainty": ["lo", "hi"]},
+])
+def test_each_rule_accepts_its_edge(kwargs):
+    spec = RequirementSpec(**{**BASE, **kwargs})
+    assert spec.compare == kwargs["compare"]
+
+
+def test_sources_is_always_a_list_and_the_defaults():
+    one = RequirementSpec(**BASE, compare=">=", limit=1.0)
+    assert one.sources == ["fit.summary.x"]
+    two = RequirementSpec(**{**BASE, "source": ["a.b", "c.d"]}, compare=">=", limit=1.0)
+    assert two.sources == ["a.b", "c.d"]
+    assert (one.aggregate, one.unit, one.only_if_given, one.band, one.interval) == ("all", "", False, None, None)
+    with pytest.raises(ValidationError):
+        RequirementSpec(**BASE, compare=">=", limit=1.0, colour="red")  # extra keys are refused
+    with pytest.raises(ValidationError):
+        RequirementSpec(**{**BASE, "id": ""}, compare=">=", limit=1.0)
