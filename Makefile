@@ -31,7 +31,7 @@ lint: $(STAMP)
 # [tool.mutmut] in pyproject.toml, one module at a time (MODULES= to pick some), then the survivors.
 MUTATION_MODULES ?= workbench.model.fluid workbench.model.actuator workbench.model.servovalve \
 	workbench.model.leakage identification.uncertainty reports.requirements reports.context phm.metrics \
-	phm.detection phm.features
+	phm.detection phm.features workbench.model.controller workbench.model.modevalve workbench.model.supply
 mutation: $(STAMP)
 	$(BIN)/python -m pip install -q -e ".[test,mutation]"
 	for m in $(or $(MODULES),$(MUTATION_MODULES)); do nice -n 15 $(BIN)/mutmut run --max-children 2 "$$m.*" || exit 1; done
