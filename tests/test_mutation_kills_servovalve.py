@@ -170,3 +170,15 @@ def test_supply_lands_behind_the_check_valve_pass_no_backflow():
     assert _f(q1_open) == pytest.approx(_f(back) - _f(out), rel=1e-9)
     assert _f(q1_cv) == pytest.approx(-_f(out), rel=1e-6)  # only the leak to return is left
     assert _f(q2_cv) == pytest.approx(_f(q2_open), rel=1e-6)  # p2 < ps: the check valve is open
+
+
+@pytest.mark.parametrize("u", [0.7, 1.0, 1.3])
+def test_receiver_overlap_is_the_stated_fourth_order_saturation(u):
+    """Regression pin of a design choice, evaluated by hand from the module's stated law (not an independent
+    oracle): psi = (pi/2) ssat(2u/pi, 1, n = 4), ssat(x) = x / (1 + x^4)^(1/4), overlap (2/pi)(psi + sin(2 psi)/2).
+    The order n = 4 keeps the derivative finite at full deflection; a sharper n (5, 8) fits the area integral
+    better near |u| = 1 but is another law (at u = 1: 0.911 for n = 4, 0.919 for n = 5, 0.925 for n = 8)."""
+    x = 2.0 * u / math.pi
+    psi = 0.5 * math.pi * x / (1.0 + x**4) ** 0.25
+    expected = (2.0 / math.pi) * (psi + 0.5 * math.sin(2.0 * psi))
+    assert _f(servovalve.receiver_overlap_difference(u * 1e-4, 1e-4)) == pytest.approx(expected, rel=1e-12)
