@@ -40,14 +40,14 @@ def test_lvdts_with_a_shorted_secondary_by_hand(reader, x, zero, full_scale):
 
 
 def test_pi_controller_outside_the_dead_band_by_hand():
-    """e = 1 mm (dead-band 50 um, smoothed over 5.1 um: e_db = e - db to 7e-6 relative), I = 1 mA: u = Kp e + I
-    = 3 mA (below the 10 mA limit, the clip's softplus is e^-35 away); window 1 / (1 + (e / 0.5 mm)^2) = 0.2;
-    active 0.7: d(I)/dt = 0.7 Ki 0.2 (e - db) - 0.3 I / 50 ms, demand 0.7 u."""
-    e, integral, active = 1e-3, 1e-3, 0.7
+    """e = 1.5 mm (dead-band 50 um, smoothed over 5.1 um: e_db = e - db to 4e-6 relative), I = 1 mA: u = Kp e + I
+    = 4 mA (below the 10 mA limit, the clip's softplus is e^-30 away); window 1 / (1 + (e / 0.5 mm)^2) = 0.1;
+    active 0.7: d(I)/dt = 0.7 Ki 0.1 (e - db) - 0.3 I / 50 ms, demand 0.7 u."""
+    e, integral, active = 1.5e-3, 1e-3, 0.7
     u, d_int, err = controller.pi_controller(0.05, 0.05 - e, integral, active, NOMINAL)
     assert _f(err) == pytest.approx(e, rel=1e-12)
     assert _f(u) == pytest.approx(active * (2.0 * e + integral), rel=1e-9)
-    expected = active * 1.5 * 0.2 * (e - 5e-5) - (1 - active) * integral / 0.05
+    expected = active * 1.5 * 0.1 * (e - 5e-5) - (1 - active) * integral / 0.05
     assert _f(d_int) == pytest.approx(expected, rel=1e-4)
 
 
@@ -58,22 +58,23 @@ def test_pi_controller_inside_the_dead_band_and_beyond_the_current_limit():
     u, d_int, _ = controller.pi_controller(1e-5, 0.0, 0.0, 1.0, NOMINAL)
     assert _f(u) == pytest.approx(2.0 * 1e-5, rel=1e-9)
     assert abs(_f(d_int)) < 1.5 * 1e-7
-    u, d_int, _ = controller.pi_controller(1e-3, 0.0, 0.02, 1.0, NOMINAL)
+    u, d_int, _ = controller.pi_controller(1.5e-3, 0.0, 0.02, 1.0, NOMINAL)
     assert _f(u) == pytest.approx(0.01, rel=1e-9)
-    assert _f(d_int) == pytest.approx(1.5 * 0.2 * (1e-3 - 5e-5) - 50.0 * 0.01, rel=1e-4)
+    assert _f(d_int) == pytest.approx(1.5 * 0.1 * (1.5e-3 - 5e-5) - 50.0 * 0.01, rel=1e-4)
     u, d_int, _ = controller.pi_controller(1e-3, 0.0, 4e-3, 0.0, NOMINAL)
     assert _f(u) == 0.0
     assert _f(d_int) == pytest.approx(-4e-3 / 0.05, rel=1e-12)
 
 
 def test_lane_voltages_are_the_saturated_coil_law_times_the_lane_health():
-    """V = ssat(R i, 10 V): 5 mA in 200 ohm -> 1 V (the saturation is (1/10)^8 / 8 = 1.25e-9 away); 1 A -> the
-    10 V limit; a failed lane gives 0, a half-failed lane half."""
-    v1, v2 = controller.lane_voltages(5e-3, 1.0, 0.5, NOMINAL)
-    assert (_f(v1), _f(v2)) == pytest.approx((1.0, 0.5), rel=3e-9)
-    assert _f(v1) < 1.0  # and it is there (the law is not linear)
+    """V = ssat(R i, 10 V) = R i / (1 + (R i / 10)^8)^(1/8): 7 mA in 200 ohm -> 1.4 V (the saturation takes
+    (0.14)^8 / 8 = 1.8e-8 off); 1 A -> the 10 V limit; a failed lane gives 0, a half-failed lane half."""
+    v = 1.4 / (1.0 + 0.14**8) ** 0.125
+    v1, v2 = controller.lane_voltages(7e-3, 1.0, 0.5, NOMINAL)
+    assert (_f(v1), _f(v2)) == pytest.approx((v, 0.5 * v), rel=1e-12)
+    assert _f(v1) < 1.4  # and it is there (the law is not linear)
     v1, v2 = controller.lane_voltages(1.0, 1.0, 0.0, NOMINAL)
-    assert _f(v1) == pytest.approx(10.0, rel=1e-9) and _f(v2) == 0.0
+    assert _f(v1) == pytest.approx(200.0 / (1.0 + 20.0**8) ** 0.125, rel=1e-12) and _f(v2) == 0.0
     assert _f(controller.coil_voltage(-1.0, NOMINAL)) == pytest.approx(-10.0, rel=1e-9)
 
 
