@@ -181,3 +181,44 @@ def test_convergence_centroid_with_a_late_first_prediction():
     C = hypot(2.3 - 1, 0.9) = sqrt(2.5). A negative metric (a signed error) is allowed: M = -2, -1 mirrors y_c."""
     assert convergence([1.0, 3.0, 4.0], [2.0, 1.0, 5.0]) == pytest.approx(math.sqrt(2.5), rel=1e-14)
     assert convergence([1.0, 3.0, 4.0], [-2.0, -1.0, 7.0]) == pytest.approx(math.sqrt(2.5), rel=1e-14)
+
+
+@pytest.mark.parametrize("metric, kwargs, message", [
+    (prognostic_horizon, {"alpha": 0.0}, "alpha: expected a value in (0, 1], got 0.0"),
+    (prognostic_horizon, {"alpha": 1.5}, "alpha: expected a value in (0, 1], got 1.5"),
+    (prognostic_horizon, {"beta": 1.5}, "beta: expected a value in [0, 1], got 1.5"),
+    (alpha_lambda_mass, {"alpha": 0.0}, "alpha: expected a value in (0, 1], got 0.0"),
+    (alpha_lambda_mass, {"alpha": -1.0}, "alpha: expected a value in (0, 1], got -1.0"),
+    (alpha_lambda, {"alpha": 0.0}, "alpha: expected a value in (0, 1], got 0.0"),
+    (relative_accuracy, {"lam": 2.0}, "lam: expected a value in [0, 1], got 2.0"),
+    (cumulative_relative_accuracy, {"lam": -1.0}, "lam: expected a value in [0, 1], got -1.0"),
+])
+def test_every_metric_checks_its_own_fractions(metric, kwargs, message):
+    """Second mutation run: the horizon's and the mass curve's alpha / beta checks (name and open/closed zero)
+    were reached only through alpha_lambda before."""
+    with _raises(message):
+        metric(T, RUL, EOL, **kwargs)
+
+
+def test_cra_weights_below_one_are_valid():
+    """The weights' sum must be positive, not above 1: weights 0.1 .. 0.4 (sum 1.0) and 0.01 .. 0.04 give the
+    same CRA as 1 .. 4 (0.9275, the hand case of test_phm_metrics)."""
+    for scale in (1.0, 0.1, 0.01):
+        w = scale * np.array([1.0, 2.0, 3.0, 4.0])
+        assert cumulative_relative_accuracy(T, RUL, EOL, weights=w) == pytest.approx(0.9275, abs=1e-15)
+
+
+def test_lambda_index_measures_from_the_first_prediction():
+    """t_P = 10, t_eol = 50: t_lambda = 10 + 0.4 (50 - 10) = 26 -> the prediction at 20 (index 1), not
+    10 + 0.4 (50 + 10) = 34; the rounding tolerance is 1e-12 (t_eol - t_P), here 1e-12 with t_P = 1000 and
+    t_eol = 1001: a t_lambda 1e-10 short of the prediction at 1000.5 does not reach it."""
+    assert lambda_index([10.0, 20.0, 30.0], 50.0, 0.4) == 1
+    assert lambda_index([1000.0, 1000.5], 1001.0, 0.5 - 1e-10) == 0
+    assert relative_accuracy([10.0, 20.0, 30.0], [40.0, 25.0, 20.0], 50.0, lam=0.4) == pytest.approx(
+        1 - abs(30.0 - 25.0) / 30.0, abs=1e-15)
+
+
+def test_a_prediction_exactly_at_t_lambda_plus_the_tolerance_counts():
+    """t_eol - t_P = 1e12 makes the tolerance exactly 1.0 and t_lambda = 4e-12 * 1e12 = 4.0, so t_lambda plus
+    the tolerance is exactly the prediction time 5.0: "at or before" includes it (index 1, not 0)."""
+    assert lambda_index([0.0, 5.0, 10.0], 1e12, 4e-12) == 1
