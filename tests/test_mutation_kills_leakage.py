@@ -108,3 +108,12 @@ def test_zero_levels_and_the_gap_helpers_range():
     # a bare number is a gap in metres
     assert leakage.parse_leakage(20e-6, NOMINAL).gap == 20e-6
     assert leakage.parse_leakage("20e-6", NOMINAL).given == "gap"
+
+
+def test_couette_flow_is_eq7_by_hand():
+    """Q_C = (kc / 2) w h (x' - y') (kc 0.6, w 0.238 m): 20 um at 0.05 m/s, both directions (mutmut saw no test:
+    test_model_leakage's Eq. 7 check goes through a model built at import)."""
+    assert float(leakage.couette_flow(20e-6, 0.05, NOMINAL)) == pytest.approx(0.5 * 0.6 * 0.238 * 20e-6 * 0.05,
+                                                                             rel=1e-12)
+    assert float(leakage.couette_flow(20e-6, -0.05, NOMINAL)) == pytest.approx(-0.5 * 0.6 * 0.238 * 20e-6 * 0.05,
+                                                                              rel=1e-12)
