@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import re
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,15 +25,10 @@ from phm.metrics import (
     relative_accuracy,
 )
 
-# the hand case of test_phm_metrics: r* = 40, 30, 20, 10 at t = 0, 10, 20, 30
-T = np.array([0.0, 10.0, 20.0, 30.0])
-EOL = 40.0
-RUL = np.array([
-    [30.0, 40.0, 50.0, 60.0],  # mean 45, RA 0.875
-    [20.0, 24.0, 28.0, 36.0],  # mean 27, RA 0.9
-    [16.0, 19.0, 21.0, 24.0],  # mean 20, RA 1
-    [6.0, 8.0, 9.0, 13.0],     # mean 9, RA 0.9
-])
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+# the hand case of test_phm_metrics: r* = 40, 30, 20, 10 at t = 0, 10, 20, 30; means 45, 27, 20, 9 (RA 0.875, 0.9,
+# 1, 0.9)
+from test_phm_metrics import EOL, RUL, T  # noqa: E402
 
 
 def _raises(message: str):
