@@ -199,7 +199,15 @@ def campaign() -> str:
 
 def campaign_estimate() -> str:
     """The default campaign's cost from the CPU time of sample flights: flights x CPU per flight / workers."""
-    from phm.fleet import DEFAULT_CONFIG, FleetConfig, _feature_spec, _model, fly, reference_unit
+    from phm.fleet import (
+        DEFAULT_CONFIG,
+        FleetConfig,
+        _feature_spec,
+        _model,
+        fly,
+        leakage_actuators,
+        reference_unit,
+    )
     from workbench.simulation.flight import PHASES, draw_flight
 
     cfg = FleetConfig.from_toml(DEFAULT_CONFIG)
@@ -212,7 +220,9 @@ def campaign_estimate() -> str:
         fly(model, unit, draw_flight(s), unit["h_leak"], cfg.windows, spec, wear=True)
     per_flight = (time.process_time() - start) / len(seeds)
     per_unit = cfg.faults.healthy_flights + 3 * len(cfg.faults.levels) * cfg.faults.flights_per_level
-    n_fault = min(cfg.faults.actuators, cfg.actuators) * per_unit
+    leak_only = cfg.faults.healthy_flights + 3 * cfg.faults.flights_per_level  # healthy and leakage flights
+    n_all = min(cfg.faults.actuators, cfg.actuators)
+    n_fault = n_all * per_unit + max(leakage_actuators(cfg) - n_all, 0) * leak_only
     worst = cfg.actuators * int(np.ceil(cfg.flight_hours / 6.0))
     typical = cfg.actuators * int(np.ceil(cfg.flight_hours / 8.0))
     rows = [("every actuator to 500 FH on 6 h flights (upper bound)", worst + n_fault),

@@ -756,5 +756,6 @@ def _trend_axes(ax, ylabel: str) -> None:
 
 
 __all__ = ["FAULT_MODES", "FleetConfig", "LEVELS", "actuator_unit", "check_config", "fault_flight_plan",
-           "fleet_points", "fleet_task", "fleet_to_folder", "flight_seed", "fly", "reference_unit", "run_fleet",
+           "fleet_points", "fleet_task", "fleet_to_folder", "flight_seed", "fly", "leakage_actuators",
+           "reference_unit", "run_fleet",
            "sensitivity_markdown", "sensitivity_table", "window_starts"]
