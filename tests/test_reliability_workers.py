@@ -17,8 +17,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
-ARGS = ["bench", "generate", "--unit", "3", "--pressures", "100", "--loads", "0,30", "--leakages", "0",
-        "--duration", "300 s", "--workers", "2"]  # long enough to be killed mid-run with the model compiled
+# 18 runs of 300 s: ~2.6 CPU s each on the compiled IDA driver (116x real time), so the campaign lasts ~20 s on
+# two workers, long enough to be killed mid-run with the model compiled (2 runs finished before the signal came)
+ARGS = ["bench", "generate", "--unit", "3", "--pressures", "85,88,91,94,97,100", "--loads", "0,30,60",
+        "--leakages", "0", "--duration", "300 s", "--workers", "2"]
 
 
 def _children(pid: int) -> set[int]:
@@ -93,8 +95,8 @@ def test_ctrl_c_stops_bench_generate_within_seconds_with_a_message(tmp_path):
     os.kill(proc.pid, signal.SIGINT)
     started = time.monotonic()
     _, err = proc.communicate(timeout=90)
-    # about 5 s on an idle machine; the bound only has to tell a stop from the 300 s runs finishing, and a
-    # loaded machine (the full suite) has taken 27 s to close the workers' cluster
+    # about 5 s on an idle machine; the bound only has to tell a stop from the campaign finishing, and a loaded
+    # machine (the full suite) has taken 27 s to close the workers' cluster
     assert time.monotonic() - started < 60
     assert proc.returncode != 0 and "interrupted" in err.lower()
     assert "Traceback" not in err
